@@ -1,0 +1,52 @@
+// BVH motion files: the skeleton (HIERARCHY) and the raw channel values (MOTION), exactly as in
+// the file. Rotation conversion lives in rotation.h, the model's view of a take in representation.h.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace gesturegru::motion {
+
+enum class Channel { kXposition, kYposition, kZposition, kXrotation, kYrotation, kZrotation };
+
+// "Xposition" ... "Zrotation".
+const char* channel_name(Channel c);
+bool is_rotation(Channel c);
+
+struct Joint {
+  std::string name;               // any non-space characters ("mixamorig:Hips")
+  int parent = -1;                // index into Skeleton::joints, -1 for the root
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
+  std::vector<Channel> channels;  // any subset and order of the six, as listed in the file
+  int first_channel = 0;          // column of channels[0] in BvhMotion::frames
+  bool has_end_site = false;
+  Eigen::Vector3d end_site = Eigen::Vector3d::Zero();
+};
+
+// Joints in depth-first file order (parents before children).
+struct Skeleton {
+  std::vector<Joint> joints;
+  int num_channels() const;
+  int find(std::string_view name) const;  // -1 when absent
+  std::vector<int> children(int joint) const;
+};
+
+struct BvhMotion {
+  Skeleton skeleton;
+  double frame_time = 1.0 / 50.0;  // seconds
+  Eigen::MatrixXd frames;          // F x C: channel values in file order; degrees, file units
+  double fps() const { return 1.0 / frame_time; }
+  int num_frames() const { return static_cast<int>(frames.rows()); }
+};
+
+// Parse errors are DataError naming `source` (the path), the line and what was expected.
+BvhMotion parse_bvh(std::string_view text, const std::string& source);
+BvhMotion read_bvh(const std::string& path);
+
+// Writes with enough digits for an exact read -> write -> read round trip; atomically.
+std::string format_bvh(const BvhMotion& motion);
+void write_bvh(const std::string& path, const BvhMotion& motion);
+
+}  // namespace gesturegru::motion
