@@ -55,6 +55,14 @@ struct RepresentationOptions {
 std::unique_ptr<MotionRepresentation> create_representation(const std::string& reference_path,
                                                             const RepresentationOptions& options);
 
+// The two kinds (implemented in expmap_representation.cpp and c3d_markers.cpp).
+std::unique_ptr<MotionRepresentation> make_expmap_representation(const std::string& reference_bvh,
+                                                                 const RepresentationOptions& options);
+std::unique_ptr<MotionRepresentation> make_marker_representation(const std::string& reference_c3d,
+                                                                 const RepresentationOptions& options);
+std::unique_ptr<MotionRepresentation> expmap_representation_from_json(const nlohmann::json& description);
+std::unique_ptr<MotionRepresentation> marker_representation_from_json(const nlohmann::json& description);
+
 // Rebuilds from to_json(); DataError on an unknown kind or malformed description.
 std::unique_ptr<MotionRepresentation> representation_from_json(const nlohmann::json& description);
 

@@ -1,0 +1,38 @@
+#include <algorithm>
+#include <cctype>
+
+#include "gesturegru/motion/representation.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::motion {
+
+namespace {
+std::string lower_extension(const std::string& path) {
+  auto dot = path.find_last_of('.');
+  if (dot == std::string::npos) return "";
+  std::string ext = path.substr(dot + 1);
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext;
+}
+}  // namespace
+
+std::unique_ptr<MotionRepresentation> create_representation(const std::string& reference_path,
+                                                            const RepresentationOptions& options) {
+  const std::string ext = lower_extension(reference_path);
+  if (ext == "bvh") return make_expmap_representation(reference_path, options);
+  if (ext == "c3d") return make_marker_representation(reference_path, options);
+  throw DataError("'" + reference_path + "': unknown motion file type (expected .bvh or .c3d)");
+}
+
+std::unique_ptr<MotionRepresentation> representation_from_json(const nlohmann::json& description) {
+  if (!description.is_object() || !description.contains("kind") || !description["kind"].is_string()) {
+    throw DataError("motion representation description: expected an object with a string \"kind\"");
+  }
+  const std::string kind = description["kind"];
+  if (kind == "expmap") return expmap_representation_from_json(description);
+  if (kind == "markers") return marker_representation_from_json(description);
+  throw DataError("motion representation description: unknown kind \"" + kind +
+                  "\" (expected \"expmap\" or \"markers\")");
+}
+
+}  // namespace gesturegru::motion
