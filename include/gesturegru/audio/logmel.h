@@ -1,0 +1,136 @@
+// Log mel-spectrogram features: the paper's speech input (log of 27 mel-scaled FFT magnitude
+// values per frame, no cosine transform), at the model's frame rate so that feature frame i and
+// motion frame i describe the same instant.
+//
+// Alignment (see docs/audio.md): frame i is centred on time t_i = i / fps. Its analysis window
+// covers samples [round(i * sample_rate / fps) - W/2, ... + W) (W = window length in samples,
+// W/2 rounded down), so the window's middle sample is the one at t_i when W is odd and half a
+// sample before it when W is even. Samples outside the signal are zeros (padding "zero") or the
+// mirror image of the signal (padding "reflect"). There is one frame for every centre time inside
+// the signal, [0, duration): num_frames = ceil(num_samples * fps / sample_rate); a 4.0 s file
+// gives exactly 200 frames at 50 fps.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace gesturegru::audio {
+
+// Frames x bands, row i = frame i.
+using FeatureMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// Config keys "audio.<field>". Defaults follow the paper and openSMILE's usual framing, with the
+// hop set to the model's 50 fps and filters defined as torchaudio's
+// melscale_fbanks(..., norm=None, mel_scale="htk") so that a reference exists in a known library.
+struct LogMelOptions {
+  // audio.num_bands: the paper's 27 mel values per frame.
+  int num_bands = 27;
+  // audio.fps: frames per second; 50 = the model's frame rate (a 20 ms hop).
+  double fps = 50.0;
+  // audio.frame_ms: analysis window length; openSMILE's usual 25 ms.
+  double frame_ms = 25.0;
+  // audio.window: "hamming" (openSMILE's usual) or "hann"; both symmetric (w[0] = w[W-1]),
+  // as torch.hamming_window(W, periodic=False).
+  std::string window = "hamming";
+  // audio.fft_size: 0 = the next power of two >= the window length (openSMILE's zero padding);
+  // otherwise a power of two >= the window length.
+  int fft_size = 0;
+  // audio.power: exponent on |FFT|; 1 = magnitude spectrum as in the paper, 2 = power spectrum.
+  double power = 1.0;
+  // audio.low_hz: lowest filter edge; 20 Hz, openSMILE's usual lower band limit.
+  double low_hz = 20.0;
+  // audio.high_hz: highest filter edge; 8 kHz holds most speech energy. Clipped to the Nyquist
+  // frequency when the file's sample rate is lower than 2 * high_hz.
+  double high_hz = 8000.0;
+  // audio.log_floor: features are ln(max(mel, log_floor)); 1e-10 keeps silence finite
+  // (ln 1e-10 = -23.03) while staying far below any audible band value.
+  double log_floor = 1e-10;
+  // audio.pre_emphasis: k in y[n] = x[n] - k x[n-1] over the whole signal; 0 = none, as in the paper.
+  double pre_emphasis = 0.0;
+  // audio.padding: what lies outside the signal for the first and last windows: "zero" (silence,
+  // invents no signal) or "reflect" (mirror image without repeating the edge sample, as numpy's
+  // and torch's "reflect").
+  std::string padding = "zero";
+
+  // ConfigError naming the key (e.g. "audio.num_bands") and the accepted range for a bad value.
+  void validate() const;
+  // validate() plus the checks that depend on the sample rate: a window of at least 2 samples,
+  // an explicit fft_size >= the window, low_hz below the (clipped) high_hz.
+  void validate_for_rate(int sample_rate) const;
+
+  nlohmann::json to_json() const;
+  // Reads the keys present in `j` (the "audio" section of a config) over the defaults;
+  // ConfigError naming "<prefix>.<key>" for an unknown key or a value of the wrong type, then
+  // validate().
+  static LogMelOptions from_json(const nlohmann::json& j, const std::string& prefix = "audio");
+};
+
+// Extracts log-mel frames from signals at one sample rate. Build it once per (options,
+// sample_rate): the window, the filterbank and the FFTW plan are made in the constructor (plan
+// creation is serialised by a process-wide mutex, as FFTW's planner is not thread-safe).
+// compute() is const and thread-safe: each call uses its own buffers (allocated once per call,
+// never per frame) with the shared plan.
+class LogMelExtractor {
+ public:
+  // ConfigError (validate_for_rate) for bad options or a sample rate < 1.
+  LogMelExtractor(const LogMelOptions& options, int sample_rate);
+  ~LogMelExtractor();
+  LogMelExtractor(const LogMelExtractor&) = delete;
+  LogMelExtractor& operator=(const LogMelExtractor&) = delete;
+  LogMelExtractor(LogMelExtractor&&) noexcept;
+  LogMelExtractor& operator=(LogMelExtractor&&) noexcept;
+
+  // num_frames(n) x num_bands. An empty signal gives 0 rows. DataError for reflect padding on a
+  // signal too short to mirror (<= W/2 samples).
+  FeatureMatrix compute(const float* samples, std::size_t num_samples) const;
+  FeatureMatrix compute(const std::vector<float>& samples) const {
+    return compute(samples.data(), samples.size());
+  }
+  // Same, writing into `out` (resized to num_frames x num_bands; no allocation when it already
+  // has that shape) — for callers that extract many clips of similar length.
+  void compute_into(const float* samples, std::size_t num_samples, FeatureMatrix& out) const;
+
+  // ceil(num_samples * fps / sample_rate): one frame per centre time i / fps in [0, duration).
+  std::size_t num_frames(std::size_t num_samples) const;
+  // Sample index of frame i's centre time: round(i * sample_rate / fps).
+  long long frame_center_sample(std::size_t frame) const;
+  // First sample of frame i's window (may be negative: padding).
+  long long frame_start_sample(std::size_t frame) const;
+
+  const LogMelOptions& options() const;
+  int sample_rate() const;
+  int num_bands() const;
+  int window_length() const;  // W = round(frame_ms * sample_rate / 1000) samples
+  int fft_size() const;
+  int num_bins() const;       // fft_size / 2 + 1
+  double high_hz() const;     // after clipping to the Nyquist frequency
+  // The analysis window (W values) and the filterbank (num_bins x num_bands, column b = filter b),
+  // for tests and plots.
+  const std::vector<float>& window() const;
+  Eigen::MatrixXf filterbank() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// HTK mel scale as torchaudio computes it: 2595 log10(1 + hz / 700) (= 1127 ln(1 + hz / 700)).
+double hz_to_mel_htk(double hz);
+double mel_to_hz_htk(double mel);
+
+// torchaudio.functional.melscale_fbanks(num_bins, low_hz, high_hz, num_bands, sample_rate,
+// norm=None, mel_scale="htk"): num_bins x num_bands triangular filters on the bin frequencies
+// k * sample_rate / (2 * (num_bins - 1)), peaks at num_bands + 2 points evenly spaced in mel.
+Eigen::MatrixXd mel_filterbank_htk(int num_bins, double low_hz, double high_hz, int num_bands,
+                                   int sample_rate);
+
+// A deterministic speech-like test signal (harmonic series on a gliding pitch, a chirp, an
+// amplitude envelope at syllable rate and a little noise), peak below 1, for benchmarks and
+// tests. Same seed, rate and length give the same samples (up to libm rounding of sin).
+std::vector<float> make_test_signal(double seconds, int sample_rate, unsigned seed = 1);
+
+}  // namespace gesturegru::audio
