@@ -1,0 +1,328 @@
+// Config layers, value checking and the help/doc renderings. The keys themselves are registered in
+// config_keys.cpp.
+#include "gesturegru/train/config.h"
+
+#include <algorithm>
+#include <cmath>
+#include <iomanip>
+#include <sstream>
+
+#include "gesturegru/util/atomic_file.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::train {
+
+using nlohmann::json;
+
+const char* key_type_name(KeyType type) {
+  switch (type) {
+    case KeyType::kBool: return "bool";
+    case KeyType::kInt: return "int";
+    case KeyType::kNumber: return "number";
+    case KeyType::kString: return "string";
+    case KeyType::kStringList: return "string list";
+  }
+  return "?";
+}
+
+const KeySpec* find_key(const std::string& key) {
+  const auto& keys = config_keys();
+  auto it = std::lower_bound(keys.begin(), keys.end(), key,
+                             [](const KeySpec& spec, const std::string& k) { return spec.key < k; });
+  if (it == keys.end() || it->key != key) return nullptr;
+  return &*it;
+}
+
+namespace {
+
+std::size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t above = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
+[[noreturn]] void unknown_key(const std::string& key, const std::string& source) {
+  std::string best;
+  std::size_t best_distance = 4;  // suggest only near misses
+  for (const auto& spec : config_keys()) {
+    const std::size_t d = edit_distance(key, spec.key);
+    if (d < best_distance) {
+      best_distance = d;
+      best = spec.key;
+    }
+  }
+  std::string message = source + ": unknown config key '" + key + "'";
+  if (!best.empty()) message += " (did you mean '" + best + "'?)";
+  message += "; --help lists every key";
+  throw ConfigError(message);
+}
+
+std::string format_number(double v) {
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  std::ostringstream out;
+  out << std::setprecision(12) << v;
+  return out.str();
+}
+
+std::string range_text(const KeySpec& spec) {
+  if (spec.type == KeyType::kInt || spec.type == KeyType::kNumber) {
+    const bool has_min = std::isfinite(spec.min) && spec.min > -2147483648.0;
+    const bool has_max = std::isfinite(spec.max) && spec.max < 2147483647.0;
+    if (has_min && has_max) return "[" + format_number(spec.min) + ", " + format_number(spec.max) + "]";
+    if (has_min) return ">= " + format_number(spec.min);
+    if (has_max) return "<= " + format_number(spec.max);
+    return "";
+  }
+  if (!spec.choices.empty()) {
+    std::string text;
+    for (const auto& c : spec.choices) text += (text.empty() ? "" : "|") + c;
+    return text;
+  }
+  return "";
+}
+
+std::string expectation(const KeySpec& spec) {
+  std::string text;
+  switch (spec.type) {
+    case KeyType::kBool: text = "true or false"; break;
+    case KeyType::kInt: text = "an integer"; break;
+    case KeyType::kNumber: text = "a finite number"; break;
+    case KeyType::kString: text = "a string"; break;
+    case KeyType::kStringList: text = "an array of strings"; break;
+  }
+  const std::string range = range_text(spec);
+  if (!range.empty()) {
+    text += spec.type == KeyType::kInt || spec.type == KeyType::kNumber ? " in " : " out of ";
+    text += range;
+  }
+  return text;
+}
+
+[[noreturn]] void bad_value(const KeySpec& spec, const json& value, const std::string& source) {
+  throw ConfigError(source + ": config key '" + spec.key + "': expected " + expectation(spec) + ", got " +
+                    value.dump());
+}
+
+void check_choice(const KeySpec& spec, const std::string& s, const json& value, const std::string& source) {
+  if (!spec.choices.empty() && std::find(spec.choices.begin(), spec.choices.end(), s) == spec.choices.end()) {
+    bad_value(spec, value, source);
+  }
+}
+
+std::string trim(const std::string& s) {
+  const auto begin = s.find_first_not_of(" \t");
+  if (begin == std::string::npos) return "";
+  const auto end = s.find_last_not_of(" \t");
+  return s.substr(begin, end - begin + 1);
+}
+
+void flatten_into(const json& object, const std::string& prefix, const std::string& source,
+                  std::map<std::string, json>& out) {
+  for (auto it = object.begin(); it != object.end(); ++it) {
+    const std::string key = prefix.empty() ? it.key() : prefix + "." + it.key();
+    if (prefix.empty() && key == "comment") continue;
+    if (const KeySpec* spec = find_key(key)) {
+      out[key] = check_value(*spec, it.value(), source);
+    } else if (it.value().is_object()) {
+      flatten_into(it.value(), key, source, out);
+    } else {
+      unknown_key(key, source);
+    }
+  }
+}
+
+}  // namespace
+
+json check_value(const KeySpec& spec, const json& value, const std::string& source) {
+  switch (spec.type) {
+    case KeyType::kBool:
+      if (!value.is_boolean()) bad_value(spec, value, source);
+      return value;
+    case KeyType::kInt: {
+      if (!value.is_number()) bad_value(spec, value, source);
+      const double v = value.get<double>();
+      if (!std::isfinite(v) || std::floor(v) != v || v < spec.min || v > spec.max) bad_value(spec, value, source);
+      return json(static_cast<std::int64_t>(v));
+    }
+    case KeyType::kNumber: {
+      if (!value.is_number()) bad_value(spec, value, source);
+      const double v = value.get<double>();
+      if (!std::isfinite(v) || v < spec.min || v > spec.max) bad_value(spec, value, source);
+      return value;
+    }
+    case KeyType::kString:
+      if (!value.is_string()) bad_value(spec, value, source);
+      check_choice(spec, value.get<std::string>(), value, source);
+      return value;
+    case KeyType::kStringList:
+      if (!value.is_array()) bad_value(spec, value, source);
+      for (const auto& item : value) {
+        if (!item.is_string()) bad_value(spec, value, source);
+        check_choice(spec, item.get<std::string>(), value, source);
+      }
+      return value;
+  }
+  return value;
+}
+
+json parse_value_text(const KeySpec& spec, const std::string& text, const std::string& source) {
+  const std::string t = trim(text);
+  switch (spec.type) {
+    case KeyType::kBool:
+      if (t == "true" || t == "1" || t == "yes" || t == "on") return json(true);
+      if (t == "false" || t == "0" || t == "no" || t == "off") return json(false);
+      bad_value(spec, json(text), source);
+    case KeyType::kInt:
+    case KeyType::kNumber: {
+      // Strict: the whole text must be a number ("12abc" is an error, not 12).
+      json parsed = json::parse(t, nullptr, /*allow_exceptions=*/false);
+      if (!parsed.is_number()) bad_value(spec, json(text), source);
+      return check_value(spec, parsed, source);
+    }
+    case KeyType::kString:
+      return check_value(spec, json(text), source);
+    case KeyType::kStringList: {
+      if (!t.empty() && t.front() == '[') {
+        json parsed = json::parse(t, nullptr, false);
+        if (parsed.is_discarded()) bad_value(spec, json(text), source);
+        return check_value(spec, parsed, source);
+      }
+      json list = json::array();
+      std::string item;
+      std::istringstream in(t);
+      while (std::getline(in, item, ',')) {
+        item = trim(item);
+        if (!item.empty()) list.push_back(item);
+      }
+      return check_value(spec, list, source);
+    }
+  }
+  return json(text);
+}
+
+std::map<std::string, json> flatten_config(const json& object, const std::string& source) {
+  if (!object.is_object()) {
+    throw ConfigError(source + ": a config must be a JSON object, got " + std::string(object.type_name()));
+  }
+  std::map<std::string, json> out;
+  flatten_into(object, "", source, out);
+  return out;
+}
+
+ConfigLayers::ConfigLayers(const json& task_defaults) {
+  const Config defaults;
+  for (const auto& spec : config_keys()) values_[spec.key] = spec.get(defaults);
+  add_json(task_defaults, "task defaults");
+}
+
+void ConfigLayers::add_file(const std::string& path) {
+  std::string text;
+  try {
+    text = read_file(path);
+  } catch (const DataError& e) {
+    throw ConfigError(std::string("config file: ") + e.what());
+  }
+  json object;
+  try {
+    object = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw ConfigError("'" + path + "': not valid JSON at byte " + std::to_string(e.byte) + ": " + e.what());
+  }
+  add_json(object, "'" + path + "'");
+}
+
+void ConfigLayers::add_json(const json& object, const std::string& source) {
+  for (auto& [key, value] : flatten_config(object, source)) values_[key] = value;
+}
+
+void ConfigLayers::add_assignment(const std::string& assignment, const std::string& source) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos) {
+    throw ConfigError(source + " '" + assignment + "': expected key=value");
+  }
+  const std::string key = trim(assignment.substr(0, eq));
+  const KeySpec* spec = find_key(key);
+  if (!spec) unknown_key(key, source);
+  values_[key] = parse_value_text(*spec, assignment.substr(eq + 1), source + " " + key);
+}
+
+void ConfigLayers::set(const std::string& key, const json& value, const std::string& source) {
+  const KeySpec* spec = find_key(key);
+  if (!spec) unknown_key(key, source);
+  values_[key] = check_value(*spec, value, source);
+}
+
+Config ConfigLayers::resolve() const {
+  Config config;
+  for (const auto& [key, value] : values_) find_key(key)->set(config, value);
+  validate_config(config);
+  return config;
+}
+
+json config_to_json(const Config& config) {
+  json out = json::object();
+  for (const auto& spec : config_keys()) {
+    std::string pointer = "/" + spec.key;
+    std::replace(pointer.begin(), pointer.end(), '.', '/');
+    out[json::json_pointer(pointer)] = spec.get(config);
+  }
+  return out;
+}
+
+Config config_from_json(const json& object, const std::string& source) {
+  ConfigLayers layers;
+  layers.add_json(object, source);
+  return layers.resolve();
+}
+
+namespace {
+struct HelpRow {
+  std::string key, type, value, range, help;
+};
+std::vector<HelpRow> help_rows(const Config& defaults) {
+  std::vector<HelpRow> rows;
+  for (const auto& spec : config_keys()) {
+    rows.push_back({spec.key, key_type_name(spec.type), spec.get(defaults).dump(), range_text(spec), spec.help});
+  }
+  return rows;
+}
+}  // namespace
+
+std::string config_help_text(const Config& defaults) {
+  const auto rows = help_rows(defaults);
+  std::size_t key_w = 0, value_w = 0;
+  for (const auto& r : rows) {
+    key_w = std::max(key_w, r.key.size());
+    value_w = std::max(value_w, std::min<std::size_t>(r.value.size(), 24));
+  }
+  std::ostringstream out;
+  out << "Config keys (--config FILE.json, --set key=value; default shown):\n";
+  for (const auto& r : rows) {
+    out << "  " << std::left << std::setw(static_cast<int>(key_w)) << r.key << "  " << std::setw(static_cast<int>(value_w))
+        << r.value << "  " << r.help;
+    out << " (" << r.type << (r.range.empty() ? "" : ", " + r.range) << ")\n";
+  }
+  return out.str();
+}
+
+std::string config_markdown_table(const Config& defaults) {
+  std::ostringstream out;
+  out << "| key | type | default | range | meaning |\n| --- | --- | --- | --- | --- |\n";
+  for (const auto& r : help_rows(defaults)) {
+    std::string range = r.range;
+    std::replace(range.begin(), range.end(), '|', ',');
+    out << "| `" << r.key << "` | " << r.type << " | `" << r.value << "` | " << range << " | " << r.help << " |\n";
+  }
+  return out.str();
+}
+
+}  // namespace gesturegru::train

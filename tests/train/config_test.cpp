@@ -1,0 +1,146 @@
+#include "gesturegru/train/config.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "common/test_util.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::train {
+namespace {
+
+using nlohmann::json;
+
+void write_text(const std::string& path, const std::string& text) {
+  std::ofstream out(path);
+  out << text;
+}
+
+// Runs `f` and returns the ConfigError message ("" when nothing or something else was thrown).
+template <class F>
+std::string config_error(F&& f) {
+  try {
+    f();
+  } catch (const ConfigError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    return std::string("other exception: ") + e.what();
+  }
+  return "";
+}
+
+TEST(Config, EveryKeyHasHelpAndRoundTripsItsDefault) {
+  const Config defaults;
+  ASSERT_FALSE(config_keys().empty());
+  for (const auto& spec : config_keys()) {
+    EXPECT_FALSE(spec.help.empty()) << spec.key;
+    EXPECT_NE(spec.key.find('.'), std::string::npos) << spec.key;
+    const json value = spec.get(defaults);
+    EXPECT_NO_THROW(check_value(spec, value, "test")) << spec.key << " default " << value.dump();
+  }
+  // Writing the defaults and reading them back gives the same JSON.
+  EXPECT_EQ(config_to_json(config_from_json(config_to_json(defaults), "round trip")), config_to_json(defaults));
+}
+
+TEST(Config, PrecedenceDefaultsFilesSetFlags) {
+  testing::TempDir dir;
+  const std::string first = dir.file("first.json"), second = dir.file("second.json");
+  write_text(first, R"({"comment": "doc", "train": {"iterations": 500, "batch_size": 4, "eval_every": 7}})");
+  write_text(second, R"({"train.iterations": 600, "train": {"seed": 9}})");
+
+  const Config defaults;
+  ConfigLayers layers(json{{"train", {{"eval_windows", 3}}}});
+  EXPECT_EQ(layers.resolve().train.eval_windows, 3);  // task defaults over struct defaults
+  layers.add_file(first);
+  layers.add_file(second);
+  layers.add_assignment("train.batch_size=5");
+  layers.add_assignment("train.seed = 11");
+  layers.set("train.seed", 12, "--seed");
+  const Config c = layers.resolve();
+  EXPECT_EQ(c.train.iterations, 600);  // later file wins
+  EXPECT_EQ(c.train.batch_size, 5);    // --set over files
+  EXPECT_EQ(c.train.eval_every, 7);    // from the first file only
+  EXPECT_EQ(c.train.seed, 12);         // typed flag over --set
+  EXPECT_EQ(c.train.eval_windows, 3);
+  EXPECT_EQ(c.train.clip_norm, defaults.train.clip_norm);
+}
+
+TEST(Config, SetParsesEachType) {
+  ConfigLayers layers;
+  layers.add_assignment("train.quiet=true");
+  layers.add_assignment("train.clip_norm=2.5");
+  layers.add_assignment("train.freeze=decoder, encoder");
+  layers.add_assignment("motion.joints=[\"Hips\",\"Spine\"]");
+  layers.add_assignment("train.out=/tmp/a=b");  // only the first '=' separates
+  const Config c = layers.resolve();
+  EXPECT_TRUE(c.train.quiet);
+  EXPECT_DOUBLE_EQ(c.train.clip_norm, 2.5);
+  EXPECT_EQ(c.train.freeze, (std::vector<std::string>{"decoder", "encoder"}));
+  EXPECT_EQ(c.motion.joints, (std::vector<std::string>{"Hips", "Spine"}));
+  EXPECT_EQ(c.train.out, "/tmp/a=b");
+}
+
+TEST(Config, UnknownKeyNamesKeyAndFile) {
+  testing::TempDir dir;
+  const std::string path = dir.file("bad.json");
+  write_text(path, R"({"train": {"iteratoins": 5}})");
+  ConfigLayers layers;
+  const std::string message = config_error([&] { layers.add_file(path); });
+  EXPECT_NE(message.find("train.iteratoins"), std::string::npos) << message;
+  EXPECT_NE(message.find(path), std::string::npos) << message;
+  EXPECT_NE(message.find("did you mean 'train.iterations'"), std::string::npos) << message;
+
+  const std::string set_message = config_error([&] { layers.add_assignment("nope.key=1"); });
+  EXPECT_NE(set_message.find("nope.key"), std::string::npos) << set_message;
+  // A nested comment is not a documented place for comments: it is an unknown key.
+  EXPECT_NE(config_error([&] { layers.add_json(json::parse(R"({"train": {"comment": "x"}})"), "j"); }), "");
+}
+
+TEST(Config, RangeAndTypeErrorsNameTheKey) {
+  ConfigLayers layers;
+  for (const std::string bad : {"train.batch_size=0", "train.batch_size=1.5", "train.batch_size=12abc",
+                                "train.lr_decay=2", "train.clip_norm=nan", "train.quiet=maybe",
+                                "train.freeze=decoder,wings", "predict.format=mp4"}) {
+    const std::string message = config_error([&] { layers.add_assignment(bad); });
+    const std::string key = bad.substr(0, bad.find('='));
+    EXPECT_NE(message.find("'" + key + "'"), std::string::npos) << bad << " -> " << message;
+  }
+  testing::TempDir dir;
+  const std::string path = dir.file("typed.json");
+  write_text(path, R"({"train": {"iterations": "many"}})");
+  const std::string message = config_error([&] { layers.add_file(path); });
+  EXPECT_NE(message.find("train.iterations"), std::string::npos) << message;
+  EXPECT_NE(message.find(path), std::string::npos) << message;
+  // An integral float is an integer.
+  EXPECT_EQ(config_error([&] { layers.add_json(json::parse(R"({"train.iterations": 1e5})"), "j"); }), "");
+  EXPECT_EQ(layers.resolve().train.iterations, 100000);
+}
+
+TEST(Config, FileErrors) {
+  testing::TempDir dir;
+  ConfigLayers layers;
+  const std::string missing = dir.file("missing.json");
+  EXPECT_NE(config_error([&] { layers.add_file(missing); }).find(missing), std::string::npos);
+  const std::string broken = dir.file("broken.json");
+  write_text(broken, "{\"train\": {\"iterations\": 5,}}");
+  const std::string message = config_error([&] { layers.add_file(broken); });
+  EXPECT_NE(message.find(broken), std::string::npos) << message;
+  EXPECT_NE(message.find("byte"), std::string::npos) << message;
+  const std::string array = dir.file("array.json");
+  write_text(array, "[1, 2]");
+  EXPECT_NE(config_error([&] { layers.add_file(array); }).find("object"), std::string::npos);
+}
+
+TEST(Config, HelpListsEveryKeyWithDefault) {
+  Config defaults;
+  defaults.train.iterations = 4242;
+  const std::string help = config_help_text(defaults);
+  for (const auto& spec : config_keys()) EXPECT_NE(help.find(spec.key), std::string::npos) << spec.key;
+  EXPECT_NE(help.find("4242"), std::string::npos);
+  const std::string table = config_markdown_table(defaults);
+  EXPECT_NE(table.find("`train.iterations`"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace gesturegru::train
