@@ -36,7 +36,8 @@ struct AudioInfo {
   int sample_rate = 0;
   int channels = 0;
   long long frames = 0;  // samples per channel
-  std::string format;    // libsndfile's name of the container and encoding, e.g. "WAV PCM 16"
+  std::string format;    // libsndfile's names of container and encoding, e.g.
+                         // "WAV (Microsoft), Signed 16 bit PCM"
 };
 AudioInfo probe_audio(const std::string& path);
 

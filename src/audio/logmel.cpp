@@ -1,0 +1,468 @@
+#include "gesturegru/audio/logmel.h"
+
+#include <fftw3.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <mutex>
+#include <sstream>
+
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::audio {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// FFTW's planner (and plan destruction) share global state; fftwf_execute_* on distinct arrays
+// is the only thread-safe entry point.
+std::mutex& fftw_planner_mutex() {
+  static std::mutex m;
+  return m;
+}
+
+std::string number(double v) {
+  std::ostringstream s;
+  s.precision(10);
+  s << v;
+  return s.str();
+}
+
+[[noreturn]] void bad_value(const std::string& key, const std::string& value,
+                            const std::string& expected) {
+  throw ConfigError("config key " + key + " = " + value + ": expected " + expected);
+}
+
+bool is_power_of_two(long long n) { return n > 0 && (n & (n - 1)) == 0; }
+
+int next_power_of_two(int n) {
+  int p = 1;
+  while (p < n) p <<= 1;
+  return p;
+}
+
+int window_length_for(double frame_ms, int sample_rate) {
+  return static_cast<int>(std::lround(frame_ms * sample_rate / 1000.0));
+}
+
+// Memory from fftwf_malloc: aligned as FFTW's plans expect for the new-array execute calls.
+template <typename T>
+struct FftwBuffer {
+  explicit FftwBuffer(size_t n) : data(static_cast<T*>(fftwf_malloc(sizeof(T) * std::max<size_t>(n, 1)))) {
+    if (!data) throw RuntimeFailure("out of memory allocating an FFT buffer");
+  }
+  ~FftwBuffer() { fftwf_free(data); }
+  FftwBuffer(const FftwBuffer&) = delete;
+  FftwBuffer& operator=(const FftwBuffer&) = delete;
+  T* data;
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Options
+
+void LogMelOptions::validate() const {
+  if (num_bands < 1 || num_bands > 1024) {
+    bad_value("audio.num_bands", std::to_string(num_bands), "an integer in [1, 1024]");
+  }
+  if (!std::isfinite(fps) || fps <= 0.0 || fps > 10000.0) {
+    bad_value("audio.fps", number(fps), "frames per second in (0, 10000]");
+  }
+  if (!std::isfinite(frame_ms) || frame_ms <= 0.0 || frame_ms > 1000.0) {
+    bad_value("audio.frame_ms", number(frame_ms), "a window length in milliseconds in (0, 1000]");
+  }
+  if (window != "hamming" && window != "hann") {
+    bad_value("audio.window", "\"" + window + "\"", "\"hamming\" or \"hann\"");
+  }
+  if (fft_size != 0 && (!is_power_of_two(fft_size) || fft_size < 2 || fft_size > (1 << 22))) {
+    bad_value("audio.fft_size", std::to_string(fft_size),
+              "0 (next power of two of the window) or a power of two in [2, 4194304]");
+  }
+  if (!std::isfinite(power) || power <= 0.0 || power > 4.0) {
+    bad_value("audio.power", number(power), "an exponent in (0, 4] (1 = magnitude, 2 = power)");
+  }
+  if (!std::isfinite(low_hz) || low_hz < 0.0) {
+    bad_value("audio.low_hz", number(low_hz), "a frequency >= 0 Hz");
+  }
+  if (!std::isfinite(high_hz) || high_hz <= low_hz) {
+    bad_value("audio.high_hz", number(high_hz),
+              "a frequency above audio.low_hz = " + number(low_hz) + " Hz");
+  }
+  // The floor is applied in float: it must be a normal float and below 1.
+  if (!std::isfinite(log_floor) || log_floor < 1e-30 || log_floor >= 1.0) {
+    bad_value("audio.log_floor", number(log_floor), "a value in [1e-30, 1)");
+  }
+  if (!std::isfinite(pre_emphasis) || pre_emphasis < 0.0 || pre_emphasis >= 1.0) {
+    bad_value("audio.pre_emphasis", number(pre_emphasis), "a coefficient in [0, 1) (0 = none)");
+  }
+  if (padding != "zero" && padding != "reflect") {
+    bad_value("audio.padding", "\"" + padding + "\"", "\"zero\" or \"reflect\"");
+  }
+}
+
+void LogMelOptions::validate_for_rate(int sample_rate) const {
+  validate();
+  if (sample_rate < 1) {
+    throw ConfigError("sample rate " + std::to_string(sample_rate) + " Hz: expected >= 1 Hz");
+  }
+  const int w = window_length_for(frame_ms, sample_rate);
+  if (w < 2) {
+    bad_value("audio.frame_ms", number(frame_ms),
+              "a window of at least 2 samples at " + std::to_string(sample_rate) + " Hz (gives " +
+                  std::to_string(w) + ")");
+  }
+  if (fft_size != 0 && fft_size < w) {
+    bad_value("audio.fft_size", std::to_string(fft_size),
+              "0 or a power of two >= the window length of " + std::to_string(w) + " samples at " +
+                  std::to_string(sample_rate) + " Hz");
+  }
+  const double nyquist = sample_rate / 2.0;
+  if (low_hz >= std::min(high_hz, nyquist)) {
+    bad_value("audio.low_hz", number(low_hz),
+              "a frequency below min(audio.high_hz, Nyquist) = " +
+                  number(std::min(high_hz, nyquist)) + " Hz at " + std::to_string(sample_rate) +
+                  " Hz");
+  }
+}
+
+nlohmann::json LogMelOptions::to_json() const {
+  return nlohmann::json{{"num_bands", num_bands}, {"fps", fps},
+                        {"frame_ms", frame_ms},   {"window", window},
+                        {"fft_size", fft_size},   {"power", power},
+                        {"low_hz", low_hz},       {"high_hz", high_hz},
+                        {"log_floor", log_floor}, {"pre_emphasis", pre_emphasis},
+                        {"padding", padding}};
+}
+
+LogMelOptions LogMelOptions::from_json(const nlohmann::json& j, const std::string& prefix) {
+  if (!j.is_object()) {
+    throw ConfigError("config key " + prefix + ": expected an object of audio options, got " +
+                      std::string(j.type_name()));
+  }
+  LogMelOptions o;
+  auto get_int = [&](const std::string& key, const nlohmann::json& v, int& out) {
+    if (!v.is_number_integer()) {
+      bad_value(prefix + "." + key, v.dump(), "an integer");
+    }
+    const long long x = v.get<long long>();
+    if (x < std::numeric_limits<int>::min() || x > std::numeric_limits<int>::max()) {
+      bad_value(prefix + "." + key, v.dump(), "an integer in the int range");
+    }
+    out = static_cast<int>(x);
+  };
+  auto get_double = [&](const std::string& key, const nlohmann::json& v, double& out) {
+    if (!v.is_number()) bad_value(prefix + "." + key, v.dump(), "a number");
+    out = v.get<double>();
+  };
+  auto get_string = [&](const std::string& key, const nlohmann::json& v, std::string& out) {
+    if (!v.is_string()) bad_value(prefix + "." + key, v.dump(), "a string");
+    out = v.get<std::string>();
+  };
+  for (const auto& [key, value] : j.items()) {
+    if (key == "num_bands") get_int(key, value, o.num_bands);
+    else if (key == "fps") get_double(key, value, o.fps);
+    else if (key == "frame_ms") get_double(key, value, o.frame_ms);
+    else if (key == "window") get_string(key, value, o.window);
+    else if (key == "fft_size") get_int(key, value, o.fft_size);
+    else if (key == "power") get_double(key, value, o.power);
+    else if (key == "low_hz") get_double(key, value, o.low_hz);
+    else if (key == "high_hz") get_double(key, value, o.high_hz);
+    else if (key == "log_floor") get_double(key, value, o.log_floor);
+    else if (key == "pre_emphasis") get_double(key, value, o.pre_emphasis);
+    else if (key == "padding") get_string(key, value, o.padding);
+    else {
+      throw ConfigError("unknown config key " + prefix + "." + key +
+                        " (known: num_bands, fps, frame_ms, window, fft_size, power, low_hz, "
+                        "high_hz, log_floor, pre_emphasis, padding)");
+    }
+  }
+  // Error messages of validate() name "audio.<key>"; say so when the section has another name.
+  try {
+    o.validate();
+  } catch (const ConfigError& e) {
+    if (prefix == "audio") throw;
+    throw ConfigError(std::string(e.what()) + " (in section " + prefix + ")");
+  }
+  return o;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Mel scale and filterbank
+
+double hz_to_mel_htk(double hz) { return 2595.0 * std::log10(1.0 + hz / 700.0); }
+double mel_to_hz_htk(double mel) { return 700.0 * (std::pow(10.0, mel / 2595.0) - 1.0); }
+
+Eigen::MatrixXd mel_filterbank_htk(int num_bins, double low_hz, double high_hz, int num_bands,
+                                   int sample_rate) {
+  // Peaks: num_bands + 2 points evenly spaced in mel from low_hz to high_hz (filter b rises from
+  // point b to b+1 and falls to b+2), as torchaudio's _create_triangular_filterbank.
+  const double mel_low = hz_to_mel_htk(low_hz);
+  const double mel_high = hz_to_mel_htk(high_hz);
+  std::vector<double> points(static_cast<size_t>(num_bands) + 2);
+  const double step = (mel_high - mel_low) / (num_bands + 1);
+  for (int p = 0; p < num_bands + 2; ++p) points[p] = mel_to_hz_htk(mel_low + step * p);
+
+  const double bin_hz = (num_bins > 1) ? sample_rate / (2.0 * (num_bins - 1)) : 0.0;
+  Eigen::MatrixXd fb = Eigen::MatrixXd::Zero(num_bins, num_bands);  // bins x bands
+  for (int k = 0; k < num_bins; ++k) {
+    const double f = k * bin_hz;
+    for (int b = 0; b < num_bands; ++b) {
+      const double rise = (f - points[b]) / (points[b + 1] - points[b]);
+      const double fall = (points[b + 2] - f) / (points[b + 2] - points[b + 1]);
+      fb(k, b) = std::max(0.0, std::min(rise, fall));
+    }
+  }
+  return fb;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Extractor
+
+struct LogMelExtractor::Impl {
+  LogMelOptions options;
+  int sample_rate = 0;
+  int window_length = 0;  // W
+  int fft_size = 0;       // N >= W; the window sits in in[0, W), in[W, N) stays zero
+  int num_bins = 0;       // N / 2 + 1
+  double high_hz = 0.0;   // after clipping to Nyquist
+  bool integer_fps = false;
+  long long fps_int = 0;
+  std::vector<float> window;  // W
+  Eigen::MatrixXd filterbank;  // bins x bands (dense copy for inspection)
+  // Sparse filters: band b uses bins [first_bin[b], first_bin[b] + weights_of(b).size()).
+  std::vector<int> first_bin;        // bands
+  std::vector<int> weight_offset;    // bands + 1, into weights
+  std::vector<float> weights;
+  fftwf_plan plan = nullptr;
+
+  ~Impl() {
+    if (plan) {
+      std::lock_guard<std::mutex> lock(fftw_planner_mutex());
+      fftwf_destroy_plan(plan);
+    }
+  }
+};
+
+LogMelExtractor::LogMelExtractor(const LogMelOptions& options, int sample_rate)
+    : impl_(std::make_unique<Impl>()) {
+  options.validate_for_rate(sample_rate);
+  Impl& m = *impl_;
+  m.options = options;
+  m.sample_rate = sample_rate;
+  m.window_length = window_length_for(options.frame_ms, sample_rate);
+  m.fft_size = options.fft_size != 0 ? options.fft_size : next_power_of_two(m.window_length);
+  m.num_bins = m.fft_size / 2 + 1;
+  m.high_hz = std::min(options.high_hz, sample_rate / 2.0);
+  m.integer_fps = options.fps == std::floor(options.fps);
+  m.fps_int = static_cast<long long>(options.fps);
+
+  // Symmetric window (w[0] == w[W-1]): torch.hamming_window(W, periodic=False) and
+  // torch.hann_window(W, periodic=False).
+  const int w_len = m.window_length;
+  const double a = options.window == "hamming" ? 0.54 : 0.5;
+  m.window.resize(w_len);
+  for (int n = 0; n < w_len; ++n) {
+    m.window[n] = static_cast<float>(a - (1.0 - a) * std::cos(2.0 * kPi * n / (w_len - 1)));
+  }
+
+  m.filterbank = mel_filterbank_htk(m.num_bins, options.low_hz, m.high_hz, options.num_bands,
+                                    sample_rate);
+  m.first_bin.resize(options.num_bands);
+  m.weight_offset.assign(options.num_bands + 1, 0);
+  for (int b = 0; b < options.num_bands; ++b) {
+    int lo = 0;
+    while (lo < m.num_bins && m.filterbank(lo, b) == 0.0) ++lo;
+    int hi = m.num_bins;
+    while (hi > lo && m.filterbank(hi - 1, b) == 0.0) --hi;
+    m.first_bin[b] = lo;
+    for (int k = lo; k < hi; ++k) m.weights.push_back(static_cast<float>(m.filterbank(k, b)));
+    m.weight_offset[b + 1] = static_cast<int>(m.weights.size());
+  }
+
+  // FFTW_ESTIMATE: the plan depends only on the size, so features are bit-identical from run to
+  // run (FFTW_MEASURE may pick a different algorithm each time) and planning costs microseconds.
+  FftwBuffer<float> in(m.fft_size);
+  FftwBuffer<fftwf_complex> out(m.num_bins);
+  {
+    std::lock_guard<std::mutex> lock(fftw_planner_mutex());
+    m.plan = fftwf_plan_dft_r2c_1d(m.fft_size, in.data, out.data, FFTW_ESTIMATE);
+  }
+  if (!m.plan) {
+    throw RuntimeFailure("FFTW could not plan a real FFT of size " + std::to_string(m.fft_size));
+  }
+}
+
+LogMelExtractor::~LogMelExtractor() = default;
+LogMelExtractor::LogMelExtractor(LogMelExtractor&&) noexcept = default;
+LogMelExtractor& LogMelExtractor::operator=(LogMelExtractor&&) noexcept = default;
+
+const LogMelOptions& LogMelExtractor::options() const { return impl_->options; }
+int LogMelExtractor::sample_rate() const { return impl_->sample_rate; }
+int LogMelExtractor::num_bands() const { return impl_->options.num_bands; }
+int LogMelExtractor::window_length() const { return impl_->window_length; }
+int LogMelExtractor::fft_size() const { return impl_->fft_size; }
+int LogMelExtractor::num_bins() const { return impl_->num_bins; }
+double LogMelExtractor::high_hz() const { return impl_->high_hz; }
+const std::vector<float>& LogMelExtractor::window() const { return impl_->window; }
+Eigen::MatrixXf LogMelExtractor::filterbank() const { return impl_->filterbank.cast<float>(); }
+
+std::size_t LogMelExtractor::num_frames(std::size_t num_samples) const {
+  const Impl& m = *impl_;
+  // Frames i with centre time i / fps < duration = num_samples / sample_rate.
+  if (m.integer_fps) {
+    const unsigned long long numerator = static_cast<unsigned long long>(num_samples) * m.fps_int;
+    return static_cast<std::size_t>((numerator + m.sample_rate - 1) / m.sample_rate);
+  }
+  const long double exact = static_cast<long double>(num_samples) * m.options.fps / m.sample_rate;
+  return static_cast<std::size_t>(std::ceil(exact - 1e-9L));
+}
+
+long long LogMelExtractor::frame_center_sample(std::size_t frame) const {
+  const Impl& m = *impl_;
+  if (m.integer_fps) {
+    // round(frame * sample_rate / fps) in integers: exact for any length.
+    const long long num = static_cast<long long>(frame) * m.sample_rate;
+    return (2 * num + m.fps_int) / (2 * m.fps_int);
+  }
+  return std::llround(static_cast<long double>(frame) * m.sample_rate / m.options.fps);
+}
+
+long long LogMelExtractor::frame_start_sample(std::size_t frame) const {
+  return frame_center_sample(frame) - impl_->window_length / 2;
+}
+
+FeatureMatrix LogMelExtractor::compute(const float* samples, std::size_t num_samples) const {
+  FeatureMatrix out;
+  compute_into(samples, num_samples, out);
+  return out;
+}
+
+void LogMelExtractor::compute_into(const float* samples, std::size_t num_samples,
+                                   FeatureMatrix& out) const {
+  const Impl& m = *impl_;
+  const std::size_t frames = num_frames(num_samples);
+  const int bands = m.options.num_bands;
+  if (out.rows() != static_cast<Eigen::Index>(frames) || out.cols() != bands) {
+    out.resize(static_cast<Eigen::Index>(frames), bands);
+  }
+  if (frames == 0) return;
+
+  const long long length = static_cast<long long>(num_samples);
+  const int w_len = m.window_length;
+  const bool reflect = m.options.padding == "reflect";
+  if (reflect) {
+    const long long before = std::max(0LL, -frame_start_sample(0));
+    const long long after = std::max(0LL, frame_start_sample(frames - 1) + w_len - length);
+    if (std::max(before, after) > length - 1) {
+      throw DataError("signal of " + std::to_string(length) +
+                      " samples is too short for audio.padding = \"reflect\" (needs more than " +
+                      std::to_string(std::max(before, after)) + " samples)");
+    }
+  }
+
+  // Pre-emphasis over the whole signal (x[-1] = 0): one copy per call, none per frame.
+  std::vector<float> emphasised;
+  const float* x = samples;
+  if (m.options.pre_emphasis != 0.0) {
+    const float k = static_cast<float>(m.options.pre_emphasis);
+    emphasised.resize(num_samples);
+    emphasised[0] = samples[0];
+    for (std::size_t n = 1; n < num_samples; ++n) emphasised[n] = samples[n] - k * samples[n - 1];
+    x = emphasised.data();
+  }
+
+  FftwBuffer<float> in(m.fft_size);            // N: windowed frame, zeros after W
+  FftwBuffer<fftwf_complex> spectrum(m.num_bins);  // N/2+1
+  std::vector<float> magnitude(m.num_bins);     // |X|^power
+  std::fill(in.data, in.data + m.fft_size, 0.0f);
+
+  const float* window = m.window.data();
+  const float floor_value = static_cast<float>(m.options.log_floor);
+  const double power = m.options.power;
+  for (std::size_t i = 0; i < frames; ++i) {
+    const long long start = frame_start_sample(i);
+    if (start >= 0 && start + w_len <= length) {
+      const float* src = x + start;
+      for (int n = 0; n < w_len; ++n) in.data[n] = src[n] * window[n];
+    } else {
+      for (int n = 0; n < w_len; ++n) {
+        long long j = start + n;
+        float v = 0.0f;
+        if (j >= 0 && j < length) {
+          v = x[j];
+        } else if (reflect) {
+          j = j < 0 ? -j : 2 * (length - 1) - j;  // mirror without repeating the edge sample
+          v = x[j];
+        }
+        in.data[n] = v * window[n];
+      }
+    }
+    fftwf_execute_dft_r2c(m.plan, in.data, spectrum.data);
+    if (power == 1.0) {
+      for (int k = 0; k < m.num_bins; ++k) {
+        magnitude[k] = std::sqrt(spectrum.data[k][0] * spectrum.data[k][0] +
+                                 spectrum.data[k][1] * spectrum.data[k][1]);
+      }
+    } else if (power == 2.0) {
+      for (int k = 0; k < m.num_bins; ++k) {
+        magnitude[k] = spectrum.data[k][0] * spectrum.data[k][0] +
+                       spectrum.data[k][1] * spectrum.data[k][1];
+      }
+    } else {
+      const float half_power = static_cast<float>(power / 2.0);
+      for (int k = 0; k < m.num_bins; ++k) {
+        magnitude[k] = std::pow(spectrum.data[k][0] * spectrum.data[k][0] +
+                                    spectrum.data[k][1] * spectrum.data[k][1],
+                                half_power);
+      }
+    }
+    float* row = out.data() + i * bands;
+    for (int b = 0; b < bands; ++b) {
+      const float* wts = m.weights.data() + m.weight_offset[b];
+      const float* mag = magnitude.data() + m.first_bin[b];
+      const int count = m.weight_offset[b + 1] - m.weight_offset[b];
+      float sum = 0.0f;
+      for (int k = 0; k < count; ++k) sum += wts[k] * mag[k];
+      row[b] = std::log(std::max(sum, floor_value));
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Test signal
+
+std::vector<float> make_test_signal(double seconds, int sample_rate, unsigned seed) {
+  if (!(seconds >= 0.0) || sample_rate < 1) {
+    throw ConfigError("make_test_signal: seconds = " + number(seconds) + ", sample rate = " +
+                      std::to_string(sample_rate) + ": expected seconds >= 0 and rate >= 1");
+  }
+  const std::size_t n = static_cast<std::size_t>(std::llround(seconds * sample_rate));
+  std::vector<float> out(n);
+  const double nyquist = sample_rate / 2.0;
+  const double chirp_top = std::min(6000.0, 0.45 * sample_rate);
+  uint32_t state = seed * 2654435761u + 12345u;  // LCG for the noise: same on every platform
+  double f0_phase = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double t = static_cast<double>(i) / sample_rate;
+    const double f0 = 150.0 + 50.0 * std::sin(2.0 * kPi * 0.7 * t);  // gliding pitch
+    f0_phase += 2.0 * kPi * f0 / sample_rate;
+    if (f0_phase > 2.0 * kPi) f0_phase -= 2.0 * kPi;
+    double voiced = 0.0;
+    for (int h = 1; h <= 8; ++h) {
+      if (h * f0 < nyquist) voiced += std::sin(h * f0_phase) / h;
+    }
+    const double envelope = 0.55 + 0.45 * std::sin(2.0 * kPi * 4.0 * t);  // syllable rate
+    // Linear chirp 200 Hz .. chirp_top repeating every second.
+    const double tc = std::fmod(t, 1.0);
+    const double chirp = 0.1 * std::sin(2.0 * kPi * (200.0 * tc + 0.5 * (chirp_top - 200.0) * tc * tc));
+    state = state * 1664525u + 1013904223u;
+    const double noise = 0.02 * (static_cast<double>(state >> 8) / 16777216.0 * 2.0 - 1.0);
+    out[i] = static_cast<float>(0.3 * envelope * voiced + chirp + noise);
+  }
+  return out;
+}
+
+}  // namespace gesturegru::audio
