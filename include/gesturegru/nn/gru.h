@@ -1,0 +1,114 @@
+// GRU layer in the cuDNN / PyTorch form (gate order r, z, n as torch.nn.GRUCell):
+//   r  = sigmoid(W_ir x + b_ir + W_hr h + b_hr)
+//   z  = sigmoid(W_iz x + b_iz + W_hz h + b_hz)
+//   n  = tanh   (W_in x + b_in + r * (W_hn h + b_hn))
+//   h' = (1 - z) * n + z * h
+// with hand-written forward and backward. Sequences handed to this layer are TIME-MAJOR: row t*B + b
+// holds step t of sequence b, so one step of the batch is a contiguous B-row block (the operand of
+// the recurrent product) and the states of all steps line up with the per-step gate gradients for
+// the single weight-gradient product at the end of backward. (Seq2Seq's public interface is
+// batch-major and converts at its boundary.)
+//
+// Two ways to run it:
+//   - forward_sequence / backward_sequence when the whole input is known in advance (encoders): the
+//     input projection W_ih x of all steps is ONE matrix product, only W_hh h stays in the loop;
+//   - begin / step / backward_step / finish_backward when each input depends on the previous output
+//     (the decoder feeds back its own prediction).
+// All workspaces live in the layer and are (re)allocated only when the batch size or the number of
+// steps changes; nothing is allocated inside the time loop.
+#pragma once
+
+#include "gesturegru/nn/rng.h"
+#include "gesturegru/nn/tensor.h"
+
+#include <string>
+#include <vector>
+
+namespace gesturegru::nn {
+
+// Parameters (or their gradients: same struct, same shapes) in PyTorch's layout.
+template <class T>
+struct GruParams {
+  Matrix<T> W_ih;     // 3H x D, row blocks [r; z; n]
+  Matrix<T> W_hh;     // 3H x H, row blocks [r; z; n]
+  RowVector<T> b_ih;  // 1 x 3H
+  RowVector<T> b_hh;  // 1 x 3H
+
+  GruParams() = default;
+  GruParams(int input_dim, int hidden);
+  int input_dim() const { return static_cast<int>(W_ih.cols()); }
+  int hidden() const { return static_cast<int>(W_hh.cols()); }
+  void set_zero();
+  // Views named prefix + "W_ih" / "W_hh" / "b_ih" / "b_hh", tagged with `module`.
+  std::vector<NamedTensor<T>> named(const std::string& prefix, const std::string& module);
+};
+
+template <class T>
+class Gru {
+ public:
+  Gru(int input_dim, int hidden);
+
+  int input_dim() const { return params_.input_dim(); }
+  int hidden() const { return params_.hidden(); }
+  GruParams<T>& params() { return params_; }
+  const GruParams<T>& params() const { return params_; }
+  GruParams<T>& grads() { return grads_; }
+  const GruParams<T>& grads() const { return grads_; }
+
+  // PyTorch's default: every weight and bias uniform in [-1/sqrt(H), 1/sqrt(H)), drawn in the order
+  // W_ih, W_hh, b_ih, b_hh, each row-major.
+  void initialize(Rng& rng);
+  void zero_grad() { grads_.set_zero(); }
+
+  // ---- whole known input sequence ----
+  // x: T*B x D time-major, h0: B x H. Afterwards states() holds h_1..h_T (T*B x H, time-major).
+  void forward_sequence(const Matrix<T>& x, const Matrix<T>& h0, int batch);
+  // d_states: T*B x H, the loss gradient w.r.t. every state returned by states() (zero where a state
+  // is not used). Accumulates (+=) the parameter gradients; writes d_x (T*B x D) and d_h0 (B x H)
+  // when the pointers are non-null (resized as needed).
+  void backward_sequence(const Matrix<T>& d_states, Matrix<T>* d_x, Matrix<T>* d_h0);
+
+  // ---- step by step ----
+  // Starts a sequence of at most `max_steps` steps from h0 (B x H).
+  void begin(const Matrix<T>& h0, int max_steps);
+  // Runs the next step on input x_t (B x D) and returns h_t (B x H), valid until the next begin /
+  // forward_sequence.
+  Eigen::Map<const Matrix<T>> step(const Eigen::Ref<const Matrix<T>>& x_t);
+  // Backward of the steps run since begin(), called for t = steps()-1 down to 0. d_h: in, the total
+  // loss gradient w.r.t. h_t (B x H); out, the gradient w.r.t. h_{t-1} flowing through this step
+  // (the caller adds further gradient on h_{t-1} before the next call). d_x (B x D): out, the
+  // gradient w.r.t. x_t. finish_backward() must follow the call for t = 0.
+  void backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x);
+  // Adds the parameter gradients of all steps (each weight gradient is ONE product over all steps).
+  void finish_backward();
+
+  int batch() const { return batch_; }
+  int steps() const { return steps_; }
+  // h_1..h_T of the last forward, T*B x H time-major.
+  Eigen::Map<const Matrix<T>> states() const;
+  // h_t for t in [0, steps()): B x H.
+  Eigen::Map<const Matrix<T>> state(int t) const;
+
+ private:
+  void ensure_workspace(int batch, int max_steps);
+  void recurrent_step(int t);
+  void gate_backward(int t, Matrix<T>& d_h);
+
+  GruParams<T> params_;
+  GruParams<T> grads_;
+  int batch_ = 0;      // B of the current sequence
+  int steps_ = 0;      // steps run since begin()
+  int capacity_ = 0;   // steps the workspace holds
+  // Workspaces (time-major; rows t*B + b), sized in ensure_workspace.
+  Matrix<T> x_;        // capacity*B x D   inputs (needed for dW_ih)
+  Matrix<T> gi_;       // capacity*B x 3H  W_ih x + b_ih
+  Matrix<T> gh_;       // B x 3H           W_hh h + b_hh of the current step
+  Matrix<T> h_;        // (capacity+1)*B x H  h_0 .. h_T
+  Matrix<T> gates_;    // capacity*B x 4H  r, z, n, (W_hn h + b_hn) per step
+  Matrix<T> dg_;       // capacity*B x 4H  per step [dr~, dz~, dn~ * r, dn~]: dGh = cols 0..3H,
+                       //                  dGi = cols [0, 2H) and [3H, 4H)
+  Matrix<T> dgi_;      // B x 3H           contiguous dGi of one step (for d_x)
+  Matrix<T> w_hh_t_;   // H x 3H           W_hh^T, the fast operand layout of the forward product
+};
+
+}  // namespace gesturegru::nn

@@ -1,0 +1,113 @@
+// The sequence-to-sequence models of the paper, in three arrangements:
+//   kMotionPretrain: motion encoder GRU over the seed frames -> residual motion decoder;
+//   kSpeechShallow:  audio encoder GRU over the audio frames -> residual motion decoder;
+//   kSpeechDeep:     audio encoder -> residual middle GRU z_t = e_t + GRU_mid(e_t) over the encoder's
+//                    state sequence -> residual motion decoder.
+// The encoder starts from h0 = 0; the decoder starts from the encoder's final state (deep: the final
+// z_T). The middle GRU starts from 0. Encoder and decoder weights are untied.
+//
+// Parameter names (module = first component):
+//   encoder.gru.{W_ih,W_hh,b_ih,b_hh}   middle.gru.{...} (deep only)
+//   decoder.gru.{...}   decoder.out.W (D x H)   decoder.out.b (1 x D)
+//
+// Public sequence layout is BATCH-MAJOR: row b*T + t holds frame t of sequence b (B x T x D).
+#pragma once
+
+#include "gesturegru/nn/gru.h"
+#include "gesturegru/nn/linear.h"
+#include "gesturegru/nn/rng.h"
+#include "gesturegru/nn/tensor.h"
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace gesturegru::nn {
+
+enum class Arrangement { kMotionPretrain, kSpeechShallow, kSpeechDeep };
+
+// "motion_pretrain", "speech_shallow", "speech_deep".
+std::string to_string(Arrangement arrangement);
+// Inverse of to_string; ConfigError naming the value and the accepted names.
+Arrangement parse_arrangement(const std::string& name);
+
+struct Seq2SeqConfig {
+  Arrangement arrangement = Arrangement::kSpeechShallow;
+  int input_dim = 27;       // encoder input features: 27 log-mel values (paper); = motion_dim when pretraining
+  int motion_dim = 54;      // decoder input and output features (normalised motion vector)
+  int hidden = 1024;        // paper: one GRU of 1024 units per encoder / middle / decoder
+  int encoder_steps = 200;  // frames the encoder reads (paper: 200 audio or seed motion frames)
+  int decoder_steps = 20;   // frames predicted (paper: 20 speech-to-motion, 15 pretraining)
+
+  // ConfigError naming the field: positive sizes; kMotionPretrain needs input_dim == motion_dim.
+  void validate() const;
+  // The paper's sizes for an arrangement (pretraining: input_dim = 54, 200 -> 15).
+  static Seq2SeqConfig paper(Arrangement arrangement);
+};
+
+template <class T>
+class Seq2Seq {
+ public:
+  explicit Seq2Seq(const Seq2SeqConfig& config);
+
+  const Seq2SeqConfig& config() const { return config_; }
+  // Encoder, middle (deep), decoder in that order, each as its layer's initialize().
+  void initialize(Rng& rng);
+
+  // encoder_input: B*Te x Din batch-major (Te = config().encoder_steps), known_pose: B x D (the pose
+  // before the predicted window: step-0 decoder input). B = known_pose.rows(). Returns the prediction
+  // B*To x D batch-major, To = decoder_steps if > 0 else config().decoder_steps; the reference stays
+  // valid until the next forward. ConfigError on shape mismatch (naming the argument).
+  const Matrix<T>& forward(const Matrix<T>& encoder_input, const Matrix<T>& known_pose,
+                           int decoder_steps = 0);
+  // d_prediction: shape of the last forward's prediction. Accumulates (+=) into gradients() and
+  // fills d_encoder_input() (B*Te x Din) and d_known_pose() (B x D).
+  void backward(const Matrix<T>& d_prediction);
+  const Matrix<T>& d_encoder_input() const { return d_encoder_input_bm_; }
+  const Matrix<T>& d_known_pose() const { return d_known_pose_; }
+
+  void zero_grad();
+  // Parameters and their gradients, in the same order with the same names and shapes.
+  std::vector<NamedTensor<T>> parameters();
+  std::vector<NamedTensor<T>> gradients();
+  // Modules present: {"encoder", "decoder"} or {"encoder", "middle", "decoder"}.
+  std::vector<std::string> modules() const;
+  std::int64_t parameter_count() const;
+
+  Gru<T>& encoder() { return encoder_; }
+  Gru<T>* middle() { return middle_.get(); }  // null unless kSpeechDeep
+  ResidualDecoder<T>& decoder() { return decoder_; }
+
+ private:
+  Seq2SeqConfig config_;
+  Gru<T> encoder_;
+  std::unique_ptr<Gru<T>> middle_;
+  ResidualDecoder<T> decoder_;
+  int batch_ = 0;
+  int out_steps_ = 0;
+  // Workspaces (TM = time-major, BM = batch-major), reallocated only when B or To changes.
+  Matrix<T> x_tm_;                // Te*B x Din   encoder input, time-major
+  Matrix<T> zeros_h_;             // B x H        zero initial state
+  Matrix<T> decoder_h0_;          // B x H        deep: z_T = e_T + m_T
+  Matrix<T> prediction_bm_;       // B*To x D
+  Matrix<T> d_prediction_tm_;     // To*B x D
+  Matrix<T> d_h0_;                // B x H        gradient of the decoder's initial state
+  Matrix<T> d_enc_states_;        // Te*B x H     gradient of every encoder state
+  Matrix<T> d_mid_states_;        // Te*B x H     gradient of every middle-GRU state (deep)
+  Matrix<T> d_encoder_input_tm_;  // Te*B x Din
+  Matrix<T> d_encoder_input_bm_;  // B*Te x Din
+  Matrix<T> d_known_pose_;        // B x D
+};
+
+// Copies every parameter of `module` (e.g. "decoder": the pretrained motion decoder into a speech
+// model) from `from` to `to`. ConfigError naming the tensor when it is missing in `to` or its shape
+// differs; nothing is copied then.
+template <class T>
+void copy_module(Seq2Seq<T>& from, Seq2Seq<T>& to, const std::string& module);
+// The same on tensor lists (e.g. read from a checkpoint into views of a model).
+template <class T>
+void copy_module(const std::vector<NamedTensor<T>>& from, const std::vector<NamedTensor<T>>& to,
+                 const std::string& module);
+
+}  // namespace gesturegru::nn

@@ -1,0 +1,46 @@
+// Basic types of the nn module: row-major Eigen matrices, named views of parameter / gradient /
+// optimiser-state tensors (so that other modules can write checkpoints without knowing the model's
+// internals), and the thread count used by the matrix products.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <string>
+#include <vector>
+
+namespace gesturegru::nn {
+
+// Row-major so that one time step of a sequence batch (B rows) is one contiguous block and so that
+// the tensors have the same memory order as PyTorch's.
+template <class T>
+using Matrix = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+// Biases are 1 x N row vectors, so `rowwise() += b` adds them to every row of a batch.
+template <class T>
+using RowVector = Eigen::Matrix<T, 1, Eigen::Dynamic>;
+
+// A non-owning view of one tensor of a model (parameter, gradient or optimiser state).
+// `data` points at rows*cols values in row-major order; it stays valid as long as the owning object
+// lives and its shape is not changed. Biases have rows == 1.
+template <class T>
+struct NamedTensor {
+  std::string name;    // full name, e.g. "decoder.gru.W_hh", "encoder.gru.b_ih", "decoder.out.W"
+  std::string module;  // first component of the name: "encoder", "middle" or "decoder"
+  int rows = 0;
+  int cols = 0;
+  T* data = nullptr;
+
+  Eigen::Index size() const { return static_cast<Eigen::Index>(rows) * cols; }
+  Eigen::Map<Matrix<T>> map() const { return Eigen::Map<Matrix<T>>(data, rows, cols); }
+};
+
+// Finds a tensor by name; ConfigError naming `name` (and `what`, e.g. "model parameters") if absent.
+template <class T>
+const NamedTensor<T>& find_tensor(const std::vector<NamedTensor<T>>& tensors, const std::string& name,
+                                  const std::string& what);
+
+// Threads used by the matrix products and the split recurrent kernels (Eigen::setNbThreads and the
+// OpenMP team size of the nn kernels). n <= 0 means "all cores". Process-wide.
+void set_num_threads(int n);
+int num_threads();
+
+}  // namespace gesturegru::nn
