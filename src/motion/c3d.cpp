@@ -1,0 +1,473 @@
+#include "gesturegru/motion/c3d.h"
+
+#include <cmath>
+#include <iostream>
+#include <limits>
+
+#include "gesturegru/util/atomic_file.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::motion::c3d {
+
+int File::find_point(std::string_view label) const {
+  for (std::size_t i = 0; i < point_labels.size(); ++i) {
+    if (same_name(point_labels[i], label)) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+namespace {
+
+// ------------------------------------------------------------------ typed parameter access
+
+std::string qualified(const std::string& group, const std::string& name) { return group + ":" + name; }
+
+bool is_numeric(const Parameter& p) { return p.type != ParameterType::kChar; }
+
+// First value of a numeric parameter; DataError at the record when it is char or empty.
+double scalar_value(const ByteReader& in, const Parameter& p, const std::string& group) {
+  if (!is_numeric(p) || p.numbers.empty()) {
+    in.fail(p.file_offset, "expected a numeric value for " + qualified(group, p.name) + ", found " +
+                               parameter_type_name(p.type) + " with " + std::to_string(p.element_count()) +
+                               " elements");
+  }
+  return p.numbers[0];
+}
+
+double optional_scalar(const ByteReader& in, const Parameters& params, const std::string& group,
+                       const std::string& name, double fallback) {
+  const Parameter* p = params.find(group, name);
+  return p ? scalar_value(in, *p, group) : fallback;
+}
+
+// Count parameters (USED) are int16 but counts above 32767 only make sense unsigned.
+int count_value(const ByteReader& in, const Parameter& p, const std::string& group) {
+  double v = scalar_value(in, p, group);
+  if (p.type == ParameterType::kInt16 && v < 0) v += 65536.0;
+  if (!(v >= 0) || v > 65535.0) in.fail(p.file_offset, "expected a count for " + qualified(group, p.name));
+  return static_cast<int>(v);
+}
+
+// LABELS, then LABELS2, LABELS3, ... concatenated: a char array dimension is at most 255, so
+// software with more than 255 points (Vicon Nexus, Qualisys) continues in numbered parameters.
+std::vector<std::string> numbered_strings(const Parameters& params, const std::string& group, const std::string& base) {
+  std::vector<std::string> out;
+  const Group* g = params.find(group);
+  if (!g) return out;
+  for (int k = 1;; ++k) {
+    const Parameter* p = g->find(k == 1 ? base : base + std::to_string(k));
+    if (!p || p->type != ParameterType::kChar) break;
+    for (auto& s : p->strings()) out.push_back(std::move(s));
+  }
+  return out;
+}
+
+// The first `count` strings, padded with `fill + index` (or "") when the file has fewer.
+std::vector<std::string> first_n(std::vector<std::string> all, int count, const std::string& fill) {
+  // ADTech AMASS (the C3D.org Sample01 files) writes POINT:LABELS with 48 entries for 26 used
+  // points and ANALOG:LABELS with 32 for 16 channels: only the first USED belong to the data.
+  if (static_cast<int>(all.size()) > count) all.resize(count);
+  while (static_cast<int>(all.size()) < count) {
+    all.push_back(fill.empty() ? std::string() : fill + std::to_string(all.size() + 1));
+  }
+  return all;
+}
+
+std::vector<double> per_channel(const ByteReader& in, const Parameters& params, const std::string& name, int channels,
+                                double fallback) {
+  const Parameter* p = params.find("ANALOG", name);
+  if (!p) return std::vector<double>(channels, fallback);
+  if (!is_numeric(*p) || static_cast<int>(p->numbers.size()) < channels) {
+    in.fail(p->file_offset, "expected " + std::to_string(channels) + " numeric values in ANALOG:" + name +
+                                " (one per channel of ANALOG:USED), found " + std::to_string(p->element_count()));
+  }
+  return std::vector<double>(p->numbers.begin(), p->numbers.begin() + channels);
+}
+
+// Frame count from TRIAL:ACTUAL_START_FIELD / ACTUAL_END_FIELD (two int16 words: low, high).
+// Vicon Nexus writes these for takes longer than the header's 16-bit last frame can hold.
+long long trial_field(const Parameter* p) {
+  if (!p || !is_numeric(*p) || p->numbers.size() < 2) return -1;
+  const auto low = static_cast<std::uint16_t>(static_cast<std::int16_t>(p->numbers[0]));
+  const auto high = static_cast<std::uint16_t>(static_cast<std::int16_t>(p->numbers[1]));
+  return static_cast<long long>(low) | (static_cast<long long>(high) << 16);
+}
+
+std::vector<Event> parameter_events(const ByteReader& in, const Parameters& params) {
+  std::vector<Event> events;
+  const Group* g = params.find("EVENT");
+  if (!g) return events;
+  const Parameter* used = g->find("USED");
+  if (!used) return events;
+  const int n = count_value(in, *used, "EVENT");
+  if (n == 0) return events;
+  const Parameter* times = g->find("TIMES");
+  if (!times || !is_numeric(*times) || times->numbers.size() < 2 * static_cast<std::size_t>(n)) {
+    in.fail(times ? times->file_offset : used->file_offset,
+            "expected EVENT:TIMES with 2 x " + std::to_string(n) + " values (minutes, seconds) for EVENT:USED = " +
+                std::to_string(n));
+  }
+  const auto labels = first_n(numbered_strings(params, "EVENT", "LABELS"), n, "");
+  const auto contexts = first_n(numbered_strings(params, "EVENT", "CONTEXTS"), n, "");
+  for (int e = 0; e < n; ++e) {
+    Event ev;
+    ev.label = labels[e];
+    ev.context = contexts[e];
+    ev.time = 60.0 * times->numbers[2 * e] + times->numbers[2 * e + 1];
+    events.push_back(std::move(ev));
+  }
+  return events;
+}
+
+}  // namespace
+
+File parse_c3d(std::string_view bytes, const std::string& path) {
+  ByteReader in(bytes, path);
+  File file;
+  file.source = path;
+
+  // The processor byte lives in the parameter section, and the header's words depend on it.
+  in.require(0, kBlockSize, "the 512-byte header");
+  const int parameter_block = in.u8(Header::kParameterBlockByte, "parameter block number");
+  if (parameter_block < 2) {
+    in.fail(Header::kParameterBlockByte,
+            "expected the parameter block number (>= 2, block 1 is the header), found " + std::to_string(parameter_block));
+  }
+  const std::size_t parameter_start = static_cast<std::size_t>(parameter_block - 1) * kBlockSize;
+  if (parameter_start + 4 > in.size()) {
+    in.fail(Header::kParameterBlockByte, "parameter block " + std::to_string(parameter_block) + " starts at byte " +
+                                             std::to_string(parameter_start) + ", past the end of the file (" +
+                                             std::to_string(in.size()) + " bytes)");
+  }
+  const int processor = in.u8(parameter_start + 3, "processor type");
+  if (processor != 84 && processor != 85 && processor != 86) {
+    in.fail(parameter_start + 3, "expected processor type 84 (Intel), 85 (DEC) or 86 (MIPS), found " +
+                                     std::to_string(processor));
+  }
+  file.processor = static_cast<Processor>(processor);
+  in.set_processor(file.processor);
+
+  file.header = Header::read(in);
+  file.parameters = Parameters::read(in, parameter_start);
+  const Header& h = file.header;
+  const Parameters& params = file.parameters;
+
+  // ---- points
+  const int num_points = h.num_points;
+  if (const Parameter* used = params.find("POINT", "USED")) {
+    const int declared = count_value(in, *used, "POINT");
+    if (declared != num_points) {
+      // The header's count sets the frame layout, so it wins.
+      std::cerr << "warning: '" << path << "': POINT:USED = " << declared << " but the header has " << num_points
+                << " points; using the header\n";
+    }
+  }
+  file.point_scale = h.scale;
+  std::size_t scale_offset = Header::kScaleByte;
+  if (const Parameter* scale = params.find("POINT", "SCALE")) {
+    file.point_scale = scalar_value(in, *scale, "POINT");
+    scale_offset = scale->file_offset;
+  }
+  if (!std::isfinite(file.point_scale) || (file.point_scale == 0.0 && num_points > 0)) {
+    in.fail(scale_offset, "expected a nonzero finite POINT:SCALE (< 0 float storage, > 0 integer storage)");
+  }
+  file.point_rate = h.frame_rate;
+  if (const Parameter* rate = params.find("POINT", "RATE")) {
+    const double r = scalar_value(in, *rate, "POINT");
+    if (!std::isfinite(r) || r < 0.0) in.fail(rate->file_offset, "expected POINT:RATE >= 0, found " + std::to_string(r));
+    if (r > 0.0) file.point_rate = r;  // 0 appears in analog-only files; the header rate stands
+  }
+  {
+    const Parameter* units = params.find("POINT", "UNITS");
+    // Optotrak writes POINT:UNITS as one "mm" per point; the first entry is the unit.
+    if (units && units->type == ParameterType::kChar) file.point_units = units->string();
+  }
+  file.point_labels = first_n(numbered_strings(params, "POINT", "LABELS"), num_points, "POINT");
+  file.point_descriptions = first_n(numbered_strings(params, "POINT", "DESCRIPTIONS"), num_points, "");
+
+  // ---- analog channels
+  int analog_channels = 0;
+  if (const Parameter* used = params.find("ANALOG", "USED")) analog_channels = count_value(in, *used, "ANALOG");
+  int samples_per_frame = 0;
+  if (h.analog_words_per_frame > 0) {
+    if (analog_channels == 0) {
+      in.fail(Header::kAnalogWordsByte, "header has " + std::to_string(h.analog_words_per_frame) +
+                                            " analog words per frame but ANALOG:USED is missing or 0");
+    }
+    if (h.analog_words_per_frame % analog_channels != 0) {
+      in.fail(Header::kAnalogWordsByte, "expected analog words per frame (" + std::to_string(h.analog_words_per_frame) +
+                                            ") to be a multiple of ANALOG:USED (" + std::to_string(analog_channels) + ")");
+    }
+    samples_per_frame = h.analog_words_per_frame / analog_channels;
+  } else {
+    analog_channels = 0;  // channels described but no samples stored
+  }
+  AnalogData scaling;
+  scaling.samples_per_frame = samples_per_frame;
+  scaling.scales = per_channel(in, params, "SCALE", analog_channels, 1.0);
+  scaling.offsets = per_channel(in, params, "OFFSET", analog_channels, 0.0);
+  scaling.gen_scale = optional_scalar(in, params, "ANALOG", "GEN_SCALE", 1.0);
+  if (const Parameter* format = params.find("ANALOG", "FORMAT")) {
+    scaling.unsigned_integers = same_name(format->string(), "UNSIGNED");
+  }
+  if (scaling.unsigned_integers) {
+    // Offsets of unsigned data are unsigned too (2048 fits either way, 40000 does not).
+    for (double& o : scaling.offsets) {
+      if (o < 0) o += 65536.0;
+    }
+  }
+  file.analog_rate = file.point_rate * samples_per_frame;
+  if (const Parameter* rate = params.find("ANALOG", "RATE"); rate && analog_channels > 0) {
+    const double r = scalar_value(in, *rate, "ANALOG");
+    if (!std::isfinite(r) || r <= 0.0) in.fail(rate->file_offset, "expected ANALOG:RATE > 0, found " + std::to_string(r));
+    file.analog_rate = r;
+  }
+  file.analog_labels = first_n(numbered_strings(params, "ANALOG", "LABELS"), analog_channels, "CHANNEL");
+  file.analog_descriptions = first_n(numbered_strings(params, "ANALOG", "DESCRIPTIONS"), analog_channels, "");
+  file.analog_units = first_n(numbered_strings(params, "ANALOG", "UNITS"), analog_channels, "");
+
+  // ---- frames
+  file.first_frame = h.first_frame;
+  long long frames = h.frame_count();
+  if (h.last_frame == 65535) {
+    const Group* trial = params.find("TRIAL");
+    const long long start = trial_field(trial ? trial->find("ACTUAL_START_FIELD") : nullptr);
+    const long long end = trial_field(trial ? trial->find("ACTUAL_END_FIELD") : nullptr);
+    if (start >= 1 && end >= start) {
+      file.first_frame = static_cast<int>(start);
+      frames = end - start + 1;
+    }
+  }
+
+  DataLayout layout;
+  layout.num_points = num_points;
+  layout.analog_channels = analog_channels;
+  layout.analog_samples_per_frame = samples_per_frame;
+  layout.float_storage = file.point_scale < 0.0 || (num_points == 0 && h.scale < 0.0f);
+  layout.point_scale = file.point_scale;
+  const std::size_t frame_bytes = layout.frame_bytes();
+  if (frames > 0 && frame_bytes > 0) {
+    if (h.data_block < 2) {
+      in.fail(Header::kDataBlockByte, "expected the data block number (>= 2), found " + std::to_string(h.data_block));
+    }
+    const std::size_t data_start = static_cast<std::size_t>(h.data_block - 1) * kBlockSize;
+    if (data_start < parameter_start + kBlockSize) {
+      in.fail(Header::kDataBlockByte, "data block " + std::to_string(h.data_block) +
+                                          " overlaps the parameter section (block " + std::to_string(parameter_block) + ")");
+    }
+    if (data_start >= in.size()) {
+      in.fail(Header::kDataBlockByte, "data block " + std::to_string(h.data_block) + " starts at byte " +
+                                          std::to_string(data_start) + ", past the end of the file (" +
+                                          std::to_string(in.size()) + " bytes)");
+    }
+    layout.start = data_start;
+    const long long available = static_cast<long long>((in.size() - data_start) / frame_bytes);
+    if (available == 0) {
+      in.fail(data_start, "expected " + std::to_string(frames) + " frames of " + std::to_string(frame_bytes) +
+                              " bytes, but the file ends at byte " + std::to_string(in.size()) +
+                              " before the first frame is complete");
+    }
+    if (frames > available) {
+      // Optotrak (NDI) files claim more frames in the header and POINT:FRAMES than they store
+      // (Optotrak.c3d: 1149 announced, 29 present); ezc3d and this reader keep the frames present.
+      std::cerr << "warning: '" << path << "': header announces " << frames << " frames (" << h.first_frame << ".."
+                << h.last_frame << ") but the data section from byte " << data_start << " holds only " << available
+                << " frames of " << frame_bytes << " bytes; reading " << available << "\n";
+      frames = available;
+    }
+  } else if (frames > 0) {
+    frames = std::min<long long>(frames, 65535);  // nothing stored per frame: no memory at stake
+  }
+  layout.num_frames = static_cast<int>(std::max<long long>(frames, 0));
+
+  Data data = Data::read(in, layout, scaling);
+  file.points = std::move(data.points);
+  file.analogs = std::move(data.analogs);
+
+  // ---- events
+  file.events = parameter_events(in, params);
+  if (file.events.empty()) {
+    for (const auto& e : h.events) file.events.push_back({e.label, "", e.time, e.displayed});
+  }
+  return file;
+}
+
+File read_c3d(const std::string& path) {
+  const std::string bytes = read_file(path);
+  return parse_c3d(bytes, path);
+}
+
+namespace {
+
+// Writes LABELS, LABELS2, ... in chunks of at most 255 strings (the limit of one dimension).
+void set_numbered_strings(Group& g, const std::string& base, const std::vector<std::string>& values) {
+  for (int k = 1;; ++k) {  // drop what the source file had, however many parts
+    const std::string name = k == 1 ? base : base + std::to_string(k);
+    if (!g.find(name)) {
+      if (k > 1) break;
+      continue;
+    }
+    g.remove(name);
+  }
+  constexpr std::size_t kChunk = 255;
+  std::size_t done = 0;
+  int part = 1;
+  do {
+    const std::size_t n = std::min(kChunk, values.size() - done);
+    std::vector<std::string> chunk(values.begin() + done, values.begin() + done + n);
+    g.set(Parameter::make_strings(part == 1 ? base : base + std::to_string(part), chunk));
+    done += n;
+    ++part;
+  } while (done < values.size());
+}
+
+void check_string_lengths(const std::vector<std::string>& values, const std::string& what) {
+  for (const auto& v : values) {
+    if (v.size() > 255) throw DataError("C3D writer: " + what + " '" + v.substr(0, 20) + "...' exceeds 255 characters");
+  }
+}
+
+Parameters writer_parameters(const File& file, int data_block, int frames) {
+  Parameters params = file.parameters;
+  const int P = file.num_points();
+  const int C = file.analogs.num_channels();
+  if (P > 32767 || C > 32767) throw DataError("C3D writer: more than 32767 points or analog channels");
+  if (static_cast<int>(file.point_labels.size()) != P) {
+    throw DataError("C3D writer: " + std::to_string(file.point_labels.size()) + " point labels for " +
+                    std::to_string(P) + " points");
+  }
+  if (static_cast<int>(file.analog_labels.size()) != C) {
+    throw DataError("C3D writer: " + std::to_string(file.analog_labels.size()) + " analog labels for " +
+                    std::to_string(C) + " channels");
+  }
+  check_string_lengths(file.point_labels, "point label");
+  check_string_lengths(file.point_descriptions, "point description");
+  check_string_lengths(file.analog_labels, "analog label");
+
+  Group& point = params.group("POINT", "3-D point parameters");
+  point.set(Parameter::make_int16("USED", {P}));
+  if (frames <= 32767) {
+    point.set(Parameter::make_int16("FRAMES", {frames}));
+  } else {
+    point.set(Parameter::make_float("FRAMES", {static_cast<double>(frames)}));
+  }
+  point.set(Parameter::make_float("SCALE", {-std::abs(file.point_scale)}));
+  point.set(Parameter::make_float("RATE", {file.point_rate}));
+  point.set(Parameter::make_int16("DATA_START", {data_block}));
+  point.set(Parameter::make_string("UNITS", file.point_units));
+  set_numbered_strings(point, "LABELS", file.point_labels);
+  std::vector<std::string> descriptions = file.point_descriptions;
+  descriptions.resize(P);
+  set_numbered_strings(point, "DESCRIPTIONS", descriptions);
+
+  Group& analog = params.group("ANALOG", "analog data parameters");
+  analog.set(Parameter::make_int16("USED", {C}));
+  analog.set(Parameter::make_float("RATE", {C > 0 ? file.analog_rate : file.point_rate}));
+  analog.set(Parameter::make_float("GEN_SCALE", {file.analogs.gen_scale}));
+  analog.set(Parameter::make_float("SCALE", file.analogs.scales, true));
+  {
+    // OFFSET is int16 in the C3D manual; the writer keeps offsets that are whole numbers that way.
+    bool integral = true;
+    for (double o : file.analogs.offsets) integral = integral && o == std::round(o) && std::abs(o) <= 32767;
+    std::vector<int> as_int;
+    for (double o : file.analogs.offsets) as_int.push_back(static_cast<int>(o));
+    analog.set(integral ? Parameter::make_int16("OFFSET", as_int, true)
+                        : Parameter::make_float("OFFSET", file.analogs.offsets, true));
+  }
+  analog.remove("FORMAT");  // float storage has no signed/unsigned integers
+  set_numbered_strings(analog, "LABELS", file.analog_labels);
+  std::vector<std::string> analog_descriptions = file.analog_descriptions;
+  analog_descriptions.resize(C);
+  set_numbered_strings(analog, "DESCRIPTIONS", analog_descriptions);
+  std::vector<std::string> analog_units = file.analog_units;
+  analog_units.resize(C);
+  set_numbered_strings(analog, "UNITS", analog_units);
+
+  const long long last = static_cast<long long>(file.first_frame) + frames - 1;
+  if (last > 65535) {
+    // The Vicon convention for long takes (the header's last frame is 16-bit).
+    Group& trial = params.group("TRIAL", "trial parameters");
+    const long long first = file.first_frame;
+    trial.set(Parameter::make_int16("ACTUAL_START_FIELD", {static_cast<std::int16_t>(first & 0xffff),
+                                                           static_cast<std::int16_t>(first >> 16)}));
+    trial.set(Parameter::make_int16("ACTUAL_END_FIELD", {static_cast<std::int16_t>(last & 0xffff),
+                                                         static_cast<std::int16_t>(last >> 16)}));
+  }
+  return params;
+}
+
+}  // namespace
+
+std::string format_c3d(const File& file) {
+  const int frames = file.num_frames();
+  if (!(file.point_rate > 0.0) || !std::isfinite(file.point_rate)) {
+    throw DataError("C3D writer: point rate must be positive, found " + std::to_string(file.point_rate));
+  }
+  if (file.first_frame < 1 || file.first_frame > 65535) throw DataError("C3D writer: first frame must be in 1..65535");
+  if (file.analogs.num_channels() > 0 && file.analogs.samples_per_frame < 1) {
+    throw DataError("C3D writer: analog channels need samples_per_frame >= 1");
+  }
+
+  // The parameter section's size does not depend on DATA_START's value, so a first pass finds
+  // the block count and the second writes the final section.
+  ByteWriter probe;
+  const int blocks = writer_parameters(file, 0, frames).write(probe);
+  const int data_block = 2 + blocks;
+  const Parameters params = writer_parameters(file, data_block, frames);
+
+  Header h = file.header;
+  h.parameter_block = 2;
+  h.num_points = file.num_points();
+  const long long analog_words = static_cast<long long>(file.analogs.num_channels()) * file.analogs.samples_per_frame;
+  if (analog_words > 65535) throw DataError("C3D writer: more than 65535 analog samples per frame");
+  h.analog_words_per_frame = static_cast<int>(analog_words);
+  h.analog_samples_per_frame = file.analogs.num_channels() > 0 ? file.analogs.samples_per_frame : 0;
+  h.first_frame = file.first_frame;
+  h.last_frame = static_cast<int>(std::min<long long>(65535, static_cast<long long>(file.first_frame) + frames - 1));
+  h.scale = static_cast<float>(-std::abs(file.point_scale));
+  h.data_block = data_block;
+  h.frame_rate = static_cast<float>(file.point_rate);
+  h.label_range_key = 0;
+  h.label_range_block = 0;
+
+  ByteWriter out;
+  h.write(out);
+  params.write(out);
+  Data data;
+  data.points = file.points;
+  data.analogs = file.analogs;
+  data.write(out, h.scale);
+  out.pad_to_block();
+  return std::move(out.bytes());
+}
+
+void write_c3d(const std::string& path, const File& file) { write_file_atomically(path, format_c3d(file)); }
+
+File make_point_file(const std::vector<std::string>& labels, const Eigen::MatrixXd& positions, double rate,
+                     const std::string& units) {
+  if (positions.cols() != 3 * static_cast<Eigen::Index>(labels.size())) {
+    throw DataError("C3D: " + std::to_string(positions.cols()) + " position columns for " +
+                    std::to_string(labels.size()) + " labels (expected 3 per label)");
+  }
+  File file;
+  file.point_rate = rate;
+  file.point_scale = -1.0;
+  file.point_units = units;
+  file.point_labels = labels;
+  file.point_descriptions.assign(labels.size(), "");
+  const int F = static_cast<int>(positions.rows());
+  const int P = static_cast<int>(labels.size());
+  file.points.resize(F, P);
+  file.points.positions = positions;
+  file.points.camera_masks.setZero();
+  for (int f = 0; f < F; ++f) {
+    for (int p = 0; p < P; ++p) {
+      file.points.residuals(f, p) = positions.block<1, 3>(f, 3 * p).allFinite() ? 0.0 : -1.0;
+    }
+  }
+  file.header.last_frame = F;
+  file.header.frame_rate = static_cast<float>(rate);
+  return file;
+}
+
+}  // namespace gesturegru::motion::c3d
