@@ -1,0 +1,550 @@
+// BVH reader and writer. The reader is a hand-rolled tokenizer over the whole text (no streams,
+// no per-token allocation) so that long takes load quickly; numbers go through std::from_chars.
+#include "gesturegru/motion/bvh.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <string>
+
+#include "gesturegru/util/atomic_file.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::motion {
+
+const char* channel_name(Channel c) {
+  switch (c) {
+    case Channel::kXposition: return "Xposition";
+    case Channel::kYposition: return "Yposition";
+    case Channel::kZposition: return "Zposition";
+    case Channel::kXrotation: return "Xrotation";
+    case Channel::kYrotation: return "Yrotation";
+    case Channel::kZrotation: return "Zrotation";
+  }
+  return "?";
+}
+
+bool is_rotation(Channel c) {
+  return c == Channel::kXrotation || c == Channel::kYrotation || c == Channel::kZrotation;
+}
+
+int Skeleton::num_channels() const {
+  int n = 0;
+  for (const Joint& j : joints) n += static_cast<int>(j.channels.size());
+  return n;
+}
+
+int Skeleton::find(std::string_view name) const {
+  for (size_t i = 0; i < joints.size(); ++i) {
+    if (joints[i].name == name) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+std::vector<int> Skeleton::children(int joint) const {
+  std::vector<int> out;
+  for (size_t i = 0; i < joints.size(); ++i) {
+    if (joints[i].parent == joint) out.push_back(static_cast<int>(i));
+  }
+  return out;
+}
+
+namespace {
+
+bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f'; }
+
+bool iequals(std::string_view a, std::string_view b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i) {
+    char x = a[i], y = b[i];
+    if (x >= 'A' && x <= 'Z') x = static_cast<char>(x - 'A' + 'a');
+    if (y >= 'A' && y <= 'Z') y = static_cast<char>(y - 'A' + 'a');
+    if (x != y) return false;
+  }
+  return true;
+}
+
+std::string quoted(std::string_view token) {
+  if (token.empty()) return "end of file";
+  constexpr size_t kMax = 40;  // long garbage (a binary file) should not flood the message
+  std::string s = "'" + std::string(token.substr(0, kMax)) + (token.size() > kMax ? "...'" : "'");
+  return s;
+}
+
+// Whitespace-separated tokens with the line each starts on.
+class Tokenizer {
+ public:
+  Tokenizer(std::string_view text, const std::string& source) : text_(text), source_(source) {}
+
+  // Next token, "" at end of input. line() is the token's line afterwards.
+  std::string_view next() {
+    skip_space();
+    token_line_ = line_;
+    size_t start = pos_;
+    while (pos_ < text_.size() && !is_space(text_[pos_])) ++pos_;
+    return text_.substr(start, pos_ - start);
+  }
+  std::string_view peek() {
+    size_t save_pos = pos_;
+    int save_line = line_;
+    std::string_view t = next();
+    pos_ = save_pos;
+    line_ = save_line;
+    return t;
+  }
+  int line() const { return token_line_; }
+  size_t pos() const { return pos_; }
+  int current_line() const { return line_; }
+  std::string_view text() const { return text_; }
+  void set(size_t pos, int line) {
+    pos_ = pos;
+    line_ = line;
+  }
+
+  [[noreturn]] void fail(int line, const std::string& what) const {
+    throw DataError("'" + source_ + "' line " + std::to_string(line) + ": " + what);
+  }
+  void expect(std::string_view want, const char* context) {
+    std::string_view t = next();
+    if (t != want) {
+      fail(line(), "expected '" + std::string(want) + "' " + context + ", found " + quoted(t));
+    }
+  }
+  double number(const char* what) {
+    std::string_view t = next();
+    return parse_number(t, line(), what);
+  }
+  double parse_number(std::string_view t, int line, const char* what) const {
+    double v = 0;
+    const char* b = t.data();
+    const char* e = t.data() + t.size();
+    if (b != e && *b == '+') ++b;  // from_chars rejects a leading '+', BVH writers sometimes emit it
+    auto [ptr, ec] = std::from_chars(b, e, v);
+    if (t.empty() || ec != std::errc() || ptr != e) {
+      if (ec == std::errc::result_out_of_range && ptr == e) {
+        fail(line, std::string("value ") + quoted(t) + " for " + what + " is out of the range of a double");
+      }
+      fail(line, std::string("expected a number for ") + what + ", found " + quoted(t));
+    }
+    if (!std::isfinite(v)) fail(line, std::string("non-finite value ") + quoted(t) + " for " + what);
+    return v;
+  }
+  long long integer(const char* what) {
+    std::string_view t = next();
+    long long v = 0;
+    auto [ptr, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+    if (t.empty() || ec != std::errc() || ptr != t.data() + t.size()) {
+      fail(line(), std::string("expected an integer for ") + what + ", found " + quoted(t));
+    }
+    return v;
+  }
+
+ private:
+  void skip_space() {
+    while (pos_ < text_.size() && is_space(text_[pos_])) {
+      if (text_[pos_] == '\n') ++line_;
+      ++pos_;
+    }
+  }
+
+  std::string_view text_;
+  const std::string& source_;
+  size_t pos_ = 0;
+  int line_ = 1;
+  int token_line_ = 1;
+};
+
+bool parse_channel(std::string_view t, Channel* c) {
+  static const Channel all[] = {Channel::kXposition, Channel::kYposition, Channel::kZposition,
+                                Channel::kXrotation, Channel::kYrotation, Channel::kZrotation};
+  for (Channel x : all) {
+    if (iequals(t, channel_name(x))) {
+      *c = x;
+      return true;
+    }
+  }
+  return false;
+}
+
+Eigen::Vector3d parse_offset(Tokenizer& tok, const std::string& joint) {
+  const std::string what = "OFFSET of " + joint;
+  Eigen::Vector3d v;
+  for (int i = 0; i < 3; ++i) v[i] = tok.number(what.c_str());
+  return v;
+}
+
+// Parses the body of a ROOT/JOINT after its name: "{ OFFSET ... CHANNELS ... children }".
+void parse_joint(Tokenizer& tok, Skeleton& skel, const std::string& name, int parent, int depth,
+                 int* channel_cursor) {
+  if (depth > 1000) tok.fail(tok.line(), "joints nested more than 1000 deep");
+  const int open_line = tok.line();
+  tok.expect("{", ("after joint name '" + name + "'").c_str());
+  const int index = static_cast<int>(skel.joints.size());
+  skel.joints.emplace_back();
+  skel.joints[index].name = name;
+  skel.joints[index].parent = parent;
+  skel.joints[index].first_channel = *channel_cursor;
+
+  bool have_offset = false, have_channels = false, have_children = false;
+  for (;;) {
+    std::string_view t = tok.next();
+    const int line = tok.line();
+    if (t == "OFFSET") {
+      if (have_offset) tok.fail(line, "second OFFSET in joint '" + name + "'");
+      skel.joints[index].offset = parse_offset(tok, name);
+      have_offset = true;
+    } else if (t == "CHANNELS") {
+      if (have_channels) tok.fail(line, "second CHANNELS in joint '" + name + "'");
+      if (have_children) tok.fail(line, "CHANNELS of joint '" + name + "' after its child joints (expected before)");
+      const long long n = tok.integer(("the channel count of joint '" + name + "'").c_str());
+      if (n < 0 || n > 6) {
+        tok.fail(tok.line(), "channel count of joint '" + name + "' is " + std::to_string(n) +
+                                 " (expected 0 to 6)");
+      }
+      std::vector<Channel>& channels = skel.joints[index].channels;
+      for (long long i = 0; i < n; ++i) {
+        std::string_view ct = tok.next();
+        Channel c;
+        if (!parse_channel(ct, &c)) {
+          tok.fail(tok.line(), "expected a channel name (Xposition ... Zrotation) for joint '" + name +
+                                   "' (" + std::to_string(n) + " declared), found " + quoted(ct));
+        }
+        if (std::find(channels.begin(), channels.end(), c) != channels.end()) {
+          tok.fail(tok.line(), std::string("channel ") + channel_name(c) + " listed twice in joint '" + name + "'");
+        }
+        channels.push_back(c);
+      }
+      skel.joints[index].first_channel = *channel_cursor;
+      *channel_cursor += static_cast<int>(n);
+      have_channels = true;
+    } else if (t == "JOINT") {
+      if (!have_offset) tok.fail(line, "expected OFFSET in joint '" + name + "' before its children");
+      std::string_view child = tok.next();
+      if (child.empty() || child == "{" || child == "}") {
+        tok.fail(tok.line(), "expected a joint name after JOINT, found " + quoted(child));
+      }
+      have_children = true;
+      parse_joint(tok, skel, std::string(child), index, depth + 1, channel_cursor);
+    } else if (t == "End") {
+      tok.expect("Site", "after 'End'");
+      if (skel.joints[index].has_end_site) tok.fail(line, "second End Site in joint '" + name + "'");
+      tok.expect("{", "after 'End Site'");
+      tok.expect("OFFSET", ("in the End Site of joint '" + name + "'").c_str());
+      skel.joints[index].end_site = parse_offset(tok, name + " End Site");
+      skel.joints[index].has_end_site = true;
+      tok.expect("}", ("closing the End Site of joint '" + name + "'").c_str());
+    } else if (t == "}") {
+      if (!have_offset) tok.fail(line, "expected OFFSET in joint '" + name + "'");
+      return;
+    } else if (t.empty()) {
+      tok.fail(line, "end of file inside joint '" + name + "' (its '{' at line " + std::to_string(open_line) +
+                         " has no matching '}')");
+    } else {
+      tok.fail(line, "expected OFFSET, CHANNELS, JOINT, End Site or '}' in joint '" + name + "', found " +
+                         quoted(t));
+    }
+  }
+}
+
+// "Hips:Xrotation" for a column of the frame matrix (error messages only).
+std::string channel_name_of(const Skeleton& skel, int column) {
+  for (const Joint& j : skel.joints) {
+    const int k = column - j.first_channel;
+    if (k >= 0 && k < static_cast<int>(j.channels.size())) return j.name + ":" + channel_name(j.channels[k]);
+  }
+  return "?";
+}
+
+}  // namespace
+
+BvhMotion parse_bvh(std::string_view text, const std::string& source) {
+  // A UTF-8 byte order mark is harmless; skip it.
+  if (text.size() >= 3 && static_cast<unsigned char>(text[0]) == 0xEF &&
+      static_cast<unsigned char>(text[1]) == 0xBB && static_cast<unsigned char>(text[2]) == 0xBF) {
+    text.remove_prefix(3);
+  }
+  Tokenizer tok(text, source);
+  BvhMotion motion;
+  tok.expect("HIERARCHY", "at the start of a BVH file");
+  {
+    std::string_view t = tok.next();
+    if (t != "ROOT") tok.fail(tok.line(), "expected 'ROOT' after HIERARCHY, found " + quoted(t));
+    std::string_view name = tok.next();
+    if (name.empty() || name == "{") tok.fail(tok.line(), "expected a joint name after ROOT, found " + quoted(name));
+    int cursor = 0;
+    parse_joint(tok, motion.skeleton, std::string(name), -1, 0, &cursor);
+  }
+  {
+    std::string_view t = tok.next();
+    if (t == "ROOT") {
+      tok.fail(tok.line(), "a second ROOT: files with several skeletons are not supported (expected MOTION)");
+    }
+    if (t != "MOTION") {
+      tok.fail(tok.line(), "expected 'MOTION' after the hierarchy of '" + motion.skeleton.joints[0].name +
+                               "', found " + quoted(t));
+    }
+  }
+  // "Frames: N" (also "Frames : N").
+  long long declared = 0;
+  int frames_line = 0;
+  {
+    std::string_view t = tok.next();
+    frames_line = tok.line();
+    if (t == "Frames") {
+      tok.expect(":", "after 'Frames'");
+    } else if (t != "Frames:") {
+      tok.fail(frames_line, "expected 'Frames:' after MOTION, found " + quoted(t));
+    }
+    declared = tok.integer("the frame count");
+    if (declared < 0) tok.fail(tok.line(), "negative frame count " + std::to_string(declared));
+  }
+  {
+    std::string_view t = tok.next();
+    if (t != "Frame") tok.fail(tok.line(), "expected 'Frame Time:' after the frame count, found " + quoted(t));
+    t = tok.next();
+    if (t == "Time") {
+      tok.expect(":", "after 'Frame Time'");
+    } else if (t != "Time:") {
+      tok.fail(tok.line(), "expected 'Frame Time:', found 'Frame' " + quoted(t));
+    }
+    motion.frame_time = tok.number("the frame time");
+    if (!(motion.frame_time > 0)) {
+      tok.fail(tok.line(), "frame time must be positive, found " + std::to_string(motion.frame_time));
+    }
+  }
+
+  const int C = motion.skeleton.num_channels();
+  // Bound memory by the input: each value needs at least one character and one separator, so a
+  // frame count the rest of the file cannot hold is rejected before anything is allocated.
+  const size_t remaining = text.size() - tok.pos();
+  if (C > 0 && static_cast<unsigned long long>(declared) > remaining / (2 * static_cast<size_t>(C)) + 1) {
+    tok.fail(frames_line, "declares " + std::to_string(declared) + " frames of " + std::to_string(C) +
+                              " channels, but the remaining " + std::to_string(remaining) +
+                              " bytes can hold at most " + std::to_string(remaining / (2 * C) + 1));
+  }
+  if (C == 0 && static_cast<unsigned long long>(declared) > remaining + 1) {
+    tok.fail(frames_line, "declares " + std::to_string(declared) + " frames but only " +
+                              std::to_string(remaining) + " bytes follow");
+  }
+  const long long F = declared;
+
+  // Values row by row (frame-major, as in the file), then into the column-major matrix at once.
+  std::vector<double> values(static_cast<size_t>(F) * C);
+  const std::string_view s = text;
+  size_t pos = tok.pos();
+  int line = tok.current_line();
+  // Rest of the "Frame Time" line must be empty.
+  {
+    while (pos < s.size() && s[pos] != '\n') {
+      if (!is_space(s[pos])) {
+        tok.fail(line, "unexpected text after the frame time: expected the end of the line");
+      }
+      ++pos;
+    }
+  }
+  long long f = 0;
+  double* out = values.data();
+  while (pos < s.size()) {
+    // pos is at '\n' ending the previous line (or end of text).
+    ++pos;
+    ++line;
+    // One frame line: C numbers separated by spaces/tabs, ending at '\n' (a '\r' before it is space).
+    size_t p = pos;
+    while (p < s.size() && (s[p] == ' ' || s[p] == '\t' || s[p] == '\r' || s[p] == '\v' || s[p] == '\f')) ++p;
+    if (p >= s.size() || s[p] == '\n') {  // blank line
+      pos = p;
+      continue;
+    }
+    if (f >= F) {
+      tok.fail(line, "more frame lines than the " + std::to_string(F) + " declared by 'Frames:' at line " +
+                         std::to_string(frames_line));
+    }
+    int count = 0;
+    for (;;) {
+      while (p < s.size() && (s[p] == ' ' || s[p] == '\t' || s[p] == '\r' || s[p] == '\v' || s[p] == '\f')) ++p;
+      if (p >= s.size() || s[p] == '\n') break;
+      size_t start = p;
+      while (p < s.size() && !is_space(s[p])) ++p;
+      if (count < C) {
+        const char* b = s.data() + start;
+        const char* e = s.data() + p;
+        if (*b == '+') ++b;
+        double v;
+        auto [ptr, ec] = std::from_chars(b, e, v);
+        if (ec != std::errc() || ptr != e || !std::isfinite(v)) {
+          const std::string_view token = s.substr(start, p - start);
+          const std::string where = "frame " + std::to_string(f) + ", channel " + std::to_string(count) + " (" +
+                                    channel_name_of(motion.skeleton, count) + ")";
+          tok.parse_number(token, line, where.c_str());  // throws with the precise reason
+          tok.fail(line, "expected a number for " + where + ", found " + quoted(token));
+        }
+        out[count] = v;
+      }
+      ++count;
+    }
+    if (count != C) {
+      tok.fail(line, "frame " + std::to_string(f) + " has " + std::to_string(count) + " values, expected " +
+                         std::to_string(C) + " (one per channel)");
+    }
+    out += C;
+    ++f;
+    pos = p;
+  }
+  if (f < F) {
+    tok.fail(line, "end of file after " + std::to_string(f) + " frame lines, but 'Frames:' at line " +
+                       std::to_string(frames_line) + " declared " + std::to_string(F));
+  }
+  motion.frames = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+      values.data(), F, C);
+  return motion;
+}
+
+BvhMotion read_bvh(const std::string& path) {
+  const std::string text = read_file(path);
+  return parse_bvh(text, path);
+}
+
+namespace {
+
+// Shortest text that reads back to the same double.
+void append_number(std::string& out, double v) {
+  char buf[32];
+  if (v == 0) v = 0;  // no "-0"
+  auto [ptr, ec] = std::to_chars(buf, buf + sizeof buf, v);
+  (void)ec;
+  out.append(buf, ptr);
+}
+
+void append_vector(std::string& out, const Eigen::Vector3d& v) {
+  for (int i = 0; i < 3; ++i) {
+    out += ' ';
+    append_number(out, v[i]);
+  }
+}
+
+void write_joint(std::string& out, const Skeleton& skel, int j, int depth) {
+  const Joint& joint = skel.joints[j];
+  const std::string indent(depth, '\t');
+  out += indent;
+  out += joint.parent < 0 ? "ROOT " : "JOINT ";
+  out += joint.name;
+  out += '\n';
+  out += indent + "{\n";
+  out += indent + "\tOFFSET";
+  append_vector(out, joint.offset);
+  out += '\n';
+  if (!joint.channels.empty() || joint.parent < 0) {
+    out += indent + "\tCHANNELS " + std::to_string(joint.channels.size());
+    for (Channel c : joint.channels) {
+      out += ' ';
+      out += channel_name(c);
+    }
+    out += '\n';
+  }
+  for (size_t k = 0; k < skel.joints.size(); ++k) {
+    if (skel.joints[k].parent == j) write_joint(out, skel, static_cast<int>(k), depth + 1);
+  }
+  if (joint.has_end_site) {
+    out += indent + "\tEnd Site\n";
+    out += indent + "\t{\n";
+    out += indent + "\t\tOFFSET";
+    append_vector(out, joint.end_site);
+    out += '\n';
+    out += indent + "\t}\n";
+  }
+  out += indent + "}\n";
+}
+
+void check_writable(const BvhMotion& motion) {
+  const Skeleton& skel = motion.skeleton;
+  if (skel.joints.empty()) throw DataError("BVH output: the skeleton has no joints");
+  int roots = 0, cursor = 0;
+  for (size_t j = 0; j < skel.joints.size(); ++j) {
+    const Joint& joint = skel.joints[j];
+    if (joint.parent < 0) ++roots;
+    if (joint.parent >= static_cast<int>(j)) {
+      throw DataError("BVH output: joint '" + joint.name + "' comes before its parent (joints must be depth-first)");
+    }
+    for (char c : joint.name) {
+      if (is_space(c)) throw DataError("BVH output: joint name '" + joint.name + "' contains white space");
+    }
+    if (joint.name.empty()) throw DataError("BVH output: joint " + std::to_string(j) + " has an empty name");
+    if (joint.first_channel != cursor && !joint.channels.empty()) {
+      throw DataError("BVH output: joint '" + joint.name + "' has first_channel " +
+                      std::to_string(joint.first_channel) + ", expected " + std::to_string(cursor) +
+                      " (channels must be in file order)");
+    }
+    cursor += static_cast<int>(joint.channels.size());
+  }
+  if (roots != 1 || skel.joints[0].parent >= 0) {
+    throw DataError("BVH output: expected exactly one root, the first joint");
+  }
+  // The file lists joints depth-first; the columns must follow the same order.
+  std::vector<int> stack{0}, order;
+  while (!stack.empty()) {
+    const int j = stack.back();
+    stack.pop_back();
+    order.push_back(j);
+    const std::vector<int> kids = skel.children(j);
+    for (auto it = kids.rbegin(); it != kids.rend(); ++it) stack.push_back(*it);
+  }
+  for (size_t i = 0; i < order.size(); ++i) {
+    if (order[i] != static_cast<int>(i)) {
+      throw DataError("BVH output: joints are not in depth-first order (joint '" + skel.joints[i].name +
+                      "' at index " + std::to_string(i) + ")");
+    }
+  }
+  if (motion.frames.cols() != cursor) {
+    throw DataError("BVH output: frames have " + std::to_string(motion.frames.cols()) + " columns, the skeleton " +
+                    std::to_string(cursor) + " channels");
+  }
+  if (!(motion.frame_time > 0) || !std::isfinite(motion.frame_time)) {
+    throw DataError("BVH output: frame time must be positive and finite");
+  }
+  for (Eigen::Index f = 0; f < motion.frames.rows(); ++f) {
+    for (Eigen::Index c = 0; c < motion.frames.cols(); ++c) {
+      if (!std::isfinite(motion.frames(f, c))) {
+        throw DataError("BVH output: non-finite value at frame " + std::to_string(f) + ", channel " +
+                        std::to_string(c));
+      }
+    }
+  }
+}
+
+}  // namespace
+
+std::string format_bvh(const BvhMotion& motion) {
+  check_writable(motion);
+  const Skeleton& skel = motion.skeleton;
+  std::string out;
+  const Eigen::Index F = motion.frames.rows(), C = motion.frames.cols();
+  out.reserve(static_cast<size_t>(4096 + F * C * 12));
+  out += "HIERARCHY\n";
+  write_joint(out, skel, 0, 0);
+  out += "MOTION\nFrames: " + std::to_string(F) + "\nFrame Time: ";
+  append_number(out, motion.frame_time);
+  out += '\n';
+  // Row-major copy so each frame line reads contiguous memory.
+  const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rows = motion.frames;
+  char buf[32];
+  for (Eigen::Index f = 0; f < F; ++f) {
+    const double* row = rows.data() + f * C;
+    for (Eigen::Index c = 0; c < C; ++c) {
+      double v = row[c];
+      if (v == 0) v = 0;
+      auto [ptr, ec] = std::to_chars(buf, buf + sizeof buf, v);
+      (void)ec;
+      if (c) out += ' ';
+      out.append(buf, ptr);
+    }
+    out += '\n';
+  }
+  return out;
+}
+
+void write_bvh(const std::string& path, const BvhMotion& motion) {
+  write_file_atomically(path, format_bvh(motion));
+}
+
+}  // namespace gesturegru::motion
