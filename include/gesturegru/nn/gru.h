@@ -62,15 +62,19 @@ class Gru {
 
   // ---- whole known input sequence ----
   // x: T*B x D time-major, h0: B x H. Afterwards states() holds h_1..h_T (T*B x H, time-major).
-  void forward_sequence(const Matrix<T>& x, const Matrix<T>& h0, int batch);
+  void forward_sequence(const Eigen::Ref<const Matrix<T>>& x, const Eigen::Ref<const Matrix<T>>& h0,
+                        int batch);
   // d_states: T*B x H, the loss gradient w.r.t. every state returned by states() (zero where a state
   // is not used). Accumulates (+=) the parameter gradients; writes d_x (T*B x D) and d_h0 (B x H)
   // when the pointers are non-null (resized as needed).
-  void backward_sequence(const Matrix<T>& d_states, Matrix<T>* d_x, Matrix<T>* d_h0);
+  void backward_sequence(const Eigen::Ref<const Matrix<T>>& d_states, Matrix<T>* d_x, Matrix<T>* d_h0);
+  // The same when only the final state h_T receives gradient (d_final: B x H), without a mostly-zero
+  // T*B x H matrix.
+  void backward_from_final(const Eigen::Ref<const Matrix<T>>& d_final, Matrix<T>* d_x, Matrix<T>* d_h0);
 
   // ---- step by step ----
   // Starts a sequence of at most `max_steps` steps from h0 (B x H).
-  void begin(const Matrix<T>& h0, int max_steps);
+  void begin(const Eigen::Ref<const Matrix<T>>& h0, int max_steps);
   // Runs the next step on input x_t (B x D) and returns h_t (B x H), valid until the next begin /
   // forward_sequence.
   Eigen::Map<const Matrix<T>> step(const Eigen::Ref<const Matrix<T>>& x_t);
@@ -91,14 +95,20 @@ class Gru {
 
  private:
   void ensure_workspace(int batch, int max_steps);
+  void prepare_forward();  // refreshes W_hh^T and the folded input bias from the parameters
   void recurrent_step(int t);
-  void gate_backward(int t, Matrix<T>& d_h);
+  // Gate gradients of step t into dg_ and d_h <- gradient w.r.t. the state before step t.
+  void recurrent_backward(int t, Matrix<T>& d_h);
+  // d_states: T*B x H (or null), d_final: B x H (or null), both contiguous row-major.
+  void backward_impl(const T* d_states, const T* d_final, Matrix<T>* d_x, Matrix<T>* d_h0);
+  void input_gradient(Matrix<T>* d_x) const;
 
   GruParams<T> params_;
   GruParams<T> grads_;
   int batch_ = 0;      // B of the current sequence
   int steps_ = 0;      // steps run since begin()
   int capacity_ = 0;   // steps the workspace holds
+  int max_steps_ = 0;  // steps allowed since begin()
   // Workspaces (time-major; rows t*B + b), sized in ensure_workspace.
   Matrix<T> x_;        // capacity*B x D   inputs (needed for dW_ih)
   Matrix<T> gi_;       // capacity*B x 3H  W_ih x + b_ih
@@ -107,7 +117,8 @@ class Gru {
   Matrix<T> gates_;    // capacity*B x 4H  r, z, n, (W_hn h + b_hn) per step
   Matrix<T> dg_;       // capacity*B x 4H  per step [dr~, dz~, dn~ * r, dn~]: dGh = cols 0..3H,
                        //                  dGi = cols [0, 2H) and [3H, 4H)
-  Matrix<T> dgi_;      // B x 3H           contiguous dGi of one step (for d_x)
+  Matrix<T> d_h_;      // B x H            running state gradient of backward_sequence
+  RowVector<T> gi_bias_;  // 1 x 3H        b_ih + [b_hr, b_hz, 0]: the biases outside r * (...)
   Matrix<T> w_hh_t_;   // H x 3H           W_hh^T, the fast operand layout of the forward product
 };
 

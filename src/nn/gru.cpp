@@ -1,0 +1,408 @@
+// GRU forward / backward. Notation: B batch, T steps, D input features, H hidden units; sequences
+// are time-major (row t*B + b). Per step the forward keeps r, z, n and (W_hn h + b_hn) in gates_,
+// the backward keeps the pre-activation gradients in dg_, so that the weight gradients of all steps
+// are single large products in finish_backward().
+//
+// Threading: the per-step products are too small for Eigen's own GEMM splitting to pay off (B = 16
+// rows), so each step splits the hidden units into one contiguous chunk per thread; a thread
+// computes its units' columns of the product and then their gate arithmetic, touching only its own
+// part of the weights. Inside the OpenMP region Eigen runs single-threaded.
+#include "gesturegru/nn/gru.h"
+
+#include "gesturegru/util/error.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+namespace gesturegru::nn {
+
+namespace {
+
+// Units per thread are multiples of this (a cache line of floats), except the last chunk.
+constexpr int kChunkAlign = 16;
+// Below this many hidden units the fork/join costs more than it saves.
+constexpr int kMinParallelHidden = 256;
+
+int team_size(int hidden) { return hidden >= kMinParallelHidden ? num_threads() : 1; }
+
+int thread_index() {
+#ifdef _OPENMP
+  return omp_get_thread_num();
+#else
+  return 0;
+#endif
+}
+int team_count() {
+#ifdef _OPENMP
+  return omp_get_num_threads();
+#else
+  return 1;
+#endif
+}
+
+// Chunk [begin, end) of [0, n) for thread i of `parts`.
+void chunk_of(int n, int parts, int i, int* begin, int* end) {
+  int per = (n + parts - 1) / parts;
+  per = (per + kChunkAlign - 1) / kChunkAlign * kChunkAlign;
+  *begin = std::min(n, i * per);
+  *end = std::min(n, *begin + per);
+}
+
+// dst = src^T in tiles, so that both sides are walked in cache-sized pieces (a plain strided
+// transpose of the 3H x H recurrent matrix costs ~10x more).
+template <class T>
+void blocked_transpose(const Matrix<T>& src, Matrix<T>& dst) {
+  constexpr int kTile = 32;
+  dst.resize(src.cols(), src.rows());
+  for (Eigen::Index i = 0; i < src.rows(); i += kTile) {
+    const Eigen::Index ni = std::min<Eigen::Index>(kTile, src.rows() - i);
+    for (Eigen::Index j = 0; j < src.cols(); j += kTile) {
+      const Eigen::Index nj = std::min<Eigen::Index>(kTile, src.cols() - j);
+      dst.block(j, i, nj, ni) = src.block(i, j, ni, nj).transpose();
+    }
+  }
+}
+
+std::string shape(Eigen::Index r, Eigen::Index c) {
+  return std::to_string(r) + " x " + std::to_string(c);
+}
+
+}  // namespace
+
+template <class T>
+GruParams<T>::GruParams(int input_dim, int hidden)
+    : W_ih(3 * hidden, input_dim), W_hh(3 * hidden, hidden), b_ih(3 * hidden), b_hh(3 * hidden) {
+  set_zero();
+}
+
+template <class T>
+void GruParams<T>::set_zero() {
+  W_ih.setZero();
+  W_hh.setZero();
+  b_ih.setZero();
+  b_hh.setZero();
+}
+
+template <class T>
+std::vector<NamedTensor<T>> GruParams<T>::named(const std::string& prefix, const std::string& module) {
+  auto view = [&](const char* n, T* data, Eigen::Index rows, Eigen::Index cols) {
+    return NamedTensor<T>{prefix + n, module, static_cast<int>(rows), static_cast<int>(cols), data};
+  };
+  return {view("W_ih", W_ih.data(), W_ih.rows(), W_ih.cols()),
+          view("W_hh", W_hh.data(), W_hh.rows(), W_hh.cols()),
+          view("b_ih", b_ih.data(), 1, b_ih.size()), view("b_hh", b_hh.data(), 1, b_hh.size())};
+}
+
+template <class T>
+Gru<T>::Gru(int input_dim, int hidden) {
+  if (input_dim <= 0 || hidden <= 0) {
+    throw ConfigError("GRU: input_dim and hidden must be positive, got " + std::to_string(input_dim) +
+                      " and " + std::to_string(hidden));
+  }
+  params_ = GruParams<T>(input_dim, hidden);
+  grads_ = GruParams<T>(input_dim, hidden);
+}
+
+template <class T>
+void Gru<T>::initialize(Rng& rng) {
+  const double k = 1.0 / std::sqrt(static_cast<double>(hidden()));
+  auto fill = [&](T* data, Eigen::Index n) {
+    for (Eigen::Index i = 0; i < n; ++i) data[i] = static_cast<T>(rng.uniform(-k, k));
+  };
+  fill(params_.W_ih.data(), params_.W_ih.size());
+  fill(params_.W_hh.data(), params_.W_hh.size());
+  fill(params_.b_ih.data(), params_.b_ih.size());
+  fill(params_.b_hh.data(), params_.b_hh.size());
+}
+
+template <class T>
+void Gru<T>::ensure_workspace(int batch, int max_steps) {
+  if (batch <= 0 || max_steps <= 0) {
+    throw ConfigError("GRU: batch and steps must be positive, got " + std::to_string(batch) + " and " +
+                      std::to_string(max_steps));
+  }
+  const int H = hidden();
+  if (batch == batch_ && max_steps <= capacity_) return;  // reuse: the common case
+  const Eigen::Index rows = static_cast<Eigen::Index>(batch) * max_steps;
+  x_.resize(rows, input_dim());
+  gi_.resize(rows, 3 * H);
+  gh_.resize(batch, 3 * H);
+  h_.resize(rows + batch, H);
+  gates_.resize(rows, 4 * H);
+  dg_.resize(rows, 4 * H);
+  d_h_.resize(batch, H);
+  batch_ = batch;
+  capacity_ = max_steps;
+}
+
+template <class T>
+void Gru<T>::prepare_forward() {
+  const int H = hidden();
+  blocked_transpose(params_.W_hh, w_hh_t_);
+  // b_hr and b_hz are plain additions like b_ir, b_iz; b_hn sits inside r * (...).
+  gi_bias_ = params_.b_ih;
+  gi_bias_.head(2 * H) += params_.b_hh.head(2 * H);
+}
+
+template <class T>
+void Gru<T>::recurrent_step(int t) {
+  const int B = batch_, H = hidden();
+  const auto h_prev = h_.middleRows(static_cast<Eigen::Index>(t) * B, B);    // B x H
+  auto h_next = h_.middleRows(static_cast<Eigen::Index>(t + 1) * B, B);      // B x H
+  const auto gi = gi_.middleRows(static_cast<Eigen::Index>(t) * B, B);       // B x 3H
+  auto gates = gates_.middleRows(static_cast<Eigen::Index>(t) * B, B);       // B x 4H
+  const int team = team_size(H);
+#pragma omp parallel num_threads(team) if (team > 1)
+  {
+    int j0, j1;
+    chunk_of(H, team_count(), thread_index(), &j0, &j1);
+    const int c = j1 - j0;
+    if (c > 0) {
+      // gh = h W_hh^T for this thread's units of each gate (rows of W_hh = columns of W_hh^T).
+      for (int g = 0; g < 3; ++g) {
+        gh_.middleCols(g * H + j0, c).noalias() = h_prev * w_hh_t_.middleCols(g * H + j0, c);
+      }
+      auto r = gates.middleCols(j0, c).array();
+      auto z = gates.middleCols(H + j0, c).array();
+      auto n = gates.middleCols(2 * H + j0, c).array();
+      auto ghn = gates.middleCols(3 * H + j0, c).array();
+      // r = sigmoid(W_ir x + b_ir + W_hr h + b_hr), z likewise (b_hr, b_hz folded into gi).
+      r = (gi.middleCols(j0, c).array() + gh_.middleCols(j0, c).array()).logistic();
+      z = (gi.middleCols(H + j0, c).array() + gh_.middleCols(H + j0, c).array()).logistic();
+      // n = tanh(W_in x + b_in + r * (W_hn h + b_hn))
+      ghn = gh_.middleCols(2 * H + j0, c).array().rowwise() +
+            params_.b_hh.segment(2 * H + j0, c).array();
+      n = (gi.middleCols(2 * H + j0, c).array() + r * ghn).tanh();
+      // h' = (1 - z) * n + z * h
+      h_next.middleCols(j0, c).array() = n + z * (h_prev.middleCols(j0, c).array() - n);
+    }
+  }
+}
+
+template <class T>
+void Gru<T>::forward_sequence(const Eigen::Ref<const Matrix<T>>& x, const Eigen::Ref<const Matrix<T>>& h0,
+                              int batch) {
+  const int H = hidden();
+  if (batch <= 0 || x.rows() % batch != 0 || x.rows() == 0 || x.cols() != input_dim()) {
+    throw ConfigError("GRU forward_sequence: input is " + shape(x.rows(), x.cols()) +
+                      ", expected (steps*" + std::to_string(batch) + ") x " + std::to_string(input_dim()));
+  }
+  if (h0.rows() != batch || h0.cols() != H) {
+    throw ConfigError("GRU forward_sequence: initial state is " + shape(h0.rows(), h0.cols()) +
+                      ", expected " + shape(batch, H));
+  }
+  const int steps = static_cast<int>(x.rows() / batch);
+  ensure_workspace(batch, steps);
+  prepare_forward();
+  const Eigen::Index rows = x.rows();
+  x_.topRows(rows) = x;
+  // Input projection of all steps at once: gi (T*B x 3H) = x W_ih^T + b.
+  gi_.topRows(rows).noalias() = x * params_.W_ih.transpose();
+  gi_.topRows(rows).rowwise() += gi_bias_;
+  h_.topRows(batch) = h0;
+  for (int t = 0; t < steps; ++t) recurrent_step(t);
+  steps_ = steps;
+}
+
+template <class T>
+void Gru<T>::begin(const Eigen::Ref<const Matrix<T>>& h0, int max_steps) {
+  if (h0.cols() != hidden()) {
+    throw ConfigError("GRU begin: initial state is " + shape(h0.rows(), h0.cols()) + ", expected B x " +
+                      std::to_string(hidden()));
+  }
+  ensure_workspace(static_cast<int>(h0.rows()), max_steps);
+  prepare_forward();
+  h_.topRows(batch_) = h0;
+  steps_ = 0;
+  max_steps_ = max_steps;
+}
+
+template <class T>
+Eigen::Map<const Matrix<T>> Gru<T>::step(const Eigen::Ref<const Matrix<T>>& x_t) {
+  const int B = batch_;
+  if (steps_ >= max_steps_) {
+    throw ConfigError("GRU step: more than the " + std::to_string(max_steps_) + " steps given to begin()");
+  }
+  if (x_t.rows() != B || x_t.cols() != input_dim()) {
+    throw ConfigError("GRU step: input is " + shape(x_t.rows(), x_t.cols()) + ", expected " +
+                      shape(B, input_dim()));
+  }
+  const int t = steps_;
+  x_.middleRows(static_cast<Eigen::Index>(t) * B, B) = x_t;
+  auto gi = gi_.middleRows(static_cast<Eigen::Index>(t) * B, B);  // B x 3H
+  gi.noalias() = x_t * params_.W_ih.transpose();
+  gi.rowwise() += gi_bias_;
+  recurrent_step(t);
+  ++steps_;
+  return state(t);
+}
+
+template <class T>
+Eigen::Map<const Matrix<T>> Gru<T>::states() const {
+  return Eigen::Map<const Matrix<T>>(h_.data() + static_cast<Eigen::Index>(batch_) * hidden(),
+                                     static_cast<Eigen::Index>(steps_) * batch_, hidden());
+}
+
+template <class T>
+Eigen::Map<const Matrix<T>> Gru<T>::state(int t) const {
+  return Eigen::Map<const Matrix<T>>(h_.data() + static_cast<Eigen::Index>(t + 1) * batch_ * hidden(),
+                                     batch_, hidden());
+}
+
+template <class T>
+void Gru<T>::backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x) {
+  const int B = batch_, H = hidden();
+  if (t < 0 || t >= steps_) {
+    throw ConfigError("GRU backward_step: step " + std::to_string(t) + " outside [0, " +
+                      std::to_string(steps_) + ")");
+  }
+  if (d_h.rows() != B || d_h.cols() != H) {
+    throw ConfigError("GRU backward_step: state gradient is " + shape(d_h.rows(), d_h.cols()) +
+                      ", expected " + shape(B, H));
+  }
+  recurrent_backward(t, d_h);
+  // gi = W_ih x:  dx = dGi W_ih, with dGi = [dr~, dz~, dn~] (columns 0..2H and 3H..4H of dg).
+  if (d_x.rows() != B || d_x.cols() != input_dim()) {
+    throw ConfigError("GRU backward_step: input gradient is " + shape(d_x.rows(), d_x.cols()) +
+                      ", expected " + shape(B, input_dim()));
+  }
+  const auto dg = dg_.middleRows(static_cast<Eigen::Index>(t) * B, B);
+  d_x.noalias() = dg.leftCols(2 * H) * params_.W_ih.topRows(2 * H);
+  d_x.noalias() += dg.rightCols(H) * params_.W_ih.bottomRows(H);
+}
+
+template <class T>
+void Gru<T>::recurrent_backward(int t, Matrix<T>& d_h) {
+  const int B = batch_, H = hidden();
+  const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B;
+  const auto h_prev = h_.middleRows(row0, B);   // B x H
+  const auto gates = gates_.middleRows(row0, B);  // B x 4H: r, z, n, W_hn h + b_hn
+  auto dg = dg_.middleRows(row0, B);            // B x 4H: dr~, dz~, dn~ * r, dn~
+  const int team = team_size(H);
+#pragma omp parallel num_threads(team) if (team > 1)
+  {
+    int j0, j1;
+    chunk_of(H, team_count(), thread_index(), &j0, &j1);
+    const int c = j1 - j0;
+    if (c > 0) {
+      const auto r = gates.middleCols(j0, c).array();
+      const auto z = gates.middleCols(H + j0, c).array();
+      const auto n = gates.middleCols(2 * H + j0, c).array();
+      const auto ghn = gates.middleCols(3 * H + j0, c).array();
+      const auto dh = d_h.middleCols(j0, c).array();
+      auto d_ar = dg.middleCols(j0, c).array();
+      auto d_az = dg.middleCols(H + j0, c).array();
+      auto d_ghn = dg.middleCols(2 * H + j0, c).array();
+      auto d_an = dg.middleCols(3 * H + j0, c).array();
+      // h' = (1 - z) n + z h:  dn = dh (1 - z),  dz = dh (h - n)
+      // n = tanh(a_n):  da_n = dn (1 - n^2)
+      d_an = dh * (T(1) - z) * (T(1) - n * n);
+      // z = sigmoid(a_z):  da_z = dz z (1 - z)
+      d_az = dh * (h_prev.middleCols(j0, c).array() - n) * z * (T(1) - z);
+      // a_n = gi_n + r * ghn:  dr = da_n ghn, d ghn = da_n r;  r = sigmoid(a_r): da_r = dr r (1 - r)
+      d_ar = d_an * ghn * r * (T(1) - r);
+      d_ghn = d_an * r;
+    }
+#pragma omp barrier
+    if (c > 0) {
+      // h' = ... + z h  and  gh = W_hh h:  dh_prev = dh z + dGh W_hh  (this thread's columns of
+      // dh_prev need every unit's dGh, hence the barrier above).
+      auto dh = d_h.middleCols(j0, c);
+      dh.array() *= gates.middleCols(H + j0, c).array();
+      dh.noalias() += dg.leftCols(3 * H) * params_.W_hh.middleCols(j0, c);
+    }
+  }
+}
+
+template <class T>
+void Gru<T>::finish_backward() {
+  const int H = hidden();
+  const Eigen::Index rows = static_cast<Eigen::Index>(steps_) * batch_;
+  const auto dg = dg_.topRows(rows);        // T*B x 4H
+  const auto h_prev = h_.topRows(rows);     // T*B x H: h_0 .. h_{T-1}, the state each step read
+  const auto x = x_.topRows(rows);          // T*B x D
+  // gh = h W_hh^T + b_hh over all steps:  dW_hh += dGh^T H_prev,  db_hh += sum of dGh rows.
+  grads_.W_hh.noalias() += dg.leftCols(3 * H).transpose() * h_prev;
+  grads_.b_hh += dg.leftCols(3 * H).colwise().sum();
+  // gi = x W_ih^T + b_ih:  dW_ih += dGi^T X,  db_ih += sum of dGi rows.
+  grads_.W_ih.topRows(2 * H).noalias() += dg.leftCols(2 * H).transpose() * x;
+  grads_.W_ih.bottomRows(H).noalias() += dg.rightCols(H).transpose() * x;
+  grads_.b_ih.head(2 * H) += dg.leftCols(2 * H).colwise().sum();
+  grads_.b_ih.tail(H) += dg.rightCols(H).colwise().sum();
+}
+
+template <class T>
+void Gru<T>::input_gradient(Matrix<T>* d_x) const {
+  const int H = hidden();
+  const Eigen::Index rows = static_cast<Eigen::Index>(steps_) * batch_;
+  const auto dg = dg_.topRows(rows);
+  d_x->resize(rows, input_dim());
+  // gi = x W_ih^T of all steps:  dX = dGi W_ih as one product (two column groups of dg).
+  d_x->noalias() = dg.leftCols(2 * H) * params_.W_ih.topRows(2 * H);
+  d_x->noalias() += dg.rightCols(H) * params_.W_ih.bottomRows(H);
+}
+
+template <class T>
+void Gru<T>::backward_impl(const T* d_states, const T* d_final, Matrix<T>* d_x, Matrix<T>* d_h0) {
+  const int B = batch_, H = hidden();
+  const Eigen::Index block = static_cast<Eigen::Index>(B) * H;
+  // The recurrent part of backward_step without the per-step input gradient (done once below).
+  for (int t = steps_ - 1; t >= 0; --t) {
+    if (t == steps_ - 1) {
+      if (d_states) {
+        d_h_ = Eigen::Map<const Matrix<T>>(d_states + t * block, B, H);
+      } else {
+        d_h_ = Eigen::Map<const Matrix<T>>(d_final, B, H);
+      }
+    } else if (d_states) {
+      d_h_ += Eigen::Map<const Matrix<T>>(d_states + t * block, B, H);
+    }
+    recurrent_backward(t, d_h_);
+  }
+  finish_backward();
+  if (d_x) input_gradient(d_x);
+  if (d_h0) *d_h0 = d_h_;
+}
+
+template <class T>
+void Gru<T>::backward_sequence(const Eigen::Ref<const Matrix<T>>& d_states, Matrix<T>* d_x,
+                               Matrix<T>* d_h0) {
+  if (d_states.rows() != static_cast<Eigen::Index>(steps_) * batch_ || d_states.cols() != hidden()) {
+    throw ConfigError("GRU backward_sequence: state gradient is " + shape(d_states.rows(), d_states.cols()) +
+                      ", expected " + shape(static_cast<Eigen::Index>(steps_) * batch_, hidden()));
+  }
+  if (d_states.outerStride() != hidden()) {
+    Matrix<T> copy = d_states;  // rare: a strided view; keep the kernel on contiguous memory
+    backward_impl(copy.data(), nullptr, d_x, d_h0);
+    return;
+  }
+  backward_impl(d_states.data(), nullptr, d_x, d_h0);
+}
+
+template <class T>
+void Gru<T>::backward_from_final(const Eigen::Ref<const Matrix<T>>& d_final, Matrix<T>* d_x,
+                                 Matrix<T>* d_h0) {
+  if (d_final.rows() != batch_ || d_final.cols() != hidden()) {
+    throw ConfigError("GRU backward_from_final: gradient is " + shape(d_final.rows(), d_final.cols()) +
+                      ", expected " + shape(batch_, hidden()));
+  }
+  Matrix<T> copy;
+  const T* data = d_final.data();
+  if (d_final.outerStride() != hidden()) {
+    copy = d_final;
+    data = copy.data();
+  }
+  backward_impl(nullptr, data, d_x, d_h0);
+}
+
+template struct GruParams<float>;
+template struct GruParams<double>;
+template class Gru<float>;
+template class Gru<double>;
+
+}  // namespace gesturegru::nn

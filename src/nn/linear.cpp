@@ -1,0 +1,183 @@
+// Linear layer and the residual velocity decoder (B batch, T decoder steps, D motion features,
+// H hidden units; sequences time-major, row t*B + b).
+#include "gesturegru/nn/linear.h"
+
+#include "gesturegru/util/error.h"
+
+#include <string>
+
+namespace gesturegru::nn {
+
+namespace {
+std::string shape(Eigen::Index r, Eigen::Index c) {
+  return std::to_string(r) + " x " + std::to_string(c);
+}
+}  // namespace
+
+template <class T>
+LinearParams<T>::LinearParams(int in, int out) : W(out, in), b(out) {
+  set_zero();
+}
+
+template <class T>
+void LinearParams<T>::set_zero() {
+  W.setZero();
+  b.setZero();
+}
+
+template <class T>
+std::vector<NamedTensor<T>> LinearParams<T>::named(const std::string& prefix, const std::string& module) {
+  return {NamedTensor<T>{prefix + "W", module, static_cast<int>(W.rows()), static_cast<int>(W.cols()), W.data()},
+          NamedTensor<T>{prefix + "b", module, 1, static_cast<int>(b.size()), b.data()}};
+}
+
+template <class T>
+Linear<T>::Linear(int in, int out) {
+  if (in <= 0 || out <= 0) {
+    throw ConfigError("Linear: sizes must be positive, got " + shape(out, in));
+  }
+  params_ = LinearParams<T>(in, out);
+  grads_ = LinearParams<T>(in, out);
+}
+
+template <class T>
+void Linear<T>::initialize_uniform(Rng& rng, double limit) {
+  for (Eigen::Index i = 0; i < params_.W.size(); ++i) {
+    params_.W.data()[i] = static_cast<T>(rng.uniform(-limit, limit));
+  }
+  for (Eigen::Index i = 0; i < params_.b.size(); ++i) {
+    params_.b[i] = static_cast<T>(rng.uniform(-limit, limit));
+  }
+}
+
+template <class T>
+void Linear<T>::forward(const Eigen::Ref<const Matrix<T>>& x, Eigen::Ref<Matrix<T>> y) const {
+  if (x.cols() != in() || y.rows() != x.rows() || y.cols() != out()) {
+    throw ConfigError("Linear forward: input " + shape(x.rows(), x.cols()) + ", output " +
+                      shape(y.rows(), y.cols()) + ", layer " + shape(out(), in()));
+  }
+  y.noalias() = x * params_.W.transpose();
+  y.rowwise() += params_.b;
+}
+
+template <class T>
+void Linear<T>::backward(const Eigen::Ref<const Matrix<T>>& x, const Eigen::Ref<const Matrix<T>>& d_y,
+                         Matrix<T>* d_x) {
+  if (x.cols() != in() || d_y.rows() != x.rows() || d_y.cols() != out()) {
+    throw ConfigError("Linear backward: input " + shape(x.rows(), x.cols()) + ", output gradient " +
+                      shape(d_y.rows(), d_y.cols()) + ", layer " + shape(out(), in()));
+  }
+  // y = x W^T + b:  dW += dy^T x,  db += sum of dy rows,  dx = dy W.
+  grads_.W.noalias() += d_y.transpose() * x;
+  grads_.b += d_y.colwise().sum();
+  if (d_x) {
+    d_x->resize(x.rows(), in());
+    d_x->noalias() = d_y * params_.W;
+  }
+}
+
+template <class T>
+ResidualDecoder<T>::ResidualDecoder(int motion_dim, int hidden)
+    : gru_(motion_dim, hidden), out_(hidden, motion_dim) {}
+
+template <class T>
+void ResidualDecoder<T>::initialize(Rng& rng) {
+  gru_.initialize(rng);
+  out_.initialize_uniform(rng, 0.04);  // Martinez: proj_w_out, proj_b_out ~ U(-0.04, 0.04)
+}
+
+template <class T>
+void ResidualDecoder<T>::zero_grad() {
+  gru_.zero_grad();
+  out_.zero_grad();
+}
+
+template <class T>
+void ResidualDecoder<T>::forward(const Matrix<T>& h0, const Matrix<T>& known_pose, int steps) {
+  const int B = static_cast<int>(known_pose.rows());
+  const int D = motion_dim();
+  if (known_pose.cols() != D || h0.rows() != B || h0.cols() != hidden()) {
+    throw ConfigError("residual decoder: known pose " + shape(known_pose.rows(), known_pose.cols()) +
+                      " and initial state " + shape(h0.rows(), h0.cols()) + ", expected B x " +
+                      std::to_string(D) + " and B x " + std::to_string(hidden()));
+  }
+  if (steps <= 0) throw ConfigError("residual decoder: steps must be positive");
+  if (B != batch_ || steps != steps_) {
+    y_.resize(static_cast<Eigen::Index>(steps) * B, D);
+    d_y_.resize(static_cast<Eigen::Index>(steps) * B, D);
+    d_h_.resize(B, hidden());
+    d_x_.resize(B, D);
+    batch_ = B;
+    steps_ = steps;
+  }
+  const auto& W_o = out_.params().W;  // D x H
+  const auto& b_o = out_.params().b;  // 1 x D
+  gru_.begin(h0, steps);
+  for (int t = 0; t < steps; ++t) {
+    // Sampling-based decoding: x_0 = known pose, x_t = y_{t-1}.
+    const T* x_data = t == 0 ? known_pose.data() : y_.data() + static_cast<Eigen::Index>(t - 1) * B * D;
+    const Eigen::Map<const Matrix<T>> x_t(x_data, B, D);
+    const auto h_t = gru_.step(x_t);  // B x H
+    auto y_t = y_.middleRows(static_cast<Eigen::Index>(t) * B, B);
+    // y_t = x_t + W_o h_t + b_o
+    y_t.noalias() = h_t * W_o.transpose();
+    y_t += x_t;
+    y_t.rowwise() += b_o;
+  }
+}
+
+template <class T>
+void ResidualDecoder<T>::backward(const Matrix<T>& d_prediction, Matrix<T>* d_h0, Matrix<T>* d_known_pose) {
+  const int B = batch_;
+  if (d_prediction.rows() != y_.rows() || d_prediction.cols() != y_.cols()) {
+    throw ConfigError("residual decoder backward: gradient is " +
+                      shape(d_prediction.rows(), d_prediction.cols()) + ", expected " +
+                      shape(y_.rows(), y_.cols()));
+  }
+  const auto& W_o = out_.params().W;  // D x H
+  d_y_ = d_prediction;
+  d_h_.setZero();  // the last state feeds nothing but y_{T-1}
+  for (int t = steps_ - 1; t >= 0; --t) {
+    auto g_y = d_y_.middleRows(static_cast<Eigen::Index>(t) * B, B);  // B x D
+    // x_{t+1} = y_t: the gradient of the next step's input flows back into y_t (feedback path).
+    if (t + 1 < steps_) g_y += d_x_;
+    // y_t = x_t + W_o h_t + b_o:  dh_t += dy_t W_o
+    d_h_.noalias() += g_y * W_o;
+    // Through the GRU step: d_h_ becomes dL/dh_{t-1}, d_x_ = dL/dx_t via the gates.
+    gru_.backward_step(t, d_h_, d_x_);
+    // y_t = x_t + ...: the residual path adds dy_t to dx_t.
+    d_x_ += g_y;
+  }
+  gru_.finish_backward();
+  // y = H W_o^T + b_o over all steps:  dW_o += dY^T H,  db_o += sum of dY rows (one product).
+  const auto states = gru_.states();  // T*B x H
+  out_.grads().W.noalias() += d_y_.transpose() * states;
+  out_.grads().b += d_y_.colwise().sum();
+  if (d_h0) *d_h0 = d_h_;
+  if (d_known_pose) *d_known_pose = d_x_;
+}
+
+template <class T>
+std::vector<NamedTensor<T>> ResidualDecoder<T>::named_parameters(const std::string& prefix,
+                                                                 const std::string& module) {
+  auto all = gru_.params().named(prefix + "gru.", module);
+  for (auto& t : out_.params().named(prefix + "out.", module)) all.push_back(t);
+  return all;
+}
+
+template <class T>
+std::vector<NamedTensor<T>> ResidualDecoder<T>::named_gradients(const std::string& prefix,
+                                                                const std::string& module) {
+  auto all = gru_.grads().named(prefix + "gru.", module);
+  for (auto& t : out_.grads().named(prefix + "out.", module)) all.push_back(t);
+  return all;
+}
+
+template struct LinearParams<float>;
+template struct LinearParams<double>;
+template class Linear<float>;
+template class Linear<double>;
+template class ResidualDecoder<float>;
+template class ResidualDecoder<double>;
+
+}  // namespace gesturegru::nn

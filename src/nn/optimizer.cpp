@@ -1,0 +1,168 @@
+#include "gesturegru/nn/optimizer.h"
+
+#include "gesturegru/util/error.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace gesturegru::nn {
+
+std::string to_string(OptimizerKind kind) {
+  switch (kind) {
+    case OptimizerKind::kSgd: return "sgd";
+    case OptimizerKind::kMomentum: return "momentum";
+    case OptimizerKind::kAdam: return "adam";
+  }
+  return "unknown";
+}
+
+OptimizerKind parse_optimizer_kind(const std::string& name) {
+  if (name == "sgd") return OptimizerKind::kSgd;
+  if (name == "momentum") return OptimizerKind::kMomentum;
+  if (name == "adam") return OptimizerKind::kAdam;
+  throw ConfigError("optimizer '" + name + "': expected sgd, momentum or adam");
+}
+
+void OptimizerOptions::validate() const {
+  auto fail = [](const std::string& field, double v, const char* want) {
+    throw ConfigError("optimizer." + field + " = " + std::to_string(v) + ": expected " + want);
+  };
+  if (!(learning_rate > 0) || !std::isfinite(learning_rate)) fail("learning_rate", learning_rate, "> 0");
+  if (!(lr_decay > 0 && lr_decay <= 1)) fail("lr_decay", lr_decay, "in (0, 1]");
+  if (lr_decay_every < 0) fail("lr_decay_every", static_cast<double>(lr_decay_every), ">= 0");
+  if (!std::isfinite(clip_global_norm)) fail("clip_global_norm", clip_global_norm, "finite (<= 0 disables)");
+  if (!(momentum >= 0 && momentum < 1)) fail("momentum", momentum, "in [0, 1)");
+  if (!(beta1 >= 0 && beta1 < 1)) fail("beta1", beta1, "in [0, 1)");
+  if (!(beta2 >= 0 && beta2 < 1)) fail("beta2", beta2, "in [0, 1)");
+  if (!(epsilon > 0)) fail("epsilon", epsilon, "> 0");
+}
+
+template <class T>
+Optimizer<T>::Optimizer(const OptimizerOptions& options, std::vector<NamedTensor<T>> parameters,
+                        std::vector<NamedTensor<T>> gradients)
+    : options_(options), params_(std::move(parameters)), grads_(std::move(gradients)) {
+  options_.validate();
+  if (params_.size() != grads_.size()) {
+    throw ConfigError("optimizer: " + std::to_string(params_.size()) + " parameters but " +
+                      std::to_string(grads_.size()) + " gradients");
+  }
+  for (size_t i = 0; i < params_.size(); ++i) {
+    if (params_[i].name != grads_[i].name || params_[i].rows != grads_[i].rows || params_[i].cols != grads_[i].cols) {
+      throw ConfigError("optimizer: parameter '" + params_[i].name + "' does not match gradient '" +
+                        grads_[i].name + "'");
+    }
+  }
+  if (options_.kind != OptimizerKind::kSgd) {
+    for (const auto& p : params_) slot1_.push_back(Matrix<T>::Zero(p.rows, p.cols));
+  }
+  if (options_.kind == OptimizerKind::kAdam) {
+    for (const auto& p : params_) slot2_.push_back(Matrix<T>::Zero(p.rows, p.cols));
+  }
+}
+
+template <class T>
+void Optimizer<T>::set_frozen_modules(const std::vector<std::string>& modules) {
+  for (const auto& m : modules) {
+    const bool known = std::any_of(params_.begin(), params_.end(), [&](const auto& p) { return p.module == m; });
+    if (!known) {
+      std::string have;
+      for (const auto& p : params_) {
+        if (have.find(p.module) == std::string::npos) have += (have.empty() ? "" : ", ") + p.module;
+      }
+      throw ConfigError("freeze: unknown module '" + m + "' (the model has: " + have + ")");
+    }
+  }
+  frozen_ = modules;
+}
+
+template <class T>
+bool Optimizer<T>::is_frozen(const std::string& module) const {
+  return std::find(frozen_.begin(), frozen_.end(), module) != frozen_.end();
+}
+
+template <class T>
+double Optimizer<T>::learning_rate() const {
+  if (options_.lr_decay_every <= 0) return options_.learning_rate;
+  const double periods = static_cast<double>(step_count_ / options_.lr_decay_every);
+  return options_.learning_rate * std::pow(options_.lr_decay, periods);
+}
+
+template <class T>
+void Optimizer<T>::set_step_count(std::int64_t count) {
+  if (count < 0) throw ConfigError("optimizer: step count must be >= 0, got " + std::to_string(count));
+  step_count_ = count;
+}
+
+template <class T>
+OptimizerStepStats Optimizer<T>::step() {
+  OptimizerStepStats stats;
+  stats.learning_rate = learning_rate();
+  // Global norm over the trainable gradients, accumulated in double.
+  double sq = 0;
+  for (size_t i = 0; i < grads_.size(); ++i) {
+    if (is_frozen(grads_[i].module)) continue;
+    sq += grads_[i].map().template cast<double>().squaredNorm();
+  }
+  stats.grad_norm = std::sqrt(sq);
+  if (!std::isfinite(stats.grad_norm)) {
+    throw RuntimeFailure("optimizer step " + std::to_string(step_count_) + ": gradient norm is not finite");
+  }
+  const double clip = options_.clip_global_norm;
+  if (clip > 0 && stats.grad_norm > clip) stats.clip_scale = clip / stats.grad_norm;
+  const T lr = static_cast<T>(stats.learning_rate);
+  const T scale = static_cast<T>(stats.clip_scale);
+  const std::int64_t t = step_count_ + 1;  // Adam's bias-correction step
+  for (size_t i = 0; i < params_.size(); ++i) {
+    if (is_frozen(params_[i].module)) continue;
+    auto p = params_[i].map();
+    auto g = grads_[i].map();
+    if (stats.clip_scale != 1) g *= scale;
+    switch (options_.kind) {
+      case OptimizerKind::kSgd:
+        p.noalias() -= lr * g;
+        break;
+      case OptimizerKind::kMomentum: {
+        auto& v = slot1_[i];
+        v = static_cast<T>(options_.momentum) * v + g;
+        p.noalias() -= lr * v;
+        break;
+      }
+      case OptimizerKind::kAdam: {
+        auto& m = slot1_[i];
+        auto& v = slot2_[i];
+        const T b1 = static_cast<T>(options_.beta1), b2 = static_cast<T>(options_.beta2);
+        m = b1 * m + (T(1) - b1) * g;
+        v.array() = b2 * v.array() + (T(1) - b2) * g.array().square();
+        const T c1 = static_cast<T>(1.0 - std::pow(options_.beta1, static_cast<double>(t)));
+        const T c2 = static_cast<T>(1.0 - std::pow(options_.beta2, static_cast<double>(t)));
+        // PyTorch: p -= lr * m_hat / (sqrt(v_hat) + eps)
+        p.array() -= lr * (m.array() / c1) / ((v.array() / c2).sqrt() + static_cast<T>(options_.epsilon));
+        break;
+      }
+    }
+  }
+  ++step_count_;
+  return stats;
+}
+
+template <class T>
+std::vector<NamedTensor<T>> Optimizer<T>::state() {
+  std::vector<NamedTensor<T>> out;
+  auto add = [&](const std::string& prefix, std::vector<Matrix<T>>& slots) {
+    for (size_t i = 0; i < slots.size(); ++i) {
+      out.push_back(NamedTensor<T>{prefix + params_[i].name, params_[i].module, static_cast<int>(slots[i].rows()),
+                                   static_cast<int>(slots[i].cols()), slots[i].data()});
+    }
+  };
+  if (options_.kind == OptimizerKind::kMomentum) add("velocity.", slot1_);
+  if (options_.kind == OptimizerKind::kAdam) {
+    add("adam_m.", slot1_);
+    add("adam_v.", slot2_);
+  }
+  return out;
+}
+
+template class Optimizer<float>;
+template class Optimizer<double>;
+
+}  // namespace gesturegru::nn

@@ -1,0 +1,248 @@
+// Seq2Seq arrangements. B batch, Te encoder steps, To decoder steps, Din encoder features, D motion
+// features, H hidden units. Public sequences are batch-major (row b*T + t); the layers run
+// time-major (row t*B + b), converted here once per call.
+#include "gesturegru/nn/seq2seq.h"
+
+#include "gesturegru/util/error.h"
+
+#include <map>
+
+namespace gesturegru::nn {
+
+namespace {
+
+std::string shape(Eigen::Index r, Eigen::Index c) {
+  return std::to_string(r) + " x " + std::to_string(c);
+}
+
+// Batch-major (row b*T + t) -> time-major (row t*B + b).
+template <class T>
+void to_time_major(const Matrix<T>& bm, int batch, int steps, Matrix<T>& tm) {
+  tm.resize(bm.rows(), bm.cols());
+  for (int b = 0; b < batch; ++b) {
+    for (int t = 0; t < steps; ++t) tm.row(static_cast<Eigen::Index>(t) * batch + b) = bm.row(static_cast<Eigen::Index>(b) * steps + t);
+  }
+}
+
+// Time-major -> batch-major.
+template <class T, class Source>
+void to_batch_major(const Source& tm, int batch, int steps, Matrix<T>& bm) {
+  bm.resize(tm.rows(), tm.cols());
+  for (int b = 0; b < batch; ++b) {
+    for (int t = 0; t < steps; ++t) bm.row(static_cast<Eigen::Index>(b) * steps + t) = tm.row(static_cast<Eigen::Index>(t) * batch + b);
+  }
+}
+
+}  // namespace
+
+std::string to_string(Arrangement arrangement) {
+  switch (arrangement) {
+    case Arrangement::kMotionPretrain: return "motion_pretrain";
+    case Arrangement::kSpeechShallow: return "speech_shallow";
+    case Arrangement::kSpeechDeep: return "speech_deep";
+  }
+  return "unknown";
+}
+
+Arrangement parse_arrangement(const std::string& name) {
+  if (name == "motion_pretrain") return Arrangement::kMotionPretrain;
+  if (name == "speech_shallow") return Arrangement::kSpeechShallow;
+  if (name == "speech_deep") return Arrangement::kSpeechDeep;
+  throw ConfigError("arrangement '" + name + "': expected motion_pretrain, speech_shallow or speech_deep");
+}
+
+void Seq2SeqConfig::validate() const {
+  auto positive = [](int v, const char* field) {
+    if (v <= 0) throw ConfigError(std::string("model.") + field + " must be positive, got " + std::to_string(v));
+  };
+  positive(input_dim, "input_dim");
+  positive(motion_dim, "motion_dim");
+  positive(hidden, "hidden");
+  positive(encoder_steps, "encoder_steps");
+  positive(decoder_steps, "decoder_steps");
+  if (arrangement == Arrangement::kMotionPretrain && input_dim != motion_dim) {
+    throw ConfigError("model.input_dim (" + std::to_string(input_dim) + ") must equal model.motion_dim (" +
+                      std::to_string(motion_dim) + ") for motion_pretrain: the encoder reads motion");
+  }
+}
+
+Seq2SeqConfig Seq2SeqConfig::paper(Arrangement arrangement) {
+  Seq2SeqConfig c;
+  c.arrangement = arrangement;
+  c.motion_dim = 54;
+  c.hidden = 1024;
+  c.encoder_steps = 200;
+  if (arrangement == Arrangement::kMotionPretrain) {
+    c.input_dim = 54;
+    c.decoder_steps = 15;
+  } else {
+    c.input_dim = 27;
+    c.decoder_steps = 20;
+  }
+  return c;
+}
+
+namespace {
+const Seq2SeqConfig& validated(const Seq2SeqConfig& c) {
+  c.validate();
+  return c;
+}
+}  // namespace
+
+template <class T>
+Seq2Seq<T>::Seq2Seq(const Seq2SeqConfig& config)
+    : config_(validated(config)),
+      encoder_(config.input_dim, config.hidden),
+      decoder_(config.motion_dim, config.hidden) {
+  if (config.arrangement == Arrangement::kSpeechDeep) {
+    middle_ = std::make_unique<Gru<T>>(config.hidden, config.hidden);
+  }
+}
+
+template <class T>
+void Seq2Seq<T>::initialize(Rng& rng) {
+  encoder_.initialize(rng);
+  if (middle_) middle_->initialize(rng);
+  decoder_.initialize(rng);
+}
+
+template <class T>
+const Matrix<T>& Seq2Seq<T>::forward(const Matrix<T>& encoder_input, const Matrix<T>& known_pose,
+                                     int decoder_steps) {
+  const int B = static_cast<int>(known_pose.rows());
+  const int Te = config_.encoder_steps, H = config_.hidden;
+  const int To = decoder_steps > 0 ? decoder_steps : config_.decoder_steps;
+  if (B <= 0 || known_pose.cols() != config_.motion_dim) {
+    throw ConfigError("Seq2Seq forward: known_pose is " + shape(known_pose.rows(), known_pose.cols()) +
+                      ", expected B x " + std::to_string(config_.motion_dim));
+  }
+  if (encoder_input.rows() != static_cast<Eigen::Index>(B) * Te || encoder_input.cols() != config_.input_dim) {
+    throw ConfigError("Seq2Seq forward: encoder_input is " + shape(encoder_input.rows(), encoder_input.cols()) +
+                      ", expected (" + std::to_string(B) + "*" + std::to_string(Te) + ") x " +
+                      std::to_string(config_.input_dim));
+  }
+  if (B != batch_) {
+    zeros_h_ = Matrix<T>::Zero(B, H);
+    decoder_h0_.resize(B, H);
+  }
+  batch_ = B;
+  out_steps_ = To;
+  to_time_major(encoder_input, B, Te, x_tm_);
+  // Encoder from h0 = 0 over Te steps.
+  encoder_.forward_sequence(x_tm_, zeros_h_, B);
+  const auto e_last = encoder_.state(Te - 1);  // B x H
+  if (middle_) {
+    // Deep: m = GRU_mid(e) over the encoder's state sequence, z_t = e_t + m_t; z_T starts the decoder.
+    middle_->forward_sequence(encoder_.states(), zeros_h_, B);
+    decoder_h0_ = e_last + middle_->state(Te - 1);
+    decoder_.forward(decoder_h0_, known_pose, To);
+  } else {
+    // Shallow: the encoder's final state starts the decoder.
+    decoder_h0_ = e_last;
+    decoder_.forward(decoder_h0_, known_pose, To);
+  }
+  to_batch_major<T>(decoder_.prediction(), B, To, prediction_bm_);
+  return prediction_bm_;
+}
+
+template <class T>
+void Seq2Seq<T>::backward(const Matrix<T>& d_prediction) {
+  const int B = batch_, Te = config_.encoder_steps, To = out_steps_;
+  if (B == 0) throw ConfigError("Seq2Seq backward: called before forward");
+  if (d_prediction.rows() != prediction_bm_.rows() || d_prediction.cols() != prediction_bm_.cols()) {
+    throw ConfigError("Seq2Seq backward: d_prediction is " + shape(d_prediction.rows(), d_prediction.cols()) +
+                      ", expected " + shape(prediction_bm_.rows(), prediction_bm_.cols()));
+  }
+  to_time_major(d_prediction, B, To, d_prediction_tm_);
+  decoder_.backward(d_prediction_tm_, &d_h0_, &d_known_pose_);
+  if (middle_) {
+    // z_T = e_T + m_T:  dm_T = dz_T (only the final middle state is used) ...
+    middle_->backward_from_final(d_h0_, &d_enc_states_, nullptr);
+    // ... and de_t = (gradient through the middle GRU's inputs) + dz_T at t = T (residual).
+    d_enc_states_.bottomRows(B) += d_h0_;
+    encoder_.backward_sequence(d_enc_states_, &d_encoder_input_tm_, nullptr);
+  } else {
+    encoder_.backward_from_final(d_h0_, &d_encoder_input_tm_, nullptr);
+  }
+  to_batch_major<T>(d_encoder_input_tm_, B, Te, d_encoder_input_bm_);
+}
+
+template <class T>
+void Seq2Seq<T>::zero_grad() {
+  encoder_.zero_grad();
+  if (middle_) middle_->zero_grad();
+  decoder_.zero_grad();
+}
+
+template <class T>
+std::vector<NamedTensor<T>> Seq2Seq<T>::parameters() {
+  auto all = encoder_.params().named("encoder.gru.", "encoder");
+  if (middle_) {
+    for (auto& t : middle_->params().named("middle.gru.", "middle")) all.push_back(t);
+  }
+  for (auto& t : decoder_.named_parameters("decoder.", "decoder")) all.push_back(t);
+  return all;
+}
+
+template <class T>
+std::vector<NamedTensor<T>> Seq2Seq<T>::gradients() {
+  auto all = encoder_.grads().named("encoder.gru.", "encoder");
+  if (middle_) {
+    for (auto& t : middle_->grads().named("middle.gru.", "middle")) all.push_back(t);
+  }
+  for (auto& t : decoder_.named_gradients("decoder.", "decoder")) all.push_back(t);
+  return all;
+}
+
+template <class T>
+std::vector<std::string> Seq2Seq<T>::modules() const {
+  if (middle_) return {"encoder", "middle", "decoder"};
+  return {"encoder", "decoder"};
+}
+
+template <class T>
+std::int64_t Seq2Seq<T>::parameter_count() const {
+  std::int64_t n = 0;
+  for (const auto& t : const_cast<Seq2Seq<T>*>(this)->parameters()) n += t.size();
+  return n;
+}
+
+template <class T>
+void copy_module(const std::vector<NamedTensor<T>>& from, const std::vector<NamedTensor<T>>& to,
+                 const std::string& module) {
+  std::map<std::string, const NamedTensor<T>*> target;
+  for (const auto& t : to) target[t.name] = &t;
+  std::vector<std::pair<const NamedTensor<T>*, const NamedTensor<T>*>> pairs;
+  for (const auto& src : from) {
+    if (src.module != module) continue;
+    auto it = target.find(src.name);
+    if (it == target.end()) {
+      throw ConfigError("copy of module '" + module + "': tensor '" + src.name + "' does not exist in the target model");
+    }
+    const NamedTensor<T>& dst = *it->second;
+    if (dst.rows != src.rows || dst.cols != src.cols) {
+      throw ConfigError("copy of module '" + module + "': tensor '" + src.name + "' is " +
+                        shape(src.rows, src.cols) + " in the source but " + shape(dst.rows, dst.cols) +
+                        " in the target");
+    }
+    pairs.emplace_back(&src, &dst);
+  }
+  if (pairs.empty()) throw ConfigError("copy of module '" + module + "': the source has no such tensors");
+  for (const auto& [src, dst] : pairs) dst->map() = src->map();
+}
+
+template <class T>
+void copy_module(Seq2Seq<T>& from, Seq2Seq<T>& to, const std::string& module) {
+  copy_module<T>(from.parameters(), to.parameters(), module);
+}
+
+template class Seq2Seq<float>;
+template class Seq2Seq<double>;
+template void copy_module(Seq2Seq<float>&, Seq2Seq<float>&, const std::string&);
+template void copy_module(Seq2Seq<double>&, Seq2Seq<double>&, const std::string&);
+template void copy_module(const std::vector<NamedTensor<float>>&, const std::vector<NamedTensor<float>>&,
+                          const std::string&);
+template void copy_module(const std::vector<NamedTensor<double>>&, const std::vector<NamedTensor<double>>&,
+                          const std::string&);
+
+}  // namespace gesturegru::nn
