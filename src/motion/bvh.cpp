@@ -119,7 +119,7 @@ class Tokenizer {
     double v = 0;
     const char* b = t.data();
     const char* e = t.data() + t.size();
-    if (b != e && *b == '+') ++b;  // from_chars rejects a leading '+', BVH writers sometimes emit it
+    if (e - b >= 2 && *b == '+' && b[1] != '-') ++b;  // from_chars rejects '+'; some writers emit it
     auto [ptr, ec] = std::from_chars(b, e, v);
     if (t.empty() || ec != std::errc() || ptr != e) {
       if (ec == std::errc::result_out_of_range && ptr == e) {
@@ -329,74 +329,70 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source) {
   }
   const long long F = declared;
 
-  // Values row by row (frame-major, as in the file), then into the column-major matrix at once.
-  std::vector<double> values(static_cast<size_t>(F) * C);
+  // Frames are parsed row by row into a small block, then copied into the column-major matrix a
+  // block at a time (writing each value straight to c * F + f would touch C pages per line).
+  motion.frames.resize(F, C);
+  constexpr int kBlock = 256;
+  std::vector<double> block(static_cast<size_t>(kBlock) * C);
+  long long block_start = 0;
+  auto flush_block = [&](long long upto) {
+    const long long rows = upto - block_start;
+    for (int c = 0; c < C; ++c) {
+      double* dst = motion.frames.data() + static_cast<size_t>(c) * F + block_start;
+      for (long long r = 0; r < rows; ++r) dst[r] = block[static_cast<size_t>(r) * C + c];
+    }
+    block_start = upto;
+  };
   const std::string_view s = text;
-  size_t pos = tok.pos();
+  const char* p = s.data() + tok.pos();
+  const char* const end = s.data() + s.size();
   int line = tok.current_line();
   // Rest of the "Frame Time" line must be empty.
-  {
-    while (pos < s.size() && s[pos] != '\n') {
-      if (!is_space(s[pos])) {
-        tok.fail(line, "unexpected text after the frame time: expected the end of the line");
-      }
-      ++pos;
-    }
+  for (; p < end && *p != '\n'; ++p) {
+    if (!is_space(*p)) tok.fail(line, "unexpected text after the frame time: expected the end of the line");
   }
   long long f = 0;
-  double* out = values.data();
-  while (pos < s.size()) {
-    // pos is at '\n' ending the previous line (or end of text).
-    ++pos;
+  while (p < end) {
+    ++p;  // past the '\n' that ended the previous line
     ++line;
-    // One frame line: C numbers separated by spaces/tabs, ending at '\n' (a '\r' before it is space).
-    size_t p = pos;
-    while (p < s.size() && (s[p] == ' ' || s[p] == '\t' || s[p] == '\r' || s[p] == '\v' || s[p] == '\f')) ++p;
-    if (p >= s.size() || s[p] == '\n') {  // blank line
-      pos = p;
-      continue;
-    }
-    if (f >= F) {
-      tok.fail(line, "more frame lines than the " + std::to_string(F) + " declared by 'Frames:' at line " +
-                         std::to_string(frames_line));
-    }
+    // One frame line: C numbers separated by spaces or tabs ('\r' before '\n' counts as space).
     int count = 0;
     for (;;) {
-      while (p < s.size() && (s[p] == ' ' || s[p] == '\t' || s[p] == '\r' || s[p] == '\v' || s[p] == '\f')) ++p;
-      if (p >= s.size() || s[p] == '\n') break;
-      size_t start = p;
-      while (p < s.size() && !is_space(s[p])) ++p;
-      if (count < C) {
-        const char* b = s.data() + start;
-        const char* e = s.data() + p;
-        if (*b == '+') ++b;
-        double v;
-        auto [ptr, ec] = std::from_chars(b, e, v);
-        if (ec != std::errc() || ptr != e || !std::isfinite(v)) {
-          const std::string_view token = s.substr(start, p - start);
-          const std::string where = "frame " + std::to_string(f) + ", channel " + std::to_string(count) + " (" +
-                                    channel_name_of(motion.skeleton, count) + ")";
-          tok.parse_number(token, line, where.c_str());  // throws with the precise reason
-          tok.fail(line, "expected a number for " + where + ", found " + quoted(token));
-        }
-        out[count] = v;
+      while (p < end && (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\v' || *p == '\f')) ++p;
+      if (p >= end || *p == '\n') break;
+      if (count == 0 && f >= F) {
+        tok.fail(line, "more frame lines than the " + std::to_string(F) + " declared by 'Frames:' at line " +
+                           std::to_string(frames_line));
       }
+      const char* b = p + (*p == '+' && p + 1 < end && p[1] != '-');  // from_chars rejects '+'
+      double v;
+      auto [ptr, ec] = std::from_chars(b, end, v);
+      if (ec != std::errc() || ptr == b || (ptr < end && !is_space(*ptr)) || !std::isfinite(v)) {
+        const char* token_end = p;
+        while (token_end < end && !is_space(*token_end)) ++token_end;
+        const std::string_view token(p, static_cast<size_t>(token_end - p));
+        const std::string where = "frame " + std::to_string(f) + ", channel " + std::to_string(count) + " (" +
+                                  channel_name_of(motion.skeleton, count) + ")";
+        tok.parse_number(token, line, where.c_str());  // throws with the precise reason
+        tok.fail(line, "expected a number for " + where + ", found " + quoted(token));
+      }
+      if (count < C) block[static_cast<size_t>(f - block_start) * C + count] = v;
       ++count;
+      p = ptr;
     }
+    if (count == 0) continue;  // blank line
     if (count != C) {
       tok.fail(line, "frame " + std::to_string(f) + " has " + std::to_string(count) + " values, expected " +
                          std::to_string(C) + " (one per channel)");
     }
-    out += C;
     ++f;
-    pos = p;
+    if (f - block_start == kBlock) flush_block(f);
   }
+  flush_block(f);
   if (f < F) {
     tok.fail(line, "end of file after " + std::to_string(f) + " frame lines, but 'Frames:' at line " +
                        std::to_string(frames_line) + " declared " + std::to_string(F));
   }
-  motion.frames = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-      values.data(), F, C);
   return motion;
 }
 
@@ -407,13 +403,56 @@ BvhMotion read_bvh(const std::string& path) {
 
 namespace {
 
-// Shortest text that reads back to the same double.
+// Writes v so that it reads back to the same double; returns the end. Values with at most six
+// decimals (what mocap software writes) take an integer fast path: m / 10^d == v exactly with
+// m < 2^53 means the decimal m * 10^-d reads back (correctly rounded) to v. Others use the
+// shortest round-trip form of std::to_chars.
+char* write_number(char* out, double v) {
+  static const double kPow10[7] = {1, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6};
+  if (v == 0) {  // also -0: no "-0" in files
+    *out++ = '0';
+    return out;
+  }
+  const double scaled = v * 1e6;
+  if (std::fabs(scaled) < 9.0e15) {
+    long long m = std::llround(scaled);
+    int d = 6;
+    while (d > 0 && m % 10 == 0) {
+      m /= 10;
+      --d;
+    }
+    if (static_cast<double>(m) / kPow10[d] == v) {
+      if (m < 0) {
+        *out++ = '-';
+        m = -m;
+      }
+      char digits[20];
+      int n = 0;
+      do {
+        digits[n++] = static_cast<char>('0' + m % 10);
+        m /= 10;
+      } while (m);
+      if (n <= d) {  // 0.00ddd
+        *out++ = '0';
+        *out++ = '.';
+        for (int i = 0; i < d - n; ++i) *out++ = '0';
+        while (n) *out++ = digits[--n];
+      } else {
+        while (n > d) *out++ = digits[--n];
+        if (d) {
+          *out++ = '.';
+          while (n) *out++ = digits[--n];
+        }
+      }
+      return out;
+    }
+  }
+  return std::to_chars(out, out + 32, v).ptr;
+}
+
 void append_number(std::string& out, double v) {
-  char buf[32];
-  if (v == 0) v = 0;  // no "-0"
-  auto [ptr, ec] = std::to_chars(buf, buf + sizeof buf, v);
-  (void)ec;
-  out.append(buf, ptr);
+  char buf[40];
+  out.append(buf, write_number(buf, v));
 }
 
 void append_vector(std::string& out, const Eigen::Vector3d& v) {
@@ -519,27 +558,29 @@ std::string format_bvh(const BvhMotion& motion) {
   const Skeleton& skel = motion.skeleton;
   std::string out;
   const Eigen::Index F = motion.frames.rows(), C = motion.frames.cols();
-  out.reserve(static_cast<size_t>(4096 + F * C * 12));
   out += "HIERARCHY\n";
   write_joint(out, skel, 0, 0);
   out += "MOTION\nFrames: " + std::to_string(F) + "\nFrame Time: ";
   append_number(out, motion.frame_time);
   out += '\n';
-  // Row-major copy so each frame line reads contiguous memory.
-  const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rows = motion.frames;
-  char buf[32];
+  // Frame lines go straight into the string; 32 bytes bound any double and its separator. The
+  // string grows geometrically from an estimate, so pages are touched only as they are written.
+  const size_t row_bound = static_cast<size_t>(C) * 32 + 1;
+  size_t used = out.size();
+  out.resize(used + std::min<size_t>(static_cast<size_t>(F) * (static_cast<size_t>(C) * 10 + 1), 1u << 26) + row_bound);
+  const double* data = motion.frames.data();  // column-major: (f, c) at c * F + f
   for (Eigen::Index f = 0; f < F; ++f) {
-    const double* row = rows.data() + f * C;
+    if (out.size() - used < row_bound) out.resize(2 * out.size() + row_bound);
+    char* const row_start = out.data() + used;
+    char* w = row_start;
     for (Eigen::Index c = 0; c < C; ++c) {
-      double v = row[c];
-      if (v == 0) v = 0;
-      auto [ptr, ec] = std::to_chars(buf, buf + sizeof buf, v);
-      (void)ec;
-      if (c) out += ' ';
-      out.append(buf, ptr);
+      if (c) *w++ = ' ';
+      w = write_number(w, data[c * F + f]);
     }
-    out += '\n';
+    *w++ = '\n';
+    used += static_cast<size_t>(w - row_start);
   }
+  out.resize(used);
   return out;
 }
 
