@@ -2,7 +2,9 @@
 
 #include <sndfile.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <memory>
@@ -60,15 +62,16 @@ SndfileHandle open_for_reading(const std::string& path, SF_INFO& info) {
 }
 
 std::string format_name(int format) {
-  auto name_of = [](int code, int command) -> std::string {
+  auto name_of = [](int code) -> std::string {
     SF_FORMAT_INFO fi;
     std::memset(&fi, 0, sizeof fi);
     fi.format = code;
-    if (sf_command(nullptr, command, &fi, sizeof fi) != 0 || !fi.name) return "?";
+    if (sf_command(nullptr, SFC_GET_FORMAT_INFO, &fi, sizeof fi) != 0 || !fi.name) {
+      return "format 0x" + [](int v) { char b[16]; std::snprintf(b, sizeof b, "%x", v); return std::string(b); }(code);
+    }
     return fi.name;
   };
-  return name_of(format & SF_FORMAT_TYPEMASK, SFC_GET_FORMAT_MAJOR) + ", " +
-         name_of(format & SF_FORMAT_SUBMASK, SFC_GET_FORMAT_SUBTYPE);
+  return name_of(format & SF_FORMAT_TYPEMASK) + ", " + name_of(format & SF_FORMAT_SUBMASK);
 }
 
 // libsndfile virtual I/O over a growing in-memory byte buffer, so that a file is encoded
@@ -218,10 +221,22 @@ void write_audio(const std::string& path, const std::vector<float>& interleaved,
                            sf_strerror(nullptr));
     }
     SndfileHandle file(raw);
-    // Out-of-range values saturate instead of wrapping around in integer encodings.
-    sf_command(file.get(), SFC_SET_CLIPPING, nullptr, SF_TRUE);
     const sf_count_t frames = static_cast<sf_count_t>(interleaved.size() / channels);
-    if (frames > 0 && sf_writef_float(file.get(), interleaved.data(), frames) != frames) {
+    sf_count_t written = 0;
+    if ((info.format & SF_FORMAT_SUBMASK) == SF_FORMAT_PCM_16) {
+      // Quantised here rather than by libsndfile: its clipping float-to-short path rounds down
+      // (libsndfile issue #362, fixed only after 1.2.2), and without clipping it wraps around.
+      // round(x * 32768) clipped to the int16 range is exactly undone by the reader's q / 32768.
+      std::vector<short> pcm(interleaved.size());
+      for (size_t i = 0; i < interleaved.size(); ++i) {
+        const float scaled = std::nearbyint(interleaved[i] * 32768.0f);
+        pcm[i] = static_cast<short>(std::max(-32768.0f, std::min(32767.0f, scaled)));
+      }
+      if (frames > 0) written = sf_writef_short(file.get(), pcm.data(), frames);
+    } else if (frames > 0) {
+      written = sf_writef_float(file.get(), interleaved.data(), frames);
+    }
+    if (written != frames) {
       throw RuntimeFailure("write_audio " + quoted(path) + ": encoding failed: " +
                            sf_strerror(file.get()));
     }
