@@ -135,9 +135,9 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
   }
   const std::size_t parameter_start = static_cast<std::size_t>(parameter_block - 1) * kBlockSize;
   if (parameter_start + 4 > in.size()) {
-    in.fail(Header::kParameterBlockByte, "parameter block " + std::to_string(parameter_block) + " starts at byte " +
-                                             std::to_string(parameter_start) + ", past the end of the file (" +
-                                             std::to_string(in.size()) + " bytes)");
+    in.fail(Header::kParameterBlockByte, "parameter block " + std::to_string(parameter_block) +
+                                             ": its 4-byte section header at byte " + std::to_string(parameter_start) +
+                                             " lies past the end of the file (" + std::to_string(in.size()) + " bytes)");
   }
   const int processor = in.u8(parameter_start + 3, "processor type");
   if (processor != 84 && processor != 85 && processor != 86) {
