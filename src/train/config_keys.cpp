@@ -58,6 +58,22 @@ class Registry {
     keys_.push_back(std::move(spec));
   }
 
+  // An enum stored by name: `names` lists the accepted strings, to_name/from_name convert.
+  template <class S, class E, class ToName, class FromName>
+  void named_field(const std::string& key, S Config::*section, E S::*member, const std::string& help,
+                   std::vector<std::string> names, ToName to_name, FromName from_name) {
+    KeySpec spec;
+    spec.key = key;
+    spec.type = KeyType::kString;
+    spec.help = help;
+    spec.choices = std::move(names);
+    spec.get = [section, member, to_name](const Config& c) { return json(to_name((c.*section).*member)); };
+    spec.set = [section, member, from_name](Config& c, const json& v) {
+      (c.*section).*member = from_name(v.get<std::string>());
+    };
+    keys_.push_back(std::move(spec));
+  }
+
   std::vector<KeySpec> take() {
     std::sort(keys_.begin(), keys_.end(), [](const KeySpec& a, const KeySpec& b) { return a.key < b.key; });
     for (std::size_t i = 1; i < keys_.size(); ++i) {
@@ -72,6 +88,72 @@ class Registry {
 
 std::vector<KeySpec> register_keys() {
   Registry r;
+  using A = audio::LogMelOptions;
+  r.field("audio.num_bands", &Config::audio, &A::num_bands, "log-mel bands per frame (paper: 27)", between(1, 1024));
+  r.field("audio.fps", &Config::audio, &A::fps, "feature frames per second (= the model's motion fps)",
+          between(1, 1000));
+  r.field("audio.frame_ms", &Config::audio, &A::frame_ms, "analysis window length in ms", between(1, 1000));
+  r.field("audio.window", &Config::audio, &A::window, "analysis window shape", one_of({"hamming", "hann"}));
+  r.field("audio.fft_size", &Config::audio, &A::fft_size, "FFT length (0: next power of two >= window)",
+          between(0, 1 << 20));
+  r.field("audio.power", &Config::audio, &A::power, "exponent on |FFT| (1: magnitude, 2: power)", between(0.1, 4));
+  r.field("audio.low_hz", &Config::audio, &A::low_hz, "lowest mel filter edge in Hz", at_least(0));
+  r.field("audio.high_hz", &Config::audio, &A::high_hz, "highest mel filter edge in Hz (clipped to Nyquist)",
+          at_least(1));
+  r.field("audio.log_floor", &Config::audio, &A::log_floor, "features are ln(max(mel, log_floor))",
+          between(1e-30, 1));
+  r.field("audio.pre_emphasis", &Config::audio, &A::pre_emphasis, "k in y[n] = x[n] - k x[n-1] (0: none)",
+          between(0, 1));
+  r.field("audio.padding", &Config::audio, &A::padding, "signal outside the file for edge windows",
+          one_of({"zero", "reflect"}));
+
+  using C = corpus::CorpusOptions;
+  r.field("corpus.folder", &Config::corpus, &C::folder, "folder holding the takes (WAV + BVH/C3D per take)");
+  r.field("corpus.manifest", &Config::corpus, &C::manifest,
+          "JSON manifest of the takes (empty: <folder>/corpus.json if present, else pair by file stem)");
+  r.field("corpus.validation_takes", &Config::corpus, &C::validation_takes,
+          "held-out take names (empty: manifest split, else the last num_validation_takes)");
+  r.field("corpus.num_validation_takes", &Config::corpus, &C::num_validation_takes,
+          "takes held out by the default split (paper: 2)", at_least(0));
+  r.field("corpus.fps", &Config::corpus, &C::fps, "model frame rate; motion is resampled to it (paper: 50)",
+          between(1, 1000));
+  r.field("corpus.audio", &Config::corpus, &C::audio, "load audio (false for motion pretraining)");
+  r.field("corpus.cache", &Config::corpus, &C::cache, "reuse features cached by earlier runs");
+  r.field("corpus.cache_dir", &Config::corpus, &C::cache_dir, "feature cache folder (empty: <folder>/.gesturegru-cache)");
+  r.field("corpus.max_length_difference", &Config::corpus, &C::max_length_difference,
+          "seconds audio and motion may differ before a warning", at_least(0));
+
+  using S = nn::Seq2SeqConfig;
+  r.named_field(
+      "model.arrangement", &Config::model, &S::arrangement,
+      "network: motion pretraining, speech shallow or speech deep (set by the executable / --arch)",
+      {"motion_pretrain", "speech_shallow", "speech_deep"}, [](nn::Arrangement a) { return nn::to_string(a); },
+      [](const std::string& s) { return nn::parse_arrangement(s); });
+  r.field("model.hidden", &Config::model, &S::hidden, "GRU units of encoder, middle and decoder (paper: 1024)",
+          between(1, 16384));
+  r.field("model.encoder_steps", &Config::model, &S::encoder_steps,
+          "frames the encoder reads (paper: 200 audio or seed motion frames)", between(1, 100000));
+  r.field("model.decoder_steps", &Config::model, &S::decoder_steps,
+          "motion frames predicted per window (paper: 15 pretraining, 20 speech)", between(1, 100000));
+
+  using O = nn::OptimizerOptions;
+  r.named_field(
+      "optim.kind", &Config::optim, &O::kind, "optimiser (Martinez: plain SGD)", {"sgd", "momentum", "adam"},
+      [](nn::OptimizerKind k) { return nn::to_string(k); },
+      [](const std::string& s) { return nn::parse_optimizer_kind(s); });
+  r.field("optim.learning_rate", &Config::optim, &O::learning_rate, "initial learning rate (Martinez: 0.005)",
+          at_least(0));
+  r.field("optim.lr_decay", &Config::optim, &O::lr_decay, "learning-rate factor every lr_decay_every steps",
+          between(0, 1));
+  r.field("optim.lr_decay_every", &Config::optim, &O::lr_decay_every,
+          "steps between learning-rate decays (0: no decay)", at_least(0));
+  r.field("optim.clip_global_norm", &Config::optim, &O::clip_global_norm,
+          "global gradient-norm clipping threshold (0: off)", at_least(0));
+  r.field("optim.momentum", &Config::optim, &O::momentum, "momentum factor (optim.kind momentum)", between(0, 1));
+  r.field("optim.beta1", &Config::optim, &O::beta1, "Adam first-moment decay", between(0, 1));
+  r.field("optim.beta2", &Config::optim, &O::beta2, "Adam second-moment decay", between(0, 1));
+  r.field("optim.epsilon", &Config::optim, &O::epsilon, "Adam denominator epsilon", between(0, 1));
+
   using M = motion::RepresentationOptions;
   r.field("motion.root_position", &Config::motion, &M::root_position,
           "root translation as the model sees it", one_of({"absolute", "velocity", "none"}));
@@ -84,11 +166,6 @@ std::vector<KeySpec> register_keys() {
   r.field("train.out", &Config::train, &T::out, "run folder (config, log, checkpoints)");
   r.field("train.iterations", &Config::train, &T::iterations, "training steps", at_least(0));
   r.field("train.batch_size", &Config::train, &T::batch_size, "windows per step", at_least(1));
-  r.field("train.lr_decay", &Config::train, &T::lr_decay, "learning-rate factor applied every lr_decay_every steps",
-          between(0, 1));
-  r.field("train.lr_decay_every", &Config::train, &T::lr_decay_every, "steps between learning-rate decays",
-          at_least(1));
-  r.field("train.clip_norm", &Config::train, &T::clip_norm, "global gradient-norm clip (0: off)", at_least(0));
   r.field("train.eval_every", &Config::train, &T::eval_every, "steps between evaluations / log records",
           at_least(1));
   r.field("train.eval_windows", &Config::train, &T::eval_windows, "validation windows per evaluation", at_least(1));
@@ -119,7 +196,20 @@ const std::vector<KeySpec>& config_keys() {
 }
 
 void validate_config(const Config& config) {
-  (void)config;
+  // The modules' own checks name their keys (e.g. "audio.fft_size"); they see the same structs.
+  config.audio.validate();
+  config.optim.validate();
+  config.corpus.validate();
+  if (config.audio.fps != config.corpus.fps) {
+    throw ConfigError("config keys 'audio.fps' (" + std::to_string(config.audio.fps) + ") and 'corpus.fps' (" +
+                      std::to_string(config.corpus.fps) +
+                      ") must be equal: audio feature frame i and motion frame i describe the same instant");
+  }
+  for (const auto& module : config.train.freeze) {
+    if (module == "middle" && config.model.arrangement != nn::Arrangement::kSpeechDeep) {
+      throw ConfigError("config key 'train.freeze': \"middle\" exists only in model.arrangement speech_deep");
+    }
+  }
 }
 
 }  // namespace gesturegru::train

@@ -63,22 +63,37 @@ TEST(Config, PrecedenceDefaultsFilesSetFlags) {
   EXPECT_EQ(c.train.eval_every, 7);    // from the first file only
   EXPECT_EQ(c.train.seed, 12);         // typed flag over --set
   EXPECT_EQ(c.train.eval_windows, 3);
-  EXPECT_EQ(c.train.clip_norm, defaults.train.clip_norm);
+  EXPECT_EQ(c.optim.clip_global_norm, defaults.optim.clip_global_norm);
 }
 
 TEST(Config, SetParsesEachType) {
   ConfigLayers layers;
   layers.add_assignment("train.quiet=true");
-  layers.add_assignment("train.clip_norm=2.5");
+  layers.add_assignment("optim.clip_global_norm=2.5");
   layers.add_assignment("train.freeze=decoder, encoder");
   layers.add_assignment("motion.joints=[\"Hips\",\"Spine\"]");
   layers.add_assignment("train.out=/tmp/a=b");  // only the first '=' separates
+  layers.add_assignment("optim.kind=adam");
+  layers.add_assignment("model.arrangement=speech_deep");
   const Config c = layers.resolve();
   EXPECT_TRUE(c.train.quiet);
-  EXPECT_DOUBLE_EQ(c.train.clip_norm, 2.5);
+  EXPECT_DOUBLE_EQ(c.optim.clip_global_norm, 2.5);
   EXPECT_EQ(c.train.freeze, (std::vector<std::string>{"decoder", "encoder"}));
   EXPECT_EQ(c.motion.joints, (std::vector<std::string>{"Hips", "Spine"}));
   EXPECT_EQ(c.train.out, "/tmp/a=b");
+  EXPECT_EQ(c.optim.kind, nn::OptimizerKind::kAdam);
+  EXPECT_EQ(c.model.arrangement, nn::Arrangement::kSpeechDeep);
+  EXPECT_EQ(config_to_json(c)["optim"]["kind"], "adam");
+}
+
+TEST(Config, CrossKeyChecks) {
+  ConfigLayers layers;
+  layers.add_assignment("train.freeze=middle");
+  EXPECT_THROW(layers.resolve(), ConfigError);  // the shallow model has no middle GRU
+  layers.add_assignment("model.arrangement=speech_deep");
+  EXPECT_NO_THROW(layers.resolve());
+  layers.add_assignment("audio.low_hz=9000");  // above high_hz: the audio module's own check
+  EXPECT_THROW(layers.resolve(), ConfigError);
 }
 
 TEST(Config, UnknownKeyNamesKeyAndFile) {
@@ -100,7 +115,7 @@ TEST(Config, UnknownKeyNamesKeyAndFile) {
 TEST(Config, RangeAndTypeErrorsNameTheKey) {
   ConfigLayers layers;
   for (const std::string bad : {"train.batch_size=0", "train.batch_size=1.5", "train.batch_size=12abc",
-                                "train.lr_decay=2", "train.clip_norm=nan", "train.quiet=maybe",
+                                "optim.lr_decay=2", "optim.clip_global_norm=nan", "optim.kind=rmsprop", "train.quiet=maybe",
                                 "train.freeze=decoder,wings", "predict.format=mp4"}) {
     const std::string message = config_error([&] { layers.add_assignment(bad); });
     const std::string key = bad.substr(0, bad.find('='));

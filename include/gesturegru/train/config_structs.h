@@ -2,13 +2,23 @@
 // layers (config.h) and passed down by reference.
 #pragma once
 
+#include "gesturegru/audio/logmel.h"
+#include "gesturegru/corpus/corpus.h"
 #include "gesturegru/motion/representation.h"
+#include "gesturegru/nn/optimizer.h"
+#include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/train/options.h"
 
 namespace gesturegru::train {
 
 struct Config {
+  audio::LogMelOptions audio;            // "audio.*"
   motion::RepresentationOptions motion;  // "motion.*"
+  corpus::CorpusOptions corpus;          // "corpus.*"
+  // "model.*": arrangement, hidden, encoder_steps, decoder_steps; input_dim and motion_dim are
+  // not keys, they follow from the data (feature bands, representation dims).
+  nn::Seq2SeqConfig model;
+  nn::OptimizerOptions optim;            // "optim.*"
   TrainOptions train;                    // "train.*"
   PredictOptions predict;                // "predict.*"
 };

@@ -1,5 +1,6 @@
 // Options of the training loop (config keys "train.*") and of prediction ("predict.*"). The
-// defaults reproduce Martinez et al.'s training schedule used by the paper.
+// defaults reproduce Martinez et al.'s training schedule used by the paper; the learning rate, its
+// decay and gradient clipping are the optimiser's ("optim.*", nn/optimizer.h).
 #pragma once
 
 #include <string>
@@ -14,11 +15,6 @@ struct TrainOptions {
   int iterations = 100000;
   // Windows per step (Martinez: 16).
   int batch_size = 16;
-  // The learning rate is multiplied by lr_decay every lr_decay_every steps (Martinez: 0.95 / 10k).
-  double lr_decay = 0.95;
-  int lr_decay_every = 10000;
-  // Global gradient-norm clipping threshold; 0 disables (Martinez: 5).
-  double clip_norm = 5.0;
   // Steps between evaluations (one train-log.jsonl record each); Martinez: 1000.
   int eval_every = 1000;
   // Validation windows drawn per evaluation (paper: 8).

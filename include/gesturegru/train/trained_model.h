@@ -1,0 +1,48 @@
+// A trained model rebuilt from one checkpoint alone: network with its weights, motion
+// representation (reference skeleton or marker set), normalisation statistics and the run's
+// config (log-mel options, frame rate, window sizes). What predict and --init-decoder need.
+//
+// Checkpoint header fields written by the trainer (besides "tensors"):
+//   "format": "gesturegru-checkpoint", "task": "motion" | "speech",
+//   "config": the run's resolved config (nested, every key),
+//   "model": {"arrangement", "input_dim", "motion_dim", "hidden", "encoder_steps", "decoder_steps"},
+//   "representation": MotionRepresentation::to_json(),
+//   "normalisation": {"motion": Normalizer::to_json(), "audio": ... or null},
+//   "iteration", "optimizer": {"kind", "step_count", "learning_rate"},
+//   "rng": {"train", "validation"} (engine states), "progress": {...} (trainer bookkeeping)
+// Tensors: "param/<parameter name>" (nn::Seq2Seq::parameters()) and "optim/<state name>"
+// (nn::Optimizer::state()).
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "gesturegru/corpus/normalizer.h"
+#include "gesturegru/motion/representation.h"
+#include "gesturegru/nn/seq2seq.h"
+#include "gesturegru/train/checkpoint.h"
+#include "gesturegru/train/config.h"
+
+namespace gesturegru::train {
+
+inline constexpr const char* kCheckpointFormatName = "gesturegru-checkpoint";
+
+struct TrainedModel {
+  std::string path;                 // the checkpoint file read
+  Checkpoint checkpoint;            // header and every tensor (optimiser state included)
+  Config config;                    // the run's config
+  nn::Seq2SeqConfig model_config;   // with input_dim and motion_dim of the data
+  std::shared_ptr<const motion::MotionRepresentation> representation;
+  corpus::Normalizer motion_normalizer;
+  corpus::Normalizer audio_normalizer;  // full_dim() == 0 for motion pretraining
+  std::unique_ptr<nn::Seq2Seq<float>> model;  // parameters loaded from the checkpoint
+  long long iteration = 0;
+};
+
+// Reads a checkpoint (a run folder means its checkpoint-best.ckpt) and rebuilds everything.
+// DataError naming the file for an unreadable, corrupted, or inconsistent checkpoint.
+TrainedModel load_trained_model(const std::string& run_or_checkpoint, const char* preferred = kBestCheckpoint);
+
+}  // namespace gesturegru::train

@@ -1,0 +1,66 @@
+// The training loop shared by motion pretraining and speech-to-motion training: random batches of
+// windows from the corpus, one optimiser step each, an evaluation every train.eval_every steps
+// (one record in <run>/train-log.jsonl), best/latest/periodic checkpoints, exact resume.
+//
+// Run folder layout (train.out):
+//   config.json            the resolved config (every key)
+//   normalisation.json     {"motion": ..., "audio": ...} statistics (corpus::Normalizer::to_json)
+//   train-log.jsonl        one JSON record per evaluation (fields: docs/training.md)
+//   checkpoint-best.ckpt   lowest validation MSE so far
+//   checkpoint-latest.ckpt written at every evaluation, at the end and on SIGINT/SIGTERM
+//   checkpoint-NNNNNNN.ckpt every train.checkpoint_every steps
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "gesturegru/train/config.h"
+
+namespace gesturegru::train {
+
+// Motion pretraining (encoder reads seed motion, decoder continues it) or speech to motion.
+enum class Task { kMotion, kSpeech };
+// "motion" / "speech".
+const char* to_string(Task task);
+// Config layers each executable starts from (arrangement, window, corpus.audio).
+nlohmann::json task_defaults(Task task);
+
+struct TrainHooks {
+  // Where log and progress lines go (stderr in the executables).
+  std::ostream* log = nullptr;
+  // Redraw the progress line with '\r' (stderr is a terminal) instead of printing periodically.
+  bool terminal = false;
+  // Set asynchronously (signal handler) to stop: the loop writes checkpoint-latest and throws
+  // Interrupted. nullptr: the process-wide flag set by install_interrupt_handlers().
+  const std::atomic<bool>* interrupt = nullptr;
+  // Called after every completed step with its 1-based iteration (tests use it to interrupt).
+  std::function<void(long long iteration)> after_step;
+};
+
+struct TrainResult {
+  std::string run_dir;
+  long long iterations = 0;              // completed steps
+  double best_validation_mse = 0;        // normalised space
+  long long best_iteration = 0;
+  std::vector<nlohmann::json> records;   // train-log.jsonl, in order (resumed runs: all of them)
+};
+
+// Trains per `config` (task must match config.model.arrangement). With `resume_dir` non-empty
+// the run continues from <resume_dir>/checkpoint-latest.ckpt and reproduces, step for step, the
+// run that was not interrupted (same config apart from train.iterations).
+// Errors: ConfigError (bad or inconsistent config, unwritable train.out before any training),
+// DataError (corpus, incompatible init-decoder / resume checkpoint), RuntimeFailure (non-finite
+// loss or gradient, naming the iteration; checkpoints from before it are kept), Interrupted.
+TrainResult train(const Config& config, Task task, const std::string& resume_dir = "",
+                  const TrainHooks& hooks = {});
+
+// SIGINT and SIGTERM set the process-wide interrupt flag (a second signal kills as usual).
+void install_interrupt_handlers();
+const std::atomic<bool>& interrupt_flag();
+
+}  // namespace gesturegru::train

@@ -1,0 +1,49 @@
+// train-speech2motion: trains the paper's speech-to-gesture models: an audio encoder over 200
+// log-mel frames (4 s) and a residual motion decoder predicting the last 20 motion frames (0.4 s);
+// --arch deep adds the residual middle GRU. --init-decoder copies a pretrained motion decoder
+// (pretrain-motion run); without it the decoder starts from random weights (the paper's
+// no-pretraining baseline). --freeze decoder keeps the copied decoder fixed.
+#include <unistd.h>
+
+#include <iostream>
+
+#include "gesturegru/train/cli.h"
+#include "gesturegru/train/trainer.h"
+#include "gesturegru/util/error.h"
+
+int main(int argc, char** argv) {
+  using namespace gesturegru;
+  try {
+    train::CommandLine cli("train-speech2motion",
+                           "Trains speech-to-motion (log-mel audio -> gesture motion). Example:\n"
+                           "  train-speech2motion --config configs/speech-deep-pretrained.json "
+                           "--set corpus.folder=data/trinity --init-decoder runs/pretrain --out runs/deep",
+                           train::task_defaults(train::Task::kSpeech));
+    cli.add_key_flag("--corpus", "corpus.folder", "corpus folder (corpus.folder)");
+    cli.add_key_flag("--arch", "model.arrangement", "shallow or deep (model.arrangement)",
+                     [](const std::string& arch) -> nlohmann::json {
+                       if (arch == "shallow") return "speech_shallow";
+                       if (arch == "deep") return "speech_deep";
+                       throw ConfigError("--arch '" + arch + "': expected shallow or deep");
+                     });
+    cli.add_key_flag("--init-decoder", "train.init_decoder",
+                     "pretrain-motion run folder or checkpoint whose decoder starts this model (train.init_decoder)");
+    cli.add_key_flag("--freeze", "train.freeze", "modules kept fixed, e.g. decoder (train.freeze)");
+    if (auto code = cli.parse(argc, argv)) return *code;
+
+    train::install_interrupt_handlers();
+    train::TrainHooks hooks;
+    hooks.log = &std::cerr;
+    hooks.terminal = ::isatty(STDERR_FILENO) != 0;
+    const train::TrainResult result = train::train(cli.config(), train::Task::kSpeech, cli.resume(), hooks);
+    if (!cli.config().train.quiet) {
+      std::cerr << "train-speech2motion: " << result.iterations << " iterations in " << result.run_dir
+                << "; best validation MSE " << result.best_validation_mse << " at iteration "
+                << result.best_iteration << "\n";
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "train-speech2motion: error: " << e.what() << "\n";
+    return exit_code(e);
+  }
+}

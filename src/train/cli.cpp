@@ -1,0 +1,89 @@
+#include "gesturegru/train/cli.h"
+
+#include <filesystem>
+#include <iostream>
+
+#include "gesturegru/util/atomic_file.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::train {
+
+using nlohmann::json;
+
+CommandLine::CommandLine(const std::string& name, const std::string& description, const json& task_defaults,
+                         bool training_flags)
+    : app_(description, name), task_defaults_(task_defaults) {
+  app_.add_option("--config", config_files_, "JSON config file (repeatable; later files win)")
+      ->type_name("FILE");
+  app_.add_option("--set", assignments_, "config override key=value (repeatable; over --config)")
+      ->type_name("KEY=VALUE");
+  app_.add_flag("--dump-config", dump_config_, "print the merged config as JSON and exit");
+  if (training_flags) {
+    add_key_flag("--out", "train.out", "run folder (train.out)");
+    add_key_flag("--iterations", "train.iterations", "training steps (train.iterations)");
+    add_key_flag("--seed", "train.seed", "random seed (train.seed)");
+    add_key_flag("--threads", "train.threads", "worker threads, 0 = all (train.threads)");
+    add_key_flag("--batch-size", "train.batch_size", "windows per step (train.batch_size)");
+    add_key_flag("--learning-rate", "optim.learning_rate", "initial learning rate (optim.learning_rate)");
+    quiet_option_ = app_.add_flag("--quiet", quiet_, "no progress line (train.quiet)");
+    app_.add_option("--resume", resume_, "continue the run in this folder from its checkpoint-latest")
+        ->type_name("RUN");
+  }
+  // Every key with its default for this executable, after the options.
+  ConfigLayers defaults(task_defaults_);
+  const std::string key_help = config_help_text(defaults.resolve());
+  app_.footer(key_help);
+}
+
+void CommandLine::add_key_flag(const std::string& flag, const std::string& key, const std::string& help,
+                               std::function<json(const std::string&)> convert) {
+  const KeySpec* spec = find_key(key);
+  if (!spec) throw RuntimeFailure("flag " + flag + " bound to unregistered config key " + key);
+  key_flags_.push_back({nullptr, key, "", std::move(convert)});
+  // std::vector reallocation would move `text`: bind through an index instead of a pointer.
+  const std::size_t index = key_flags_.size() - 1;
+  key_flags_[index].option =
+      app_.add_option_function<std::string>(flag, [this, index](const std::string& v) { key_flags_[index].text = v; },
+                                             help)
+          ->type_name(key_type_name(spec->type));
+}
+
+std::optional<int> CommandLine::parse(int argc, const char* const* argv) {
+  try {
+    app_.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app_.exit(e);  // prints help (0) or the usage error (non-zero)
+  }
+  ConfigLayers layers(task_defaults_);
+  if (!resume_.empty()) layers.add_json(read_run_config(resume_), "'" + resume_ + "/config.json'");
+  for (const auto& file : config_files_) layers.add_file(file);
+  for (const auto& assignment : assignments_) layers.add_assignment(assignment);
+  for (const auto& flag : key_flags_) {
+    if (flag.option->count() == 0) continue;
+    const std::string source = flag.option->get_name();
+    const json value = flag.convert ? flag.convert(flag.text) : parse_value_text(*find_key(flag.key), flag.text, source);
+    layers.set(flag.key, value, source);
+  }
+  if (quiet_option_ && quiet_option_->count() > 0) layers.set("train.quiet", quiet_, "--quiet");
+  if (!resume_.empty() && layers.values().at("train.out").get<std::string>().empty()) {
+    layers.set("train.out", resume_, "--resume");
+  }
+  config_ = layers.resolve();
+  if (dump_config_) {
+    std::cout << config_json().dump(2) << "\n";
+    return 0;
+  }
+  return std::nullopt;
+}
+
+json read_run_config(const std::string& run_dir) {
+  const std::string path = (std::filesystem::path(run_dir) / "config.json").string();
+  const std::string text = read_file(path);
+  try {
+    return json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw DataError("'" + path + "': not valid JSON at byte " + std::to_string(e.byte));
+  }
+}
+
+}  // namespace gesturegru::train

@@ -1,0 +1,84 @@
+#include "gesturegru/train/trained_model.h"
+
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::train {
+
+using nlohmann::json;
+
+namespace {
+
+const json& require(const json& object, const char* key, const std::string& path) {
+  if (!object.is_object() || !object.contains(key)) {
+    throw DataError("checkpoint '" + path + "': header has no \"" + key + "\"");
+  }
+  return object[key];
+}
+
+int require_int(const json& object, const char* key, const std::string& path) {
+  const json& v = require(object, key, path);
+  if (!v.is_number_integer()) throw DataError("checkpoint '" + path + "': header \"" + key + "\" is not an integer");
+  return v.get<int>();
+}
+
+}  // namespace
+
+TrainedModel load_trained_model(const std::string& run_or_checkpoint, const char* preferred) {
+  TrainedModel out;
+  out.path = resolve_checkpoint(run_or_checkpoint, preferred);
+  out.checkpoint = read_checkpoint(out.path);
+  const json& header = out.checkpoint.header;
+  const std::string& path = out.path;
+  if (!header.contains("format") || header["format"] != kCheckpointFormatName) {
+    throw DataError("checkpoint '" + path + "': header \"format\" is not \"" + kCheckpointFormatName + "\"");
+  }
+  try {
+    out.config = config_from_json(require(header, "config", path), "checkpoint '" + path + "' config");
+  } catch (const ConfigError& e) {
+    // A config this build does not understand (e.g. from a newer version) is bad data here.
+    throw DataError(e.what());
+  }
+  const json& model = require(header, "model", path);
+  try {
+    out.model_config.arrangement = nn::parse_arrangement(require(model, "arrangement", path).get<std::string>());
+  } catch (const std::exception& e) {
+    throw DataError("checkpoint '" + path + "': model arrangement: " + e.what());
+  }
+  out.model_config.input_dim = require_int(model, "input_dim", path);
+  out.model_config.motion_dim = require_int(model, "motion_dim", path);
+  out.model_config.hidden = require_int(model, "hidden", path);
+  out.model_config.encoder_steps = require_int(model, "encoder_steps", path);
+  out.model_config.decoder_steps = require_int(model, "decoder_steps", path);
+  try {
+    out.model_config.validate();
+  } catch (const ConfigError& e) {
+    throw DataError("checkpoint '" + path + "': model: " + e.what());
+  }
+  out.representation = motion::representation_from_json(require(header, "representation", path));
+  const json& normalisation = require(header, "normalisation", path);
+  out.motion_normalizer =
+      corpus::Normalizer::from_json(require(normalisation, "motion", path), path + " normalisation.motion");
+  if (normalisation.contains("audio") && !normalisation["audio"].is_null()) {
+    out.audio_normalizer = corpus::Normalizer::from_json(normalisation["audio"], path + " normalisation.audio");
+  }
+  if (out.motion_normalizer.full_dim() != out.representation->dim() ||
+      out.motion_normalizer.model_dim() != out.model_config.motion_dim) {
+    throw DataError("checkpoint '" + path + "': motion normalisation (" +
+                    std::to_string(out.motion_normalizer.full_dim()) + " -> " +
+                    std::to_string(out.motion_normalizer.model_dim()) + " dims) does not fit the representation (" +
+                    std::to_string(out.representation->dim()) + ") and model (" +
+                    std::to_string(out.model_config.motion_dim) + ")");
+  }
+  if (out.model_config.arrangement != nn::Arrangement::kMotionPretrain &&
+      out.audio_normalizer.model_dim() != out.model_config.input_dim) {
+    throw DataError("checkpoint '" + path + "': audio normalisation keeps " +
+                    std::to_string(out.audio_normalizer.model_dim()) + " dims, the model reads " +
+                    std::to_string(out.model_config.input_dim));
+  }
+  out.iteration = require(header, "iteration", path).get<long long>();
+  out.model = std::make_unique<nn::Seq2Seq<float>>(out.model_config);
+  restore_tensors(out.checkpoint, "param/", out.model->parameters(), path);
+  return out;
+}
+
+}  // namespace gesturegru::train
