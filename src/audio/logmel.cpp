@@ -444,17 +444,38 @@ std::vector<float> make_test_signal(double seconds, int sample_rate, unsigned se
   const double nyquist = sample_rate / 2.0;
   const double chirp_top = std::min(6000.0, 0.45 * sample_rate);
   uint32_t state = seed * 2654435761u + 12345u;  // LCG for the noise: same on every platform
+  // Pitch glide (0.7 Hz) and syllable envelope (4 Hz) vary slowly: evaluated every kBlock samples
+  // and interpolated linearly in between, which keeps the generator fast for 10-minute signals.
+  constexpr std::size_t kBlock = 64;
+  auto pitch_at = [](double t) { return 150.0 + 50.0 * std::sin(2.0 * kPi * 0.7 * t); };
+  auto envelope_at = [](double t) { return 0.55 + 0.45 * std::sin(2.0 * kPi * 4.0 * t); };
   double f0_phase = 0.0;
+  double pitch0 = 0.0, pitch1 = 0.0, envelope0 = 0.0, envelope1 = 0.0;
   for (std::size_t i = 0; i < n; ++i) {
     const double t = static_cast<double>(i) / sample_rate;
-    const double f0 = 150.0 + 50.0 * std::sin(2.0 * kPi * 0.7 * t);  // gliding pitch
+    const std::size_t in_block = i % kBlock;
+    if (in_block == 0) {
+      const double t_end = static_cast<double>(i + kBlock) / sample_rate;
+      pitch0 = pitch_at(t);
+      pitch1 = pitch_at(t_end);
+      envelope0 = envelope_at(t);
+      envelope1 = envelope_at(t_end);
+    }
+    const double blend = static_cast<double>(in_block) / kBlock;
+    const double f0 = pitch0 + (pitch1 - pitch0) * blend;  // gliding pitch
     f0_phase += 2.0 * kPi * f0 / sample_rate;
     if (f0_phase > 2.0 * kPi) f0_phase -= 2.0 * kPi;
-    double voiced = 0.0;
-    for (int h = 1; h <= 8; ++h) {
-      if (h * f0 < nyquist) voiced += std::sin(h * f0_phase) / h;
+    // Harmonics h = 1..8 below Nyquist, sin(h p) by the recurrence
+    // sin(h p) = 2 cos(p) sin((h-1) p) - sin((h-2) p): two trig calls per sample instead of eight.
+    const double two_cos = 2.0 * std::cos(f0_phase);
+    double s_prev = 0.0, s_cur = std::sin(f0_phase), voiced = 0.0;
+    for (int h = 1; h <= 8 && h * f0 < nyquist; ++h) {
+      voiced += s_cur / h;
+      const double s_next = two_cos * s_cur - s_prev;
+      s_prev = s_cur;
+      s_cur = s_next;
     }
-    const double envelope = 0.55 + 0.45 * std::sin(2.0 * kPi * 4.0 * t);  // syllable rate
+    const double envelope = envelope0 + (envelope1 - envelope0) * blend;  // syllable rate
     // Linear chirp 200 Hz .. chirp_top repeating every second.
     const double tc = std::fmod(t, 1.0);
     const double chirp = 0.1 * std::sin(2.0 * kPi * (200.0 * tc + 0.5 * (chirp_top - 200.0) * tc * tc));
