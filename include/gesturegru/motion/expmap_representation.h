@@ -1,0 +1,68 @@
+// The "expmap" motion representation (Martinez et al.): per frame, the root's position channels
+// (absolute, per-frame displacement, or none) followed by a 3-vector exponential map for each
+// selected joint, in skeleton order. Columns are named "Hips:Xposition" (absolute),
+// "Hips:Xposition_delta" (velocity) and "LeftArm:expmap_x" / "_y" / "_z".
+//
+// The reference BVH fixes the skeleton (names, hierarchy, channels, offsets) and the reference
+// pose, its first frame (all zeros when it has no frames). On output, joints that are not
+// selected, position channels of non-root joints and (with root_position "none") the root
+// position are held at the reference pose; with "velocity" the root position is integrated from
+// the reference pose's root position (the first frame's displacement is 0 on input).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "gesturegru/motion/bvh.h"
+#include "gesturegru/motion/representation.h"
+
+namespace gesturegru::motion {
+
+enum class RootPosition { kAbsolute, kVelocity, kNone };
+
+// "absolute" / "velocity" / "none"; ConfigError naming motion.root_position otherwise.
+RootPosition parse_root_position(const std::string& text);
+const char* root_position_name(RootPosition mode);
+
+class ExpmapRepresentation : public MotionRepresentation {
+ public:
+  // `reference` supplies the skeleton and (its first frame) the reference pose; `source` names it
+  // in messages. ConfigError naming motion.joints / motion.root_position for bad options.
+  ExpmapRepresentation(const BvhMotion& reference, const RepresentationOptions& options, std::string source);
+
+  std::string kind() const override { return "expmap"; }
+  int dim() const override { return static_cast<int>(columns_.size()); }
+  const std::vector<std::string>& column_names() const override { return columns_; }
+  FrameMatrix load(const std::string& path, double fps) const override;
+  void save(const FrameMatrix& frames, double fps, const std::string& path, const std::string& format) const override;
+  std::vector<std::string> formats() const override { return {"bvh"}; }
+  nlohmann::json to_json() const override;
+  static std::unique_ptr<ExpmapRepresentation> from_json(const nlohmann::json& description);
+
+  // In-memory forms of load and save. `motion` must have the reference skeleton (DataError naming
+  // `source` otherwise); it is resampled from its own rate to `fps`.
+  FrameMatrix encode(const BvhMotion& motion, double fps, const std::string& source) const;
+  // Frames at `fps` back to a complete BVH take on the reference skeleton.
+  BvhMotion decode(const FrameMatrix& frames, double fps) const;
+  // DataError naming `source` when `skeleton` differs from the reference (names, parents, channels).
+  void check_skeleton(const Skeleton& skeleton, const std::string& source) const;
+
+  const Skeleton& skeleton() const { return skeleton_; }
+  const Eigen::VectorXd& reference_pose() const { return reference_pose_; }
+  const std::vector<int>& selected_joints() const { return selected_; }
+  RootPosition root_position() const { return root_mode_; }
+
+ private:
+  Skeleton skeleton_;
+  Eigen::VectorXd reference_pose_;  // C: channel values of the reference pose
+  double reference_frame_time_ = 1.0 / 50.0;
+  RepresentationOptions options_;
+  std::string source_;
+  RootPosition root_mode_ = RootPosition::kAbsolute;
+  std::vector<int> root_position_channels_;  // columns of the root's position channels, file order
+  std::vector<int> selected_;                // joints with exp maps, skeleton order
+  std::vector<std::string> columns_;
+};
+
+}  // namespace gesturegru::motion
