@@ -182,9 +182,15 @@ std::vector<KeySpec> register_keys() {
           "seconds between progress lines when stderr is not a terminal", at_least(0));
 
   using P = PredictOptions;
-  r.field("predict.hop", &Config::predict, &P::hop, "motion frames between successive prediction windows",
-          at_least(1));
-  r.field("predict.format", &Config::predict, &P::format, "output motion file format", one_of({"bvh", "c3d"}));
+  r.field("predict.hop", &Config::predict, &P::hop,
+          "motion frames between successive prediction windows (0: the model's decoder_steps)", at_least(0));
+  r.field("predict.format", &Config::predict, &P::format, "output motion file format",
+          one_of({"bvh", "c3d", "npy"}));
+  r.field("predict.fps", &Config::predict, &P::fps, "output frame rate (0: the model's rate)", between(0, 1000));
+  r.field("predict.seed_pose", &Config::predict, &P::seed_pose,
+          "first window's known pose: mean, or a BVH/C3D file whose last frame is used");
+  r.field("predict.batch", &Config::predict, &P::batch, "files predicted together as batch rows (0: 8)",
+          between(0, 1024));
   return r.take();
 }
 

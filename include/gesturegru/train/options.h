@@ -36,10 +36,20 @@ struct TrainOptions {
 };
 
 struct PredictOptions {
-  // Motion frames advanced between successive windows; the paper predicts 20 per 4 s context.
-  int hop = 20;
-  // Output file format: "bvh" or "c3d" (as the representation allows).
+  // Motion frames advanced between successive windows; 0 = the model's decoder_steps (the paper
+  // predicts 20 per 4 s context, windows chained without overlap). Smaller values overlap the
+  // windows, cross-faded linearly over the overlap (docs/predict.md).
+  int hop = 0;
+  // Output file format: "bvh", "c3d" (as the representation allows) or "npy" (+ JSON sidecar).
   std::string format = "bvh";
+  // Output frame rate; 0 = the model's rate (50). 59.94 / 60 suit animation tools.
+  double fps = 0;
+  // First window's known pose: "mean" (training mean pose) or a motion file (BVH/C3D) whose last
+  // frame is used.
+  std::string seed_pose = "mean";
+  // Files predicted together as rows of one batch (independent of each other, so they share the
+  // matrix products); 0 = 8.
+  int batch = 0;
 };
 
 }  // namespace gesturegru::train
