@@ -12,6 +12,8 @@ packages=(
   libcli11-dev                         # command lines
   nlohmann-json3-dev                   # configs, checkpoint headers, logs
   gnuplot-nox                          # loss-curve and joint-angle plots (PNG)
+  alsa-utils                           # tests: real recorded speech WAVs in /usr/share/sounds/alsa
+  espeak-ng                            # tests: real WAV with a streaming header (espeak-ng --stdout)
 )
 if [ "${GESTUREGRU_SETUP_EXTRA:-}" != "" ]; then
   # shellcheck disable=SC2206

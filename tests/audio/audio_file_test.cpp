@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -319,20 +320,63 @@ TEST(AudioFile, WriterRejectsBadArgumentsAndLeavesNoFile) {
             0);
 }
 
-// Real recorded speech from Debian's alsa-utils (tools/setup.sh installs it); numbers from
-// /work/shared/realdata/MANIFEST.md ("Speech WAV").
-TEST(AudioFile, AlsaFrontCenterSpeech) {
-  const std::string path = "/usr/share/sounds/alsa/Front_Center.wav";
-  if (!std::filesystem::exists(path)) {
-    GTEST_SKIP() << path << " not present (Debian package alsa-utils, see tools/setup.sh)";
+// Real recorded speech from Debian's alsa-utils (listed in tools/setup.sh); numbers from
+// /work/shared/realdata/MANIFEST.md ("Speech WAV"). Skipped, visibly, where the package is absent.
+TEST(AudioFile, AlsaSpeechFiles) {
+  const std::string folder = "/usr/share/sounds/alsa";
+  if (!std::filesystem::exists(folder + "/Front_Center.wav")) {
+    GTEST_SKIP() << folder << "/*.wav not present (Debian package alsa-utils, see tools/setup.sh)";
   }
-  const AudioClip clip = read_audio(path);
+  const AudioClip clip = read_audio(folder + "/Front_Center.wav");
   EXPECT_EQ(clip.sample_rate, 48000);
   EXPECT_EQ(clip.source_channels, 1);
   EXPECT_EQ(clip.samples.size(), 68545u);
-  double energy = 0.0;
-  for (float s : clip.samples) energy += s * s;
-  EXPECT_GT(energy / clip.samples.size(), 1e-5) << "speech should not be near-silent";
+  EXPECT_NE(probe_audio(folder + "/Front_Center.wav").format.find("16 bit"), std::string::npos);
+  int files = 0;
+  for (const char* name : {"Front_Center", "Front_Left", "Front_Right", "Noise", "Rear_Center",
+                           "Rear_Left", "Rear_Right", "Side_Left", "Side_Right"}) {
+    const AudioClip c = read_audio(folder + "/" + name + ".wav");
+    EXPECT_EQ(c.sample_rate, 48000) << name;
+    EXPECT_EQ(c.source_channels, 1) << name;
+    EXPECT_GE(c.duration_seconds(), 1.30) << name;
+    EXPECT_LE(c.duration_seconds(), 1.54) << name;
+    double energy = 0.0;
+    for (float v : c.samples) energy += v * v;
+    EXPECT_GT(energy / c.samples.size(), 1e-5) << name << " should not be near-silent";
+    ++files;
+  }
+  EXPECT_EQ(files, 9);
+}
+
+uint32_t le32_at(const std::string& bytes, size_t offset) {
+  uint32_t v = 0;
+  for (int i = 3; i >= 0; --i) v = (v << 8) | static_cast<unsigned char>(bytes.at(offset + i));
+  return v;
+}
+
+// The real streaming header: `espeak-ng --stdout` (Debian package espeak-ng, listed in
+// tools/setup.sh) against `espeak-ng -w`, which seeks back and writes the true sizes.
+TEST(AudioFile, EspeakStdoutStreamingHeader) {
+  if (std::system("command -v espeak-ng >/dev/null 2>&1") != 0) {
+    GTEST_SKIP() << "espeak-ng not installed (Debian package espeak-ng, see tools/setup.sh)";
+  }
+  testing::TempDir dir;
+  const std::string text = "Speech drives the gestures. Four seconds of context.";
+  const auto streamed = dir.file("stdout.wav");
+  const auto seeked = dir.file("w.wav");
+  ASSERT_EQ(std::system(("espeak-ng --stdout \"" + text + "\" > " + streamed + " 2>/dev/null").c_str()), 0);
+  ASSERT_EQ(std::system(("espeak-ng -w " + seeked + " \"" + text + "\" 2>/dev/null").c_str()), 0);
+  const std::string bytes = read_file(streamed);
+  ASSERT_GT(bytes.size(), 44u);
+  EXPECT_EQ(le32_at(bytes, 4), 0x7FFFF024u) << "RIFF size placeholder";
+  EXPECT_EQ(le32_at(bytes, 40), 0x7FFFF000u) << "data size placeholder";
+  const AudioClip a = read_audio(streamed);
+  const AudioClip b = read_audio(seeked);
+  EXPECT_EQ(a.sample_rate, 22050);
+  EXPECT_EQ(a.source_channels, 1);
+  EXPECT_EQ(a.samples.size(), (bytes.size() - 44) / 2);
+  EXPECT_GT(a.duration_seconds(), 1.0);
+  EXPECT_EQ(a.samples, b.samples);
 }
 
 }  // namespace
