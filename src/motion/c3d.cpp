@@ -139,6 +139,8 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
                                              ": its 4-byte section header at byte " + std::to_string(parameter_start) +
                                              " lies past the end of the file (" + std::to_string(in.size()) + " bytes)");
   }
+  // Bytes 1-2 of the section (first block, key 0x50) are not checked: the Optotrak writer leaves
+  // them 0 and readers ignore them.
   const int processor = in.u8(parameter_start + 3, "processor type");
   if (processor != 84 && processor != 85 && processor != 86) {
     in.fail(parameter_start + 3, "expected processor type 84 (Intel), 85 (DEC) or 86 (MIPS), found " +
