@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <iostream>
 #include <set>
 #include <nlohmann/json.hpp>
@@ -364,6 +365,43 @@ TEST(TestSignal, DeterministicAndBounded) {
   }
   EXPECT_LT(peak, 1.0f);
   EXPECT_GT(energy / a.size(), 1e-3);
+}
+
+// Recorded speech (Debian alsa-utils, see tools/setup.sh): 68,545 samples at 48 kHz = 1.428 s,
+// so frame centres 0, 0.02, ..., 1.42 s: 72 frames.
+TEST(LogMel, RealSpeechFrontCenter) {
+  const std::string path = "/usr/share/sounds/alsa/Front_Center.wav";
+  if (!std::filesystem::exists(path)) {
+    GTEST_SKIP() << path << " not present (Debian package alsa-utils, see tools/setup.sh)";
+  }
+  const AudioClip clip = read_audio(path);
+  ASSERT_EQ(clip.samples.size(), 68545u);
+  const LogMelExtractor extractor(LogMelOptions{}, clip.sample_rate);
+  const FeatureMatrix f = extractor.compute(clip.samples);
+  ASSERT_EQ(f.rows(), 72);
+  ASSERT_EQ(f.cols(), 27);
+  EXPECT_TRUE(f.allFinite());
+  // Speech is loud in some frames and quiet in others: the loudest frame's mean log band should
+  // exceed the quietest one's by a wide margin (a recording, not a constant signal).
+  const Eigen::VectorXf frame_level = f.rowwise().mean();
+  EXPECT_GT(frame_level.maxCoeff() - frame_level.minCoeff(), 3.0f);
+  // The file has stretches of digital silence (exact zeros): exactly the frames whose window
+  // holds only zeros sit at the floor in every band; all others are above it in every band.
+  int silent_frames = 0;
+  for (Eigen::Index i = 0; i < f.rows(); ++i) {
+    bool all_zero = true;
+    for (long long j = extractor.frame_start_sample(i);
+         j < extractor.frame_start_sample(i) + extractor.window_length(); ++j) {
+      if (j >= 0 && j < static_cast<long long>(clip.samples.size()) && clip.samples[j] != 0.0f) all_zero = false;
+    }
+    if (all_zero) {
+      ++silent_frames;
+      EXPECT_EQ(f.row(i).maxCoeff(), std::log(1e-10f)) << "frame " << i;
+    } else {
+      EXPECT_GT(f.row(i).minCoeff(), std::log(1e-10f)) << "frame " << i;
+    }
+  }
+  EXPECT_LT(silent_frames, 36) << "mostly speech";
 }
 
 }  // namespace

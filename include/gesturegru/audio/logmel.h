@@ -84,8 +84,8 @@ class LogMelExtractor {
   LogMelExtractor(LogMelExtractor&&) noexcept;
   LogMelExtractor& operator=(LogMelExtractor&&) noexcept;
 
-  // num_frames(n) x num_bands. An empty signal gives 0 rows. DataError for reflect padding on a
-  // signal too short to mirror (<= W/2 samples).
+  // num_frames(n) x num_bands. An empty signal gives 0 rows. DataError for padding "reflect" on
+  // a signal too short to mirror (fewer samples than the first or last window overhangs, + 1).
   FeatureMatrix compute(const float* samples, std::size_t num_samples) const;
   FeatureMatrix compute(const std::vector<float>& samples) const {
     return compute(samples.data(), samples.size());
