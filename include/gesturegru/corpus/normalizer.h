@@ -1,0 +1,54 @@
+// Per-dimension standardisation as in Martinez et al.: mean and population standard deviation
+// over all training frames; dimensions whose std is below a threshold (constant channels such as
+// an unused joint) are dropped from the model's view and restored as their mean on output.
+#pragma once
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace gesturegru::corpus {
+
+class Normalizer {
+ public:
+  using Matrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+  Normalizer() = default;
+  // Statistics over the rows of all `parts` (same column count); accumulated in double so long
+  // corpora do not lose precision. DataError when there are no rows or the widths differ.
+  static Normalizer fit(const std::vector<const Matrix*>& parts, double min_std = 1e-4);
+  static Normalizer fit_matrix(const Matrix& frames, double min_std = 1e-4) {
+    return fit(std::vector<const Matrix*>{&frames}, min_std);
+  }
+
+  int full_dim() const { return static_cast<int>(mean_.size()); }
+  int model_dim() const { return static_cast<int>(kept_.size()); }
+  const Eigen::VectorXd& mean() const { return mean_; }  // full_dim
+  const Eigen::VectorXd& std() const { return std_; }    // full_dim (population, ddof 0)
+  const std::vector<int>& kept() const { return kept_; } // full-dim indices the model sees
+  double min_std() const { return min_std_; }
+
+  // T x full_dim -> T x model_dim: (x - mean) / std on the kept columns. ConfigError-free:
+  // DataError when the width is not full_dim.
+  Matrix normalize(const Matrix& frames) const;
+  // T x model_dim -> T x full_dim: x * std + mean; dropped columns get their mean.
+  Matrix denormalize(const Matrix& model_frames) const;
+  // Into preallocated outputs (resized only when the shape differs), for per-batch use.
+  void normalize_into(const Matrix& frames, Matrix& out) const;
+  void denormalize_into(const Matrix& model_frames, Matrix& out) const;
+
+  // {"mean": [...], "std": [...], "kept": [...], "min_std": x} (goes into checkpoints).
+  nlohmann::json to_json() const;
+  // DataError naming `source` and the key for a malformed description.
+  static Normalizer from_json(const nlohmann::json& j, const std::string& source);
+
+ private:
+  Eigen::VectorXd mean_, std_;
+  std::vector<int> kept_;
+  Eigen::VectorXf kept_mean_, kept_inv_std_, kept_std_;  // float copies for the hot paths
+  double min_std_ = 1e-4;
+  void finish();
+};
+
+}  // namespace gesturegru::corpus

@@ -1,0 +1,141 @@
+#include "gesturegru/corpus/normalizer.h"
+
+#include <cmath>
+
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::corpus {
+
+Normalizer Normalizer::fit(const std::vector<const Matrix*>& parts, double min_std) {
+  long cols = -1;
+  long long rows = 0;
+  for (const Matrix* p : parts) {
+    if (p->rows() == 0) continue;
+    if (cols >= 0 && p->cols() != cols) {
+      throw DataError("normaliser: frames of " + std::to_string(p->cols()) + " columns after frames of " +
+                      std::to_string(cols));
+    }
+    cols = p->cols();
+    rows += p->rows();
+  }
+  if (rows == 0) throw DataError("normaliser: no training frames to compute statistics from");
+  // Two passes (mean, then squared deviations) in double: stable for long, offset channels such as
+  // a root position around 95 cm.
+  Eigen::VectorXd sum = Eigen::VectorXd::Zero(cols);
+  for (const Matrix* p : parts) {
+    if (p->rows() > 0) sum += p->cast<double>().colwise().sum().transpose();
+  }
+  Normalizer n;
+  n.min_std_ = min_std;
+  n.mean_ = sum / static_cast<double>(rows);
+  Eigen::VectorXd sq = Eigen::VectorXd::Zero(cols);
+  for (const Matrix* p : parts) {
+    if (p->rows() == 0) continue;
+    const Eigen::MatrixXd d = p->cast<double>().rowwise() - n.mean_.transpose();
+    sq += d.array().square().colwise().sum().matrix().transpose();
+  }
+  n.std_ = (sq / static_cast<double>(rows)).array().sqrt();
+  for (long c = 0; c < cols; ++c) {
+    if (n.std_(c) >= min_std) n.kept_.push_back(static_cast<int>(c));
+  }
+  n.finish();
+  return n;
+}
+
+void Normalizer::finish() {
+  const int k = model_dim();
+  kept_mean_.resize(k);
+  kept_std_.resize(k);
+  kept_inv_std_.resize(k);
+  for (int i = 0; i < k; ++i) {
+    kept_mean_(i) = static_cast<float>(mean_(kept_[i]));
+    kept_std_(i) = static_cast<float>(std_(kept_[i]));
+    kept_inv_std_(i) = static_cast<float>(1.0 / std_(kept_[i]));
+  }
+}
+
+void Normalizer::normalize_into(const Matrix& frames, Matrix& out) const {
+  if (frames.cols() != full_dim()) {
+    throw DataError("normaliser: frames have " + std::to_string(frames.cols()) + " columns, statistics " +
+                    std::to_string(full_dim()));
+  }
+  if (out.rows() != frames.rows() || out.cols() != model_dim()) out.resize(frames.rows(), model_dim());
+  for (int i = 0; i < model_dim(); ++i) {
+    out.col(i) = (frames.col(kept_[i]).array() - kept_mean_(i)) * kept_inv_std_(i);
+  }
+}
+
+void Normalizer::denormalize_into(const Matrix& model_frames, Matrix& out) const {
+  if (model_frames.cols() != model_dim()) {
+    throw DataError("normaliser: model frames have " + std::to_string(model_frames.cols()) + " columns, expected " +
+                    std::to_string(model_dim()));
+  }
+  if (out.rows() != model_frames.rows() || out.cols() != full_dim()) out.resize(model_frames.rows(), full_dim());
+  // Dropped columns were constant in training: restore their value.
+  for (int c = 0; c < full_dim(); ++c) out.col(c).setConstant(static_cast<float>(mean_(c)));
+  for (int i = 0; i < model_dim(); ++i) {
+    out.col(kept_[i]) = model_frames.col(i).array() * kept_std_(i) + kept_mean_(i);
+  }
+}
+
+Normalizer::Matrix Normalizer::normalize(const Matrix& frames) const {
+  Matrix out;
+  normalize_into(frames, out);
+  return out;
+}
+
+Normalizer::Matrix Normalizer::denormalize(const Matrix& model_frames) const {
+  Matrix out;
+  denormalize_into(model_frames, out);
+  return out;
+}
+
+nlohmann::json Normalizer::to_json() const {
+  nlohmann::json j;
+  j["mean"] = std::vector<double>(mean_.data(), mean_.data() + mean_.size());
+  j["std"] = std::vector<double>(std_.data(), std_.data() + std_.size());
+  j["kept"] = kept_;
+  j["min_std"] = min_std_;
+  return j;
+}
+
+Normalizer Normalizer::from_json(const nlohmann::json& j, const std::string& source) {
+  auto bad = [&](const std::string& what) { return DataError(source + ": normaliser: " + what); };
+  if (!j.is_object()) throw bad("expected an object with \"mean\", \"std\", \"kept\"");
+  for (const char* key : {"mean", "std", "kept"}) {
+    if (!j.contains(key) || !j[key].is_array()) throw bad(std::string("key \"") + key + "\": expected an array");
+  }
+  Normalizer n;
+  try {
+    const auto mean = j["mean"].get<std::vector<double>>();
+    const auto std = j["std"].get<std::vector<double>>();
+    n.kept_ = j["kept"].get<std::vector<int>>();
+    if (j.contains("min_std")) n.min_std_ = j["min_std"].get<double>();
+    if (mean.size() != std.size()) {
+      throw bad("\"mean\" has " + std::to_string(mean.size()) + " values, \"std\" " + std::to_string(std.size()));
+    }
+    n.mean_ = Eigen::Map<const Eigen::VectorXd>(mean.data(), static_cast<long>(mean.size()));
+    n.std_ = Eigen::Map<const Eigen::VectorXd>(std.data(), static_cast<long>(std.size()));
+  } catch (const nlohmann::json::exception& e) {
+    throw bad(std::string("expected numbers: ") + e.what());
+  }
+  int previous = -1;
+  for (std::size_t i = 0; i < n.kept_.size(); ++i) {
+    const int c = n.kept_[i];
+    if (c <= previous || c >= n.full_dim()) {
+      throw bad("\"kept\"[" + std::to_string(i) + "] = " + std::to_string(c) +
+                ": expected increasing column indices below " + std::to_string(n.full_dim()));
+    }
+    if (!(n.std_(c) > 0.0) || !std::isfinite(n.std_(c))) {
+      throw bad("\"std\"[" + std::to_string(c) + "] of a kept column must be positive and finite");
+    }
+    previous = c;
+  }
+  for (int c = 0; c < n.full_dim(); ++c) {
+    if (!std::isfinite(n.mean_(c))) throw bad("\"mean\"[" + std::to_string(c) + "] is not finite");
+  }
+  n.finish();
+  return n;
+}
+
+}  // namespace gesturegru::corpus

@@ -1,0 +1,91 @@
+#include "gesturegru/corpus/normalizer.h"
+
+#include <gtest/gtest.h>
+
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::corpus {
+namespace {
+
+using Matrix = Normalizer::Matrix;
+
+TEST(Normalizer, MeanAndPopulationStdOverAllParts) {
+  Matrix a(2, 3), b(2, 3);
+  a << 1, 10, 5,
+       2, 20, 5;
+  b << 3, 30, 5,
+       4, 40, 5;
+  const Normalizer n = Normalizer::fit({&a, &b});
+  EXPECT_EQ(n.full_dim(), 3);
+  EXPECT_NEAR(n.mean()(0), 2.5, 1e-12);
+  EXPECT_NEAR(n.mean()(1), 25.0, 1e-12);
+  // Population (ddof 0) std of 1,2,3,4 is sqrt(1.25).
+  EXPECT_NEAR(n.std()(0), std::sqrt(1.25), 1e-12);
+  EXPECT_NEAR(n.std()(1), 10 * std::sqrt(1.25), 1e-10);
+  EXPECT_EQ(n.std()(2), 0.0);
+  EXPECT_EQ(n.kept(), (std::vector<int>{0, 1}));
+  EXPECT_EQ(n.model_dim(), 2);
+}
+
+TEST(Normalizer, NormalizedTrainingDataHasZeroMeanUnitStd) {
+  Matrix x(100, 4);
+  for (int r = 0; r < 100; ++r) {
+    x(r, 0) = static_cast<float>(std::sin(r * 0.3) * 5 + 90);
+    x(r, 1) = 7.0f;  // constant: dropped
+    x(r, 2) = static_cast<float>(r);
+    x(r, 3) = 7.0f + (r == 50 ? 5e-5f : 0.0f);  // std ~5e-6 < 1e-4: dropped too
+  }
+  const Normalizer n = Normalizer::fit_matrix(x);
+  EXPECT_EQ(n.kept(), (std::vector<int>{0, 2}));
+  const Matrix z = n.normalize(x);
+  ASSERT_EQ(z.cols(), 2);
+  for (int c = 0; c < 2; ++c) {
+    const double mean = z.col(c).cast<double>().mean();
+    const double var = (z.col(c).cast<double>().array() - mean).square().mean();
+    EXPECT_NEAR(mean, 0.0, 1e-5);
+    EXPECT_NEAR(var, 1.0, 1e-5);
+  }
+  const Matrix back = n.denormalize(z);
+  ASSERT_EQ(back.cols(), 4);
+  for (int r = 0; r < 100; ++r) {
+    EXPECT_NEAR(back(r, 0), x(r, 0), 1e-4);
+    EXPECT_NEAR(back(r, 2), x(r, 2), 1e-4);
+    EXPECT_FLOAT_EQ(back(r, 1), 7.0f);  // restored as the mean
+    EXPECT_NEAR(back(r, 3), 7.0f, 1e-6);
+  }
+  EXPECT_THROW(n.normalize(Matrix::Zero(3, 5)), DataError);
+  EXPECT_THROW(n.denormalize(Matrix::Zero(3, 4)), DataError);
+}
+
+TEST(Normalizer, JsonRoundTripAndRejection) {
+  Matrix x(3, 3);
+  x << 1, 2, 3,
+       4, 2, 9,
+       7, 2, 0;
+  const Normalizer n = Normalizer::fit_matrix(x);
+  const Normalizer m = Normalizer::from_json(nlohmann::json::parse(n.to_json().dump()), "ckpt");
+  EXPECT_EQ(m.kept(), n.kept());
+  EXPECT_EQ(m.mean(), n.mean());
+  EXPECT_EQ(m.std(), n.std());
+  EXPECT_EQ(m.normalize(x), n.normalize(x));
+
+  nlohmann::json bad = n.to_json();
+  bad["kept"] = {0, 1};  // column 1 has std 0
+  EXPECT_THROW(Normalizer::from_json(bad, "ckpt"), DataError);
+  bad = n.to_json();
+  bad["kept"] = {2, 0};
+  EXPECT_THROW(Normalizer::from_json(bad, "ckpt"), DataError);
+  bad = n.to_json();
+  bad.erase("std");
+  try {
+    Normalizer::from_json(bad, "ckpt.bin");
+    FAIL();
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("ckpt.bin"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("std"), std::string::npos);
+  }
+  EXPECT_THROW(Normalizer::fit_matrix(Matrix(0, 3)), DataError);
+}
+
+}  // namespace
+}  // namespace gesturegru::corpus
