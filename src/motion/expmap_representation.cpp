@@ -213,7 +213,7 @@ BvhMotion ExpmapRepresentation::decode(const FrameMatrix& frames, double fps) co
     for (Eigen::Index n = 0; n < N; ++n) {
       const Vector3<double> r(frames(n, col), frames(n, col + 1), frames(n, col + 2));
       double a[3];
-      matrix_to_euler_near(l.order, expmap_to_matrix(r), prev, a);
+      matrix_to_euler_unwrapped(l.order, expmap_to_matrix(r), prev, a);
       for (int i = 0; i < l.order.size; ++i) {
         out.frames(n, joint.first_channel + l.rotation_column[i]) = rad2deg(a[i]);
         prev[i] = a[i];

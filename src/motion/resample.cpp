@@ -119,7 +119,7 @@ BvhMotion resample_bvh(const BvhMotion& motion, double fps_out) {
     for (int i = 0; i < l.order.size; ++i) prev[i] = deg2rad(motion.frames(0, joint.first_channel + l.rotation_column[i]));
     for (int n = 0; n < N; ++n) {
       double a[3];
-      matrix_to_euler_near(l.order, q[n].toRotationMatrix(), prev, a);
+      matrix_to_euler_unwrapped(l.order, q[n].toRotationMatrix(), prev, a);
       for (int i = 0; i < l.order.size; ++i) {
         out.frames(n, joint.first_channel + l.rotation_column[i]) = rad2deg(a[i]);
         prev[i] = a[i];

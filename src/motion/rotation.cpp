@@ -173,8 +173,10 @@ void matrix_to_euler(const AxisOrder& order, const Matrix3<T>& R, T* angles) {
   }
 }
 
+namespace {
+
 template <typename T>
-void matrix_to_euler_near(const AxisOrder& order, const Matrix3<T>& R, const T* previous, T* angles) {
+void euler_near(const AxisOrder& order, const Matrix3<T>& R, const T* previous, T* angles, bool switch_solution) {
   const T pi = static_cast<T>(M_PI);
   if (order.size == 3) {
     T a, b, c;
@@ -196,7 +198,8 @@ void matrix_to_euler_near(const AxisOrder& order, const Matrix3<T>& R, const T* 
     // The two solutions (a, b, c) and (a + pi, pi - b, c + pi), each unwrapped by 2 pi.
     T best = std::numeric_limits<T>::infinity();
     const T cand[2][3] = {{a, b, c}, {a + pi, pi - b, c + pi}};
-    for (const auto& x : cand) {
+    for (int s = 0; s < (switch_solution ? 2 : 1); ++s) {
+      const auto& x = cand[s];
       T y[3], d = 0;
       for (int n = 0; n < 3; ++n) {
         y[n] = unwrap_near(x[n], previous[n]);
@@ -211,6 +214,18 @@ void matrix_to_euler_near(const AxisOrder& order, const Matrix3<T>& R, const T* 
   }
   matrix_to_euler(order, R, angles);
   for (int n = 0; n < order.size; ++n) angles[n] = unwrap_near(angles[n], previous[n]);
+}
+
+}  // namespace
+
+template <typename T>
+void matrix_to_euler_near(const AxisOrder& order, const Matrix3<T>& R, const T* previous, T* angles) {
+  euler_near(order, R, previous, angles, true);
+}
+
+template <typename T>
+void matrix_to_euler_unwrapped(const AxisOrder& order, const Matrix3<T>& R, const T* previous, T* angles) {
+  euler_near(order, R, previous, angles, false);
 }
 
 template <typename T>
@@ -283,6 +298,7 @@ Vector3<T> nearest_equivalent_expmap(const Vector3<T>& r, const Vector3<T>& prev
   template Quaternion<T> euler_to_quaternion<T>(const AxisOrder&, const T*);                    \
   template void matrix_to_euler<T>(const AxisOrder&, const Matrix3<T>&, T*);                    \
   template void matrix_to_euler_near<T>(const AxisOrder&, const Matrix3<T>&, const T*, T*);     \
+  template void matrix_to_euler_unwrapped<T>(const AxisOrder&, const Matrix3<T>&, const T*, T*); \
   template Matrix3<T> expmap_to_matrix<T>(const Vector3<T>&);                                   \
   template Quaternion<T> expmap_to_quaternion<T>(const Vector3<T>&);                            \
   template Vector3<T> matrix_to_expmap<T>(const Matrix3<T>&);                                   \

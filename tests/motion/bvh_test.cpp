@@ -180,7 +180,9 @@ TEST(BvhRealData, SinusoidalStructureValuesAndXyzRoundTrip) {
     lo = std::min(lo, x2);
     hi = std::max(hi, x2);
     for (int c = 3; c < 15; ++c) {
-      if (c != s.joints[s.find("child2")].first_channel) EXPECT_EQ(m.frames(f, c), 0) << f << " " << c;
+      if (c != s.joints[s.find("child2")].first_channel) {
+        EXPECT_EQ(m.frames(f, c), 0) << f << " " << c;
+      }
     }
   }
   EXPECT_GE(lo, -90);

@@ -133,6 +133,44 @@ TEST(Rotation, EulerNearPreviousRecoversAnglesBeyond180) {
   }
 }
 
+TEST(Rotation, EulerUnwrappedKeepsTheUsualSolutionAndTurnsPast180) {
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> turns(-1, 2);
+  std::uniform_real_distribution<double> jitter(-0.5, 0.5);
+  int checked = 0;
+  for (const auto& c : fixture()["cases"]) {
+    if (c["gimbal"].get<bool>()) continue;
+    const AxisOrder order = AxisOrder::parse(c["order"].get<std::string>());
+    SCOPED_TRACE(c.dump());
+    const Eigen::Matrix3d R = matrix_of(c["matrix"]);
+    double usual[3], prev[3], out[3], shift[3];
+    matrix_to_euler(order, R, usual);
+    for (int i = 0; i < order.size; ++i) {
+      shift[i] = 2 * M_PI * turns(rng);
+      prev[i] = usual[i] + shift[i] + jitter(rng);
+    }
+    matrix_to_euler_unwrapped(order, R, prev, out);
+    for (int i = 0; i < order.size; ++i) EXPECT_NEAR(out[i], usual[i] + shift[i], 1e-9);
+    ++checked;
+  }
+  EXPECT_GT(checked, 100);
+  // Previous frame on the other three-axis solution: "unwrapped" stays on the usual one, "near"
+  // follows the previous frame.
+  const AxisOrder zxy = AxisOrder::parse("ZXY");
+  const double in[3] = {0.3, 1.2, -0.4};
+  const Eigen::Matrix3d R = euler_to_matrix(zxy, in);
+  const double other[3] = {0.3 + M_PI, M_PI - 1.2, -0.4 + M_PI};
+  EXPECT_LT((euler_to_matrix(zxy, other) - R).cwiseAbs().maxCoeff(), 1e-12);
+  double u[3], n[3];
+  matrix_to_euler_unwrapped(zxy, R, other, u);
+  matrix_to_euler_near(zxy, R, other, n);
+  for (int i = 0; i < 3; ++i) {
+    // (the previous first and last angles are exactly pi away: either 2 pi shift is as near)
+    EXPECT_NEAR(std::remainder(u[i] - in[i], 2 * M_PI), 0.0, 1e-9);
+    EXPECT_NEAR(n[i], other[i], 1e-9);
+  }
+}
+
 TEST(Rotation, RotationVectorsNearPiAndTiny) {
   for (const auto& c : fixture()["rotvecs"]) {
     SCOPED_TRACE(c.dump());

@@ -74,9 +74,17 @@ void matrix_to_euler(const AxisOrder& order, const Matrix3<T>& R, T* angles);
 
 // As matrix_to_euler, but among all angle triples that give R (both three-axis solutions, any
 // multiple of 2 pi per angle; at gimbal lock, the split between first and last angle) picks the
-// one nearest `previous`, so angles written frame after frame stay continuous.
+// one nearest `previous`: the smoothest track, which may stay on the other solution (middle
+// angle beyond +-pi/2) after passing near gimbal lock.
 template <typename T>
 void matrix_to_euler_near(const AxisOrder& order, const Matrix3<T>& R, const T* previous, T* angles);
+
+// The usual solution of matrix_to_euler (middle angle in [-pi/2, pi/2]) with each angle shifted by
+// the multiple of 2 pi nearest `previous`, and at gimbal lock the first/last split nearest
+// `previous`: angles keep turning past +-pi (a root turning around) without jumps of 2 pi, and
+// a file written this way reads back to the angles mocap software writes. Used for BVH output.
+template <typename T>
+void matrix_to_euler_unwrapped(const AxisOrder& order, const Matrix3<T>& R, const T* previous, T* angles);
 
 // Rodrigues: R = I + sin(t) K + (1 - cos(t)) K^2 (series near t = 0).
 template <typename T>
