@@ -81,6 +81,7 @@ class LogMelExtractor {
   ~LogMelExtractor();
   LogMelExtractor(const LogMelExtractor&) = delete;
   LogMelExtractor& operator=(const LogMelExtractor&) = delete;
+  // A moved-from extractor may only be destroyed or assigned to.
   LogMelExtractor(LogMelExtractor&&) noexcept;
   LogMelExtractor& operator=(LogMelExtractor&&) noexcept;
 
