@@ -1,0 +1,118 @@
+// gesture-data and make-synthetic-corpus as built executables (skipped when not built).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "common/test_util.h"
+#include "gesturegru/motion/bvh.h"
+#include "gesturegru/util/atomic_file.h"
+#include "gesturegru/util/npy.h"
+
+namespace gesturegru {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string tool(const std::string& name) { return testing::bin_dir() + "/" + name; }
+
+// Runs `command`, its stdout into `stdout_path` (discarded when empty); returns the exit code.
+int run(const std::string& command, const std::string& stdout_path = "") {
+  const std::string out = stdout_path.empty() ? "/dev/null" : stdout_path;
+  const int status = std::system((command + " >" + out + " 2>/dev/null").c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+#define REQUIRE_TOOL(name)                                                         \
+  if (!fs::exists(tool(name))) GTEST_SKIP() << tool(name) << " not built: skipping"
+
+TEST(Tools, SyntheticGeneratorIsDeterministic) {
+  REQUIRE_TOOL("make-synthetic-corpus");
+  testing::TempDir dir;
+  const std::string args = " --takes 2 --seconds 3 --seed 5 --validation-takes 1";
+  ASSERT_EQ(run(tool("make-synthetic-corpus") + " --out " + dir.file("a") + args), 0);
+  ASSERT_EQ(run(tool("make-synthetic-corpus") + " --out " + dir.file("b") + args), 0);
+  for (const char* f : {"take_000.wav", "take_000.bvh", "take_001.bvh", "corpus.json"}) {
+    EXPECT_EQ(read_file(dir.file(std::string("a/") + f)), read_file(dir.file(std::string("b/") + f))) << f;
+  }
+  EXPECT_EQ(run(tool("make-synthetic-corpus") + " --takes 2"), 1) << "missing --out is a usage error";
+  EXPECT_EQ(run(tool("make-synthetic-corpus") + " --out " + dir.file("c") + " --takes 0"), 1);
+}
+
+TEST(Tools, GestureDataConvertsAndRoundTrips) {
+  REQUIRE_TOOL("gesture-data");
+  REQUIRE_TOOL("make-synthetic-corpus");
+  testing::TempDir dir;
+  ASSERT_EQ(run(tool("make-synthetic-corpus") + " --out " + dir.path().string() +
+                " --takes 1 --seconds 3 --validation-takes 0"),
+            0);
+  const std::string gd = tool("gesture-data");
+  const std::string bvh = dir.file("take_000.bvh"), wav = dir.file("take_000.wav");
+
+  ASSERT_EQ(run(gd + " logmel " + wav + " " + dir.file("mel.npy")), 0);
+  const NpyArray mel = read_npy(dir.file("mel.npy"));
+  EXPECT_EQ(mel.shape, (std::vector<std::int64_t>{150, 27}));  // 3 s at 50 fps
+  const nlohmann::json mel_side = read_npy_sidecar(dir.file("mel.npy"));
+  EXPECT_EQ(mel_side["columns"].size(), 27u);
+  EXPECT_EQ(mel_side["fps"], 50.0);
+
+  ASSERT_EQ(run(gd + " bvh2npy " + bvh + " " + dir.file("m.npy")), 0);
+  const NpyArray m = read_npy(dir.file("m.npy"));
+  const motion::BvhMotion original = motion::read_bvh(bvh);
+  EXPECT_EQ(m.shape, (std::vector<std::int64_t>{original.num_frames(), 45}));
+  const nlohmann::json side = read_npy_sidecar(dir.file("m.npy"));
+  EXPECT_EQ(side["columns"][0], "Hips:Xposition");
+  EXPECT_NEAR(side["fps"].get<double>(), 59.94, 1e-6);
+  // Root position columns are the file's channel values.
+  EXPECT_NEAR(m.data[1], original.frames(0, 1), 1e-4);
+
+  ASSERT_EQ(run(gd + " npy2bvh " + dir.file("m.npy") + " --skeleton " + bvh + " " + dir.file("back.bvh")), 0);
+  const motion::BvhMotion back = motion::read_bvh(dir.file("back.bvh"));
+  ASSERT_EQ(back.num_frames(), original.num_frames());
+  EXPECT_LT((back.frames - original.frames).cwiseAbs().maxCoeff(), 1e-3);  // degrees, float32 exp maps
+
+  ASSERT_EQ(run(gd + " resample " + bvh + " --fps 50 " + dir.file("r.bvh")), 0);
+  EXPECT_NEAR(motion::read_bvh(dir.file("r.bvh")).fps(), 50.0, 1e-9);
+
+  ASSERT_EQ(run(gd + " info " + bvh, dir.file("info.json")), 0);
+  const nlohmann::json info = nlohmann::json::parse(read_file(dir.file("info.json")));
+  EXPECT_EQ(info["type"], "bvh");
+  EXPECT_EQ(info["channels"], 45);
+
+  // Errors map to the documented exit codes.
+  EXPECT_EQ(run(gd + " info " + dir.file("missing.bvh")), 2);
+  write_file_atomically(dir.file("bad.bvh"), std::string("HIERARCHY\nROOT"));
+  EXPECT_EQ(run(gd + " bvh2npy " + dir.file("bad.bvh") + " " + dir.file("x.npy")), 2);
+  EXPECT_EQ(run(gd + " frobnicate"), 1);
+  EXPECT_EQ(run(gd + " logmel " + wav + " " + dir.file("y.npy") + " --bands 0"), 1);
+}
+
+TEST(Tools, GestureDataC3dToNpyMarksInvalidPointsAsNan) {
+  REQUIRE_TOOL("gesture-data");
+  GESTUREGRU_REALDATA_FILE(c3d, "c3d/Eb015pi.c3d");
+  testing::TempDir dir;
+  ASSERT_EQ(run(tool("gesture-data") + " c3d2npy " + c3d + " " + dir.file("c.npy")), 0);
+  const NpyArray a = read_npy(dir.file("c.npy"));
+  ASSERT_EQ(a.shape.size(), 3u);
+  EXPECT_EQ(a.shape[2], 3);
+  const nlohmann::json side = read_npy_sidecar(dir.file("c.npy"));
+  EXPECT_EQ(side["columns"].size(), static_cast<std::size_t>(a.shape[1]));
+  // Each invalid sample is NaN in all three coordinates; valid ones are finite.
+  long nan_points = 0;
+  for (std::int64_t i = 0; i < a.count(); i += 3) {
+    const bool n0 = std::isnan(a.data[i]), n1 = std::isnan(a.data[i + 1]), n2 = std::isnan(a.data[i + 2]);
+    EXPECT_EQ(n0, n1);
+    EXPECT_EQ(n0, n2);
+    nan_points += n0;
+  }
+  // The info subcommand counts the same invalid samples.
+  ASSERT_EQ(run(tool("gesture-data") + " info " + c3d, dir.file("i.json")), 0);
+  const nlohmann::json info = nlohmann::json::parse(read_file(dir.file("i.json")));
+  EXPECT_EQ(info["invalid_samples"].get<long>(), nan_points);
+  EXPECT_EQ(info["frames"].get<long>(), a.shape[0]);
+}
+
+}  // namespace
+}  // namespace gesturegru

@@ -1,0 +1,283 @@
+// gesture-data: shows what the toolkit's loaders see in a file, and converts between the motion
+// and audio files and NumPy arrays (.npy float32 plus an OUT.json sidecar with the columns, the
+// frame rate and the units). Thin over the library; docs/tools.md.
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cctype>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <nlohmann/json.hpp>
+
+#include "gesturegru/audio/audio_file.h"
+#include "gesturegru/audio/logmel.h"
+#include "gesturegru/motion/bvh.h"
+#include "gesturegru/motion/c3d.h"
+#include "gesturegru/motion/expmap_representation.h"
+#include "gesturegru/motion/resample.h"
+#include "gesturegru/util/error.h"
+#include "gesturegru/util/npy.h"
+
+namespace {
+
+using namespace gesturegru;
+using nlohmann::json;
+
+std::string extension(const std::string& path) {
+  const auto dot = path.find_last_of('.');
+  std::string e = dot == std::string::npos ? "" : path.substr(dot + 1);
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
+  return e;
+}
+
+json bvh_info(const std::string& path) {
+  const motion::BvhMotion m = motion::read_bvh(path);
+  json joints = json::array();
+  int end_sites = 0;
+  for (const auto& j : m.skeleton.joints) {
+    std::vector<std::string> channels;
+    for (auto c : j.channels) channels.push_back(motion::channel_name(c));
+    joints.push_back({{"name", j.name},
+                      {"parent", j.parent < 0 ? json(nullptr) : json(m.skeleton.joints[j.parent].name)},
+                      {"channels", channels},
+                      {"offset", {j.offset.x(), j.offset.y(), j.offset.z()}}});
+    end_sites += j.has_end_site ? 1 : 0;
+  }
+  return {{"type", "bvh"},
+          {"path", path},
+          {"frames", m.num_frames()},
+          {"frame_time", m.frame_time},
+          {"fps", m.fps()},
+          {"duration_seconds", m.num_frames() * m.frame_time},
+          {"channels", m.skeleton.num_channels()},
+          {"num_joints", m.skeleton.joints.size()},
+          {"end_sites", end_sites},
+          {"joints", joints}};
+}
+
+json c3d_info(const std::string& path) {
+  const motion::c3d::File f = motion::c3d::read_c3d(path);
+  long long invalid = 0;
+  for (int fr = 0; fr < f.num_frames(); ++fr) {
+    for (int p = 0; p < f.num_points(); ++p) invalid += f.points.valid(fr, p) ? 0 : 1;
+  }
+  return {{"type", "c3d"},
+          {"path", path},
+          {"frames", f.num_frames()},
+          {"first_frame", f.first_frame},
+          {"point_rate", f.point_rate},
+          {"duration_seconds", f.point_rate > 0 ? f.num_frames() / f.point_rate : 0.0},
+          {"points", f.num_points()},
+          {"point_units", f.point_units},
+          {"point_labels", f.point_labels},
+          {"invalid_samples", invalid},
+          {"analog_channels", f.analogs.num_channels()},
+          {"analog_rate", f.analog_rate},
+          {"analog_labels", f.analog_labels},
+          {"events", f.events.size()}};
+}
+
+json audio_info(const std::string& path) {
+  const audio::AudioInfo a = audio::probe_audio(path);
+  return {{"type", "audio"},
+          {"path", path},
+          {"format", a.format},
+          {"sample_rate", a.sample_rate},
+          {"channels", a.channels},
+          {"frames", a.frames},
+          {"duration_seconds", a.sample_rate > 0 ? static_cast<double>(a.frames) / a.sample_rate : 0.0}};
+}
+
+int cmd_info(const std::string& path) {
+  const std::string e = extension(path);
+  json j;
+  if (e == "bvh") j = bvh_info(path);
+  else if (e == "c3d") j = c3d_info(path);
+  else j = audio_info(path);  // libsndfile decides what it can read; DataError otherwise
+  std::cout << j.dump(2) << "\n";
+  return 0;
+}
+
+int cmd_logmel(const std::string& in, const std::string& out, audio::LogMelOptions options) {
+  options.validate();
+  const audio::AudioClip clip = audio::read_audio(in);
+  const audio::LogMelExtractor extractor(options, clip.sample_rate);
+  const audio::FeatureMatrix f = extractor.compute(clip.samples);
+  write_npy(out, f.data(), {static_cast<std::int64_t>(f.rows()), static_cast<std::int64_t>(f.cols())});
+  std::vector<std::string> columns;
+  char buf[16];
+  for (int b = 0; b < options.num_bands; ++b) {
+    std::snprintf(buf, sizeof buf, "mel_%02d", b);
+    columns.push_back(buf);
+  }
+  write_npy_sidecar(out, {{"columns", columns},
+                          {"fps", options.fps},
+                          {"units", "natural log of mel-filtered FFT magnitude (power " +
+                                        std::to_string(options.power) + ")"},
+                          {"shape", {f.rows(), f.cols()}},
+                          {"source", in},
+                          {"sample_rate", clip.sample_rate},
+                          {"logmel", options.to_json()}});
+  std::cerr << out << ": " << f.rows() << " frames x " << f.cols() << " bands at " << options.fps << " fps\n";
+  return 0;
+}
+
+json motion_options_json(const motion::RepresentationOptions& o) {
+  return {{"root_position", o.root_position}, {"joints", o.joints}};
+}
+
+int cmd_bvh2npy(const std::string& in, const std::string& out, double fps, const motion::RepresentationOptions& o) {
+  const motion::BvhMotion m = motion::read_bvh(in);
+  const motion::ExpmapRepresentation rep(m, o, in);
+  const double rate = fps > 0 ? fps : m.fps();
+  const motion::FrameMatrix frames = rep.encode(m, rate, in);
+  write_npy(out, frames.data(), {static_cast<std::int64_t>(frames.rows()), static_cast<std::int64_t>(frames.cols())});
+  write_npy_sidecar(out, {{"columns", rep.column_names()},
+                          {"fps", rate},
+                          {"units", {{"position", "BVH file units (usually cm)"},
+                                     {"rotation", "radians: exponential map (axis * angle)"}}},
+                          {"shape", {frames.rows(), frames.cols()}},
+                          {"source", in},
+                          {"motion", motion_options_json(o)}});
+  std::cerr << out << ": " << frames.rows() << " frames x " << frames.cols() << " columns at " << rate << " fps\n";
+  return 0;
+}
+
+int cmd_npy2bvh(const std::string& in, const std::string& skeleton, const std::string& out, double fps,
+                motion::RepresentationOptions o, bool options_given) {
+  const NpyArray a = read_npy(in);
+  const auto [rows, cols] = npy_matrix_shape(a, in);
+  json side = json::object();
+  const std::string side_path = npy_sidecar_path(in);
+  if (std::ifstream(side_path).good()) side = read_npy_sidecar(in);
+  if (!options_given && side.contains("motion") && side["motion"].is_object()) {
+    o.root_position = side["motion"].value("root_position", o.root_position);
+    o.joints = side["motion"].value("joints", o.joints);
+  }
+  double rate = fps;
+  if (rate <= 0 && side.contains("fps") && side["fps"].is_number()) rate = side["fps"].get<double>();
+  if (rate <= 0) throw ConfigError("--fps: no frame rate given and '" + side_path + "' has none");
+  const motion::BvhMotion ref = motion::read_bvh(skeleton);
+  const motion::ExpmapRepresentation rep(ref, o, skeleton);
+  if (cols != rep.dim()) {
+    throw DataError("'" + in + "': " + std::to_string(cols) + " columns, but the skeleton '" + skeleton +
+                    "' with these options has " + std::to_string(rep.dim()));
+  }
+  if (side.contains("columns") && side["columns"].is_array() &&
+      side["columns"].get<std::vector<std::string>>() != rep.column_names()) {
+    throw DataError("'" + side_path + "': columns differ from those of the skeleton '" + skeleton +
+                    "' (different skeleton or --root-position/--joints?)");
+  }
+  motion::FrameMatrix frames(rows, cols);
+  std::copy(a.data.begin(), a.data.end(), frames.data());
+  rep.save(frames, rate, out, "bvh");
+  std::cerr << out << ": " << rows << " frames at " << rate << " fps\n";
+  return 0;
+}
+
+int cmd_c3d2npy(const std::string& in, const std::string& out) {
+  const motion::c3d::File f = motion::c3d::read_c3d(in);
+  const int F = f.num_frames(), P = f.num_points();
+  std::vector<float> data(static_cast<std::size_t>(F) * P * 3);
+  for (int fr = 0; fr < F; ++fr) {
+    for (int p = 0; p < P; ++p) {
+      for (int k = 0; k < 3; ++k) {
+        data[(static_cast<std::size_t>(fr) * P + p) * 3 + k] =
+            f.points.valid(fr, p) ? static_cast<float>(f.points.positions(fr, 3 * p + k))
+                                  : std::numeric_limits<float>::quiet_NaN();
+      }
+    }
+  }
+  write_npy(out, data.data(), {F, P, 3});
+  write_npy_sidecar(out, {{"columns", f.point_labels},
+                          {"axes", {"x", "y", "z"}},
+                          {"fps", f.point_rate},
+                          {"units", f.point_units},
+                          {"shape", {F, P, 3}},
+                          {"first_frame", f.first_frame},
+                          {"invalid", "NaN"},
+                          {"source", in}});
+  std::cerr << out << ": " << F << " frames x " << P << " points at " << f.point_rate << " Hz\n";
+  return 0;
+}
+
+int cmd_resample(const std::string& in, double fps, const std::string& out) {
+  const motion::BvhMotion m = motion::read_bvh(in);
+  const motion::BvhMotion r = motion::resample_bvh(m, fps);
+  motion::write_bvh(out, r);
+  std::cerr << out << ": " << m.num_frames() << " frames at " << m.fps() << " fps -> " << r.num_frames() << " at "
+            << fps << " fps\n";
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Show and convert what gesturegru's loaders see (WAV, BVH, C3D <-> .npy + JSON sidecar)"};
+  app.require_subcommand(1);
+  std::string in, out, skeleton;
+  double fps = 0;
+
+  auto* info = app.add_subcommand("info", "JSON summary of a sound file, BVH or C3D");
+  info->add_option("FILE", in, "Input file")->required();
+
+  audio::LogMelOptions mel;
+  auto* logmel = app.add_subcommand("logmel", "Log-mel features of a sound file -> OUT.npy (frames x bands)");
+  logmel->add_option("IN", in, "Sound file (WAV, FLAC, ...)")->required();
+  logmel->add_option("OUT", out, "Output .npy")->required();
+  logmel->add_option("--bands", mel.num_bands, "Mel bands (audio.num_bands)")->capture_default_str();
+  logmel->add_option("--fps", mel.fps, "Frames per second (audio.fps)")->capture_default_str();
+  logmel->add_option("--frame-ms", mel.frame_ms, "Window length in ms (audio.frame_ms)")->capture_default_str();
+  logmel->add_option("--window", mel.window, "hamming or hann (audio.window)")->capture_default_str();
+  logmel->add_option("--power", mel.power, "Exponent on |FFT| (audio.power)")->capture_default_str();
+  logmel->add_option("--padding", mel.padding, "zero or reflect (audio.padding)")->capture_default_str();
+
+  motion::RepresentationOptions rep;
+  auto add_rep_options = [&](CLI::App* c) {
+    c->add_option("--root-position", rep.root_position, "absolute, velocity or none (motion.root_position)")
+        ->capture_default_str();
+    c->add_option("--joints", rep.joints, "Joints with exp maps (motion.joints; default all)")->delimiter(',');
+  };
+  auto* bvh2npy = app.add_subcommand("bvh2npy", "BVH -> OUT.npy: root position and exp map of every joint");
+  bvh2npy->add_option("IN", in, "BVH file")->required();
+  bvh2npy->add_option("OUT", out, "Output .npy")->required();
+  bvh2npy->add_option("--fps", fps, "Resample to this rate first (default: the file's rate)");
+  add_rep_options(bvh2npy);
+
+  auto* npy2bvh = app.add_subcommand("npy2bvh", "OUT.npy of bvh2npy's layout -> BVH on a reference skeleton");
+  npy2bvh->add_option("IN", in, "Input .npy (frames x columns)")->required();
+  npy2bvh->add_option("--skeleton", skeleton, "Reference BVH (skeleton and rest pose)")->required();
+  npy2bvh->add_option("OUT", out, "Output BVH")->required();
+  npy2bvh->add_option("--fps", fps, "Frame rate of IN (default: the sidecar's)");
+  add_rep_options(npy2bvh);
+
+  auto* c3d2npy = app.add_subcommand("c3d2npy", "C3D -> OUT.npy (frames x points x 3, NaN where invalid)");
+  c3d2npy->add_option("IN", in, "C3D file")->required();
+  c3d2npy->add_option("OUT", out, "Output .npy")->required();
+
+  auto* resample = app.add_subcommand("resample", "BVH at another frame rate (rotations by slerp)");
+  resample->add_option("IN", in, "BVH file")->required();
+  resample->add_option("--fps", fps, "Output frame rate")->required();
+  resample->add_option("OUT", out, "Output BVH")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : static_cast<int>(ExitCode::kUsage);
+  }
+  try {
+    if (*info) return cmd_info(in);
+    if (*logmel) return cmd_logmel(in, out, mel);
+    if (*bvh2npy) return cmd_bvh2npy(in, out, fps, rep);
+    if (*npy2bvh) {
+      const bool given = npy2bvh->count("--root-position") > 0 || npy2bvh->count("--joints") > 0;
+      return cmd_npy2bvh(in, skeleton, out, fps, rep, given);
+    }
+    if (*c3d2npy) return cmd_c3d2npy(in, out);
+    if (*resample) return cmd_resample(in, fps, out);
+    return static_cast<int>(ExitCode::kUsage);
+  } catch (const std::exception& e) {
+    std::cerr << "gesture-data: " << e.what() << "\n";
+    return exit_code(e);
+  }
+}
