@@ -9,6 +9,7 @@
 // part of the weights. Inside the OpenMP region Eigen runs single-threaded.
 #include "gesturegru/nn/gru.h"
 
+#include "gemm.h"
 #include "gesturegru/util/error.h"
 
 #include <algorithm>
@@ -72,7 +73,47 @@ std::string shape(Eigen::Index r, Eigen::Index c) {
   return std::to_string(r) + " x " + std::to_string(c);
 }
 
+// out += sum of the rows of `m`, row by row (contiguous, vectorised; a column-wise reduction of a
+// row-major matrix would stride through memory).
+template <class T, class Block>
+void add_row_sums(const Block& m, Eigen::Ref<RowVector<T>> out) {
+  for (Eigen::Index r = 0; r < m.rows(); ++r) out += m.row(r);
+}
+
 }  // namespace
+
+namespace detail {
+template <class T>
+struct GruKernels {
+  struct PerThread {
+    Gemm<T, Eigen::RowMajor, Eigen::RowMajor> forward;   // h (B x H) * W_hh^T[:, chunk] (H x c)
+    Gemm<T, Eigen::RowMajor, Eigen::RowMajor> backward;  // dGh (B x 3H) * W_hh[:, chunk] (3H x c)
+  };
+  std::vector<PerThread> threads;
+  Gemm<T, Eigen::RowMajor, Eigen::ColMajor> input_step;     // x_t (B x D) * W_ih^T (D x 3H)
+  Gemm<T, Eigen::RowMajor, Eigen::RowMajor> input_grad;     // dGi part (B x 2H) * W_ih rows (2H x D)
+  int batch = 0;
+
+  void reserve(int team, int B, int D, int H) {
+    if (static_cast<int>(threads.size()) >= team && batch == B) return;
+    threads.resize(std::max<size_t>(threads.size(), team));
+    for (auto& t : threads) {
+      t.forward.reserve(B, H, H);
+      t.backward.reserve(B, H, 3 * H);
+    }
+    input_step.reserve(B, 3 * H, D);
+    input_grad.reserve(B, D, 2 * H);
+    batch = B;
+  }
+};
+}  // namespace detail
+
+template <class T>
+Gru<T>::~Gru() = default;
+template <class T>
+Gru<T>::Gru(Gru&&) noexcept = default;
+template <class T>
+Gru<T>& Gru<T>::operator=(Gru&&) noexcept = default;
 
 template <class T>
 GruParams<T>::GruParams(int input_dim, int hidden)
@@ -106,6 +147,7 @@ Gru<T>::Gru(int input_dim, int hidden) {
   }
   params_ = GruParams<T>(input_dim, hidden);
   grads_ = GruParams<T>(input_dim, hidden);
+  kernels_ = std::make_unique<detail::GruKernels<T>>();
 }
 
 template <class T>
@@ -144,6 +186,7 @@ template <class T>
 void Gru<T>::prepare_forward() {
   const int H = hidden();
   blocked_transpose(params_.W_hh, w_hh_t_);
+  kernels_->reserve(team_size(H), batch_, input_dim(), H);
   // b_hr and b_hz are plain additions like b_ir, b_iz; b_hn sits inside r * (...).
   gi_bias_ = params_.b_ih;
   gi_bias_.head(2 * H) += params_.b_hh.head(2 * H);
@@ -157,15 +200,18 @@ void Gru<T>::recurrent_step(int t) {
   const auto gi = gi_.middleRows(static_cast<Eigen::Index>(t) * B, B);       // B x 3H
   auto gates = gates_.middleRows(static_cast<Eigen::Index>(t) * B, B);       // B x 4H
   const int team = team_size(H);
+  kernels_->reserve(team, B, input_dim(), H);
 #pragma omp parallel num_threads(team) if (team > 1)
   {
     int j0, j1;
     chunk_of(H, team_count(), thread_index(), &j0, &j1);
     const int c = j1 - j0;
     if (c > 0) {
+      auto& gemm = kernels_->threads[thread_index()].forward;
       // gh = h W_hh^T for this thread's units of each gate (rows of W_hh = columns of W_hh^T).
       for (int g = 0; g < 3; ++g) {
-        gh_.middleCols(g * H + j0, c).noalias() = h_prev * w_hh_t_.middleCols(g * H + j0, c);
+        detail::gemm_rm(gemm, h_prev, w_hh_t_.middleCols(g * H + j0, c), gh_.middleCols(g * H + j0, c), T(1),
+                        false);
       }
       auto r = gates.middleCols(j0, c).array();
       auto z = gates.middleCols(H + j0, c).array();
@@ -235,8 +281,10 @@ Eigen::Map<const Matrix<T>> Gru<T>::step(const Eigen::Ref<const Matrix<T>>& x_t)
   const int t = steps_;
   x_.middleRows(static_cast<Eigen::Index>(t) * B, B) = x_t;
   auto gi = gi_.middleRows(static_cast<Eigen::Index>(t) * B, B);  // B x 3H
-  gi.noalias() = x_t * params_.W_ih.transpose();
-  gi.rowwise() += gi_bias_;
+  // gi = x_t W_ih^T + b (W_ih row-major is W_ih^T column-major).
+  gi.rowwise() = gi_bias_;
+  kernels_->input_step.run(B, 3 * hidden(), input_dim(), x_t.data(), x_t.outerStride(), params_.W_ih.data(),
+                           params_.W_ih.cols(), gi.data(), gi.outerStride(), T(1));
   recurrent_step(t);
   ++steps_;
   return state(t);
@@ -272,8 +320,9 @@ void Gru<T>::backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x) {
                       ", expected " + shape(B, input_dim()));
   }
   const auto dg = dg_.middleRows(static_cast<Eigen::Index>(t) * B, B);
-  d_x.noalias() = dg.leftCols(2 * H) * params_.W_ih.topRows(2 * H);
-  d_x.noalias() += dg.rightCols(H) * params_.W_ih.bottomRows(H);
+  auto& gemm = kernels_->input_grad;
+  detail::gemm_rm(gemm, dg.leftCols(2 * H), params_.W_ih.topRows(2 * H), d_x, T(1), false);
+  detail::gemm_rm(gemm, dg.rightCols(H), params_.W_ih.bottomRows(H), d_x, T(1), true);
 }
 
 template <class T>
@@ -284,6 +333,7 @@ void Gru<T>::recurrent_backward(int t, Matrix<T>& d_h) {
   const auto gates = gates_.middleRows(row0, B);  // B x 4H: r, z, n, W_hn h + b_hn
   auto dg = dg_.middleRows(row0, B);            // B x 4H: dr~, dz~, dn~ * r, dn~
   const int team = team_size(H);
+  kernels_->reserve(team, B, input_dim(), H);
 #pragma omp parallel num_threads(team) if (team > 1)
   {
     int j0, j1;
@@ -314,7 +364,8 @@ void Gru<T>::recurrent_backward(int t, Matrix<T>& d_h) {
       // dh_prev need every unit's dGh, hence the barrier above).
       auto dh = d_h.middleCols(j0, c);
       dh.array() *= gates.middleCols(H + j0, c).array();
-      dh.noalias() += dg.leftCols(3 * H) * params_.W_hh.middleCols(j0, c);
+      detail::gemm_rm(kernels_->threads[thread_index()].backward, dg.leftCols(3 * H), params_.W_hh.middleCols(j0, c),
+                      dh, T(1), true);
     }
   }
 }
@@ -328,12 +379,12 @@ void Gru<T>::finish_backward() {
   const auto x = x_.topRows(rows);          // T*B x D
   // gh = h W_hh^T + b_hh over all steps:  dW_hh += dGh^T H_prev,  db_hh += sum of dGh rows.
   grads_.W_hh.noalias() += dg.leftCols(3 * H).transpose() * h_prev;
-  grads_.b_hh += dg.leftCols(3 * H).colwise().sum();
+  add_row_sums<T>(dg.leftCols(3 * H), grads_.b_hh);
   // gi = x W_ih^T + b_ih:  dW_ih += dGi^T X,  db_ih += sum of dGi rows.
   grads_.W_ih.topRows(2 * H).noalias() += dg.leftCols(2 * H).transpose() * x;
   grads_.W_ih.bottomRows(H).noalias() += dg.rightCols(H).transpose() * x;
-  grads_.b_ih.head(2 * H) += dg.leftCols(2 * H).colwise().sum();
-  grads_.b_ih.tail(H) += dg.rightCols(H).colwise().sum();
+  add_row_sums<T>(dg.leftCols(2 * H), grads_.b_ih.head(2 * H));
+  add_row_sums<T>(dg.rightCols(H), grads_.b_ih.tail(H));
 }
 
 template <class T>

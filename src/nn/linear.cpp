@@ -2,6 +2,7 @@
 // H hidden units; sequences time-major, row t*B + b).
 #include "gesturegru/nn/linear.h"
 
+#include "gemm.h"
 #include "gesturegru/util/error.h"
 
 #include <string>
@@ -76,9 +77,23 @@ void Linear<T>::backward(const Eigen::Ref<const Matrix<T>>& x, const Eigen::Ref<
   }
 }
 
+namespace detail {
+template <class T>
+struct DecoderKernels {
+  Gemm<T, Eigen::RowMajor, Eigen::ColMajor> output;  // h_t (B x H) * W_o^T (H x D)
+  Gemm<T, Eigen::RowMajor, Eigen::RowMajor> state;   // dy_t (B x D) * W_o (D x H)
+};
+}  // namespace detail
+
 template <class T>
 ResidualDecoder<T>::ResidualDecoder(int motion_dim, int hidden)
-    : gru_(motion_dim, hidden), out_(hidden, motion_dim) {}
+    : gru_(motion_dim, hidden), out_(hidden, motion_dim), kernels_(std::make_unique<detail::DecoderKernels<T>>()) {}
+template <class T>
+ResidualDecoder<T>::~ResidualDecoder() = default;
+template <class T>
+ResidualDecoder<T>::ResidualDecoder(ResidualDecoder&&) noexcept = default;
+template <class T>
+ResidualDecoder<T>& ResidualDecoder<T>::operator=(ResidualDecoder&&) noexcept = default;
 
 template <class T>
 void ResidualDecoder<T>::initialize(Rng& rng) {
@@ -109,6 +124,8 @@ void ResidualDecoder<T>::forward(const Matrix<T>& h0, const Matrix<T>& known_pos
     d_x_.resize(B, D);
     batch_ = B;
     steps_ = steps;
+    kernels_->output.reserve(B, D, hidden());
+    kernels_->state.reserve(B, hidden(), D);
   }
   const auto& W_o = out_.params().W;  // D x H
   const auto& b_o = out_.params().b;  // 1 x D
@@ -120,9 +137,9 @@ void ResidualDecoder<T>::forward(const Matrix<T>& h0, const Matrix<T>& known_pos
     const auto h_t = gru_.step(x_t);  // B x H
     auto y_t = y_.middleRows(static_cast<Eigen::Index>(t) * B, B);
     // y_t = x_t + W_o h_t + b_o
-    y_t.noalias() = h_t * W_o.transpose();
-    y_t += x_t;
+    y_t = x_t;
     y_t.rowwise() += b_o;
+    kernels_->output.run(B, D, hidden(), h_t.data(), hidden(), W_o.data(), W_o.cols(), y_t.data(), D, T(1));
   }
 }
 
@@ -142,7 +159,7 @@ void ResidualDecoder<T>::backward(const Matrix<T>& d_prediction, Matrix<T>* d_h0
     // x_{t+1} = y_t: the gradient of the next step's input flows back into y_t (feedback path).
     if (t + 1 < steps_) g_y += d_x_;
     // y_t = x_t + W_o h_t + b_o:  dh_t += dy_t W_o
-    d_h_.noalias() += g_y * W_o;
+    detail::gemm_rm(kernels_->state, g_y, W_o, d_h_, T(1), true);
     // Through the GRU step: d_h_ becomes dL/dh_{t-1}, d_x_ = dL/dx_t via the gates.
     gru_.backward_step(t, d_h_, d_x_);
     // y_t = x_t + ...: the residual path adds dy_t to dx_t.

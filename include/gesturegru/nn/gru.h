@@ -21,10 +21,16 @@
 #include "gesturegru/nn/rng.h"
 #include "gesturegru/nn/tensor.h"
 
+#include <memory>
 #include <string>
 #include <vector>
 
 namespace gesturegru::nn {
+
+namespace detail {
+template <class T>
+struct GruKernels;  // per-thread GEMM packing buffers of the time loop (gru.cpp)
+}  // namespace detail
 
 // Parameters (or their gradients: same struct, same shapes) in PyTorch's layout.
 template <class T>
@@ -47,6 +53,9 @@ template <class T>
 class Gru {
  public:
   Gru(int input_dim, int hidden);
+  ~Gru();
+  Gru(Gru&&) noexcept;
+  Gru& operator=(Gru&&) noexcept;
 
   int input_dim() const { return params_.input_dim(); }
   int hidden() const { return params_.hidden(); }
@@ -120,6 +129,7 @@ class Gru {
   Matrix<T> d_h_;      // B x H            running state gradient of backward_sequence
   RowVector<T> gi_bias_;  // 1 x 3H        b_ih + [b_hr, b_hz, 0]: the biases outside r * (...)
   Matrix<T> w_hh_t_;   // H x 3H           W_hh^T, the fast operand layout of the forward product
+  std::unique_ptr<detail::GruKernels<T>> kernels_;
 };
 
 }  // namespace gesturegru::nn

@@ -8,10 +8,16 @@
 #include "gesturegru/nn/rng.h"
 #include "gesturegru/nn/tensor.h"
 
+#include <memory>
 #include <string>
 #include <vector>
 
 namespace gesturegru::nn {
+
+namespace detail {
+template <class T>
+struct DecoderKernels;  // GEMM packing buffers of the decoder's per-step products (linear.cpp)
+}  // namespace detail
 
 template <class T>
 struct LinearParams {
@@ -55,6 +61,9 @@ template <class T>
 class ResidualDecoder {
  public:
   ResidualDecoder(int motion_dim, int hidden);
+  ~ResidualDecoder();
+  ResidualDecoder(ResidualDecoder&&) noexcept;
+  ResidualDecoder& operator=(ResidualDecoder&&) noexcept;
   int motion_dim() const { return out_.out(); }
   int hidden() const { return gru_.hidden(); }
   Gru<T>& gru() { return gru_; }
@@ -86,6 +95,7 @@ class ResidualDecoder {
   Matrix<T> d_y_;     // steps*B x D   total gradient of each prediction (loss + feedback)
   Matrix<T> d_h_;     // B x H         running state gradient
   Matrix<T> d_x_;     // B x D         gradient of one step's GRU input
+  std::unique_ptr<detail::DecoderKernels<T>> kernels_;
 };
 
 }  // namespace gesturegru::nn
