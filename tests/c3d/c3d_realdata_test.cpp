@@ -108,6 +108,10 @@ void expect_sample01(const File& f, bool float_storage) {
   EXPECT_NEAR(f.analogs.values(0, 0), (2110 - 2048) * f.analogs.scales[0] * 0.5, 1e-9);
   EXPECT_NEAR(f.analogs.values(1, 0), (2108 - 2048) * f.analogs.scales[0] * 0.5, 1e-9);
   // OpenMA's soft-reset samples {0, 9} are FORCE_PLATFORM:ZERO made 0-based.
+  std::vector<int> zero = param(f, "FORCE_PLATFORM", "ZERO").ints();
+  for (int& z : zero) z -= 1;
+  EXPECT_EQ(zero, (std::vector<int>{0, 9}));
+  EXPECT_EQ(param(f, "FORCE_PLATFORM", "TYPE").ints().size(), 2u);  // 2 force plates
 }
 
 TEST(C3dRealData, Eb015piIntelInteger) {

@@ -50,6 +50,8 @@ TEST(C3dWriter, SyntheticFileWithManyLabelsAnalogsAndEvents) {
   }
   positions.block<1, 3>(3, 3 * 17).setConstant(std::nan(""));
   File file = make_point_file(labels, positions, 120.0, "m");
+  file.point_descriptions[0] = "first";
+  file.point_descriptions[280] = "in DESCRIPTIONS2";
   file.first_frame = 11;
   file.point_scale = -0.5;
   file.points.residuals(2, 5) = 3.5;  // 7 steps of 0.5
@@ -79,6 +81,9 @@ TEST(C3dWriter, SyntheticFileWithManyLabelsAnalogsAndEvents) {
   ASSERT_NE(labels2, nullptr);
   EXPECT_EQ(labels2->strings().size(), 45u);
   EXPECT_EQ(back.parameters.find("POINT", "LABELS")->strings().size(), 255u);
+  EXPECT_EQ(back.point_descriptions, file.point_descriptions);
+  ASSERT_NE(back.parameters.find("POINT", "DESCRIPTIONS2"), nullptr);
+  EXPECT_EQ(back.parameters.find("POINT", "DESCRIPTIONS2")->strings().at(280 - 255), "in DESCRIPTIONS2");
   EXPECT_EQ(back.first_frame, 11);
   EXPECT_EQ(back.header.first_frame, 11);
   EXPECT_EQ(back.header.last_frame, 17);
