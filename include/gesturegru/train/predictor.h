@@ -1,0 +1,115 @@
+// Speech to gesture motion with a trained speech-to-motion model: sound files in, one motion file
+// per input out (BVH on the training skeleton, C3D, or NumPy .npy), as long as the audio.
+//
+// Windows (Te = encoder_steps, To = decoder_steps, h = hop, all in model frames at 50 fps):
+//   window k predicts motion frames [k h, k h + To) from audio frames [k h + To - Te, k h + To),
+//   so that, as in training, the predicted frames are the last To of the audio window. Audio frames
+//   before 0 (the first windows have less than Te - To frames of past) and after the end (the
+//   trailing partial window) are silence: the log floor value ln(audio.log_floor) in every band,
+//   which is what the extractor gives for digital silence. Frames past the end are trimmed.
+//   The decoder's step-0 input ("known pose") of window 0 is the seed pose (predict.seed_pose:
+//   the training mean pose, 0 in normalised space, by default); window k+1 starts from window k's
+//   own prediction for frame (k+1) h - 1 (the reference chains windows this way with h = To).
+//   With h < To windows overlap by L = To - h frames; there the outputs are cross-faded linearly
+//   (weights (j+1)/(L+1) rising for the newer window, falling for the older), and the number of
+//   model runs grows by To / h.
+// Output length: the log-mel frame count T = ceil(samples * 50 / sample_rate); with --fps f the
+// frames are resampled (rotations by slerp) to floor((T - 1) f / 50) + 1 frames (motion/resample.h).
+//
+// Batches: windows of one file depend on each other through the known pose, different files do
+// not, so up to predict.batch files run together as the rows of one batch (the matrix products
+// then use both cores well); files are grouped by length so rows finish together.
+#pragma once
+
+#include <iosfwd>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "gesturegru/audio/audio_file.h"
+#include "gesturegru/audio/logmel.h"
+#include "gesturegru/motion/representation.h"
+#include "gesturegru/train/config.h"
+#include "gesturegru/train/trained_model.h"
+
+namespace gesturegru::train {
+
+// What happened to one input.
+struct PredictedFile {
+  std::string input;       // the sound file
+  std::string output;      // the file written; empty when it failed
+  bool ok = false;
+  std::string error;       // why it failed (names the file)
+  int model_frames = 0;    // frames at the model rate (= log-mel frames of the audio)
+  int output_frames = 0;   // frames written (after resampling to predict.fps)
+  int windows = 0;         // model windows run
+};
+
+struct PredictReport {
+  std::vector<PredictedFile> files;  // in the order the inputs were given (folders: sorted names)
+  int succeeded() const;
+  int failed() const;
+};
+
+// Inputs to files: a file is taken as it is, a folder gives its sound files (extensions .wav,
+// .flac, .ogg, .oga, .aif, .aiff, .au, .caf, .w64; case-insensitive; not recursive) in sorted
+// order. Missing paths and folders without sound files are returned in `problems` (one message each).
+std::vector<std::string> expand_inputs(const std::vector<std::string>& inputs, std::vector<std::string>& problems);
+
+class Predictor {
+ public:
+  // DataError when the model is not a speech-to-motion model, its audio and motion frame rates
+  // differ, or the seed pose file cannot be read; ConfigError when predict.format is not one the
+  // representation writes or predict.hop exceeds the model's decoder_steps.
+  Predictor(TrainedModel model, const PredictOptions& options);
+
+  // Log-mel features of a clip with the model's audio options (T x bands, not normalised).
+  audio::FeatureMatrix features(const audio::AudioClip& clip) const;
+
+  // Motion at the model rate for each clip's features (T_i x representation dims, not
+  // normalised), the clips run together as batch rows. DataError naming `names[i]` for a clip
+  // whose band count differs from the model's or that has no frames.
+  std::vector<motion::FrameMatrix> predict(const std::vector<const audio::FeatureMatrix*>& features,
+                                           const std::vector<std::string>& names);
+  motion::FrameMatrix predict(const audio::FeatureMatrix& features, const std::string& name = "features");
+
+  // Writes model-rate frames in predict.format at predict.fps (atomically; npy with a JSON sidecar
+  // beside it). Returns the frame count written.
+  int write(const motion::FrameMatrix& frames, const std::string& path, const std::string& source = "") const;
+
+  // Reads, predicts and writes every input into out_dir/<stem>.<format>. A file that fails
+  // (unreadable, too short, name clash, write error) is reported on `log` as
+  // "warning: skipping '<file>': <why>" and skipped; the others are still written. Progress lines
+  // unless `quiet`. ConfigError when out_dir cannot be created.
+  PredictReport run(const std::vector<std::string>& inputs, const std::string& out_dir, std::ostream& log,
+                    bool quiet = false);
+
+  const TrainedModel& model() const { return model_; }
+  double model_fps() const { return model_.config.corpus.fps; }
+  double output_fps() const { return options_.fps > 0 ? options_.fps : model_fps(); }
+  int hop() const { return hop_; }
+  // Windows run for T model frames: max(1, ceil((T - To) / hop) + 1).
+  int window_count(int frames) const;
+  // Output frame count for T model frames (after resampling to output_fps()).
+  int output_frame_count(int frames) const;
+  // "bvh", "c3d" or "npy": the extension written.
+  const std::string& format() const { return options_.format; }
+
+ private:
+  TrainedModel model_;
+  PredictOptions options_;
+  int hop_ = 0;
+  int batch_ = 8;
+  nn::Matrix<float> seed_pose_;         // 1 x Dm, normalised
+  nn::Matrix<float> silence_;           // 1 x Din, normalised log-floor frame
+  // Workspaces, reallocated only when the number of rows in flight changes.
+  nn::Matrix<float> encoder_input_;     // B*Te x Din
+  nn::Matrix<float> known_pose_;        // B x Dm
+};
+
+// The predict executable's work: loads the model, sets train.threads, predicts every input.
+// Errors loading the model or creating out_dir propagate (DataError / ConfigError).
+PredictReport predict_files(const Config& config, const std::string& model, const std::string& out_dir,
+                            const std::vector<std::string>& inputs, std::ostream& log);
+
+}  // namespace gesturegru::train

@@ -1,0 +1,62 @@
+// predict: speech to gesture motion with a trained speech-to-motion model. Each sound file (or
+// every sound file of a folder) gives <out-dir>/<stem>.bvh (or .c3d / .npy) as long as the audio,
+// on the training skeleton. Windows, the first window's context, chaining, batching and exit codes:
+// docs/predict.md. Exit 0 when at least one file was written, 2 when none was.
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "gesturegru/train/cli.h"
+#include "gesturegru/train/predictor.h"
+#include "gesturegru/util/error.h"
+
+int main(int argc, char** argv) {
+  using namespace gesturegru;
+  try {
+    train::CommandLine cli("predict",
+                           "Predicts gesture motion from speech audio. Example:\n"
+                           "  predict --model runs/deep --out-dir out/ speech.wav more-speech/\n"
+                           "Only the predict.* keys, train.threads and train.quiet matter here; audio "
+                           "features, frame rate and skeleton come from the model's checkpoint.",
+                           nlohmann::json::object(), /*training_flags=*/false);
+    std::string model, out_dir;
+    std::vector<std::string> inputs;
+    bool quiet = false;
+    CLI::App& app = cli.app();
+    app.add_option("--model", model, "speech-to-motion run folder (its checkpoint-best.ckpt) or checkpoint file")
+        ->type_name("RUN|CHECKPOINT");
+    app.add_option("--out-dir", out_dir, "folder for the predicted files (created when missing)")->type_name("DIR");
+    app.add_option("inputs", inputs, "sound files (WAV, FLAC, ...) or folders of them")->type_name("INPUT...");
+    app.add_flag("--quiet", quiet, "no progress lines; warnings and errors are still printed (train.quiet)");
+    cli.add_key_flag("--threads", "train.threads", "worker threads, 0 = all (train.threads)");
+    cli.add_key_flag("--fps", "predict.fps", "output frame rate, e.g. 60 or 59.94; 0 = the model's 50 (predict.fps)");
+    cli.add_key_flag("--format", "predict.format", "bvh, c3d or npy, as the model's representation allows (predict.format)");
+    cli.add_key_flag("--hop", "predict.hop",
+                     "frames between windows; below the model's 20 the windows overlap and are cross-faded "
+                     "(predict.hop)");
+    cli.add_key_flag("--seed-pose", "predict.seed_pose",
+                     "first window's known pose: mean, or a BVH/C3D file whose last frame is used (predict.seed_pose)");
+    cli.add_key_flag("--batch", "predict.batch", "files predicted together as batch rows, 0 = 8 (predict.batch)");
+    // One value per --set / --config, so that the inputs after them stay inputs.
+    for (const char* name : {"--set", "--config"}) app.get_option(name)->expected(1);
+    if (auto code = cli.parse(argc, argv)) return *code;
+
+    if (model.empty()) throw ConfigError("--model: the speech-to-motion run folder or checkpoint is required");
+    if (out_dir.empty()) throw ConfigError("--out-dir: the output folder is required");
+    if (inputs.empty()) throw ConfigError("no INPUT given: name sound files or folders of them");
+    train::Config config = cli.config();
+    config.train.quiet = config.train.quiet || quiet;
+
+    const train::PredictReport report = train::predict_files(config, model, out_dir, inputs, std::cerr);
+    const int ok = report.succeeded();
+    if (!config.train.quiet || ok == 0) {
+      std::cerr << "predict: " << ok << " of " << report.files.size() << " inputs written to " << out_dir;
+      if (report.failed() > 0) std::cerr << " (" << report.failed() << " skipped, see the warnings above)";
+      std::cerr << "\n";
+    }
+    return ok > 0 ? 0 : static_cast<int>(ExitCode::kBadData);
+  } catch (const std::exception& e) {
+    std::cerr << "predict: error: " << e.what() << "\n";
+    return exit_code(e);
+  }
+}

@@ -1,0 +1,392 @@
+#include "gesturegru/train/predictor.h"
+
+#include <algorithm>
+#include <cctype>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <iomanip>
+#include <map>
+#include <ostream>
+#include <set>
+#include <sstream>
+
+#include "gesturegru/audio/audio_file.h"
+#include "gesturegru/motion/bvh.h"
+#include "gesturegru/motion/expmap_representation.h"
+#include "gesturegru/motion/resample.h"
+#include "gesturegru/nn/tensor.h"
+#include "gesturegru/util/error.h"
+#include "gesturegru/util/npy.h"
+
+namespace gesturegru::train {
+
+namespace fs = std::filesystem;
+using Mat = nn::Matrix<float>;
+
+namespace {
+
+constexpr int kDefaultBatch = 8;
+
+std::string lowercase(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+bool is_sound_file(const fs::path& path) {
+  static const std::set<std::string> extensions = {".wav", ".flac", ".ogg", ".oga", ".aif",
+                                                   ".aiff", ".au", ".caf", ".w64"};
+  return extensions.count(lowercase(path.extension().string())) > 0;
+}
+
+// One input in flight: its features and the overlap-add accumulators of its windows.
+struct Job {
+  std::size_t report_index = 0;  // into PredictReport::files
+  audio::FeatureMatrix features;
+};
+
+}  // namespace
+
+int PredictReport::succeeded() const {
+  return static_cast<int>(std::count_if(files.begin(), files.end(), [](const PredictedFile& f) { return f.ok; }));
+}
+int PredictReport::failed() const { return static_cast<int>(files.size()) - succeeded(); }
+
+std::vector<std::string> expand_inputs(const std::vector<std::string>& inputs, std::vector<std::string>& problems) {
+  std::vector<std::string> files;
+  for (const std::string& input : inputs) {
+    std::error_code ec;
+    if (fs::is_directory(input, ec)) {
+      std::vector<std::string> found;
+      for (const auto& entry : fs::directory_iterator(input, ec)) {
+        if (entry.is_regular_file(ec) && is_sound_file(entry.path())) found.push_back(entry.path().string());
+      }
+      if (ec) problems.push_back("'" + input + "': cannot list the folder: " + ec.message());
+      std::sort(found.begin(), found.end());
+      if (found.empty() && !ec) {
+        problems.push_back("'" + input + "': folder holds no sound file (.wav, .flac, .ogg, .aiff, ...)");
+      }
+      files.insert(files.end(), found.begin(), found.end());
+    } else if (fs::exists(input, ec)) {
+      files.push_back(input);
+    } else {
+      problems.push_back("'" + input + "': no such file or folder");
+    }
+  }
+  return files;
+}
+
+Predictor::Predictor(TrainedModel model, const PredictOptions& options)
+    : model_(std::move(model)), options_(options) {
+  const nn::Seq2SeqConfig& mc = model_.model_config;
+  if (mc.arrangement == nn::Arrangement::kMotionPretrain) {
+    throw DataError("model '" + model_.path +
+                    "' is a motion pretraining model (motion -> motion); predict needs a speech-to-motion model "
+                    "(a train-speech2motion run)");
+  }
+  if (std::abs(model_.config.audio.fps - model_.config.corpus.fps) > 1e-9) {
+    throw DataError("model '" + model_.path + "': audio features at " + std::to_string(model_.config.audio.fps) +
+                    " fps but motion at " + std::to_string(model_.config.corpus.fps) + " fps");
+  }
+  hop_ = options_.hop > 0 ? options_.hop : mc.decoder_steps;
+  if (hop_ > mc.decoder_steps) {
+    throw ConfigError("config key 'predict.hop' is " + std::to_string(hop_) + " but the model predicts only " +
+                      std::to_string(mc.decoder_steps) + " frames per window (frames in between would be missing)");
+  }
+  batch_ = options_.batch > 0 ? options_.batch : kDefaultBatch;
+  const auto formats = model_.representation->formats();
+  if (options_.format != "npy" && std::find(formats.begin(), formats.end(), options_.format) == formats.end()) {
+    std::string allowed = "npy";
+    for (const auto& f : formats) allowed += ", " + f;
+    throw ConfigError("config key 'predict.format' is '" + options_.format + "' but the model's " +
+                      model_.representation->kind() + " representation writes " + allowed);
+  }
+  if (options_.fps < 0 || !std::isfinite(options_.fps)) {
+    throw ConfigError("config key 'predict.fps': expected a positive frame rate or 0, got " +
+                      std::to_string(options_.fps));
+  }
+
+  // The seed pose in normalised space: the training mean is 0 there.
+  seed_pose_ = Mat::Zero(1, mc.motion_dim);
+  if (options_.seed_pose != "mean") {
+    const motion::FrameMatrix seed = model_.representation->load(options_.seed_pose, model_fps());
+    if (seed.rows() == 0) throw DataError("config key 'predict.seed_pose': '" + options_.seed_pose + "' has no frames");
+    const corpus::Normalizer::Matrix last = seed.bottomRows(1);
+    seed_pose_ = model_.motion_normalizer.normalize(last);
+  }
+  // Silence as the extractor computes it: every band at the log floor.
+  corpus::Normalizer::Matrix floor_frame(1, model_.audio_normalizer.full_dim());
+  floor_frame.setConstant(static_cast<float>(std::log(model_.config.audio.log_floor)));
+  silence_ = model_.audio_normalizer.normalize(floor_frame);
+}
+
+audio::FeatureMatrix Predictor::features(const audio::AudioClip& clip) const {
+  const audio::LogMelExtractor extractor(model_.config.audio, clip.sample_rate);
+  return extractor.compute(clip.samples);
+}
+
+int Predictor::window_count(int frames) const {
+  const int To = model_.model_config.decoder_steps;
+  if (frames <= To) return 1;
+  return (frames - To + hop_ - 1) / hop_ + 1;
+}
+
+int Predictor::output_frame_count(int frames) const {
+  if (frames <= 0) return 0;
+  return motion::make_resample_grid(frames, model_fps(), output_fps()).frames_out;
+}
+
+std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audio::FeatureMatrix*>& features,
+                                                    const std::vector<std::string>& names) {
+  const nn::Seq2SeqConfig& mc = model_.model_config;
+  const int Te = mc.encoder_steps, To = mc.decoder_steps, Din = mc.input_dim, Dm = mc.motion_dim;
+  const int L = To - hop_;  // overlap of successive windows
+  const std::size_t n = features.size();
+  const int bands = model_.audio_normalizer.full_dim();
+
+  // Per clip: audio normalised and padded with silence, so that padded row p is audio frame
+  // p - (Te - To) and window k reads rows [k hop, k hop + Te).
+  std::vector<Mat> padded(n);
+  std::vector<int> frames(n), windows(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const audio::FeatureMatrix& f = *features[i];
+    const std::string& name = i < names.size() ? names[i] : "clip " + std::to_string(i);
+    if (f.cols() != bands) {
+      throw DataError("'" + name + "': features have " + std::to_string(f.cols()) + " bands, the model reads " +
+                      std::to_string(bands));
+    }
+    if (f.rows() == 0) throw DataError("'" + name + "': no audio frames (shorter than one frame)");
+    frames[i] = static_cast<int>(f.rows());
+    windows[i] = window_count(frames[i]);
+    const int rows = (windows[i] - 1) * hop_ + Te;
+    padded[i] = silence_.replicate(rows, 1);  // rows x Din
+    padded[i].middleRows(Te - To, frames[i]) = model_.audio_normalizer.normalize(f);
+  }
+
+  // Rows in flight sorted by window count (longest first), so the active rows are a prefix and
+  // the batch only shrinks.
+  std::vector<std::size_t> order(n);
+  for (std::size_t i = 0; i < n; ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return windows[a] > windows[b]; });
+
+  // Overlap-add accumulators (normalised space) over the covered frames, and the weight sums.
+  std::vector<Mat> sum(n);
+  std::vector<Eigen::VectorXf> weight(n);
+  std::vector<Mat> known(n);  // 1 x Dm: next window's step-0 input
+  for (std::size_t i = 0; i < n; ++i) {
+    const int covered = (windows[i] - 1) * hop_ + To;
+    sum[i] = Mat::Zero(covered, Dm);
+    weight[i] = Eigen::VectorXf::Zero(covered);
+    known[i] = seed_pose_;
+  }
+  // Window weight at offset j: linear ramps over the overlaps (none for the first window's start
+  // and the last window's end), 1 elsewhere.
+  Eigen::VectorXf ramp_in(To), ramp_out(To);
+  for (int j = 0; j < To; ++j) {
+    ramp_in[j] = j < L ? static_cast<float>(j + 1) / static_cast<float>(L + 1) : 1.0f;
+    ramp_out[j] = j >= To - L ? static_cast<float>(To - j) / static_cast<float>(L + 1) : 1.0f;
+  }
+
+  const int max_windows = n > 0 ? windows[order[0]] : 0;
+  int active = static_cast<int>(n);
+  for (int k = 0; k < max_windows; ++k) {
+    while (active > 0 && windows[order[static_cast<std::size_t>(active - 1)]] <= k) --active;
+    const int B = active;
+    if (encoder_input_.rows() != static_cast<Eigen::Index>(B) * Te || encoder_input_.cols() != Din) {
+      encoder_input_.resize(static_cast<Eigen::Index>(B) * Te, Din);  // B*Te x Din
+      known_pose_.resize(B, Dm);                                      // B x Dm
+    }
+    for (int b = 0; b < B; ++b) {
+      const std::size_t i = order[static_cast<std::size_t>(b)];
+      encoder_input_.middleRows(static_cast<Eigen::Index>(b) * Te, Te) = padded[i].middleRows(k * hop_, Te);
+      known_pose_.row(b) = known[i].row(0);
+    }
+    const Mat& prediction = model_.model->forward(encoder_input_, known_pose_);  // B*To x Dm
+    for (int b = 0; b < B; ++b) {
+      const std::size_t i = order[static_cast<std::size_t>(b)];
+      const auto y = prediction.middleRows(static_cast<Eigen::Index>(b) * To, To);
+      for (int j = 0; j < To; ++j) {
+        float w = 1.0f;
+        if (k > 0) w *= ramp_in[j];
+        if (k + 1 < windows[i]) w *= ramp_out[j];
+        sum[i].row(k * hop_ + j) += w * y.row(j);
+        weight[i][k * hop_ + j] += w;
+      }
+      // The next window starts from this window's own pose just before it.
+      known[i].row(0) = y.row(hop_ - 1);
+    }
+  }
+
+  std::vector<motion::FrameMatrix> out(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    corpus::Normalizer::Matrix blended(frames[i], Dm);
+    for (int f = 0; f < frames[i]; ++f) blended.row(f) = sum[i].row(f) / weight[i][f];
+    out[i] = model_.motion_normalizer.denormalize(blended);
+  }
+  return out;
+}
+
+motion::FrameMatrix Predictor::predict(const audio::FeatureMatrix& features, const std::string& name) {
+  return predict(std::vector<const audio::FeatureMatrix*>{&features}, std::vector<std::string>{name}).front();
+}
+
+int Predictor::write(const motion::FrameMatrix& frames, const std::string& path, const std::string& source) const {
+  const double fin = model_fps(), fout = output_fps();
+  const motion::MotionRepresentation& rep = *model_.representation;
+  const auto* expmap = dynamic_cast<const motion::ExpmapRepresentation*>(&rep);
+  const motion::ResampleGrid grid = motion::make_resample_grid(static_cast<int>(frames.rows()), fin, fout);
+  if (expmap && options_.format == "bvh") {
+    // Decode first and slerp the joint rotations (exact for every root_position mode).
+    motion::BvhMotion motion = expmap->decode(frames, fin);
+    if (!grid.identity) motion = motion::resample_bvh(motion, fout);
+    motion::write_bvh(path, motion);
+    return static_cast<int>(motion.frames.rows());
+  }
+  motion::FrameMatrix resampled;
+  if (grid.identity) {
+    resampled = frames;
+  } else if (expmap) {
+    resampled = expmap->encode(expmap->decode(frames, fin), fout, path);
+  } else {
+    const Eigen::MatrixXd in = frames.cast<double>();
+    resampled = motion::resample_linear<double>(in, grid).cast<float>();
+  }
+  if (options_.format == "npy") {
+    nlohmann::json meta = {{"columns", rep.column_names()},
+                           {"fps", fout},
+                           {"frames", resampled.rows()},
+                           {"representation", rep.kind()},
+                           {"model", model_.path},
+                           {"iteration", model_.iteration}};
+    if (!source.empty()) meta["source"] = source;
+    if (expmap) meta["units"] = "positions in the BVH's length unit, exponential maps in radians";
+    // Sidecar first: an .npy that exists always has its description beside it.
+    write_npy_sidecar(path, meta);
+    write_npy(path, resampled.data(), {static_cast<std::int64_t>(resampled.rows()),
+                                       static_cast<std::int64_t>(resampled.cols())});
+  } else {
+    rep.save(resampled, fout, path, options_.format);
+  }
+  return static_cast<int>(resampled.rows());
+}
+
+PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::string& out_dir, std::ostream& log,
+                             bool quiet) {
+  using Clock = std::chrono::steady_clock;
+  PredictReport report;
+  std::vector<std::string> problems;
+  const std::vector<std::string> files = expand_inputs(inputs, problems);
+  for (const std::string& p : problems) {
+    PredictedFile bad;
+    bad.error = p;
+    report.files.push_back(bad);
+    log << "warning: skipping " << p << "\n";
+  }
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec || !fs::is_directory(out_dir)) {
+    throw ConfigError("--out-dir '" + out_dir + "': cannot create the folder" + (ec ? ": " + ec.message() : ""));
+  }
+
+  // Output names, first come first served; a second input with the same stem is refused rather
+  // than silently overwriting the first one's output.
+  std::map<std::string, std::string> claimed;
+  std::vector<std::size_t> pending;
+  for (const std::string& file : files) {
+    PredictedFile entry;
+    entry.input = file;
+    const std::string output = (fs::path(out_dir) / (fs::path(file).stem().string() + "." + options_.format)).string();
+    auto [it, fresh] = claimed.emplace(output, file);
+    if (!fresh) {
+      entry.error = "'" + file + "': its output '" + output + "' is already written for '" + it->second + "'";
+      log << "warning: skipping " << entry.error << "\n";
+    } else {
+      entry.output = output;
+      pending.push_back(report.files.size());
+    }
+    report.files.push_back(entry);
+  }
+
+  // Groups of similar length (by the header's frame count) so that batch rows finish together.
+  std::vector<std::pair<long long, std::size_t>> by_length;
+  for (std::size_t index : pending) {
+    PredictedFile& entry = report.files[index];
+    try {
+      const audio::AudioInfo info = audio::probe_audio(entry.input);
+      by_length.push_back({info.sample_rate > 0 ? info.frames * 1000 / info.sample_rate : 0, index});
+    } catch (const std::exception& e) {
+      entry.error = e.what();
+      entry.output.clear();
+      log << "warning: skipping '" << entry.input << "': " << entry.error << "\n";
+    }
+  }
+  std::stable_sort(by_length.begin(), by_length.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+
+  for (std::size_t start = 0; start < by_length.size(); start += static_cast<std::size_t>(batch_)) {
+    const std::size_t end = std::min(by_length.size(), start + static_cast<std::size_t>(batch_));
+    const auto group_start = Clock::now();
+    std::vector<Job> jobs(end - start);
+    std::vector<std::string> errors(jobs.size());
+    // Reading and feature extraction are independent per file.
+#pragma omp parallel for schedule(dynamic)
+    for (long g = 0; g < static_cast<long>(jobs.size()); ++g) {
+      Job& job = jobs[static_cast<std::size_t>(g)];
+      job.report_index = by_length[start + static_cast<std::size_t>(g)].second;
+      try {
+        job.features = features(audio::read_audio(report.files[job.report_index].input));
+        if (job.features.rows() == 0) throw DataError("no audio frames (shorter than one 20 ms frame)");
+      } catch (const std::exception& e) {
+        errors[static_cast<std::size_t>(g)] = e.what();
+      }
+    }
+    std::vector<const audio::FeatureMatrix*> batch;
+    std::vector<std::string> names;
+    std::vector<std::size_t> batch_entries;
+    for (std::size_t g = 0; g < jobs.size(); ++g) {
+      PredictedFile& entry = report.files[jobs[g].report_index];
+      if (!errors[g].empty()) {
+        entry.error = errors[g];
+        entry.output.clear();
+        log << "warning: skipping '" << entry.input << "': " << entry.error << "\n";
+        continue;
+      }
+      batch.push_back(&jobs[g].features);
+      names.push_back(entry.input);
+      batch_entries.push_back(jobs[g].report_index);
+    }
+    if (batch.empty()) continue;
+    const std::vector<motion::FrameMatrix> motion = predict(batch, names);
+    const double seconds = std::chrono::duration<double>(Clock::now() - group_start).count();
+    for (std::size_t r = 0; r < batch.size(); ++r) {
+      PredictedFile& entry = report.files[batch_entries[r]];
+      entry.model_frames = static_cast<int>(batch[r]->rows());
+      entry.windows = window_count(entry.model_frames);
+      try {
+        entry.output_frames = write(motion[r], entry.output, entry.input);
+        entry.ok = true;
+      } catch (const std::exception& e) {
+        entry.error = "'" + entry.input + "': writing '" + entry.output + "' failed: " + e.what();
+        entry.output.clear();
+        log << "warning: skipping " << entry.error << "\n";
+        continue;
+      }
+      if (!quiet) {
+        std::ostringstream line;
+        line << std::setprecision(4) << "predict: " << entry.input << " -> " << entry.output << " ("
+             << entry.output_frames << " frames at " << output_fps() << " fps, " << entry.windows << " windows; "
+             << std::setprecision(3) << seconds << " s for a batch of " << batch.size() << ")";
+        log << line.str() << "\n";
+      }
+    }
+  }
+  return report;
+}
+
+PredictReport predict_files(const Config& config, const std::string& model, const std::string& out_dir,
+                            const std::vector<std::string>& inputs, std::ostream& log) {
+  nn::set_num_threads(config.train.threads);
+  Predictor predictor(load_trained_model(model), config.predict);
+  return predictor.run(inputs, out_dir, log, config.train.quiet);
+}
+
+}  // namespace gesturegru::train

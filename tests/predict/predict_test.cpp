@@ -1,0 +1,422 @@
+#include "gesturegru/train/predictor.h"
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "common/test_util.h"
+#include "gesturegru/audio/audio_file.h"
+#include "gesturegru/corpus/synthetic.h"
+#include "gesturegru/motion/bvh.h"
+#include "gesturegru/motion/expmap_representation.h"
+#include "gesturegru/train/trainer.h"
+#include "gesturegru/util/atomic_file.h"
+#include "gesturegru/util/error.h"
+#include "gesturegru/util/npy.h"
+
+namespace gesturegru::train {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Mat = nn::Matrix<float>;
+
+constexpr int kRate = 16000;
+
+// One synthetic corpus and two tiny trained models (speech, motion) shared by the suite.
+class PredictTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new std::string(
+        (fs::temp_directory_path() / ("gesturegru-predict-suite-" + std::to_string(::getpid()))).string());
+    corpus::SyntheticCorpusOptions options;
+    options.out_dir = *root_ + "/corpus";
+    options.takes = 4;
+    options.seconds = 12;
+    options.sample_rate = kRate;
+    options.validation_takes = 1;
+    options.seed = 5;
+    corpus::write_synthetic_corpus(options);
+    std::ostringstream log;
+    std::atomic<bool> never{false};
+    TrainHooks hooks;
+    hooks.log = &log;
+    hooks.interrupt = &never;
+    run_training(tiny_config(Task::kSpeech, speech_run(), 120), Task::kSpeech, "", hooks);
+    run_training(tiny_config(Task::kMotion, motion_run(), 10), Task::kMotion, "", hooks);
+  }
+  static void TearDownTestSuite() {
+    std::error_code ec;
+    fs::remove_all(*root_, ec);
+    delete root_;
+  }
+
+  // 16 GRU units, 30 audio frames -> last 6 motion frames.
+  static Config tiny_config(Task task, const std::string& out, int iterations) {
+    ConfigLayers layers(task_defaults(task));
+    layers.set("corpus.folder", *root_ + "/corpus", "test");
+    layers.set("train.out", out, "test");
+    layers.set("model.hidden", 16, "test");
+    layers.set("model.encoder_steps", 30, "test");
+    layers.set("model.decoder_steps", 6, "test");
+    layers.set("train.iterations", iterations, "test");
+    layers.set("train.batch_size", 8, "test");
+    layers.set("train.eval_every", 40, "test");
+    layers.set("train.eval_windows", 4, "test");
+    layers.set("train.checkpoint_every", 0, "test");
+    layers.set("train.threads", 1, "test");
+    layers.set("train.quiet", true, "test");
+    layers.set("optim.learning_rate", 0.05, "test");
+    return layers.resolve();
+  }
+  static std::string speech_run() { return *root_ + "/speech"; }
+  static std::string motion_run() { return *root_ + "/motion"; }
+
+  static Predictor predictor(PredictOptions options = {}) { return Predictor(load_trained_model(speech_run()), options); }
+
+  // A speech-like mono WAV of `seconds` (the audio module's test signal).
+  static std::string wav(const testing::TempDir& dir, const std::string& name, double seconds, unsigned seed = 1) {
+    const std::string path = dir.file(name);
+    audio::write_wav(path, audio::make_test_signal(seconds, kRate, seed), kRate);
+    return path;
+  }
+  static int log_mel_frames(double seconds) {
+    const auto samples = static_cast<long long>(audio::make_test_signal(seconds, kRate).size());
+    return static_cast<int>((samples * 50 + kRate - 1) / kRate);
+  }
+
+  // Runs the built executable; returns its exit status, stderr in `err`.
+  static int run_binary(const std::string& name, const std::string& args, std::string* err = nullptr) {
+    const std::string err_file = *root_ + "/stderr-" + std::to_string(counter_++);
+    const std::string command = testing::bin_dir() + "/" + name + " " + args + " >/dev/null 2>" + err_file;
+    const int status = std::system(command.c_str());
+    if (err) {
+      std::ifstream in(err_file);
+      std::stringstream text;
+      text << in.rdbuf();
+      *err = text.str();
+    }
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+
+  static std::string* root_;
+  static int counter_;
+};
+std::string* PredictTest::root_ = nullptr;
+int PredictTest::counter_ = 0;
+
+bool same_skeleton(const motion::Skeleton& a, const motion::Skeleton& b) {
+  if (a.joints.size() != b.joints.size()) return false;
+  for (std::size_t j = 0; j < a.joints.size(); ++j) {
+    if (a.joints[j].name != b.joints[j].name || a.joints[j].parent != b.joints[j].parent ||
+        a.joints[j].channels != b.joints[j].channels || !a.joints[j].offset.isApprox(b.joints[j].offset, 1e-9)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+TEST_F(PredictTest, WritesOneBvhPerInputAsLongAsTheAudioOnTheTrainingSkeleton) {
+  testing::TempDir dir;
+  const std::vector<double> lengths = {3.0, 7.37, 0.05};  // 0.05 s: shorter than one window
+  std::vector<std::string> inputs;
+  for (std::size_t i = 0; i < lengths.size(); ++i) inputs.push_back(wav(dir, "clip" + std::to_string(i) + ".wav", lengths[i]));
+  Predictor p = predictor();
+  std::ostringstream log;
+  const PredictReport report = p.run(inputs, dir.file("out"), log);
+  ASSERT_EQ(report.succeeded(), 3) << log.str();
+  const motion::BvhMotion corpus_take = motion::read_bvh(*root_ + "/corpus/take_000.bvh");
+  for (std::size_t i = 0; i < lengths.size(); ++i) {
+    const PredictedFile& f = report.files[i];
+    EXPECT_EQ(f.input, inputs[i]);
+    EXPECT_EQ(f.output, dir.file("out/clip" + std::to_string(i) + ".bvh"));
+    const motion::BvhMotion out = motion::read_bvh(f.output);
+    EXPECT_EQ(out.num_frames(), log_mel_frames(lengths[i])) << f.output;
+    EXPECT_EQ(f.model_frames, out.num_frames());
+    EXPECT_NEAR(out.frame_time, 0.02, 1e-9);
+    EXPECT_TRUE(same_skeleton(out.skeleton, corpus_take.skeleton)) << f.output;
+    EXPECT_TRUE(out.frames.allFinite());
+    // The motion moves (a trained model, not a constant pose).
+    EXPECT_GT((out.frames.colwise().maxCoeff() - out.frames.colwise().minCoeff()).maxCoeff(), 1e-3) << f.output;
+  }
+  EXPECT_EQ(report.files[1].windows, p.window_count(log_mel_frames(7.37)));
+  EXPECT_EQ(report.files[2].windows, 1);
+  // 7.37 s = 369 frames, windows of 6: ceil((369 - 6) / 6) + 1 = 62.
+  EXPECT_EQ(log_mel_frames(7.37), 369);
+  EXPECT_EQ(p.window_count(369), 62);
+  // The output folder holds the three files and nothing else (no temporaries).
+  int entries = 0;
+  for (const auto& e : fs::directory_iterator(dir.file("out"))) {
+    ++entries;
+    EXPECT_EQ(e.path().extension(), ".bvh") << e.path();
+  }
+  EXPECT_EQ(entries, 3);
+}
+
+TEST_F(PredictTest, FolderInputsAndResamplingTo60Fps) {
+  testing::TempDir dir;
+  fs::create_directories(dir.file("in"));
+  wav(dir, "in/b.wav", 2.5, 2);
+  wav(dir, "in/a.wav", 4.02, 3);
+  std::ofstream(dir.file("in/notes.txt")) << "not audio";
+  PredictOptions options;
+  options.fps = 60;
+  Predictor p = predictor(options);
+  std::ostringstream log;
+  const PredictReport report = p.run({dir.file("in")}, dir.file("out"), log);
+  ASSERT_EQ(report.files.size(), 2u) << log.str();  // the .txt file is not a sound file
+  EXPECT_EQ(report.succeeded(), 2);
+  EXPECT_EQ(report.files[0].input, dir.file("in/a.wav"));  // sorted
+  for (const auto& [name, seconds] : std::vector<std::pair<std::string, double>>{{"a", 4.02}, {"b", 2.5}}) {
+    const motion::BvhMotion out = motion::read_bvh(dir.file("out/" + name + ".bvh"));
+    const int T = log_mel_frames(seconds);
+    // floor((T - 1) * 60 / 50) + 1 frames at 1/60 s (motion/resample.h).
+    EXPECT_EQ(out.num_frames(), (T - 1) * 6 / 5 + 1) << name;
+    EXPECT_EQ(out.num_frames(), p.output_frame_count(T));
+    EXPECT_NEAR(out.frame_time, 1.0 / 60, 1e-9);
+  }
+  // 59.94 fps (the Trinity capture rate) too.
+  options.fps = 59.94;
+  Predictor q = predictor(options);
+  const PredictReport r2 = q.run({dir.file("in/b.wav")}, dir.file("out2"), log);
+  ASSERT_EQ(r2.succeeded(), 1);
+  const int T = log_mel_frames(2.5);
+  EXPECT_EQ(motion::read_bvh(dir.file("out2/b.bvh")).num_frames(),
+            static_cast<int>(std::floor((T - 1) * 59.94 / 50 + 1e-9)) + 1);
+}
+
+TEST_F(PredictTest, NpyFormatHoldsTheRepresentationColumnsWithASidecar) {
+  testing::TempDir dir;
+  const std::string input = wav(dir, "speech.wav", 3.3);
+  PredictOptions options;
+  options.format = "npy";
+  Predictor p = predictor(options);
+  std::ostringstream log;
+  ASSERT_EQ(p.run({input}, dir.file("out"), log).succeeded(), 1) << log.str();
+  const NpyArray a = read_npy(dir.file("out/speech.npy"));
+  const json meta = read_npy_sidecar(dir.file("out/speech.npy"));
+  const auto& rep = *p.model().representation;
+  ASSERT_EQ(a.shape.size(), 2u);
+  EXPECT_EQ(a.shape[0], log_mel_frames(3.3));
+  EXPECT_EQ(a.shape[1], rep.dim());
+  EXPECT_EQ(meta["columns"].get<std::vector<std::string>>(), rep.column_names());
+  EXPECT_DOUBLE_EQ(meta["fps"].get<double>(), 50.0);
+  EXPECT_EQ(meta["frames"].get<long long>(), a.shape[0]);
+  EXPECT_EQ(meta["source"].get<std::string>(), input);
+  // The same numbers as the in-memory prediction.
+  const motion::FrameMatrix expected = p.predict(p.features(audio::read_audio(input)));
+  const Eigen::Map<const motion::FrameMatrix> got(a.data.data(), a.shape[0], a.shape[1]);
+  EXPECT_EQ((got - expected).cwiseAbs().maxCoeff(), 0.0f);
+  // And the same motion as the BVH output (decoded from the same frames).
+  EXPECT_THROW(
+      {
+        PredictOptions c3d;
+        c3d.format = "c3d";
+        predictor(c3d);
+      },
+      ConfigError);
+}
+
+// The documented window semantics, rebuilt by hand with the model: window 0 reads silence then the
+// first To audio frames, starting from the mean pose; window 1 starts from window 0's last pose.
+TEST_F(PredictTest, WindowsArePaddedWithSilenceAndChainedThroughTheLastPose) {
+  Predictor p = predictor();
+  TrainedModel m = load_trained_model(speech_run());
+  const int Te = m.model_config.encoder_steps, To = m.model_config.decoder_steps;
+  const audio::FeatureMatrix f = p.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(1.0, kRate, 7)});
+  ASSERT_EQ(f.rows(), 50);
+  const motion::FrameMatrix predicted = p.predict(f);
+  ASSERT_EQ(predicted.rows(), 50);
+
+  corpus::Normalizer::Matrix padded(Te + To, f.cols());
+  padded.setConstant(static_cast<float>(std::log(m.config.audio.log_floor)));
+  padded.bottomRows(2 * To) = f.topRows(2 * To);  // rows [Te - To, Te + To) are audio frames [0, 2 To)
+  const Mat audio = m.audio_normalizer.normalize(padded);
+  Mat known = Mat::Zero(1, m.model_config.motion_dim);
+  Mat window0 = m.model->forward(audio.topRows(Te), known);
+  known = window0.bottomRows(1);
+  const Mat window1 = m.model->forward(audio.middleRows(To, Te), known);
+  const motion::FrameMatrix expected0 = m.motion_normalizer.denormalize(window0);
+  const motion::FrameMatrix expected1 = m.motion_normalizer.denormalize(window1);
+  EXPECT_LT((predicted.topRows(To) - expected0).cwiseAbs().maxCoeff(), 1e-5);
+  EXPECT_LT((predicted.middleRows(To, To) - expected1).cwiseAbs().maxCoeff(), 1e-5);
+}
+
+// Chained windows continue each other: the step across a window boundary is no larger than the
+// steps the decoder makes inside a window (a window restarting from another pose would jump).
+TEST_F(PredictTest, ChainedWindowsHaveNoJumpsAtTheBoundaries) {
+  for (int hop : {0, 4}) {
+    PredictOptions options;
+    options.hop = hop;
+    Predictor p = predictor(options);
+    TrainedModel m = load_trained_model(speech_run());
+    const int To = m.model_config.decoder_steps;
+    const audio::FeatureMatrix f = p.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(6.0, kRate, 9)});
+    const Mat y = m.motion_normalizer.normalize(p.predict(f));  // compare in normalised units
+    double max_inside = 0, max_boundary = 0, sum_inside = 0, sum_boundary = 0;
+    int n_inside = 0, n_boundary = 0;
+    for (Eigen::Index t = 1; t < y.rows(); ++t) {
+      const double step = (y.row(t) - y.row(t - 1)).norm();
+      if (t % p.hop() == 0) {
+        max_boundary = std::max(max_boundary, step);
+        sum_boundary += step;
+        ++n_boundary;
+      } else {
+        max_inside = std::max(max_inside, step);
+        sum_inside += step;
+        ++n_inside;
+      }
+    }
+    SCOPED_TRACE("hop " + std::to_string(p.hop()) + " of " + std::to_string(To));
+    ASSERT_GT(n_boundary, 10);
+    EXPECT_GT(max_inside, 0);
+    EXPECT_LE(max_boundary, 1.5 * max_inside) << "inside " << max_inside << ", boundary " << max_boundary;
+    EXPECT_LE(sum_boundary / n_boundary, 1.5 * sum_inside / n_inside)
+        << "mean step inside " << sum_inside / n_inside << ", across boundaries " << sum_boundary / n_boundary;
+  }
+}
+
+TEST_F(PredictTest, OverlappingWindowsCrossFade) {
+  PredictOptions chained, overlapped;
+  overlapped.hop = 3;
+  Predictor a = predictor(chained), b = predictor(overlapped);
+  EXPECT_EQ(a.hop(), 6);
+  EXPECT_EQ(b.hop(), 3);
+  const audio::FeatureMatrix f = a.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(2.0, kRate, 4)});
+  const motion::FrameMatrix ya = a.predict(f), yb = b.predict(f);
+  ASSERT_EQ(ya.rows(), yb.rows());
+  EXPECT_EQ(b.window_count(100), 33);  // ceil((100 - 6) / 3) + 1
+  // The first hop frames come from window 0 alone in both.
+  EXPECT_LT((ya.topRows(3) - yb.topRows(3)).cwiseAbs().maxCoeff(), 1e-5);
+  // Later frames blend two windows, so they differ.
+  EXPECT_GT((ya.bottomRows(50) - yb.bottomRows(50)).cwiseAbs().maxCoeff(), 1e-6);
+  PredictOptions too_far;
+  too_far.hop = 7;
+  EXPECT_THROW(predictor(too_far), ConfigError);
+}
+
+TEST_F(PredictTest, DeterministicAndBatchRowsMatchSingleFiles) {
+  testing::TempDir dir;
+  std::vector<std::string> inputs;
+  for (int i = 0; i < 5; ++i) inputs.push_back(wav(dir, "s" + std::to_string(i) + ".wav", 1.5 + 0.7 * i, 10 + i));
+  PredictOptions batched, single;
+  batched.batch = 5;
+  single.batch = 1;
+  std::ostringstream log;
+  Predictor pb = predictor(batched);
+  ASSERT_EQ(pb.run(inputs, dir.file("a"), log).succeeded(), 5);
+  Predictor pb2 = predictor(batched);
+  ASSERT_EQ(pb2.run(inputs, dir.file("b"), log).succeeded(), 5);
+  Predictor ps = predictor(single);
+  ASSERT_EQ(ps.run(inputs, dir.file("c"), log).succeeded(), 5);
+  for (int i = 0; i < 5; ++i) {
+    const std::string name = "/s" + std::to_string(i) + ".bvh";
+    // Same inputs and options: the same bytes.
+    EXPECT_EQ(read_file(dir.file("a") + name), read_file(dir.file("b") + name)) << name;
+    // One file alone or as a row of a batch: the same motion up to float summation order.
+    const motion::BvhMotion x = motion::read_bvh(dir.file("a") + name), y = motion::read_bvh(dir.file("c") + name);
+    ASSERT_EQ(x.num_frames(), y.num_frames());
+    EXPECT_LT((x.frames - y.frames).cwiseAbs().maxCoeff(), 1e-3) << name;  // degrees / file units
+  }
+}
+
+TEST_F(PredictTest, BadFilesAreSkippedAndTheOthersWritten) {
+  testing::TempDir dir;
+  const std::string good1 = wav(dir, "good1.wav", 1.2), good2 = wav(dir, "good2.wav", 2.2, 4);
+  std::ofstream(dir.file("corrupt.wav"), std::ios::binary) << "RIFF\x24\x00\x00\x00WAVEfmt garbage that is no header";
+  std::ofstream(dir.file("empty.wav"), std::ios::binary);
+  fs::create_directories(dir.file("sub"));
+  wav(dir, "sub/good1.wav", 1.0);  // same stem as good1: refused instead of overwriting
+  std::ostringstream log;
+  Predictor p = predictor();
+  const PredictReport report = p.run({good1, dir.file("corrupt.wav"), dir.file("missing.wav"), good2,
+                                      dir.file("empty.wav"), dir.file("sub/good1.wav")},
+                                     dir.file("out"), log);
+  EXPECT_EQ(report.succeeded(), 2) << log.str();
+  EXPECT_EQ(report.failed(), 4);
+  for (const char* name : {"corrupt.wav", "missing.wav", "empty.wav", "sub/good1.wav"}) {
+    EXPECT_NE(log.str().find("warning: skipping '" + dir.file(name) + "'"), std::string::npos) << name << "\n"
+                                                                                              << log.str();
+  }
+  EXPECT_TRUE(fs::exists(dir.file("out/good1.bvh")));
+  EXPECT_TRUE(fs::exists(dir.file("out/good2.bvh")));
+  EXPECT_EQ(motion::read_bvh(dir.file("out/good1.bvh")).num_frames(), log_mel_frames(1.2));  // not the sub/ one
+  int entries = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.file("out"))) ++entries;
+  EXPECT_EQ(entries, 2);  // nothing partial for the bad inputs
+}
+
+TEST_F(PredictTest, ModelMustBeSpeechToMotion) {
+  try {
+    Predictor p(load_trained_model(motion_run()), PredictOptions{});
+    FAIL() << "a motion pretraining model was accepted";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("motion pretraining"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(PredictTest, SeedPoseFromAMotionFile) {
+  PredictOptions from_file;
+  from_file.seed_pose = *root_ + "/corpus/take_001.bvh";
+  Predictor mean = predictor(), seeded = predictor(from_file);
+  const audio::FeatureMatrix f = mean.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(1.0, kRate, 2)});
+  const motion::FrameMatrix a = mean.predict(f), b = seeded.predict(f);
+  EXPECT_GT((a.row(0) - b.row(0)).cwiseAbs().maxCoeff(), 1e-4);
+  PredictOptions missing;
+  missing.seed_pose = *root_ + "/no-such.bvh";
+  EXPECT_THROW(predictor(missing), DataError);
+}
+
+// ---- the executable ------------------------------------------------------------------------------
+
+TEST_F(PredictTest, ExecutableWritesFilesAndMapsFailuresToExitCodes) {
+  testing::TempDir dir;
+  const std::string good = wav(dir, "talk.wav", 2.0);
+  std::ofstream(dir.file("bad.wav"), std::ios::binary) << "not a wav file at all";
+  std::string err;
+  // One good and one bad input: the good one is written, exit 0, the bad one named.
+  EXPECT_EQ(run_binary("predict", "--model " + speech_run() + " --out-dir " + dir.file("out") + " --threads 1 " +
+                                      good + " " + dir.file("bad.wav"),
+                       &err),
+            0)
+      << err;
+  EXPECT_NE(err.find("warning: skipping '" + dir.file("bad.wav") + "'"), std::string::npos) << err;
+  EXPECT_EQ(motion::read_bvh(dir.file("out/talk.bvh")).num_frames(), log_mel_frames(2.0));
+  // --fps and --format through the executable.
+  EXPECT_EQ(run_binary("predict", "--model " + speech_run() + "/checkpoint-best.ckpt --out-dir " + dir.file("o60") +
+                                      " --fps 60 --quiet " + good,
+                       &err),
+            0)
+      << err;
+  EXPECT_EQ(err, "");  // --quiet
+  EXPECT_EQ(motion::read_bvh(dir.file("o60/talk.bvh")).num_frames(), (log_mel_frames(2.0) - 1) * 6 / 5 + 1);
+  EXPECT_EQ(run_binary("predict", "--model " + speech_run() + " --out-dir " + dir.file("onpy") +
+                                      " --set predict.format=npy " + good),
+            0);
+  EXPECT_TRUE(fs::exists(dir.file("onpy/talk.npy")));
+  EXPECT_TRUE(fs::exists(dir.file("onpy/talk.json")));
+  // No input succeeded: exit 2.
+  EXPECT_EQ(run_binary("predict", "--model " + speech_run() + " --out-dir " + dir.file("none") + " " +
+                                      dir.file("bad.wav") + " " + dir.file("missing.wav"),
+                       &err),
+            2)
+      << err;
+  EXPECT_NE(err.find("0 of 2"), std::string::npos) << err;
+  // Usage and config problems: exit 1; a model that is not one: exit 2.
+  EXPECT_EQ(run_binary("predict", "--out-dir " + dir.file("x") + " " + good, &err), 1) << err;
+  EXPECT_NE(err.find("--model"), std::string::npos) << err;
+  EXPECT_EQ(run_binary("predict", "--model " + speech_run() + " --out-dir " + dir.file("x") + " --format mp4 " + good), 1);
+  EXPECT_EQ(run_binary("predict", "--model " + speech_run() + " --out-dir " + dir.file("x") + " --hop 9 " + good), 1);
+  EXPECT_EQ(run_binary("predict", "--model " + motion_run() + " --out-dir " + dir.file("x") + " " + good), 2);
+  EXPECT_EQ(run_binary("predict", "--model " + dir.file("nowhere") + " --out-dir " + dir.file("x") + " " + good), 2);
+  EXPECT_EQ(run_binary("predict", "--dump-config"), 0);
+  EXPECT_FALSE(fs::exists(dir.file("x")));
+}
+
+}  // namespace
+}  // namespace gesturegru::train
