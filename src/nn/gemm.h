@@ -10,7 +10,13 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <memory>
+#include <vector>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 namespace gesturegru::nn::detail {
 
@@ -52,6 +58,80 @@ void gemm_rm(GemmT& gemm, const A& a, const B& b, C&& c, T alpha, bool accumulat
   if (!accumulate) c.setZero();
   gemm.run(a.rows(), b.cols(), a.cols(), a.data(), a.outerStride(), b.data(), b.outerStride(), c.data(),
            c.outerStride(), alpha);
+}
+
+// One thread's GEMMs for the three operand-order combinations used by the whole-sequence products.
+template <class T>
+struct ThreadGemms {
+  Gemm<T, Eigen::RowMajor, Eigen::RowMajor> rr;
+  Gemm<T, Eigen::RowMajor, Eigen::ColMajor> rc;
+  Gemm<T, Eigen::ColMajor, Eigen::RowMajor> cr;
+
+  template <int LhsOrder, int RhsOrder>
+  Gemm<T, LhsOrder, RhsOrder>& get() {
+    if constexpr (LhsOrder == Eigen::RowMajor && RhsOrder == Eigen::RowMajor) {
+      return rr;
+    } else if constexpr (LhsOrder == Eigen::RowMajor) {
+      return rc;
+    } else {
+      static_assert(RhsOrder == Eigen::RowMajor, "no column-major x column-major product is used");
+      return cr;
+    }
+  }
+};
+
+// Products below this many multiply-adds run on one thread (a fork/join costs more).
+constexpr double kMinParallelMacs = 4e6;
+
+// C (m x n, row-major, ldc) (+)= alpha * A (m x k) * B (k x n), the larger of C's two dimensions
+// divided among `team` threads in chunks aligned to 16. Call outside any parallel region; each
+// thread uses its own packing buffers from `plans` (grown on first use, then reused).
+template <class T, int LhsOrder, int RhsOrder>
+void parallel_gemm(std::vector<ThreadGemms<T>>& plans, int team, Eigen::Index m, Eigen::Index n, Eigen::Index k,
+                   const T* a, Eigen::Index lda, const T* b, Eigen::Index ldb, T* c, Eigen::Index ldc, T alpha,
+                   bool accumulate) {
+  if (m == 0 || n == 0) return;
+  if (static_cast<double>(m) * n * k < kMinParallelMacs) team = 1;
+  if (static_cast<int>(plans.size()) < team) plans.resize(team);
+  const bool split_rows = m >= n;
+  const Eigen::Index extent = split_rows ? m : n;
+  auto work = [&](int i, int parts) {
+    Eigen::Index per = (extent + parts - 1) / parts;
+    per = (per + 15) / 16 * 16;
+    const Eigen::Index begin = std::min(extent, i * per), end = std::min(extent, begin + per);
+    if (begin >= end) return;
+    const Eigen::Index len = end - begin;
+    const Eigen::Index mm = split_rows ? len : m, nn = split_rows ? n : len;
+    const T* aa = a;
+    const T* bb = b;
+    T* cc = c;
+    if (split_rows) {
+      aa += LhsOrder == Eigen::RowMajor ? begin * lda : begin;
+      cc += begin * ldc;
+    } else {
+      bb += RhsOrder == Eigen::RowMajor ? begin : begin * ldb;
+      cc += begin;
+    }
+    if (!accumulate) {
+      for (Eigen::Index r = 0; r < mm; ++r) std::fill(cc + r * ldc, cc + r * ldc + nn, T(0));
+    }
+    if (k == 0) return;
+    auto& gemm = plans[i].template get<LhsOrder, RhsOrder>();
+    gemm.reserve(mm, nn, k);
+    gemm.run(mm, nn, k, aa, lda, bb, ldb, cc, ldc, alpha);
+  };
+  if (team <= 1) {
+    work(0, 1);
+    return;
+  }
+#pragma omp parallel num_threads(team)
+  {
+#ifdef _OPENMP
+    work(omp_get_thread_num(), omp_get_num_threads());
+#else
+    work(0, 1);
+#endif
+  }
 }
 
 }  // namespace gesturegru::nn::detail

@@ -92,6 +92,7 @@ struct GruKernels {
   std::vector<PerThread> threads;
   Gemm<T, Eigen::RowMajor, Eigen::ColMajor> input_step;     // x_t (B x D) * W_ih^T (D x 3H)
   Gemm<T, Eigen::RowMajor, Eigen::RowMajor> input_grad;     // dGi part (B x 2H) * W_ih rows (2H x D)
+  std::vector<ThreadGemms<T>> sequence;                      // whole-sequence products, per thread
   int batch = 0;
 
   void reserve(int team, int B, int D, int H) {
@@ -247,9 +248,12 @@ void Gru<T>::forward_sequence(const Eigen::Ref<const Matrix<T>>& x, const Eigen:
   prepare_forward();
   const Eigen::Index rows = x.rows();
   x_.topRows(rows) = x;
-  // Input projection of all steps at once: gi (T*B x 3H) = x W_ih^T + b.
-  gi_.topRows(rows).noalias() = x * params_.W_ih.transpose();
-  gi_.topRows(rows).rowwise() += gi_bias_;
+  // Input projection of all steps at once: gi (T*B x 3H) = x W_ih^T + b (W_ih row-major is
+  // W_ih^T column-major).
+  gi_.topRows(rows).rowwise() = gi_bias_;
+  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::ColMajor>(kernels_->sequence, num_threads(), rows, 3 * H,
+                                                             input_dim(), x_.data(), input_dim(), params_.W_ih.data(),
+                                                             input_dim(), gi_.data(), 3 * H, T(1), true);
   h_.topRows(batch) = h0;
   for (int t = 0; t < steps; ++t) recurrent_step(t);
   steps_ = steps;
@@ -374,28 +378,39 @@ template <class T>
 void Gru<T>::finish_backward() {
   const int H = hidden();
   const Eigen::Index rows = static_cast<Eigen::Index>(steps_) * batch_;
+  const int D = input_dim(), team = num_threads();
   const auto dg = dg_.topRows(rows);        // T*B x 4H
-  const auto h_prev = h_.topRows(rows);     // T*B x H: h_0 .. h_{T-1}, the state each step read
-  const auto x = x_.topRows(rows);          // T*B x D
-  // gh = h W_hh^T + b_hh over all steps:  dW_hh += dGh^T H_prev,  db_hh += sum of dGh rows.
-  grads_.W_hh.noalias() += dg.leftCols(3 * H).transpose() * h_prev;
+  auto& plans = kernels_->sequence;
+  // gh = h W_hh^T + b_hh over all steps:  dW_hh (3H x H) += dGh^T H_prev, with H_prev = h_0..h_{T-1}
+  // (T*B x H, the state each step read) and dGh^T the column-major view of dg's first 3H columns;
+  // db_hh += sum of dGh rows.
+  detail::parallel_gemm<T, Eigen::ColMajor, Eigen::RowMajor>(plans, team, 3 * H, H, rows, dg_.data(), 4 * H,
+                                                             h_.data(), H, grads_.W_hh.data(), H, T(1), true);
   add_row_sums<T>(dg.leftCols(3 * H), grads_.b_hh);
-  // gi = x W_ih^T + b_ih:  dW_ih += dGi^T X,  db_ih += sum of dGi rows.
-  grads_.W_ih.topRows(2 * H).noalias() += dg.leftCols(2 * H).transpose() * x;
-  grads_.W_ih.bottomRows(H).noalias() += dg.rightCols(H).transpose() * x;
+  // gi = x W_ih^T + b_ih:  dW_ih += dGi^T X (rows r, z from dg columns 0..2H, rows n from 3H..4H),
+  // db_ih += sum of dGi rows.
+  detail::parallel_gemm<T, Eigen::ColMajor, Eigen::RowMajor>(plans, team, 2 * H, D, rows, dg_.data(), 4 * H,
+                                                             x_.data(), D, grads_.W_ih.data(), D, T(1), true);
+  detail::parallel_gemm<T, Eigen::ColMajor, Eigen::RowMajor>(plans, team, H, D, rows, dg_.data() + 3 * H, 4 * H,
+                                                             x_.data(), D, grads_.W_ih.data() + 2 * H * D, D, T(1),
+                                                             true);
   add_row_sums<T>(dg.leftCols(2 * H), grads_.b_ih.head(2 * H));
   add_row_sums<T>(dg.rightCols(H), grads_.b_ih.tail(H));
 }
 
 template <class T>
-void Gru<T>::input_gradient(Matrix<T>* d_x) const {
+void Gru<T>::input_gradient(Matrix<T>* d_x) {
   const int H = hidden();
   const Eigen::Index rows = static_cast<Eigen::Index>(steps_) * batch_;
-  const auto dg = dg_.topRows(rows);
-  d_x->resize(rows, input_dim());
+  const int D = input_dim(), team = num_threads();
+  d_x->resize(rows, D);
+  auto& plans = kernels_->sequence;
   // gi = x W_ih^T of all steps:  dX = dGi W_ih as one product (two column groups of dg).
-  d_x->noalias() = dg.leftCols(2 * H) * params_.W_ih.topRows(2 * H);
-  d_x->noalias() += dg.rightCols(H) * params_.W_ih.bottomRows(H);
+  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::RowMajor>(plans, team, rows, D, 2 * H, dg_.data(), 4 * H,
+                                                             params_.W_ih.data(), D, d_x->data(), D, T(1), false);
+  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::RowMajor>(plans, team, rows, D, H, dg_.data() + 3 * H, 4 * H,
+                                                             params_.W_ih.data() + 2 * H * D, D, d_x->data(), D, T(1),
+                                                             true);
 }
 
 template <class T>

@@ -82,6 +82,7 @@ template <class T>
 struct DecoderKernels {
   Gemm<T, Eigen::RowMajor, Eigen::ColMajor> output;  // h_t (B x H) * W_o^T (H x D)
   Gemm<T, Eigen::RowMajor, Eigen::RowMajor> state;   // dy_t (B x D) * W_o (D x H)
+  std::vector<ThreadGemms<T>> sequence;              // dW_o over all steps
 };
 }  // namespace detail
 
@@ -168,8 +169,10 @@ void ResidualDecoder<T>::backward(const Matrix<T>& d_prediction, Matrix<T>* d_h0
   gru_.finish_backward();
   // y = H W_o^T + b_o over all steps:  dW_o += dY^T H,  db_o += sum of dY rows (one product).
   const auto states = gru_.states();  // T*B x H
-  out_.grads().W.noalias() += d_y_.transpose() * states;
-  out_.grads().b += d_y_.colwise().sum();
+  detail::parallel_gemm<T, Eigen::ColMajor, Eigen::RowMajor>(kernels_->sequence, num_threads(), motion_dim(), hidden(),
+                                                             d_y_.rows(), d_y_.data(), motion_dim(), states.data(),
+                                                             hidden(), out_.grads().W.data(), hidden(), T(1), true);
+  for (Eigen::Index r = 0; r < d_y_.rows(); ++r) out_.grads().b += d_y_.row(r);
   if (d_h0) *d_h0 = d_h_;
   if (d_known_pose) *d_known_pose = d_x_;
 }

@@ -110,7 +110,7 @@ class Gru {
   void recurrent_backward(int t, Matrix<T>& d_h);
   // d_states: T*B x H (or null), d_final: B x H (or null), both contiguous row-major.
   void backward_impl(const T* d_states, const T* d_final, Matrix<T>* d_x, Matrix<T>* d_h0);
-  void input_gradient(Matrix<T>* d_x) const;
+  void input_gradient(Matrix<T>* d_x);
 
   GruParams<T> params_;
   GruParams<T> grads_;
