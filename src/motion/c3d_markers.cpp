@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "gesturegru/motion/representation.h"
+#include "gesturegru/motion/resample.h"
 #include "gesturegru/util/error.h"
 
 namespace gesturegru::motion {
@@ -43,24 +44,10 @@ std::vector<int> fill_gaps(Eigen::MatrixXd& positions) {
 }
 
 Eigen::MatrixXd resample_linear(const Eigen::MatrixXd& frames, double rate_in, double rate_out) {
-  const Eigen::Index F = frames.rows();
-  if (F == 0) return Eigen::MatrixXd(0, frames.cols());
-  // The small epsilon keeps an exact end time (e.g. 449 frames at 50 Hz -> 120 Hz) from being
-  // lost to rounding.
-  const double duration = static_cast<double>(F - 1) / rate_in;
-  const Eigen::Index N = static_cast<Eigen::Index>(std::floor(duration * rate_out + 1e-9)) + 1;
-  Eigen::MatrixXd out(N, frames.cols());
-  for (Eigen::Index k = 0; k < N; ++k) {
-    const double source = static_cast<double>(k) * rate_in / rate_out;
-    Eigen::Index i = static_cast<Eigen::Index>(std::floor(source));
-    if (i >= F - 1) {
-      out.row(k) = frames.row(F - 1);
-      continue;
-    }
-    const double w = source - static_cast<double>(i);
-    out.row(k) = (1.0 - w) * frames.row(i) + w * frames.row(i + 1);
-  }
-  return out;
+  // The grid of resample.h, shared with the expmap representation, so that a BVH and a C3D take
+  // of the same length give the same number of frames at the model's rate.
+  const ResampleGrid grid = make_resample_grid(static_cast<int>(frames.rows()), rate_in, rate_out);
+  return motion::resample_linear<double>(frames, grid);
 }
 
 namespace {

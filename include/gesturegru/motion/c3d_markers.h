@@ -18,8 +18,9 @@ namespace gesturegru::motion::c3d {
 // columns are left NaN.
 std::vector<int> fill_gaps(Eigen::MatrixXd& positions);
 
-// Linear interpolation from `rate_in` to `rate_out` (Hz). Output frame k is at time k / rate_out;
-// there are floor((F - 1) * rate_out / rate_in) + 1 of them, so no frame is extrapolated.
+// Linear interpolation from `rate_in` to `rate_out` (Hz) on the grid of resample.h: output frame
+// k is at time k / rate_out, there are floor((F - 1) * rate_out / rate_in) + 1 of them (no frame
+// is extrapolated). ConfigError for non-positive rates.
 Eigen::MatrixXd resample_linear(const Eigen::MatrixXd& frames, double rate_in, double rate_out);
 
 // Index of `wanted` among `labels`: an exact (case-insensitive) match first, otherwise the only
