@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
     train::TrainHooks hooks;
     hooks.log = &std::cerr;
     hooks.terminal = ::isatty(STDERR_FILENO) != 0;
-    const train::TrainResult result = train::train(cli.config(), train::Task::kSpeech, cli.resume(), hooks);
+    const train::TrainResult result = train::run_training(cli.config(), train::Task::kSpeech, cli.resume(), hooks);
     if (!cli.config().train.quiet) {
       std::cerr << "train-speech2motion: " << result.iterations << " iterations in " << result.run_dir
                 << "; best validation MSE " << result.best_validation_mse << " at iteration "

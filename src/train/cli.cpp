@@ -18,6 +18,8 @@ CommandLine::CommandLine(const std::string& name, const std::string& description
   app_.add_option("--set", assignments_, "config override key=value (repeatable; over --config)")
       ->type_name("KEY=VALUE");
   app_.add_flag("--dump-config", dump_config_, "print the merged config as JSON and exit");
+  // Hidden (empty group): regenerates the key table of docs/training.md.
+  app_.add_flag("--config-markdown", markdown_, "print the config keys as a Markdown table and exit")->group("");
   if (training_flags) {
     add_key_flag("--out", "train.out", "run folder (train.out)");
     add_key_flag("--iterations", "train.iterations", "training steps (train.iterations)");
@@ -69,6 +71,10 @@ std::optional<int> CommandLine::parse(int argc, const char* const* argv) {
     layers.set("train.out", resume_, "--resume");
   }
   config_ = layers.resolve();
+  if (markdown_) {
+    std::cout << config_markdown_table(config_);
+    return 0;
+  }
   if (dump_config_) {
     std::cout << config_json().dump(2) << "\n";
     return 0;

@@ -205,7 +205,6 @@ void validate_config(const Config& config) {
   // The modules' own checks name their keys (e.g. "audio.fft_size"); they see the same structs.
   config.audio.validate();
   config.optim.validate();
-  config.corpus.validate();
   if (config.audio.fps != config.corpus.fps) {
     throw ConfigError("config keys 'audio.fps' (" + std::to_string(config.audio.fps) + ") and 'corpus.fps' (" +
                       std::to_string(config.corpus.fps) +

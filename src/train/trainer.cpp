@@ -345,6 +345,7 @@ class Session {
       throw DataError("checkpoint '" + from + "': progress fields: " + e.what());
     }
     start_iteration_ = latest.iteration;
+    last_saved_iteration_ = latest.iteration;
     // Records after the checkpoint belong to the lost part of the run and are written again.
     std::ifstream in(path("train-log.jsonl"));
     std::string line;
@@ -662,7 +663,7 @@ json task_defaults(Task task) {
           {"corpus", {{"audio", true}}}};
 }
 
-TrainResult train(const Config& config, Task task, const std::string& resume_dir, const TrainHooks& hooks) {
+TrainResult run_training(const Config& config, Task task, const std::string& resume_dir, const TrainHooks& hooks) {
   Session session(config, task, resume_dir, hooks);
   return session.run();
 }

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <sstream>
 
 #include "common/test_util.h"
 #include "gesturegru/util/error.h"
@@ -155,6 +156,56 @@ TEST(Config, HelpListsEveryKeyWithDefault) {
   EXPECT_NE(help.find("4242"), std::string::npos);
   const std::string table = config_markdown_table(defaults);
   EXPECT_NE(table.find("`train.iterations`"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace gesturegru::train
+
+namespace gesturegru::train {
+namespace {
+
+// Every shipped config (paper and mini) is valid, and the paper configs carry the paper's numbers.
+TEST(Config, ShippedConfigsResolve) {
+  const std::string root = testing::source_dir() + "/configs/";
+  int count = 0;
+  for (const std::string name : {"pretrain-motion", "speech-shallow-pretrained", "speech-deep-pretrained",
+                                 "speech-shallow-scratch", "speech-deep-scratch", "speech-deep-frozen"}) {
+    for (const std::string folder : {"", "mini/"}) {
+      ConfigLayers layers;
+      ASSERT_NO_THROW(layers.add_file(root + folder + name + ".json")) << folder << name;
+      const Config c = layers.resolve();
+      ++count;
+      EXPECT_EQ(c.model.arrangement == nn::Arrangement::kMotionPretrain, name == "pretrain-motion") << name;
+      EXPECT_EQ(c.train.freeze.empty(), name != "speech-deep-frozen") << name;
+      EXPECT_EQ(c.train.init_decoder.empty(), name.find("scratch") != std::string::npos || name == "pretrain-motion")
+          << name;
+      if (folder.empty()) {
+        EXPECT_EQ(c.model.hidden, 1024);
+        EXPECT_EQ(c.model.encoder_steps, 200);
+        EXPECT_EQ(c.model.decoder_steps, name == "pretrain-motion" ? 15 : 20);
+        EXPECT_EQ(c.corpus.fps, 50);
+        EXPECT_EQ(c.optim.kind, nn::OptimizerKind::kSgd);
+        EXPECT_DOUBLE_EQ(c.optim.learning_rate, 0.005);
+        EXPECT_DOUBLE_EQ(c.optim.lr_decay, 0.95);
+        EXPECT_EQ(c.optim.lr_decay_every, 10000);
+        EXPECT_DOUBLE_EQ(c.optim.clip_global_norm, 5);
+        EXPECT_EQ(c.train.batch_size, 16);
+        EXPECT_EQ(c.train.iterations, 100000);
+        EXPECT_EQ(c.train.eval_every, 1000);
+        EXPECT_EQ(c.train.eval_windows, 8);
+      }
+    }
+  }
+  EXPECT_EQ(count, 12);
+}
+
+// docs/training.md lists every key.
+TEST(Config, DocumentationListsEveryKey) {
+  std::ifstream in(testing::source_dir() + "/docs/training.md");
+  ASSERT_TRUE(in) << "docs/training.md missing";
+  std::stringstream text;
+  text << in.rdbuf();
+  for (const auto& spec : config_keys()) EXPECT_NE(text.str().find("`" + spec.key + "`"), std::string::npos) << spec.key;
 }
 
 }  // namespace

@@ -60,6 +60,7 @@ class CommandLine {
   std::vector<std::string> config_files_;
   std::vector<std::string> assignments_;
   bool dump_config_ = false;
+  bool markdown_ = false;
   bool quiet_ = false;
   CLI::Option* quiet_option_ = nullptr;
   std::string resume_;

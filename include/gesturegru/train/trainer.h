@@ -56,8 +56,8 @@ struct TrainResult {
 // Errors: ConfigError (bad or inconsistent config, unwritable train.out before any training),
 // DataError (corpus, incompatible init-decoder / resume checkpoint), RuntimeFailure (non-finite
 // loss or gradient, naming the iteration; checkpoints from before it are kept), Interrupted.
-TrainResult train(const Config& config, Task task, const std::string& resume_dir = "",
-                  const TrainHooks& hooks = {});
+TrainResult run_training(const Config& config, Task task, const std::string& resume_dir = "",
+                         const TrainHooks& hooks = {});
 
 // SIGINT and SIGTERM set the process-wide interrupt flag (a second signal kills as usual).
 void install_interrupt_handlers();

@@ -1,0 +1,299 @@
+#include "gesturegru/train/trainer.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "common/test_util.h"
+#include "gesturegru/corpus/synthetic.h"
+#include "gesturegru/train/checkpoint.h"
+#include "gesturegru/train/trained_model.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::train {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+// One small synthetic corpus (4 takes of 12 s, one held out) shared by every test of the suite.
+class TrainerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    corpus_dir_ = new std::string((fs::temp_directory_path() / ("gesturegru-trainer-corpus-" +
+                                                                std::to_string(::getpid())))
+                                      .string());
+    corpus::SyntheticCorpusOptions options;
+    options.out_dir = *corpus_dir_;
+    options.takes = 4;
+    options.seconds = 12;
+    options.sample_rate = 16000;
+    options.validation_takes = 1;
+    options.seed = 3;
+    corpus::write_synthetic_corpus(options);
+  }
+  static void TearDownTestSuite() {
+    std::error_code ec;
+    fs::remove_all(*corpus_dir_, ec);
+    delete corpus_dir_;
+  }
+
+  // A tiny model: 12 hidden units, 30 context frames, 6 predicted.
+  static Config tiny_config(Task task, const std::string& out, int iterations = 60) {
+    ConfigLayers layers(task_defaults(task));
+    layers.set("corpus.folder", *corpus_dir_, "test");
+    layers.set("train.out", out, "test");
+    layers.set("model.hidden", 12, "test");
+    layers.set("model.encoder_steps", 30, "test");
+    layers.set("model.decoder_steps", 6, "test");
+    layers.set("train.iterations", iterations, "test");
+    layers.set("train.batch_size", 4, "test");
+    layers.set("train.eval_every", 10, "test");
+    layers.set("train.eval_windows", 4, "test");
+    layers.set("train.checkpoint_every", 30, "test");
+    layers.set("train.threads", 1, "test");
+    layers.set("train.quiet", true, "test");
+    layers.set("optim.learning_rate", 0.05, "test");
+    return layers.resolve();
+  }
+
+  static TrainResult run(const Config& config, Task task, const std::string& resume = "", TrainHooks hooks = {}) {
+    std::ostringstream log;
+    hooks.log = &log;
+    if (!hooks.interrupt) hooks.interrupt = &no_interrupt_;
+    return run_training(config, task, resume, hooks);
+  }
+
+  // Records without the timing fields, which differ between runs.
+  static std::vector<json> curve(const std::vector<json>& records) {
+    std::vector<json> out;
+    for (json r : records) {
+      r.erase("seconds");
+      r.erase("sequences_per_second");
+      out.push_back(r);
+    }
+    return out;
+  }
+
+  static std::vector<json> read_log(const std::string& run_dir) {
+    std::vector<json> records;
+    std::ifstream in(run_dir + "/train-log.jsonl");
+    std::string line;
+    while (std::getline(in, line)) records.push_back(json::parse(line));
+    return records;
+  }
+
+  static std::string* corpus_dir_;
+  static std::atomic<bool> no_interrupt_;
+};
+std::string* TrainerTest::corpus_dir_ = nullptr;
+std::atomic<bool> TrainerTest::no_interrupt_{false};
+
+TEST_F(TrainerTest, MotionPretrainingLearnsAndWritesTheRunFolder) {
+  testing::TempDir dir;
+  const std::string out = dir.file("run");
+  // 20 predicted frames (a horizon where repeating the last pose is clearly wrong), Adam.
+  Config config = tiny_config(Task::kMotion, out, 300);
+  config.model.decoder_steps = 20;
+  config.train.batch_size = 8;
+  config.train.eval_every = 20;
+  config.optim.kind = nn::OptimizerKind::kAdam;
+  config.optim.learning_rate = 0.01;
+  const TrainResult result = run(config, Task::kMotion);
+  EXPECT_EQ(result.iterations, 300);
+  ASSERT_EQ(result.records.size(), 15u);
+  for (const char* name : {"config.json", "normalisation.json", "train-log.jsonl", kBestCheckpoint, kLatestCheckpoint,
+                           "checkpoint-0000030.ckpt", "checkpoint-0000300.ckpt"}) {
+    EXPECT_TRUE(fs::exists(out + "/" + name)) << name;
+  }
+  // The log file holds the same records.
+  EXPECT_EQ(curve(read_log(out)), curve(result.records));
+  for (const auto& r : result.records) {
+    for (const char* field :
+         {"iteration", "learning_rate", "train_mse", "train_angle_loss", "validation_mse", "validation_angle_loss",
+          "zero_velocity_mse", "zero_velocity_angle_loss", "mean_pose_mse", "mean_pose_angle_loss", "seconds",
+          "sequences_per_second"}) {
+      ASSERT_TRUE(r.contains(field)) << field << " missing in " << r.dump();
+    }
+    EXPECT_GT(r["zero_velocity_mse"].get<double>(), 0);
+  }
+  // Training loss goes down: the mean of the last three periods is well below the first period.
+  const double first = result.records.front()["train_mse"].get<double>();
+  double last = 0;
+  for (std::size_t i = result.records.size() - 3; i < result.records.size(); ++i) {
+    last += result.records[i]["train_mse"].get<double>() / 3;
+  }
+  EXPECT_LT(last, 0.7 * first) << "first period " << first << ", last periods " << last;
+
+  // The best checkpoint is the record with the lowest validation MSE, and rebuilds alone.
+  double best = 1e300;
+  long long best_it = 0;
+  for (const auto& r : result.records) {
+    if (r["validation_mse"].get<double>() < best) {
+      best = r["validation_mse"].get<double>();
+      best_it = r["iteration"].get<long long>();
+    }
+  }
+  EXPECT_EQ(result.best_iteration, best_it);
+  const TrainedModel model = load_trained_model(out);
+  EXPECT_EQ(model.iteration, best_it);
+  EXPECT_EQ(model.model_config.arrangement, nn::Arrangement::kMotionPretrain);
+  EXPECT_EQ(model.model_config.hidden, 12);
+  EXPECT_EQ(model.motion_normalizer.model_dim(), model.model_config.motion_dim);
+  EXPECT_EQ(model.representation->kind(), "expmap");
+  EXPECT_EQ(load_trained_model(out, kLatestCheckpoint).iteration, 300);
+  EXPECT_FALSE(fs::exists(out + "/checkpoint-0000020.ckpt"));
+
+  // The run folder is not silently reused.
+  EXPECT_THROW(run(tiny_config(Task::kMotion, out, 10), Task::kMotion), ConfigError);
+}
+
+TEST_F(TrainerTest, ResumeReproducesTheUninterruptedCurve) {
+  testing::TempDir dir;
+  const std::string whole = dir.file("whole"), parts = dir.file("parts");
+  Config config = tiny_config(Task::kSpeech, whole, 60);
+  config.optim.kind = nn::OptimizerKind::kAdam;  // optimiser state must be restored too
+  config.optim.learning_rate = 0.01;
+  const TrainResult uninterrupted = run(config, Task::kSpeech);
+
+  // Interrupt in the middle of an evaluation period (after step 27), then resume.
+  config.train.out = parts;
+  std::atomic<bool> stop{false};
+  TrainHooks hooks;
+  hooks.interrupt = &stop;
+  hooks.after_step = [&](long long it) {
+    if (it == 27) stop = true;
+  };
+  EXPECT_THROW(run(config, Task::kSpeech, "", hooks), Interrupted);
+  EXPECT_EQ(load_trained_model(parts, kLatestCheckpoint).iteration, 27);
+  EXPECT_EQ(read_log(parts).size(), 2u);
+  const TrainResult resumed = run(config, Task::kSpeech, parts);
+  EXPECT_EQ(resumed.iterations, 60);
+  EXPECT_EQ(curve(resumed.records), curve(uninterrupted.records));
+  EXPECT_EQ(curve(read_log(parts)), curve(uninterrupted.records));
+
+  // The final weights are bit-identical.
+  const Checkpoint a = read_checkpoint(whole + "/" + kLatestCheckpoint);
+  const Checkpoint b = read_checkpoint(parts + "/" + kLatestCheckpoint);
+  ASSERT_EQ(a.tensors.size(), b.tensors.size());
+  for (std::size_t i = 0; i < a.tensors.size(); ++i) {
+    EXPECT_EQ(a.tensors[i].values, b.tensors[i].values) << a.tensors[i].name;
+  }
+}
+
+TEST_F(TrainerTest, DivergenceNamesTheIteration) {
+  testing::TempDir dir;
+  Config config = tiny_config(Task::kMotion, dir.file("run"), 40);
+  config.optim.learning_rate = 1e30;
+  config.optim.clip_global_norm = 0;
+  try {
+    run(config, Task::kMotion);
+    FAIL() << "no divergence detected";
+  } catch (const RuntimeFailure& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("diverged at iteration "), std::string::npos) << message;
+    EXPECT_NE(message.find("no checkpoint was written yet"), std::string::npos) << message;
+  }
+  // Diverging after the first evaluation keeps its checkpoint.
+  config.train.out = dir.file("later");
+  config.optim.learning_rate = 0.05;
+  // A finite run first, then a resume with a rate that diverges.
+  config.train.iterations = 10;
+  run(config, Task::kMotion);
+  config.train.iterations = 40;
+  config.optim.learning_rate = 1e30;
+  config.optim.clip_global_norm = 0;
+  try {
+    run(config, Task::kMotion, config.train.out);
+    FAIL() << "no divergence detected";
+  } catch (const RuntimeFailure& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("diverged at iteration 1"), std::string::npos) << message;  // 11 or later
+    EXPECT_NE(message.find(kLatestCheckpoint), std::string::npos) << message;
+    EXPECT_NE(message.find("iteration 10)"), std::string::npos) << message;
+  }
+  EXPECT_EQ(load_trained_model(config.train.out, kLatestCheckpoint).iteration, 10);
+}
+
+TEST_F(TrainerTest, InitDecoderCopiesAndFreezeKeepsTheDecoder) {
+  testing::TempDir dir;
+  const std::string pretrain = dir.file("pretrain");
+  run(tiny_config(Task::kMotion, pretrain, 20), Task::kMotion);
+  const TrainedModel pretrained = load_trained_model(pretrain);
+
+  // Deep speech model, decoder from pretraining, frozen.
+  Config config = tiny_config(Task::kSpeech, dir.file("frozen"), 20);
+  config.model.arrangement = nn::Arrangement::kSpeechDeep;
+  config.train.init_decoder = pretrain;
+  config.train.freeze = {"decoder"};
+  run(config, Task::kSpeech);
+  const TrainedModel frozen = load_trained_model(config.train.out, kLatestCheckpoint);
+  int decoder_tensors = 0, changed_others = 0;
+  for (const auto& t : frozen.checkpoint.tensors) {
+    if (t.name.rfind("param/", 0) != 0) continue;
+    const TensorData* before = pretrained.checkpoint.find(t.name);
+    if (t.name.rfind("param/decoder.", 0) == 0) {
+      ASSERT_NE(before, nullptr) << t.name;
+      EXPECT_EQ(t.values, before->values) << t.name << " changed although frozen";
+      ++decoder_tensors;
+    } else {
+      ++changed_others;
+    }
+  }
+  EXPECT_GE(decoder_tensors, 6);   // GRU (4) + output projection (2)
+  EXPECT_GE(changed_others, 8);    // encoder and middle GRUs were trained
+  // The speech run took over the pretrained representation and motion statistics.
+  EXPECT_EQ(frozen.motion_normalizer.to_json(), pretrained.motion_normalizer.to_json());
+  EXPECT_EQ(frozen.representation->to_json(), pretrained.representation->to_json());
+
+  // Not frozen: copied at the start, then trained (differs from the pretrained weights).
+  Config unfrozen = tiny_config(Task::kSpeech, dir.file("unfrozen"), 10);
+  unfrozen.train.init_decoder = pretrain;
+  run(unfrozen, Task::kSpeech);
+  const TrainedModel trained = load_trained_model(unfrozen.train.out, kLatestCheckpoint);
+  EXPECT_NE(trained.checkpoint.find("param/decoder.out.W")->values,
+            pretrained.checkpoint.find("param/decoder.out.W")->values);
+
+  // Incompatible: other hidden size, other representation options.
+  Config wider = tiny_config(Task::kSpeech, dir.file("wider"), 10);
+  wider.model.hidden = 16;
+  wider.train.init_decoder = pretrain;
+  EXPECT_THROW(run(wider, Task::kSpeech), DataError);
+  Config other_rep = tiny_config(Task::kSpeech, dir.file("other-rep"), 10);
+  other_rep.motion.root_position = "none";
+  other_rep.train.init_decoder = pretrain;
+  try {
+    run(other_rep, Task::kSpeech);
+    FAIL() << "different representation accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("motion.root_position"), std::string::npos) << e.what();
+  }
+  Config missing = tiny_config(Task::kSpeech, dir.file("missing"), 10);
+  missing.train.init_decoder = dir.file("no-such-run");
+  EXPECT_THROW(run(missing, Task::kSpeech), DataError);
+}
+
+TEST_F(TrainerTest, ConfigProblemsStopBeforeTraining) {
+  testing::TempDir dir;
+  // Unwritable output: a file where the folder should be.
+  const std::string blocker = dir.file("file");
+  std::ofstream(blocker) << "x";
+  Config config = tiny_config(Task::kMotion, blocker + "/run", 10);
+  try {
+    run(config, Task::kMotion);
+    FAIL() << "unwritable run folder accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("train.out"), std::string::npos) << e.what();
+  }
+  // Wrong arrangement for the task, speech without audio.
+  Config wrong = tiny_config(Task::kMotion, dir.file("wrong"), 10);
+  EXPECT_THROW(run(wrong, Task::kSpeech), ConfigError);
+  Config no_audio = tiny_config(Task::kSpeech, dir.file("no-audio"), 10);
+  no_audio.corpus.audio = false;
+  EXPECT_THROW(run(no_audio, Task::kSpeech), ConfigError);
+}
+
+}  // namespace
+}  // namespace gesturegru::train
