@@ -1,6 +1,7 @@
 // The corpus loader with the real exponential-map representation on a generated synthetic corpus.
 #include <gtest/gtest.h>
 
+#include <Eigen/Dense>
 #include <cmath>
 #include <sstream>
 
@@ -75,6 +76,60 @@ TEST(SyntheticPipeline, LoadsAtFiftyFpsWithEqualLengthsAndCorrelatedFeatures) {
   // Windows over the training takes fit inside them.
   const WindowSampler sampler = make_window_sampler(c.training_takes(), speech_window(), log);
   EXPECT_EQ(sampler.usable_takes().size(), 2u);
+}
+
+// The property the synthetic corpus exists for: the audio tells where the motion goes next. A
+// linear predictor of the pose 0.2 s ahead from the current pose and velocity does clearly worse
+// on held-out takes than the same predictor that also sees the loudness of the speech around
+// the prediction (as the speech model does: its audio window ends with the predicted frames).
+TEST(SyntheticPipeline, AudioImprovesMotionPredictionOnHeldOutTakes) {
+  testing::TempDir dir;
+  SyntheticCorpusOptions s;
+  s.out_dir = dir.path().string();
+  s.takes = 6;
+  s.seconds = 30.0;
+  write_synthetic_corpus(s);
+  CorpusOptions o;
+  o.folder = dir.path().string();
+  o.cache = false;
+  std::ostringstream log;
+  const Corpus c = Corpus::load(o, audio::LogMelOptions{}, motion::RepresentationOptions{}, log);
+  const int horizon = 10, past_audio = 15, D = c.motion_dim();
+  auto build = [&](const std::vector<const Take*>& takes, bool with_audio, Eigen::MatrixXd& X, Eigen::MatrixXd& Y) {
+    const int audio_cols = with_audio ? past_audio + horizon + 1 : 0;
+    std::vector<Eigen::VectorXd> xs, ys;
+    for (const Take* t : takes) {
+      for (int f = past_audio; f + horizon < t->num_frames(); ++f) {
+        Eigen::VectorXd x(1 + 2 * D + audio_cols);
+        x(0) = 1.0;
+        x.segment(1, D) = t->motion.row(f).cast<double>().transpose();
+        x.segment(1 + D, D) = (t->motion.row(f) - t->motion.row(f - 1)).cast<double>().transpose();
+        for (int k = 0; k < audio_cols; ++k) x(1 + 2 * D + k) = t->audio.row(f - past_audio + k).cast<double>().mean();
+        xs.push_back(x);
+        // Rotations only: the root position (cm) sways independently of the speech.
+        ys.push_back((t->motion.row(f + horizon) - t->motion.row(f)).tail(D - 3).cast<double>().transpose());
+      }
+    }
+    X.resize(static_cast<long>(xs.size()), xs[0].size());
+    Y.resize(static_cast<long>(ys.size()), D - 3);
+    for (std::size_t i = 0; i < xs.size(); ++i) {
+      X.row(static_cast<long>(i)) = xs[i].transpose();
+      Y.row(static_cast<long>(i)) = ys[i].transpose();
+    }
+  };
+  double mse[2];
+  for (int with_audio = 0; with_audio < 2; ++with_audio) {
+    Eigen::MatrixXd X, Y, Xv, Yv;
+    build(c.training_takes(), with_audio, X, Y);
+    build(c.validation_takes(), with_audio, Xv, Yv);
+    // Ridge-regularised normal equations: a few constant columns make X rank-deficient.
+    const Eigen::MatrixXd A = X.transpose() * X + 1e-3 * Eigen::MatrixXd::Identity(X.cols(), X.cols());
+    const Eigen::MatrixXd W = A.ldlt().solve(X.transpose() * Y);
+    mse[with_audio] = (Xv * W - Yv).array().square().mean();
+  }
+  RecordProperty("mse_motion_only", std::to_string(mse[0]));
+  RecordProperty("mse_with_audio", std::to_string(mse[1]));
+  EXPECT_LT(mse[1], 0.7 * mse[0]) << "motion only " << mse[0] << ", with audio " << mse[1];
 }
 
 }  // namespace
