@@ -113,6 +113,21 @@ TEST(C3dWriter, SyntheticFileWithManyLabelsAnalogsAndEvents) {
   EXPECT_EQ(format_c3d(back), format_c3d(round_trip(back)));
 }
 
+// More frames than the header's 16-bit last frame: the Vicon convention (header 65535, the range
+// in TRIAL:ACTUAL_START_FIELD / ACTUAL_END_FIELD, POINT:FRAMES as a float).
+TEST(C3dWriter, LongTakeUsesTrialFields) {
+  constexpr int kFrames = 70000;
+  Eigen::MatrixXd positions(kFrames, 3);
+  for (int f = 0; f < kFrames; ++f) positions.row(f) << f, -f, 0.5 * f;
+  File file = make_point_file({"P"}, positions, 1000.0);
+  const File back = round_trip(file);
+  EXPECT_EQ(back.header.last_frame, 65535);
+  EXPECT_EQ(back.parameters.find("TRIAL", "ACTUAL_END_FIELD")->ints(), (std::vector<int>{70000 - 65536, 1}));
+  EXPECT_EQ(back.parameters.find("POINT", "FRAMES")->type, ParameterType::kFloat);
+  ASSERT_EQ(back.num_frames(), kFrames);
+  EXPECT_EQ(back.points.position(kFrames - 1, 0), positions.row(kFrames - 1).transpose());
+}
+
 TEST(C3dWriter, RejectsInconsistentFiles) {
   File file = make_point_file({"A"}, Eigen::MatrixXd::Zero(2, 3), 50.0);
   file.point_labels.push_back("extra");
