@@ -163,3 +163,78 @@ TEST(C3dBytes, FloatEncodings) {
 
 }  // namespace
 }  // namespace gesturegru::motion::c3d
+
+namespace gesturegru::motion::c3d {
+namespace {
+
+// An integer-storage file assembled from the section classes: 2 points, 3 frames, 1 unsigned
+// analog channel with 2 samples per frame.
+std::string integer_file(bool unsigned_analog) {
+  Parameters params;
+  params.set("POINT", Parameter::make_int16("USED", {2}));
+  params.set("POINT", Parameter::make_float("SCALE", {0.5}));
+  params.set("POINT", Parameter::make_float("RATE", {25.0}));
+  params.set("POINT", Parameter::make_strings("LABELS", {"L1", "L2"}));
+  params.set("ANALOG", Parameter::make_int16("USED", {1}));
+  params.set("ANALOG", Parameter::make_float("RATE", {50.0}));
+  params.set("ANALOG", Parameter::make_float("SCALE", {0.25}, true));
+  params.set("ANALOG", Parameter::make_int16("OFFSET", {unsigned_analog ? -25536 : 100}, true));  // 40000 unsigned
+  if (unsigned_analog) params.set("ANALOG", Parameter::make_string("FORMAT", "UNSIGNED"));
+  ByteWriter probe;
+  const int blocks = params.write(probe);
+
+  Header h;
+  h.num_points = 2;
+  h.analog_words_per_frame = 2;
+  h.analog_samples_per_frame = 2;
+  h.first_frame = 1;
+  h.last_frame = 3;
+  h.scale = 0.5f;
+  h.data_block = 2 + blocks;
+  h.frame_rate = 25.0f;
+  ByteWriter out;
+  h.write(out);
+  params.write(out);
+  for (int f = 0; f < 3; ++f) {
+    for (int p = 0; p < 2; ++p) {
+      out.i16(static_cast<std::int16_t>(10 * f + p));
+      out.i16(static_cast<std::int16_t>(-10 * f));
+      out.i16(static_cast<std::int16_t>(100 + p));
+      // Point 1 is invalid in frame 1; otherwise camera mask 0x05 and residual byte 7.
+      out.i16(f == 1 && p == 1 ? std::int16_t(-1) : std::int16_t(0x0507));
+    }
+    for (int s = 0; s < 2; ++s) out.i16(static_cast<std::int16_t>(static_cast<std::uint16_t>(unsigned_analog ? 40000 + f * 2 + s : 100 + f * 2 + s)));
+  }
+  out.pad_to_block();
+  return out.bytes();
+}
+
+TEST(C3dIntegerStorage, PointsResidualsAndSignedAnalog) {
+  const File f = parse_c3d(integer_file(false), "int.c3d");
+  ASSERT_EQ(f.num_frames(), 3);
+  EXPECT_DOUBLE_EQ(f.points.position(2, 1).x(), 21 * 0.5);
+  EXPECT_DOUBLE_EQ(f.points.position(2, 1).y(), -20 * 0.5);
+  EXPECT_DOUBLE_EQ(f.points.position(2, 1).z(), 101 * 0.5);
+  EXPECT_DOUBLE_EQ(f.points.residuals(0, 0), 7 * 0.5);
+  EXPECT_EQ(f.points.camera_masks(0, 0), 0x05);
+  EXPECT_FALSE(f.points.valid(1, 1));
+  EXPECT_TRUE(f.points.position(1, 1).array().isNaN().all());
+  EXPECT_TRUE(f.points.valid(1, 0));
+  ASSERT_EQ(f.analogs.num_samples(), 6);
+  for (int i = 0; i < 6; ++i) EXPECT_DOUBLE_EQ(f.analogs.values(i, 0), i * 0.25);  // (100 + i - 100) x 0.25
+  EXPECT_DOUBLE_EQ(f.analog_rate, 50.0);
+}
+
+TEST(C3dIntegerStorage, UnsignedAnalog) {
+  const File f = parse_c3d(integer_file(true), "uint.c3d");
+  EXPECT_TRUE(f.analogs.unsigned_integers);
+  EXPECT_DOUBLE_EQ(f.analogs.offsets[0], 40000.0);
+  for (int i = 0; i < 6; ++i) EXPECT_DOUBLE_EQ(f.analogs.values(i, 0), i * 0.25);
+  // Written as floats and read back: same values, FORMAT dropped.
+  const File back = parse_c3d(format_c3d(f), "back.c3d");
+  EXPECT_EQ(back.parameters.find("ANALOG", "FORMAT"), nullptr);
+  EXPECT_EQ(back.analogs.values, f.analogs.values);
+}
+
+}  // namespace
+}  // namespace gesturegru::motion::c3d
