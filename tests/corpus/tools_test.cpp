@@ -86,6 +86,12 @@ TEST(Tools, GestureDataConvertsAndRoundTrips) {
   write_file_atomically(dir.file("bad.bvh"), std::string("HIERARCHY\nROOT"));
   EXPECT_EQ(run(gd + " bvh2npy " + dir.file("bad.bvh") + " " + dir.file("x.npy")), 2);
   EXPECT_EQ(run(gd + " frobnicate"), 1);
+  const std::vector<float> narrow(10 * 7, 0.0f);
+  write_npy(dir.file("narrow.npy"), narrow.data(), {10, 7});
+  EXPECT_EQ(run(gd + " npy2bvh " + dir.file("narrow.npy") + " --skeleton " + bvh + " --fps 50 " + dir.file("n.bvh")), 2)
+      << "7 columns do not fit the 45 of the skeleton";
+  EXPECT_EQ(run(gd + " npy2bvh " + dir.file("narrow.npy") + " --skeleton " + bvh + " " + dir.file("n.bvh")), 1)
+      << "no frame rate: neither --fps nor a sidecar";
   EXPECT_EQ(run(gd + " logmel " + wav + " " + dir.file("y.npy") + " --bands 0"), 1);
 }
 
