@@ -327,6 +327,9 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source) {
     tok.fail(frames_line, "declares " + std::to_string(declared) + " frames but only " +
                               std::to_string(remaining) + " bytes follow");
   }
+  if (declared > 0x7fffffff) {
+    tok.fail(frames_line, "frame count " + std::to_string(declared) + " exceeds the supported 2^31 - 1");
+  }
   const long long F = declared;
 
   // Frames are parsed row by row into a small block, then copied into the column-major matrix a
@@ -389,6 +392,7 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source) {
     if (f - block_start == kBlock) flush_block(f);
   }
   flush_block(f);
+  if (C == 0) f = F;  // frames without channels are empty lines: nothing to count
   if (f < F) {
     tok.fail(line, "end of file after " + std::to_string(f) + " frame lines, but 'Frames:' at line " +
                        std::to_string(frames_line) + " declared " + std::to_string(F));
@@ -462,7 +466,18 @@ void append_vector(std::string& out, const Eigen::Vector3d& v) {
   }
 }
 
-void write_joint(std::string& out, const Skeleton& skel, int j, int depth) {
+// children[j]: joint j's children in index order (built once: linear in the joint count).
+std::vector<std::vector<int>> children_lists(const Skeleton& skel) {
+  std::vector<std::vector<int>> children(skel.joints.size());
+  for (size_t k = 0; k < skel.joints.size(); ++k) {
+    const int p = skel.joints[k].parent;
+    if (p >= 0 && p < static_cast<int>(k)) children[p].push_back(static_cast<int>(k));
+  }
+  return children;
+}
+
+void write_joint(std::string& out, const Skeleton& skel, const std::vector<std::vector<int>>& children, int j,
+                 int depth) {
   const Joint& joint = skel.joints[j];
   const std::string indent(depth, '\t');
   out += indent;
@@ -481,9 +496,7 @@ void write_joint(std::string& out, const Skeleton& skel, int j, int depth) {
     }
     out += '\n';
   }
-  for (size_t k = 0; k < skel.joints.size(); ++k) {
-    if (skel.joints[k].parent == j) write_joint(out, skel, static_cast<int>(k), depth + 1);
-  }
+  for (int k : children[j]) write_joint(out, skel, children, k, depth + 1);
   if (joint.has_end_site) {
     out += indent + "\tEnd Site\n";
     out += indent + "\t{\n";
@@ -520,12 +533,13 @@ void check_writable(const BvhMotion& motion) {
     throw DataError("BVH output: expected exactly one root, the first joint");
   }
   // The file lists joints depth-first; the columns must follow the same order.
+  const std::vector<std::vector<int>> children = children_lists(skel);
   std::vector<int> stack{0}, order;
   while (!stack.empty()) {
     const int j = stack.back();
     stack.pop_back();
     order.push_back(j);
-    const std::vector<int> kids = skel.children(j);
+    const std::vector<int>& kids = children[j];
     for (auto it = kids.rbegin(); it != kids.rend(); ++it) stack.push_back(*it);
   }
   for (size_t i = 0; i < order.size(); ++i) {
@@ -559,7 +573,7 @@ std::string format_bvh(const BvhMotion& motion) {
   std::string out;
   const Eigen::Index F = motion.frames.rows(), C = motion.frames.cols();
   out += "HIERARCHY\n";
-  write_joint(out, skel, 0, 0);
+  write_joint(out, skel, children_lists(skel), 0, 0);
   out += "MOTION\nFrames: " + std::to_string(F) + "\nFrame Time: ";
   append_number(out, motion.frame_time);
   out += '\n';

@@ -373,6 +373,20 @@ TEST(BvhParse, ErrorsNameFileLineAndExpectation) {
   EXPECT_NE(e.find("end of file"), std::string::npos) << e;
 }
 
+TEST(BvhParse, SkeletonWithoutChannels) {
+  // No channels at all: the frames are empty lines; the count survives a round trip.
+  const std::string text = "HIERARCHY\nROOT A\n{\n OFFSET 1 2 3\n CHANNELS 0\n JOINT B\n {\n  OFFSET 0 1 0\n }\n}\n"
+                           "MOTION\nFrames: 3\nFrame Time: 0.5\n\n\n\n";
+  const BvhMotion m = parse_bvh(text, "still.bvh");
+  EXPECT_EQ(m.num_frames(), 3);
+  EXPECT_EQ(m.frames.cols(), 0);
+  EXPECT_TRUE(m.skeleton.joints[1].channels.empty());
+  const BvhMotion back = parse_bvh(format_bvh(m), "still-again.bvh");
+  EXPECT_EQ(back.num_frames(), 3);
+  EXPECT_EQ(back.skeleton.joints[1].offset, Eigen::Vector3d(0, 1, 0));
+  EXPECT_NE(parse_error(text + "1\n").find("1 values, expected 0"), std::string::npos);
+}
+
 TEST(BvhParse, AbsurdFrameCountIsRejectedWithoutAllocating) {
   // 10^15 frames of 9 channels would need 72 PB; the check must come before any allocation.
   const std::string e = parse_error(replace(kSmall, "Frames: 2", "Frames: 1000000000000000"));
