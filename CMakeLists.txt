@@ -14,6 +14,7 @@ option(GESTUREGRU_NATIVE "Compile for this machine's CPU (-march=native)" OFF)
 option(GESTUREGRU_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(GESTUREGRU_OPENMP "Use OpenMP threads in Eigen and batch loops" ON)
 option(GESTUREGRU_TESTS "Build the unit tests" ON)
+option(GESTUREGRU_FUZZ "Build the libFuzzer targets of tools/fuzz (clang; adds ASan+UBSan), see docs/reliability.md" OFF)
 set(GESTUREGRU_REALDATA_DIR "" CACHE PATH
     "Folder of real files written by other software (tests skip when empty)")
 
@@ -23,6 +24,12 @@ if(GESTUREGRU_NATIVE)
 endif()
 if(GESTUREGRU_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(GESTUREGRU_FUZZ)
+  # Coverage instrumentation everywhere; only the fuzz targets link libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -81,6 +88,23 @@ function(gesturegru_executables folder)
 endfunction()
 gesturegru_executables(src/cli)
 gesturegru_executables(tools)
+
+# tools/fuzz/fuzz_<name>.cpp -> fuzz/fuzz-<name> (libFuzzer); tools/fuzz/make_fuzz_seeds.cpp writes
+# the seed corpora. Run them with tools/fuzz.sh.
+if(GESTUREGRU_FUZZ)
+  file(GLOB fuzz_mains CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tools/fuzz/*.cpp)
+  foreach(main ${fuzz_mains})
+    get_filename_component(stem ${main} NAME_WE)
+    string(REPLACE "_" "-" exe ${stem})
+    add_executable(${exe} ${main})
+    target_link_libraries(${exe} PRIVATE gesturegru)
+    if(stem MATCHES "^fuzz_")
+      target_link_options(${exe} PRIVATE -fsanitize=fuzzer)
+    endif()
+    target_compile_definitions(${exe} PRIVATE GESTUREGRU_FUZZ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    set_target_properties(${exe} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/fuzz)
+  endforeach()
+endif()
 
 if(GESTUREGRU_TESTS)
   enable_testing()
