@@ -150,7 +150,9 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
   in.set_processor(file.processor);
 
   file.header = Header::read(in);
-  file.parameters = Parameters::read(in, parameter_start);
+  const std::size_t declared_data_start = static_cast<std::size_t>(file.header.data_block > 0 ? file.header.data_block - 1 : 0) * kBlockSize;
+  file.parameters = Parameters::read(in, parameter_start,
+                                     declared_data_start > parameter_start ? declared_data_start : in.size());
   const Header& h = file.header;
   const Parameters& params = file.parameters;
 

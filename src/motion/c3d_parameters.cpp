@@ -181,7 +181,7 @@ Group& Parameters::group(const std::string& name, const std::string& description
   return groups.back();
 }
 
-Parameters Parameters::read(const ByteReader& in, std::size_t section_start) {
+Parameters Parameters::read(const ByteReader& in, std::size_t section_start, std::size_t section_end) {
   Parameters out;
   in.require(section_start, 4, "the 4-byte parameter section header");
   out.declared_blocks = in.u8(section_start + 2, "number of parameter blocks");
@@ -194,7 +194,8 @@ Parameters Parameters::read(const ByteReader& in, std::size_t section_start) {
   std::map<int, std::size_t> group_index;  // id -> index into out.groups
 
   std::size_t pos = section_start + 4;
-  while (pos < in.size()) {
+  const std::size_t end = std::min(section_end, in.size());
+  while (pos < end) {
     const int raw_length = in.i8(pos, "parameter/group name length");
     if (raw_length == 0) break;  // end of the section
     const int id = in.i8(pos + 1, "group id");

@@ -237,6 +237,29 @@ TEST(C3dHostile, AnalogWordsNotAMultipleOfChannels) {
   EXPECT_NE(message.find("multiple of ANALOG:USED"), std::string::npos) << message;
 }
 
+// Some writers leave the last record's "next" pointer aiming past the parameter section; the
+// list ends where the data section starts.
+TEST(C3dHostile, LastRecordPointingIntoTheData) {
+  std::string bytes = synthetic_bytes();
+  const std::size_t start = data_start(bytes);
+  std::size_t pos = 516, offset_pos = 0;
+  for (;;) {  // walk to the record whose pointer is 0
+    const std::size_t length = static_cast<std::size_t>(std::abs(static_cast<signed char>(bytes[pos])));
+    offset_pos = pos + 2 + length;
+    const std::size_t next = static_cast<unsigned char>(bytes[offset_pos]) | (static_cast<unsigned char>(bytes[offset_pos + 1]) << 8);
+    if (next == 0) break;
+    pos = offset_pos + next;
+  }
+  std::size_t target = start;
+  while (bytes[target] == 0 || bytes[target + 1] == 0) ++target;  // data that looks like a record
+  set_u16(bytes, offset_pos, static_cast<std::uint16_t>(target - offset_pos));
+  const File f = parse_c3d(bytes, "pointer.c3d");
+  const File original = parse_c3d(synthetic_bytes(), "original.c3d");
+  EXPECT_EQ(f.parameters.groups.size(), original.parameters.groups.size());
+  EXPECT_EQ(f.point_labels, original.point_labels);
+  EXPECT_EQ(f.num_frames(), original.num_frames());
+}
+
 // Each byte of the header and the parameter section inverted in turn: a DataError or a
 // successful read, nothing else (run under -DGESTUREGRU_SANITIZE=ON to check memory safety).
 TEST(C3dHostile, EveryHeaderAndParameterByteFlipped) {

@@ -64,8 +64,11 @@ class Group {
 class Parameters {
  public:
   // `section_start` is the byte of the section's 4-byte header; the processor must already be set
-  // on `in`. Every field is range-checked: DataError names the byte offset and what was expected.
-  static Parameters read(const ByteReader& in, std::size_t section_start);
+  // on `in`. Records are read up to the end-of-list marker or `section_end` (the data section's
+  // start: a last "next" pointer into the data ends the list). Every field is range-checked:
+  // DataError names the byte offset and what was expected.
+  static Parameters read(const ByteReader& in, std::size_t section_start,
+                         std::size_t section_end = static_cast<std::size_t>(-1));
   // Intel format starting at a block boundary of `out`; padded to whole blocks. Returns blocks.
   int write(ByteWriter& out) const;
 
