@@ -1,0 +1,170 @@
+#!/usr/bin/python3
+"""PyTorch counterpart of the `bench` executable: the same models, shapes and JSON keys.
+
+Models (float32): torch.nn.GRUCell loops (r, z, n gates like the C++ GRU), sampling-based residual
+decoder (x_0 = known pose, y_t = x_t + W_o h_t + b_o, x_{t+1} = y_t), untied encoder / decoder, deep
+variant with a residual middle GRU over the encoder states. Training iteration = zero_grad, forward,
+MSE loss, backward, global-norm clipping at 5 (TF form), plain SGD step at 0.005.
+
+For a fair comparison run it with OpenBLAS (OpenMP build) and tcmalloc, as tools/bench/compare.sh
+does:
+  LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp LD_PRELOAD=libtcmalloc_minimal.so.4 \
+    /usr/bin/python3 tools/bench/pytorch_bench.py [--iterations N] [--threads N] [--only CASE] [--out FILE]
+"""
+import argparse
+import json
+import resource
+import sys
+import time
+
+import torch
+
+B, H, AUDIO, MOTION, TE = 16, 1024, 27, 54, 200
+CASES = {"shallow": ("speech_shallow", AUDIO, 20), "pretrain": ("motion_pretrain", MOTION, 15),
+         "deep": ("speech_deep", AUDIO, 20)}
+
+
+class Seq2Seq(torch.nn.Module):
+    def __init__(self, arrangement, input_dim, decoder_steps):
+        super().__init__()
+        self.deep = arrangement == "speech_deep"
+        self.steps = decoder_steps
+        self.enc = torch.nn.GRUCell(input_dim, H)
+        if self.deep:
+            self.mid = torch.nn.GRUCell(H, H)
+        self.dec = torch.nn.GRUCell(MOTION, H)
+        self.out = torch.nn.Linear(H, MOTION)
+        with torch.no_grad():
+            self.out.weight.uniform_(-0.04, 0.04)
+            self.out.bias.uniform_(-0.04, 0.04)
+
+    def forward(self, x, pose):  # x: B x TE x D, pose: B x MOTION
+        h = x.new_zeros(x.shape[0], H)
+        states = []
+        for t in range(x.shape[1]):
+            h = self.enc(x[:, t], h)
+            if self.deep:
+                states.append(h)
+        if self.deep:
+            m = x.new_zeros(x.shape[0], H)
+            for e in states:
+                m = self.mid(e, m)
+            h = states[-1] + m
+        inp, preds = pose, []
+        for _ in range(self.steps):
+            h = self.dec(inp, h)
+            y = inp + self.out(h)
+            preds.append(y)
+            inp = y
+        return torch.stack(preds, dim=1)
+
+
+def gru_flops(b, steps, d, hidden, backward, input_grad):
+    n = b * steps
+    f = 2 * n * d * 3 * hidden + 2 * n * hidden * 3 * hidden
+    if backward:
+        f += 2 * n * 3 * hidden * hidden * 2 + 2 * n * 3 * hidden * d + (2 * n * 3 * hidden * d if input_grad else 0)
+    return f
+
+
+def model_flops(arrangement, input_dim, steps, b, backward):
+    f = gru_flops(b, TE, input_dim, H, backward, False)
+    if arrangement == "speech_deep":
+        f += gru_flops(b, TE, H, H, backward, True)
+    f += gru_flops(b, steps, MOTION, H, backward, True)
+    f += 2.0 * b * steps * H * MOTION * (3 if backward else 1)
+    return f
+
+
+def time_it(iterations, fn):
+    fn()
+    times = []
+    for _ in range(iterations):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return sum(times) / len(times), min(times)
+
+
+def peak_rss_mb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def sgemm_gflops(n=2048):
+    a, b = torch.rand(n, n), torch.rand(n, n)
+    torch.mm(a, b)
+    best = min(time_it_once(lambda: torch.mm(a, b)) for _ in range(3))
+    return 2.0 * n ** 3 / best / 1e9
+
+
+def time_it_once(fn):
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def run_case(name, iterations):
+    arrangement, input_dim, steps = CASES[name]
+    torch.manual_seed(1)
+    model = Seq2Seq(arrangement, input_dim, steps)
+    x = torch.rand(B, TE, input_dim) * 2 - 1
+    pose = torch.rand(B, MOTION) * 2 - 1
+    target = torch.rand(B, steps, MOTION) * 2 - 1
+    params = list(model.parameters())
+    state = {}
+
+    def train():
+        for p in params:
+            p.grad = None
+        loss = ((model(x, pose) - target) ** 2).mean()
+        loss.backward()
+        norm = torch.sqrt(sum((p.grad ** 2).sum() for p in params)).item()
+        scale = 5.0 / max(norm, 5.0)  # TF clip_by_global_norm
+        with torch.no_grad():
+            for p in params:
+                p.add_(p.grad, alpha=-0.005 * scale)
+        state["loss"] = loss.item()
+
+    train_mean, train_best = time_it(iterations, train)
+    with torch.no_grad():
+        infer16, _ = time_it(iterations, lambda: model(x, pose))
+        infer1, _ = time_it(iterations, lambda: model(x[:1], pose[:1]))
+    flops = model_flops(arrangement, input_dim, steps, B, True)
+    print(f"{name}: train {train_mean:.4f} s/iter (best {train_best:.4f}), infer B16 {infer16:.4f} s, "
+          f"B1 {infer1:.4f} s", file=sys.stderr)
+    return {"arrangement": arrangement, "batch": B, "hidden": H, "encoder_steps": TE, "decoder_steps": steps,
+            "parameters": sum(p.numel() for p in params), "train_s_per_iter": train_mean,
+            "train_s_per_iter_best": train_best, "train_gflop_per_iter": flops / 1e9,
+            "train_gflops": flops / train_mean / 1e9, "infer_b16_s": infer16,
+            "infer_b16_gflops": model_flops(arrangement, input_dim, steps, B, False) / infer16 / 1e9,
+            "infer_b1_s": infer1, "final_loss": state["loss"], "peak_rss_mb_so_far": peak_rss_mb()}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--iterations", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=0, help="0 = all cores")
+    parser.add_argument("--only", choices=sorted(CASES))
+    parser.add_argument("--out")
+    args = parser.parse_args()
+    if args.threads > 0:
+        torch.set_num_threads(args.threads)
+    else:
+        import os
+        torch.set_num_threads(os.cpu_count())
+    result = {"implementation": "pytorch-" + torch.__version__, "threads": torch.get_num_threads(),
+              "sgemm_gflops": sgemm_gflops(), "cases": {}}
+    for name in ("shallow", "pretrain", "deep"):
+        if args.only and args.only != name:
+            continue
+        result["cases"][name] = run_case(name, args.iterations)
+    result["peak_rss_mb"] = peak_rss_mb()
+    text = json.dumps(result, indent=2, sort_keys=True) + "\n"
+    print(text, end="")
+    if args.out:
+        with open(args.out, "w") as f:
+            f.write(text)
+
+
+if __name__ == "__main__":
+    main()
