@@ -94,6 +94,9 @@ TEST(BvhRealData, MocapbankStructureAndValues) {
   EXPECT_EQ(s.joints[s.find("LeftElbow")].channels, (std::vector<C>{C::kZrotation, C::kXrotation, C::kYrotation}));
   EXPECT_EQ(s.joints[0].channels, (std::vector<C>{C::kXposition, C::kYposition, C::kZposition, C::kZrotation,
                                                   C::kXrotation, C::kYrotation}));
+  for (size_t j = 1; j < s.joints.size(); ++j) {
+    EXPECT_EQ(s.joints[j].channels, (std::vector<C>{C::kZrotation, C::kXrotation, C::kYrotation})) << s.joints[j].name;
+  }
   EXPECT_EQ(value(m, 22, "Hips", C::kXrotation), -20.98);
   EXPECT_EQ(value(m, 22, "Chest", C::kXrotation), 17.65);
   EXPECT_EQ(value(m, 22, "Neck", C::kXrotation), -6.77);
@@ -150,6 +153,10 @@ TEST(BvhRealData, FreebvhStructureAndValues) {
   EXPECT_EQ(value(m, 22, "mixamorig:Hips", C::kYrotation), 61.6605);
   EXPECT_EQ(value(m, 22, "mixamorig:Hips", C::kXrotation), -0.8288);
   EXPECT_EQ(value(m, 22, "mixamorig:LeftArm", C::kZrotation), -60.0644);
+  EXPECT_EQ(value(m, 22, "mixamorig:LeftArm", C::kYrotation), -40.5158);
+  EXPECT_EQ(value(m, 22, "mixamorig:LeftArm", C::kXrotation), 43.2358);
+  EXPECT_EQ(value(m, 68, "mixamorig:RightUpLeg", C::kZrotation), -4.1277);
+  EXPECT_EQ(value(m, 68, "mixamorig:RightUpLeg", C::kYrotation), -6.4236);
   EXPECT_EQ(value(m, 68, "mixamorig:RightUpLeg", C::kXrotation), -3.4209);
   expect_vec(expmap_of(m, 0, "mixamorig:Hips"), -0.164403, 0.095518, 0.074528, 1e-6);
   expect_vec(expmap_of(m, 22, "mixamorig:Hips"), -0.100615, 1.072740, 0.154545, 1e-6);
