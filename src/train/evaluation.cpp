@@ -1,0 +1,756 @@
+#include "gesturegru/train/evaluation.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <iomanip>
+#include <limits>
+#include <map>
+#include <ostream>
+#include <set>
+#include <sstream>
+
+#include "gesturegru/corpus/corpus.h"
+#include "gesturegru/motion/kinematics.h"
+#include "gesturegru/motion/rotation.h"
+#include "gesturegru/nn/loss.h"
+#include "gesturegru/nn/rng.h"
+#include "gesturegru/nn/tensor.h"
+#include "gesturegru/train/predictor.h"
+#include "gesturegru/train/trained_model.h"
+#include "gesturegru/util/atomic_file.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::train {
+
+using nlohmann::json;
+using Mat = nn::Matrix<float>;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string lowercase(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+// JSON has no NaN: non-finite numbers become null.
+json number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+
+// Model-dim columns of the angle loss, as the trainer chooses them: every kept column except an
+// expmap representation's root position channels.
+std::vector<int> angle_columns(const motion::MotionRepresentation& representation, const corpus::Normalizer& norm) {
+  std::vector<int> columns;
+  const auto& names = representation.column_names();
+  for (int m = 0; m < norm.model_dim(); ++m) {
+    const int full = norm.kept()[static_cast<std::size_t>(m)];
+    if (representation.kind() == "expmap" &&
+        lowercase(names[static_cast<std::size_t>(full)]).find("position") != std::string::npos) {
+      continue;
+    }
+    columns.push_back(m);
+  }
+  return columns;
+}
+
+// The trainer's angle loss: mean over rows of the Euclidean norm of the error over the angle
+// columns, in the representation's own units (normalised error times the column's std).
+double angle_loss(const Mat& prediction, const Mat& target, const std::vector<int>& columns,
+                  const corpus::Normalizer& norm) {
+  double total = 0;
+  for (Eigen::Index r = 0; r < prediction.rows(); ++r) {
+    double sum = 0;
+    for (int c : columns) {
+      const double scale = norm.std()[norm.kept()[static_cast<std::size_t>(c)]];
+      const double e = (static_cast<double>(prediction(r, c)) - target(r, c)) * scale;
+      sum += e * e;
+    }
+    total += std::sqrt(sum);
+  }
+  return prediction.rows() > 0 ? total / static_cast<double>(prediction.rows()) : 0.0;
+}
+
+double quantile(std::vector<double> values, double q) {
+  if (values.empty()) return 0;
+  std::sort(values.begin(), values.end());
+  const double pos = q * static_cast<double>(values.size() - 1);
+  const auto lo = static_cast<std::size_t>(std::floor(pos));
+  const std::size_t hi = std::min(lo + 1, values.size() - 1);
+  return values[lo] + (pos - static_cast<double>(lo)) * (values[hi] - values[lo]);
+}
+
+// Nearest 2 pi multiple of `angle` to `previous` (plots only: keeps a track continuous).
+double unwrap_near(double angle, double previous) {
+  return angle - 2 * kPi * std::round((angle - previous) / (2 * kPi));
+}
+
+// Mean joint speed per frame transition (F-1 values).
+Eigen::VectorXd mean_speed_per_frame(const KinematicSeries& k) {
+  if (k.speed.cols() == 0) return Eigen::VectorXd::Zero(k.speed.rows());
+  return k.speed.rowwise().mean();
+}
+
+// Correlation of energy[t] with speed[t + lag] for lag = 0 .. max_lag; returns (lag 0, best, best lag).
+struct LagCorrelation {
+  double at_zero = std::numeric_limits<double>::quiet_NaN();
+  double best = std::numeric_limits<double>::quiet_NaN();
+  int best_lag = 0;
+};
+LagCorrelation lag_correlation(const Eigen::VectorXd& energy, const Eigen::VectorXd& speed, int max_lag) {
+  LagCorrelation out;
+  const Eigen::Index n = std::min(energy.size(), speed.size());
+  for (int lag = 0; lag <= max_lag && lag < n - 1; ++lag) {
+    const Eigen::Index m = n - lag;
+    const double r = pearson_correlation(energy.head(m), speed.segment(lag, m));
+    if (lag == 0) out.at_zero = r;
+    if (std::isfinite(r) && (!std::isfinite(out.best) || r > out.best)) {
+      out.best = r;
+      out.best_lag = lag;
+    }
+  }
+  return out;
+}
+
+// Frame-weighted accumulators over takes.
+struct WeightedMean {
+  double sum = 0, weight = 0;
+  void add(double x, double w) {
+    if (std::isfinite(x)) {
+      sum += x * w;
+      weight += w;
+    }
+  }
+  double value() const { return weight > 0 ? sum / weight : std::numeric_limits<double>::quiet_NaN(); }
+};
+
+struct MotionSummary {
+  Eigen::VectorXd speed_sum, accel_sum, jerk_sum;  // per joint, summed over frames of every take
+  double speed_n = 0, accel_n = 0, jerk_n = 0;
+  std::vector<double> speeds;                      // every (frame, joint) speed, for the histogram
+  WeightedMean correlation, best_correlation, best_lag;
+
+  void add(const KinematicSeries& k) {
+    if (speed_sum.size() == 0) {
+      speed_sum = accel_sum = jerk_sum = Eigen::VectorXd::Zero(k.speed.cols());
+    }
+    speed_sum += k.speed.colwise().sum().transpose();
+    accel_sum += k.acceleration.colwise().sum().transpose();
+    jerk_sum += k.jerk.colwise().sum().transpose();
+    speed_n += static_cast<double>(k.speed.rows());
+    accel_n += static_cast<double>(k.acceleration.rows());
+    jerk_n += static_cast<double>(k.jerk.rows());
+    speeds.insert(speeds.end(), k.speed.data(), k.speed.data() + k.speed.size());
+  }
+  Eigen::VectorXd mean(const Eigen::VectorXd& sum, double n) const { return n > 0 ? Eigen::VectorXd(sum / n) : sum; }
+};
+
+json kinematics_json(const KinematicSeries& k) {
+  return {{"mean_speed", number(k.speed.size() ? k.speed.mean() : 0.0)},
+          {"mean_acceleration", number(k.acceleration.size() ? k.acceleration.mean() : 0.0)},
+          {"mean_jerk", number(k.jerk.size() ? k.jerk.mean() : 0.0)}};
+}
+
+std::string format_number(const json& value, int precision = 4) {
+  if (!value.is_number()) return "–";
+  std::ostringstream s;
+  s << std::setprecision(precision) << value.get<double>();
+  return s.str();
+}
+
+const json& at_path(const json& j, std::initializer_list<const char*> keys) {
+  static const json null_value;
+  const json* cur = &j;
+  for (const char* k : keys) {
+    if (!cur->is_object() || !cur->contains(k)) return null_value;
+    cur = &(*cur)[k];
+  }
+  return *cur;
+}
+
+}  // namespace
+
+// ---- building blocks -------------------------------------------------------------------------
+
+std::vector<corpus::Window> evaluation_windows(const std::vector<int>& take_lengths,
+                                               const std::vector<std::string>& take_names,
+                                               const corpus::WindowShape& shape, int count, int seed,
+                                               std::ostream& log) {
+  if (count <= 0) throw ConfigError("evaluate --windows: expected a positive window count, got " + std::to_string(count));
+  const corpus::WindowSampler sampler(take_lengths, take_names, shape, log, "evaluated takes");
+  nn::Rng rng(static_cast<std::uint64_t>(seed));
+  return sampler.draw(rng, count);
+}
+
+EulerAngles::EulerAngles(const motion::ExpmapRepresentation& representation) {
+  const motion::Skeleton& skeleton = representation.skeleton();
+  const auto& columns = representation.column_names();
+  for (int j : representation.selected_joints()) {
+    const motion::Joint& joint = skeleton.joints[static_cast<std::size_t>(j)];
+    if (joint.parent < 0) continue;  // global rotation is excluded (Martinez)
+    const auto it = std::find(columns.begin(), columns.end(), joint.name + ":expmap_x");
+    if (it == columns.end()) {
+      throw DataError("expmap representation: no column '" + joint.name + ":expmap_x' for a selected joint");
+    }
+    JointColumns jc;
+    jc.column = static_cast<int>(it - columns.begin());
+    jc.order = motion::AxisOrder::of_joint(joint);
+    const char* axis_names[3] = {"X", "Y", "Z"};
+    for (int i = 0; i < jc.order.size; ++i) {
+      names_.push_back(joint.name + ":" + axis_names[jc.order.axes[static_cast<std::size_t>(i)]] + "rotation");
+    }
+    joints_.push_back(jc);
+  }
+}
+
+Eigen::MatrixXd EulerAngles::convert(const motion::FrameMatrix& frames) const {
+  Eigen::MatrixXd out(frames.rows(), dims());
+  for (Eigen::Index f = 0; f < frames.rows(); ++f) {
+    int d = 0;
+    for (const JointColumns& jc : joints_) {
+      const motion::Vector3<double> r(frames(f, jc.column), frames(f, jc.column + 1), frames(f, jc.column + 2));
+      double angles[3];
+      motion::matrix_to_euler(jc.order, motion::expmap_to_matrix(r), angles);
+      for (int i = 0; i < jc.order.size; ++i) out(f, d++) = angles[i];
+    }
+  }
+  return out;
+}
+
+std::vector<double> euler_error_per_frame(const Eigen::MatrixXd& truth, const Eigen::MatrixXd& prediction,
+                                          int frames_per_window) {
+  if (truth.rows() != prediction.rows() || truth.cols() != prediction.cols()) {
+    throw DataError("Euler error: truth is " + std::to_string(truth.rows()) + " x " + std::to_string(truth.cols()) +
+                    ", prediction " + std::to_string(prediction.rows()) + " x " + std::to_string(prediction.cols()));
+  }
+  if (frames_per_window <= 0 || truth.rows() % frames_per_window != 0) {
+    throw DataError("Euler error: " + std::to_string(truth.rows()) + " rows are not whole windows of " +
+                    std::to_string(frames_per_window) + " frames");
+  }
+  const Eigen::Index windows = truth.rows() / frames_per_window;
+  std::vector<double> error(static_cast<std::size_t>(frames_per_window), 0.0);
+  for (Eigen::Index w = 0; w < windows; ++w) {
+    for (int t = 0; t < frames_per_window; ++t) {
+      const Eigen::Index row = w * frames_per_window + t;
+      error[static_cast<std::size_t>(t)] += (truth.row(row) - prediction.row(row)).norm();
+    }
+  }
+  for (double& e : error) e /= static_cast<double>(std::max<Eigen::Index>(windows, 1));
+  return error;
+}
+
+int horizon_frames(double ms, double fps) { return static_cast<int>(std::lround(ms * fps / 1000.0)); }
+
+motion::FrameMatrix repeat_known_pose(const motion::FrameMatrix& known_poses, int frames_per_window) {
+  motion::FrameMatrix out(known_poses.rows() * frames_per_window, known_poses.cols());
+  for (Eigen::Index w = 0; w < known_poses.rows(); ++w) {
+    out.middleRows(w * frames_per_window, frames_per_window).rowwise() = known_poses.row(w);
+  }
+  return out;
+}
+
+KinematicSeries kinematic_series(const Eigen::MatrixXd& positions, double fps) {
+  if (positions.cols() % 3 != 0) {
+    throw DataError("kinematics: " + std::to_string(positions.cols()) + " position columns are not x y z triples");
+  }
+  if (!(fps > 0)) throw ConfigError("kinematics: frame rate must be positive");
+  const Eigen::Index F = positions.rows(), J = positions.cols() / 3;
+  auto difference = [fps](const Eigen::MatrixXd& x) -> Eigen::MatrixXd {
+    if (x.rows() < 2) return Eigen::MatrixXd(0, x.cols());
+    return (x.bottomRows(x.rows() - 1) - x.topRows(x.rows() - 1)) * fps;
+  };
+  auto magnitude = [J](const Eigen::MatrixXd& x) {
+    Eigen::MatrixXd m(x.rows(), J);
+    for (Eigen::Index j = 0; j < J; ++j) m.col(j) = x.middleCols(3 * j, 3).rowwise().norm();
+    return m;
+  };
+  (void)F;
+  const Eigen::MatrixXd v = difference(positions);
+  const Eigen::MatrixXd a = difference(v);
+  const Eigen::MatrixXd jk = difference(a);
+  return {magnitude(v), magnitude(a), magnitude(jk)};
+}
+
+Eigen::VectorXd column_means(const Eigen::MatrixXd& series) {
+  if (series.rows() == 0) return Eigen::VectorXd::Zero(series.cols());
+  return series.colwise().mean().transpose();
+}
+
+std::vector<double> histogram_with_overflow(const Eigen::VectorXd& values, const std::vector<double>& edges) {
+  if (edges.size() < 2) throw ConfigError("histogram: needs at least two bin edges");
+  const std::size_t bins = edges.size() - 1;
+  std::vector<double> counts(bins + 1, 0.0);
+  for (Eigen::Index i = 0; i < values.size(); ++i) {
+    const double x = values[i];
+    if (!std::isfinite(x)) continue;
+    if (x >= edges.back()) {
+      counts[bins] += 1;
+      continue;
+    }
+    // First edge greater than x; bin = its index - 1 (values below edges[0] into bin 0).
+    const auto it = std::upper_bound(edges.begin(), edges.end(), x);
+    const std::size_t bin = it == edges.begin() ? 0 : static_cast<std::size_t>(it - edges.begin()) - 1;
+    counts[std::min(bin, bins - 1)] += 1;
+  }
+  return counts;
+}
+
+double hellinger_distance(const std::vector<double>& p, const std::vector<double>& q) {
+  if (p.size() != q.size()) {
+    throw DataError("Hellinger distance: histograms have " + std::to_string(p.size()) + " and " +
+                    std::to_string(q.size()) + " bins");
+  }
+  double sp = 0, sq = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    sp += p[i];
+    sq += q[i];
+  }
+  if (!(sp > 0) || !(sq > 0)) throw DataError("Hellinger distance: empty histogram");
+  double bc = 0;  // Bhattacharyya coefficient
+  for (std::size_t i = 0; i < p.size(); ++i) bc += std::sqrt((p[i] / sp) * (q[i] / sq));
+  return std::sqrt(std::max(0.0, 1.0 - bc));
+}
+
+double pearson_correlation(const Eigen::VectorXd& x, const Eigen::VectorXd& y) {
+  if (x.size() != y.size()) {
+    throw DataError("correlation: series of " + std::to_string(x.size()) + " and " + std::to_string(y.size()) +
+                    " values");
+  }
+  if (x.size() < 2) return std::numeric_limits<double>::quiet_NaN();
+  const Eigen::ArrayXd dx = x.array() - x.mean(), dy = y.array() - y.mean();
+  const double sxx = (dx * dx).sum(), syy = (dy * dy).sum();
+  if (!(sxx > 0) || !(syy > 0)) return std::numeric_limits<double>::quiet_NaN();
+  return (dx * dy).sum() / std::sqrt(sxx * syy);
+}
+
+// ---- the evaluation --------------------------------------------------------------------------
+
+json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
+  if (options.windows <= 0) {
+    throw ConfigError("evaluate --windows: expected a positive window count, got " + std::to_string(options.windows));
+  }
+  if (options.histogram_bins <= 0 || !(options.histogram_quantile > 0 && options.histogram_quantile <= 1)) {
+    throw ConfigError("evaluate: histogram needs bins > 0 and a quantile in (0, 1]");
+  }
+  nn::set_num_threads(options.threads);
+  TrainedModel model = load_trained_model(options.model);
+  const nn::Seq2SeqConfig& mc = model.model_config;
+  const bool speech = mc.arrangement != nn::Arrangement::kMotionPretrain;
+  const double fps = model.config.corpus.fps;
+
+  corpus::CorpusOptions co = model.config.corpus;
+  if (!options.corpus.empty() && options.corpus != co.folder) {
+    co.folder = options.corpus;
+    co.manifest.clear();   // the training corpus's manifest and cache belong to that folder
+    co.cache_dir.clear();
+  }
+  if (co.folder.empty()) throw ConfigError("evaluate --corpus: the model's config names no corpus folder; give one");
+  if (!options.takes.empty()) co.validation_takes = options.takes;
+  co.audio = speech;
+  log << "evaluate: model " << model.path << " (" << nn::to_string(mc.arrangement) << ", iteration "
+      << model.iteration << "), corpus " << co.folder << "\n";
+  const corpus::Corpus corpus = corpus::Corpus::load(co, model.config.audio, model.representation, log);
+  const std::vector<const corpus::Take*> takes = corpus.validation_takes();
+  if (takes.empty()) throw DataError("corpus '" + co.folder + "': no takes to evaluate (no validation split)");
+
+  json report;
+  report["format"] = "gesturegru-evaluation";
+  report["version"] = 1;
+  report["model"] = {{"path", model.path},
+                     {"task", speech ? "speech" : "motion"},
+                     {"arrangement", nn::to_string(mc.arrangement)},
+                     {"iteration", model.iteration},
+                     {"fps", fps},
+                     {"hidden", mc.hidden},
+                     {"encoder_steps", mc.encoder_steps},
+                     {"decoder_steps", mc.decoder_steps},
+                     {"representation", model.representation->kind()},
+                     {"frozen", model.config.train.freeze},
+                     {"init_decoder", model.config.train.init_decoder}};
+  json take_list = json::array();
+  for (const auto* t : takes) take_list.push_back({{"name", t->name}, {"frames", t->num_frames()}});
+  report["corpus"] = {{"folder", co.folder}, {"takes", take_list}};
+
+  // ---- fixed window set -------------------------------------------------------------------
+  const corpus::WindowShape shape = speech ? corpus::speech_window(mc.encoder_steps, mc.decoder_steps)
+                                           : corpus::motion_window(mc.encoder_steps, mc.decoder_steps);
+  std::vector<int> lengths;
+  std::vector<std::string> names;
+  for (const auto* t : takes) {
+    lengths.push_back(t->num_frames());
+    names.push_back(t->name);
+  }
+  const std::vector<corpus::Window> windows = evaluation_windows(lengths, names, shape, options.windows, options.seed, log);
+  json window_list = json::array();
+  for (const auto& w : windows) window_list.push_back({{"take", names[static_cast<std::size_t>(w.take)]}, {"start", w.start}});
+  report["windows"] = {{"count", options.windows},
+                       {"seed", options.seed},
+                       {"context_frames", shape.context_frames},
+                       {"predicted_frames", shape.predicted_frames},
+                       {"predicted_inside_context", shape.predicted_inside_context},
+                       {"list", window_list}};
+
+  const corpus::Normalizer& mnorm = model.motion_normalizer;
+  std::vector<corpus::Normalizer::Matrix> norm_motion(takes.size()), norm_audio(takes.size());
+  for (std::size_t i = 0; i < takes.size(); ++i) {
+    norm_motion[i] = mnorm.normalize(takes[i]->motion);
+    if (speech) norm_audio[i] = model.audio_normalizer.normalize(takes[i]->audio);
+  }
+  const int W = options.windows, Te = mc.encoder_steps, To = mc.decoder_steps;
+  Mat enc_in(static_cast<Eigen::Index>(W) * Te, mc.input_dim);  // W*Te x Din
+  Mat known(W, mc.motion_dim);                                  // W x Dm
+  Mat target(static_cast<Eigen::Index>(W) * To, mc.motion_dim); // W*To x Dm
+  for (int b = 0; b < W; ++b) {
+    const corpus::Window& w = windows[static_cast<std::size_t>(b)];
+    const auto k = static_cast<std::size_t>(w.take);
+    const Mat& source = speech ? norm_audio[k] : norm_motion[k];
+    enc_in.middleRows(static_cast<Eigen::Index>(b) * Te, Te) = source.middleRows(w.context_begin(), Te);
+    known.row(b) = norm_motion[k].row(w.known_pose(shape));
+    target.middleRows(static_cast<Eigen::Index>(b) * To, To) = norm_motion[k].middleRows(w.predicted_begin(shape), To);
+  }
+  const Mat prediction = model.model->forward(enc_in, known);  // W*To x Dm
+  const Mat zero_velocity = repeat_known_pose(known, To);
+  const Mat mean_pose = Mat::Zero(target.rows(), target.cols());  // training mean = 0 normalised
+  const std::vector<int> angle_cols = angle_columns(*model.representation, mnorm);
+  auto losses = [&](const Mat& p) {
+    return json{{"mse", number(nn::mse_loss<float>(p, target, nullptr))},
+                {"angle_loss", number(angle_loss(p, target, angle_cols, mnorm))}};
+  };
+  report["losses"] = {{"model", losses(prediction)},
+                      {"zero_velocity", losses(zero_velocity)},
+                      {"mean_pose", losses(mean_pose)}};
+
+  // ---- Martinez Euler-angle error -----------------------------------------------------------
+  const auto* expmap = dynamic_cast<const motion::ExpmapRepresentation*>(model.representation.get());
+  if (expmap) {
+    const EulerAngles euler(*expmap);
+    const Eigen::MatrixXd truth_e = euler.convert(mnorm.denormalize(target));
+    const std::vector<double> model_err = euler_error_per_frame(truth_e, euler.convert(mnorm.denormalize(prediction)), To);
+    const std::vector<double> zero_err = euler_error_per_frame(truth_e, euler.convert(mnorm.denormalize(zero_velocity)), To);
+    const std::vector<double> mean_err = euler_error_per_frame(truth_e, euler.convert(mnorm.denormalize(mean_pose)), To);
+    json frames = json::array();
+    for (int t = 0; t < To; ++t) {
+      const auto i = static_cast<std::size_t>(t);
+      frames.push_back({{"frame", t + 1},
+                        {"ms", 1000.0 * (t + 1) / fps},
+                        {"model", number(model_err[i])},
+                        {"zero_velocity", number(zero_err[i])},
+                        {"mean_pose", number(mean_err[i])}});
+    }
+    json horizons = json::array();
+    for (double ms : options.horizons_ms) {
+      const int n = horizon_frames(ms, fps);
+      if (n < 1 || n > To) continue;
+      const auto i = static_cast<std::size_t>(n - 1);
+      horizons.push_back({{"ms", ms},
+                          {"frame", n},
+                          {"model", number(model_err[i])},
+                          {"zero_velocity", number(zero_err[i])},
+                          {"mean_pose", number(mean_err[i])}});
+    }
+    auto average = [](const std::vector<double>& v) {
+      double s = 0;
+      for (double x : v) s += x;
+      return v.empty() ? 0.0 : s / static_cast<double>(v.size());
+    };
+    report["euler_error"] = {{"units", "radians"},
+                             {"dims", euler.dims()},
+                             {"channels", euler.names()},
+                             {"horizons", horizons},
+                             {"frames", frames},
+                             {"mean_over_frames",
+                              {{"model", number(average(model_err))},
+                               {"zero_velocity", number(average(zero_err))},
+                               {"mean_pose", number(average(mean_err))}}}};
+
+    // ---- one window's joint angles, for a Figure 5 style plot --------------------------------
+    if (!options.dump_window.empty()) {
+      const int idx = options.dump_window_index;
+      if (idx < 0 || idx >= W) {
+        throw ConfigError("evaluate --dump-window-index: " + std::to_string(idx) + " is outside the " +
+                          std::to_string(W) + " windows");
+      }
+      const corpus::Window& w = windows[static_cast<std::size_t>(idx)];
+      const corpus::Take& take = *takes[static_cast<std::size_t>(w.take)];
+      const int total = shape.total_frames(), first_pred = shape.predicted_offset();
+      const motion::FrameMatrix truth_frames = take.motion.middleRows(w.start, total);
+      const Eigen::MatrixXd truth_angles = euler.convert(truth_frames);
+      const Eigen::MatrixXd pred_angles =
+          euler.convert(mnorm.denormalize(prediction.middleRows(static_cast<Eigen::Index>(idx) * To, To)));
+      // The channels that move most over the window.
+      std::vector<int> order(static_cast<std::size_t>(euler.dims()));
+      for (int d = 0; d < euler.dims(); ++d) order[static_cast<std::size_t>(d)] = d;
+      Eigen::VectorXd var(euler.dims());
+      for (int d = 0; d < euler.dims(); ++d) {
+        const Eigen::ArrayXd c = truth_angles.col(d).array() - truth_angles.col(d).mean();
+        var[d] = (c * c).mean();
+      }
+      std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return var[a] > var[b]; });
+      order.resize(static_cast<std::size_t>(std::min(options.dump_channels, euler.dims())));
+      std::ostringstream tsv;
+      tsv << "# window " << idx << " of take '" << take.name << "' starting at frame " << w.start << "; fps " << fps
+          << "; prediction starts at frame " << first_pred << "; angles in degrees\n";
+      tsv << "frame\tseconds";
+      for (int d : order) tsv << "\t" << euler.names()[static_cast<std::size_t>(d)] << " true\t"
+                              << euler.names()[static_cast<std::size_t>(d)] << " predicted";
+      tsv << "\n";
+      std::vector<double> prev_true(order.size()), prev_pred(order.size());
+      for (int f = 0; f < total; ++f) {
+        tsv << f << "\t" << f / fps;
+        for (std::size_t c = 0; c < order.size(); ++c) {
+          const int d = order[c];
+          double t = truth_angles(f, d);
+          if (f > 0) t = unwrap_near(t, prev_true[c]);
+          prev_true[c] = t;
+          tsv << "\t" << t * 180 / kPi << "\t";
+          if (f >= first_pred && f < first_pred + To) {
+            double p = pred_angles(f - first_pred, d);
+            // Continue from the true angle at the known pose, then from the previous prediction.
+            p = unwrap_near(p, f == first_pred ? (f > 0 ? prev_true[c] : t) : prev_pred[c]);
+            prev_pred[c] = p;
+            tsv << p * 180 / kPi;
+          } else {
+            tsv << "NaN";
+          }
+        }
+        tsv << "\n";
+      }
+      write_file_atomically(options.dump_window, tsv.str());
+      log << "evaluate: window " << idx << " angles written to " << options.dump_window << "\n";
+    }
+  } else {
+    report["euler_error"] = nullptr;
+    report["euler_error_skipped"] = "the " + model.representation->kind() +
+                                    " representation has no joint angles (Euler error needs expmap)";
+    if (!options.dump_window.empty()) log << "warning: --dump-window needs joint angles; nothing written\n";
+  }
+
+  // ---- whole takes ------------------------------------------------------------------------
+  std::string skipped;
+  if (!speech) skipped = "motion pretraining model (no audio input)";
+  else if (!expmap) skipped = "the " + model.representation->kind() + " representation has no skeleton for kinematics";
+  else if (!options.whole_takes) skipped = "disabled (--no-whole-takes)";
+  if (!skipped.empty()) {
+    report["whole_takes"] = {{"skipped", skipped}};
+    return report;
+  }
+  log << "evaluate: predicting " << takes.size() << " whole take(s)\n";
+  const std::shared_ptr<const motion::MotionRepresentation> representation = model.representation;
+  Predictor predictor(std::move(model), PredictOptions{});
+  std::vector<const audio::FeatureMatrix*> features;
+  std::vector<std::string> take_names;
+  for (const auto* t : takes) {
+    features.push_back(&t->audio);
+    take_names.push_back(t->name);
+  }
+  const std::vector<motion::FrameMatrix> predicted = predictor.predict(features, take_names);
+  const int max_lag = static_cast<int>(std::lround(options.max_lag_seconds * fps));
+  MotionSummary truth_sum, pred_sum;
+  json per_take = json::array();
+  std::vector<KinematicSeries> pred_series, truth_series;
+  for (std::size_t i = 0; i < takes.size(); ++i) {
+    const corpus::Take& take = *takes[i];
+    const Eigen::MatrixXd truth_pos = motion::world_joint_positions(expmap->decode(take.motion, fps));
+    const Eigen::MatrixXd pred_pos = motion::world_joint_positions(expmap->decode(predicted[i], fps));
+    const KinematicSeries tk = kinematic_series(truth_pos, fps), pk = kinematic_series(pred_pos, fps);
+    const Eigen::VectorXd energy = take.audio.cast<double>().rowwise().mean();
+    const LagCorrelation tc = lag_correlation(energy, mean_speed_per_frame(tk), max_lag);
+    const LagCorrelation pc = lag_correlation(energy, mean_speed_per_frame(pk), max_lag);
+    const double w = static_cast<double>(take.num_frames());
+    truth_sum.add(tk);
+    pred_sum.add(pk);
+    truth_sum.correlation.add(tc.at_zero, w);
+    truth_sum.best_correlation.add(tc.best, w);
+    truth_sum.best_lag.add(tc.best_lag / fps, w);
+    pred_sum.correlation.add(pc.at_zero, w);
+    pred_sum.best_correlation.add(pc.best, w);
+    pred_sum.best_lag.add(pc.best_lag / fps, w);
+    json tj = kinematics_json(tk), pj = kinematics_json(pk);
+    tj["energy_speed_correlation"] = number(tc.at_zero);
+    tj["best_lag_correlation"] = number(tc.best);
+    tj["best_lag_seconds"] = tc.best_lag / fps;
+    pj["energy_speed_correlation"] = number(pc.at_zero);
+    pj["best_lag_correlation"] = number(pc.best);
+    pj["best_lag_seconds"] = pc.best_lag / fps;
+    per_take.push_back({{"name", take.name}, {"frames", take.num_frames()}, {"truth", tj}, {"prediction", pj}});
+  }
+  // Bins from the true speeds so that every model is binned alike on the same takes.
+  const double top = quantile(truth_sum.speeds, options.histogram_quantile);
+  const double upper = top > 0 ? top : 1.0;
+  std::vector<double> edges;
+  for (int b = 0; b <= options.histogram_bins; ++b) edges.push_back(upper * b / options.histogram_bins);
+  const Eigen::Map<const Eigen::VectorXd> true_speeds(truth_sum.speeds.data(), static_cast<Eigen::Index>(truth_sum.speeds.size()));
+  const Eigen::Map<const Eigen::VectorXd> pred_speeds(pred_sum.speeds.data(), static_cast<Eigen::Index>(pred_sum.speeds.size()));
+  const std::vector<double> true_hist = histogram_with_overflow(true_speeds, edges);
+  const std::vector<double> pred_hist = histogram_with_overflow(pred_speeds, edges);
+
+  const motion::Skeleton& skeleton = expmap->skeleton();
+  const Eigen::VectorXd ts = truth_sum.mean(truth_sum.speed_sum, truth_sum.speed_n),
+                        ta = truth_sum.mean(truth_sum.accel_sum, truth_sum.accel_n),
+                        tj = truth_sum.mean(truth_sum.jerk_sum, truth_sum.jerk_n),
+                        ps = pred_sum.mean(pred_sum.speed_sum, pred_sum.speed_n),
+                        pa = pred_sum.mean(pred_sum.accel_sum, pred_sum.accel_n),
+                        pj = pred_sum.mean(pred_sum.jerk_sum, pred_sum.jerk_n);
+  json joints = json::array();
+  for (std::size_t j = 0; j < skeleton.joints.size(); ++j) {
+    const auto e = static_cast<Eigen::Index>(j);
+    joints.push_back({{"name", skeleton.joints[j].name},
+                      {"truth", {{"speed", ts[e]}, {"acceleration", ta[e]}, {"jerk", tj[e]}}},
+                      {"prediction", {{"speed", ps[e]}, {"acceleration", pa[e]}, {"jerk", pj[e]}}}});
+  }
+  auto summary = [](const MotionSummary& s, const Eigen::VectorXd& sp, const Eigen::VectorXd& ac,
+                    const Eigen::VectorXd& jk) {
+    return json{{"mean_speed", number(sp.size() ? sp.mean() : 0.0)},
+                {"mean_acceleration", number(ac.size() ? ac.mean() : 0.0)},
+                {"mean_jerk", number(jk.size() ? jk.mean() : 0.0)},
+                {"energy_speed_correlation", number(s.correlation.value())},
+                {"best_lag_correlation", number(s.best_correlation.value())},
+                {"best_lag_seconds", number(s.best_lag.value())}};
+  };
+  report["whole_takes"] = {
+      {"skipped", nullptr},
+      {"fps", fps},
+      {"units", {{"speed", "length units / s"}, {"acceleration", "length units / s^2"}, {"jerk", "length units / s^3"}}},
+      {"energy", "mean of the log-mel bands per frame"},
+      {"truth", summary(truth_sum, ts, ta, tj)},
+      {"prediction", summary(pred_sum, ps, pa, pj)},
+      {"hellinger_distance", number(hellinger_distance(true_hist, pred_hist))},
+      {"histogram",
+       {{"edges", edges}, {"overflow_from", upper}, {"quantile", options.histogram_quantile},
+        {"truth", true_hist}, {"prediction", pred_hist}}},
+      {"joints", joints},
+      {"takes", per_take}};
+  return report;
+}
+
+// ---- Markdown -------------------------------------------------------------------------------
+
+std::string report_markdown(const json& report) {
+  std::ostringstream md;
+  const json& m = report.at("model");
+  md << "# Evaluation of `" << m.value("path", "") << "`\n\n";
+  md << "- " << m.value("arrangement", "") << ", " << m.value("hidden", 0) << " GRU units, "
+     << m.value("encoder_steps", 0) << " -> " << m.value("decoder_steps", 0) << " frames at "
+     << format_number(m.at("fps")) << " fps, iteration " << m.value("iteration", 0LL) << "\n";
+  md << "- corpus `" << at_path(report, {"corpus", "folder"}).get<std::string>() << "`, takes:";
+  for (const auto& t : report.at("corpus").at("takes")) md << " " << t.at("name").get<std::string>();
+  md << "\n- " << at_path(report, {"windows", "count"}) << " windows, seed " << at_path(report, {"windows", "seed"})
+     << "\n\n";
+
+  md << "## Window losses\n\n| | MSE (normalised) | angle loss |\n|---|---|---|\n";
+  for (const char* who : {"model", "zero_velocity", "mean_pose"}) {
+    md << "| " << who << " | " << format_number(at_path(report, {"losses", who, "mse"})) << " | "
+       << format_number(at_path(report, {"losses", who, "angle_loss"})) << " |\n";
+  }
+  md << "\n";
+  const json& euler = report.at("euler_error");
+  if (euler.is_object()) {
+    md << "## Euler-angle error (Martinez; radians; root excluded)\n\n| | ";
+    for (const auto& h : euler.at("horizons")) md << format_number(h.at("ms")) << " ms | ";
+    md << "mean over " << report.at("model").at("decoder_steps") << " frames |\n|---|";
+    for (std::size_t i = 0; i <= euler.at("horizons").size(); ++i) md << "---|";
+    md << "\n";
+    for (const char* who : {"model", "zero_velocity", "mean_pose"}) {
+      md << "| " << who << " | ";
+      for (const auto& h : euler.at("horizons")) md << format_number(h.at(who)) << " | ";
+      md << format_number(euler.at("mean_over_frames").at(who)) << " |\n";
+    }
+    md << "\n";
+  } else {
+    md << "Euler-angle error skipped: " << report.value("euler_error_skipped", "") << "\n\n";
+  }
+  const json& wt = report.at("whole_takes");
+  if (wt.at("skipped").is_null()) {
+    md << "## Whole takes\n\n| | mean speed | mean acceleration | mean jerk | energy-speed r | best r (lag s) |\n"
+          "|---|---|---|---|---|---|\n";
+    for (const char* who : {"truth", "prediction"}) {
+      const json& s = wt.at(who);
+      md << "| " << who << " | " << format_number(s.at("mean_speed")) << " | "
+         << format_number(s.at("mean_acceleration")) << " | " << format_number(s.at("mean_jerk")) << " | "
+         << format_number(s.at("energy_speed_correlation"), 3) << " | " << format_number(s.at("best_lag_correlation"), 3)
+         << " (" << format_number(s.at("best_lag_seconds"), 3) << ") |\n";
+    }
+    md << "\nHellinger distance between the speed histograms: " << format_number(wt.at("hellinger_distance"), 3)
+       << " (" << wt.at("histogram").at("edges").size() - 1 << " bins up to "
+       << format_number(wt.at("histogram").at("overflow_from")) << " plus overflow)\n\n";
+    md << "| joint | speed true | speed pred | accel true | accel pred | jerk true | jerk pred |\n"
+          "|---|---|---|---|---|---|---|\n";
+    for (const auto& j : wt.at("joints")) {
+      md << "| " << j.at("name").get<std::string>();
+      for (const char* q : {"speed", "acceleration", "jerk"}) {
+        md << " | " << format_number(j.at("truth").at(q)) << " | " << format_number(j.at("prediction").at(q));
+      }
+      md << " |\n";
+    }
+  } else {
+    md << "Whole-take metrics skipped: " << wt.at("skipped").get<std::string>() << "\n";
+  }
+  return md.str();
+}
+
+std::string summary_markdown(const std::vector<json>& reports, const std::vector<std::string>& names) {
+  std::vector<double> horizons;
+  for (const auto& r : reports) {
+    const json& e = r.at("euler_error");
+    if (!e.is_object()) continue;
+    for (const auto& h : e.at("horizons")) {
+      const double ms = h.at("ms").get<double>();
+      if (std::find(horizons.begin(), horizons.end(), ms) == horizons.end()) horizons.push_back(ms);
+    }
+  }
+  std::sort(horizons.begin(), horizons.end());
+  auto label = [&](std::size_t i) { return i < names.size() && !names[i].empty() ? names[i] : reports[i].at("model").value("path", ""); };
+  std::ostringstream md;
+  md << "### Window metrics (fixed window set; model / zero-velocity / mean-pose)\n\n";
+  md << "| model | iter | MSE | angle loss |";
+  for (double ms : horizons) md << " Euler " << format_number(ms) << " ms |";
+  md << "\n|---|---|---|---|";
+  for (std::size_t i = 0; i < horizons.size(); ++i) md << "---|";
+  md << "\n";
+  auto triple = [](const json& a, const json& b, const json& c, int p) {
+    return format_number(a, p) + " / " + format_number(b, p) + " / " + format_number(c, p);
+  };
+  for (std::size_t i = 0; i < reports.size(); ++i) {
+    const json& r = reports[i];
+    md << "| " << label(i) << " | " << r.at("model").value("iteration", 0LL) << " | "
+       << triple(at_path(r, {"losses", "model", "mse"}), at_path(r, {"losses", "zero_velocity", "mse"}),
+                 at_path(r, {"losses", "mean_pose", "mse"}), 3)
+       << " | "
+       << triple(at_path(r, {"losses", "model", "angle_loss"}), at_path(r, {"losses", "zero_velocity", "angle_loss"}),
+                 at_path(r, {"losses", "mean_pose", "angle_loss"}), 3)
+       << " |";
+    for (double ms : horizons) {
+      const json* found = nullptr;
+      const json& e = r.at("euler_error");
+      if (e.is_object()) {
+        for (const auto& h : e.at("horizons")) {
+          if (h.at("ms").get<double>() == ms) found = &h;
+        }
+      }
+      md << " " << (found ? triple((*found)["model"], (*found)["zero_velocity"], (*found)["mean_pose"], 3) : "–") << " |";
+    }
+    md << "\n";
+  }
+  md << "\n### Whole validation takes (prediction / truth)\n\n"
+        "| model | mean speed | mean accel | mean jerk | speed Hellinger | energy-speed r | best-lag r |\n"
+        "|---|---|---|---|---|---|---|\n";
+  for (std::size_t i = 0; i < reports.size(); ++i) {
+    const json& wt = reports[i].at("whole_takes");
+    md << "| " << label(i) << " | ";
+    if (!wt.at("skipped").is_null()) {
+      md << "skipped: " << wt.at("skipped").get<std::string>() << " | | | | | |\n";
+      continue;
+    }
+    const json &p = wt.at("prediction"), &t = wt.at("truth");
+    md << format_number(p.at("mean_speed"), 3) << " / " << format_number(t.at("mean_speed"), 3) << " | "
+       << format_number(p.at("mean_acceleration"), 3) << " / " << format_number(t.at("mean_acceleration"), 3) << " | "
+       << format_number(p.at("mean_jerk"), 3) << " / " << format_number(t.at("mean_jerk"), 3) << " | "
+       << format_number(wt.at("hellinger_distance"), 3) << " | " << format_number(p.at("energy_speed_correlation"), 3)
+       << " / " << format_number(t.at("energy_speed_correlation"), 3) << " | "
+       << format_number(p.at("best_lag_correlation"), 3) << " / " << format_number(t.at("best_lag_correlation"), 3)
+       << " |\n";
+  }
+  return md.str();
+}
+
+}  // namespace gesturegru::train

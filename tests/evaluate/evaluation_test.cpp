@@ -1,0 +1,413 @@
+#include "gesturegru/train/evaluation.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "common/test_util.h"
+#include "gesturegru/corpus/synthetic.h"
+#include "gesturegru/motion/bvh.h"
+#include "gesturegru/motion/kinematics.h"
+#include "gesturegru/motion/rotation.h"
+#include "gesturegru/train/config.h"
+#include "gesturegru/train/trainer.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::train {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+// Root with 6 channels (Z X Y rotation, as Trinity), a spine in Z X Y and an arm in X Y Z order.
+const char* kSkeleton = R"(HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Spine
+  {
+    OFFSET 0 10 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT Arm
+    {
+      OFFSET 5 0 0
+      CHANNELS 3 Xrotation Yrotation Zrotation
+      End Site
+      {
+        OFFSET 10 0 0
+      }
+    }
+  }
+}
+MOTION
+Frames: 1
+Frame Time: 0.02
+0 0 0 0 0 0 0 0 0 0 0 0
+)";
+
+motion::ExpmapRepresentation make_representation() {
+  const motion::BvhMotion reference = motion::parse_bvh(kSkeleton, "test skeleton");
+  return motion::ExpmapRepresentation(reference, motion::RepresentationOptions{}, "test skeleton");
+}
+
+int column(const motion::ExpmapRepresentation& rep, const std::string& name) {
+  const auto& names = rep.column_names();
+  const auto it = std::find(names.begin(), names.end(), name);
+  EXPECT_NE(it, names.end()) << name;
+  return static_cast<int>(it - names.begin());
+}
+
+// Writes the exp map of the rotation given by Euler angles (radians, the joint's order) into `row`.
+void set_joint(const motion::ExpmapRepresentation& rep, motion::FrameMatrix& frames, int row, const std::string& joint,
+               const motion::AxisOrder& order, const double* angles) {
+  const motion::Vector3<double> r = motion::matrix_to_expmap(motion::euler_to_matrix(order, angles));
+  const int c = column(rep, joint + ":expmap_x");
+  for (int i = 0; i < 3; ++i) frames(row, c + i) = static_cast<float>(r[i]);
+}
+
+TEST(EulerAngles, ConvertsEachJointInItsChannelOrderAndSkipsTheRoot) {
+  const auto rep = make_representation();
+  const EulerAngles euler(rep);
+  ASSERT_EQ(euler.dims(), 6);  // Spine and Arm; the root's rotation is excluded
+  EXPECT_EQ(euler.names()[0], "Spine:Zrotation");
+  EXPECT_EQ(euler.names()[3], "Arm:Xrotation");
+  EXPECT_EQ(euler.names()[5], "Arm:Zrotation");
+  motion::FrameMatrix frames = motion::FrameMatrix::Zero(1, rep.dim());
+  const double spine[3] = {0.3, -0.2, 0.1}, arm[3] = {0.5, 0.25, -0.4};
+  set_joint(rep, frames, 0, "Spine", motion::AxisOrder::parse("ZXY"), spine);
+  set_joint(rep, frames, 0, "Arm", motion::AxisOrder::parse("XYZ"), arm);
+  const Eigen::MatrixXd angles = euler.convert(frames);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(angles(0, i), spine[i], 1e-6);
+    EXPECT_NEAR(angles(0, 3 + i), arm[i], 1e-6);
+  }
+}
+
+TEST(MartinezError, KnownEulerDifferencesRootExcluded) {
+  const auto rep = make_representation();
+  const EulerAngles euler(rep);
+  const int To = 2;
+  // Two windows of two frames. Differences (radians) per frame:
+  //   window 0: frame 0 spine Z by 0.3 and arm X by 0.4 -> 0.5; frame 1 none -> 0
+  //   window 1: frame 0 arm Y by 0.1 -> 0.1;             frame 1 spine X 0.2, arm Z 0.2 -> sqrt(0.08)
+  // The root's position and rotation differ wildly everywhere and must not count.
+  motion::FrameMatrix truth = motion::FrameMatrix::Zero(2 * To, rep.dim());
+  motion::FrameMatrix pred = truth;
+  const auto zxy = motion::AxisOrder::parse("ZXY"), xyz = motion::AxisOrder::parse("XYZ");
+  auto set = [&](motion::FrameMatrix& m, int row, const char* joint, double a, double b, double c) {
+    const double angles[3] = {a, b, c};
+    set_joint(rep, m, row, joint, std::string(joint) == "Spine" ? zxy : xyz, angles);
+  };
+  set(truth, 0, "Spine", 0.3, 0, 0);
+  set(pred, 0, "Arm", 0.4, 0, 0);
+  set(truth, 2, "Arm", 0.2, 0.1, 0);
+  set(pred, 2, "Arm", 0.2, 0.0, 0);
+  set(truth, 3, "Spine", 0.1, 0.2, 0);
+  set(pred, 3, "Arm", 0, 0, 0.2);
+  set(truth, 3, "Arm", 0, 0, 0);
+  for (int r = 0; r < 2 * To; ++r) {
+    pred(r, column(rep, "Hips:Xposition")) = 100.0f * static_cast<float>(r + 1);
+    pred(r, column(rep, "Hips:expmap_y")) = 1.5f;
+  }
+  // Spine frame 3: truth (Z 0.1, X 0.2), prediction Z 0.1 too.
+  set(pred, 3, "Spine", 0.1, 0, 0);
+  const std::vector<double> err = euler_error_per_frame(euler.convert(truth), euler.convert(pred), To);
+  ASSERT_EQ(err.size(), 2u);
+  EXPECT_NEAR(err[0], (0.5 + 0.1) / 2, 1e-6);
+  EXPECT_NEAR(err[1], (0.0 + std::sqrt(0.08)) / 2, 1e-6);
+  EXPECT_THROW(euler_error_per_frame(euler.convert(truth), euler.convert(pred), 3), DataError);
+}
+
+TEST(MartinezError, HorizonsFollowTheFrameRate) {
+  EXPECT_EQ(horizon_frames(80, 50), 4);
+  EXPECT_EQ(horizon_frames(160, 50), 8);
+  EXPECT_EQ(horizon_frames(320, 50), 16);
+  EXPECT_EQ(horizon_frames(400, 50), 20);
+  EXPECT_EQ(horizon_frames(80, 25), 2);  // Martinez's own 25 fps data
+  EXPECT_EQ(horizon_frames(80, 60), 5);  // 4.8 frames
+  EXPECT_EQ(horizon_frames(400, 60), 24);
+}
+
+TEST(Baselines, ZeroVelocityIsExactOnConstantMotionAndNotOtherwise) {
+  const auto rep = make_representation();
+  const EulerAngles euler(rep);
+  const int W = 3, To = 5;
+  motion::FrameMatrix known(W, rep.dim());
+  known.setRandom();
+  known *= 0.8f;
+  motion::FrameMatrix truth = repeat_known_pose(known, To);  // the pose stays where it was
+  ASSERT_EQ(truth.rows(), W * To);
+  for (int w = 0; w < W; ++w) {
+    for (int t = 0; t < To; ++t) EXPECT_TRUE(truth.row(w * To + t).isApprox(known.row(w)));
+  }
+  const motion::FrameMatrix baseline = repeat_known_pose(known, To);
+  for (double e : euler_error_per_frame(euler.convert(truth), euler.convert(baseline), To)) EXPECT_EQ(e, 0.0);
+  // The pose keeps moving: the baseline's error grows with the horizon.
+  for (int w = 0; w < W; ++w) {
+    for (int t = 0; t < To; ++t) truth(w * To + t, column(rep, "Arm:expmap_x")) += 0.05f * static_cast<float>(t + 1);
+  }
+  const std::vector<double> err = euler_error_per_frame(euler.convert(truth), euler.convert(baseline), To);
+  for (int t = 1; t < To; ++t) EXPECT_GT(err[static_cast<std::size_t>(t)], err[static_cast<std::size_t>(t - 1)]);
+  EXPECT_GT(err[0], 0.0);
+}
+
+TEST(Hellinger, ZeroForEqualOneForDisjointScaleFree) {
+  const std::vector<double> p = {1, 2, 3, 0}, q = {0, 0, 0, 5};
+  EXPECT_NEAR(hellinger_distance(p, p), 0.0, 1e-12);
+  EXPECT_NEAR(hellinger_distance(p, {3, 6, 9, 0}), 0.0, 1e-12);  // counts, not probabilities
+  EXPECT_NEAR(hellinger_distance(p, q), 1.0, 1e-12);
+  EXPECT_NEAR(hellinger_distance({1, 0}, {1, 1}), std::sqrt(1 - std::sqrt(0.5)), 1e-12);
+  EXPECT_NEAR(hellinger_distance({1, 3}, {2, 1}), hellinger_distance({2, 1}, {1, 3}), 1e-15);
+  EXPECT_THROW(hellinger_distance({1, 2}, {1, 2, 3}), DataError);
+  EXPECT_THROW(hellinger_distance({0, 0}, {1, 2}), DataError);
+}
+
+TEST(Hellinger, HistogramHasAnOverflowBin) {
+  Eigen::VectorXd values(7);
+  values << -1, 0, 0.5, 1, 1.99, 2, 40;
+  const std::vector<double> counts = histogram_with_overflow(values, {0, 1, 2});
+  ASSERT_EQ(counts.size(), 3u);  // [0,1) [1,2) overflow
+  EXPECT_EQ(counts[0], 3);       // -1 (below the first edge), 0, 0.5
+  EXPECT_EQ(counts[1], 2);       // 1, 1.99
+  EXPECT_EQ(counts[2], 2);       // 2, 40
+}
+
+// A root moving along a polynomial x(t) = v t + a t^2 / 2 + c t^3; children are carried rigidly.
+motion::BvhMotion polynomial_root(double fps, int frames, double v, double a, double c) {
+  motion::BvhMotion m = motion::parse_bvh(kSkeleton, "test skeleton");
+  m.frame_time = 1.0 / fps;
+  m.frames = Eigen::MatrixXd::Zero(frames, m.skeleton.num_channels());
+  for (int f = 0; f < frames; ++f) {
+    const double t = f / fps;
+    m.frames(f, 0) = v * t + 0.5 * a * t * t + c * t * t * t;
+    m.frames(f, 1) = 0.75 * v * t;  // Y moves too: speed is the norm
+  }
+  return m;
+}
+
+TEST(Kinematics, ConstantVelocityAtFiftyAndSixtyFps) {
+  for (double fps : {50.0, 60.0}) {
+    const Eigen::MatrixXd positions = motion::world_joint_positions(polynomial_root(fps, 40, 2.0, 0, 0));
+    const KinematicSeries k = kinematic_series(positions, fps);
+    ASSERT_EQ(k.speed.rows(), 39);
+    ASSERT_EQ(k.acceleration.rows(), 38);
+    ASSERT_EQ(k.jerk.rows(), 37);
+    ASSERT_EQ(k.speed.cols(), 3);  // three joints
+    EXPECT_NEAR(k.speed.maxCoeff(), 2.5, 1e-9) << fps;  // |(2, 1.5)| per second
+    EXPECT_NEAR(k.speed.minCoeff(), 2.5, 1e-9) << fps;
+    EXPECT_NEAR(k.acceleration.maxCoeff(), 0.0, 1e-7) << fps;
+    EXPECT_NEAR(k.jerk.maxCoeff(), 0.0, 1e-5) << fps;
+    const Eigen::VectorXd mean = column_means(k.speed);
+    EXPECT_NEAR(mean[2], 2.5, 1e-9);
+  }
+}
+
+TEST(Kinematics, AccelerationAndJerkInUnitsPerSecondPowers) {
+  for (double fps : {50.0, 60.0}) {
+    // Constant acceleration 3: second differences are exact for a parabola.
+    const KinematicSeries ka = kinematic_series(motion::world_joint_positions(polynomial_root(fps, 30, 0, 3.0, 0)), fps);
+    EXPECT_NEAR(ka.acceleration.minCoeff(), 3.0, 1e-6) << fps;
+    EXPECT_NEAR(ka.acceleration.maxCoeff(), 3.0, 1e-6) << fps;
+    EXPECT_NEAR(ka.jerk.maxCoeff(), 0.0, 1e-3) << fps;
+    // x = c t^3: jerk 6 c.
+    const KinematicSeries kj = kinematic_series(motion::world_joint_positions(polynomial_root(fps, 30, 0, 0, 0.5)), fps);
+    EXPECT_NEAR(kj.jerk.minCoeff(), 3.0, 1e-3) << fps;
+    EXPECT_NEAR(kj.jerk.maxCoeff(), 3.0, 1e-3) << fps;
+  }
+}
+
+TEST(Correlation, PearsonBasics) {
+  Eigen::VectorXd x(5), y(5);
+  x << 1, 2, 3, 4, 5;
+  y << 2, 4, 6, 8, 10;
+  EXPECT_NEAR(pearson_correlation(x, y), 1.0, 1e-12);
+  EXPECT_NEAR(pearson_correlation(x, -y), -1.0, 1e-12);
+  y << 1, -1, 0, -1, 1;  // symmetric about the middle: uncorrelated
+  EXPECT_NEAR(pearson_correlation(x, y), 0.0, 1e-12);
+  EXPECT_TRUE(std::isnan(pearson_correlation(x, Eigen::VectorXd::Constant(5, 2.0))));
+}
+
+TEST(EvaluationWindows, DependOnlyOnLengthsSeedAndShape) {
+  std::ostringstream log;
+  const std::vector<int> lengths = {500, 800};
+  const std::vector<std::string> names = {"a", "b"};
+  const auto shape = corpus::speech_window(200, 20);
+  const auto w1 = evaluation_windows(lengths, names, shape, 16, 7, log);
+  const auto w2 = evaluation_windows(lengths, names, shape, 16, 7, log);
+  const auto w3 = evaluation_windows(lengths, names, shape, 16, 8, log);
+  ASSERT_EQ(w1.size(), 16u);
+  bool differs = false;
+  for (std::size_t i = 0; i < w1.size(); ++i) {
+    EXPECT_EQ(w1[i].take, w2[i].take);
+    EXPECT_EQ(w1[i].start, w2[i].start);
+    EXPECT_LE(w1[i].start + shape.total_frames(), lengths[static_cast<std::size_t>(w1[i].take)]);
+    differs = differs || w1[i].take != w3[i].take || w1[i].start != w3[i].start;
+  }
+  EXPECT_TRUE(differs) << "another seed should give other windows";
+  EXPECT_THROW(evaluation_windows(lengths, names, shape, 0, 7, log), ConfigError);
+}
+
+// ---- end to end on tiny trained models ----------------------------------------------------------
+
+class EvaluateModelTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new testing_root();
+    corpus::SyntheticCorpusOptions options;
+    options.out_dir = root_->corpus;
+    options.takes = 4;
+    options.seconds = 8;
+    options.sample_rate = 16000;
+    options.validation_takes = 1;
+    options.seed = 5;
+    corpus::write_synthetic_corpus(options);
+    train("speech-a", Task::kSpeech, 8, 1);
+    train("speech-b", Task::kSpeech, 12, 2);
+    train("motion", Task::kMotion, 8, 1);
+  }
+  static void TearDownTestSuite() {
+    std::error_code ec;
+    fs::remove_all(root_->dir, ec);
+    delete root_;
+  }
+
+  struct testing_root {
+    std::string dir = (fs::temp_directory_path() / ("gesturegru-evaluate-" + std::to_string(::getpid()))).string();
+    std::string corpus = dir + "/corpus";
+  };
+
+  static void train(const std::string& name, Task task, int hidden, int seed) {
+    ConfigLayers layers(task_defaults(task));
+    layers.set("corpus.folder", root_->corpus, "test");
+    layers.set("train.out", run(name), "test");
+    layers.set("model.hidden", hidden, "test");
+    layers.set("model.encoder_steps", 30, "test");
+    layers.set("model.decoder_steps", task == Task::kMotion ? 15 : 20, "test");
+    layers.set("train.iterations", 6, "test");
+    layers.set("train.batch_size", 4, "test");
+    layers.set("train.eval_every", 3, "test");
+    layers.set("train.eval_windows", 4, "test");
+    layers.set("train.checkpoint_every", 0, "test");
+    layers.set("train.seed", seed, "test");
+    layers.set("train.threads", 1, "test");
+    layers.set("train.quiet", true, "test");
+    std::ostringstream log;
+    TrainHooks hooks;
+    hooks.log = &log;
+    run_training(layers.resolve(), task, "", hooks);
+  }
+  static std::string run(const std::string& name) { return root_->dir + "/" + name; }
+
+  static json evaluate(const std::string& name, const std::string& dump = "") {
+    EvaluationOptions options;
+    options.model = run(name);
+    options.corpus = root_->corpus;
+    options.windows = 6;
+    options.seed = 3;
+    options.threads = 1;
+    options.dump_window = dump;
+    std::ostringstream log;
+    return evaluate_model(options, log);
+  }
+
+  static testing_root* root_;
+};
+EvaluateModelTest::testing_root* EvaluateModelTest::root_ = nullptr;
+
+TEST_F(EvaluateModelTest, SpeechReportHasEveryField) {
+  const testing::TempDir tmp;
+  const std::string tsv = tmp.file("window.tsv");
+  const json r = evaluate("speech-a", tsv);
+  EXPECT_EQ(r.at("format"), "gesturegru-evaluation");
+  EXPECT_EQ(r.at("model").at("task"), "speech");
+  EXPECT_EQ(r.at("model").at("fps"), 50.0);
+  ASSERT_EQ(r.at("corpus").at("takes").size(), 1u);  // the one validation take
+  EXPECT_EQ(r.at("corpus").at("takes")[0].at("name"), "take_003");
+  EXPECT_EQ(r.at("windows").at("list").size(), 6u);
+  for (const char* who : {"model", "zero_velocity", "mean_pose"}) {
+    EXPECT_TRUE(r.at("losses").at(who).at("mse").is_number()) << who;
+    EXPECT_GE(r.at("losses").at(who).at("angle_loss").get<double>(), 0.0) << who;
+  }
+  const json& e = r.at("euler_error");
+  ASSERT_TRUE(e.is_object());
+  ASSERT_EQ(e.at("frames").size(), 20u);
+  ASSERT_EQ(e.at("horizons").size(), 4u);  // 80 160 320 400 ms = frames 4 8 16 20
+  EXPECT_EQ(e.at("horizons")[0].at("frame"), 4);
+  EXPECT_EQ(e.at("horizons")[3].at("frame"), 20);
+  EXPECT_EQ(e.at("horizons")[2].at("model"), e.at("frames")[15].at("model"));
+  EXPECT_GT(e.at("horizons")[3].at("mean_pose").get<double>(), 0.0);
+  const json& wt = r.at("whole_takes");
+  EXPECT_TRUE(wt.at("skipped").is_null());
+  for (const char* who : {"truth", "prediction"}) {
+    for (const char* key : {"mean_speed", "mean_acceleration", "mean_jerk", "energy_speed_correlation",
+                            "best_lag_correlation", "best_lag_seconds"}) {
+      EXPECT_TRUE(wt.at(who).at(key).is_number()) << who << " " << key;
+    }
+  }
+  EXPECT_GT(wt.at("truth").at("mean_speed").get<double>(), 0.0);
+  const double h = wt.at("hellinger_distance").get<double>();
+  EXPECT_GE(h, 0.0);
+  EXPECT_LE(h, 1.0);
+  EXPECT_EQ(wt.at("histogram").at("truth").size(), wt.at("histogram").at("edges").size());  // bins + overflow
+  EXPECT_EQ(wt.at("joints").size(), corpus::synthetic_skeleton().joints.size());
+  // The synthetic gestures follow the speech: the recording's own energy-speed correlation is positive.
+  EXPECT_GT(wt.at("truth").at("best_lag_correlation").get<double>(), 0.1);
+
+  const std::string md = report_markdown(r);
+  EXPECT_NE(md.find("Euler-angle error"), std::string::npos);
+  EXPECT_NE(md.find("Hellinger"), std::string::npos);
+  // The dumped window: header line, column names, one row per window frame (30 frames).
+  std::ifstream in(tsv);
+  ASSERT_TRUE(in.good());
+  std::string line;
+  std::getline(in, line);
+  EXPECT_NE(line.find("prediction starts at frame 10"), std::string::npos) << line;
+  int rows = 0, predicted = 0;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    ++rows;
+    if (line.find("NaN") == std::string::npos) ++predicted;
+  }
+  EXPECT_EQ(rows, 30);
+  EXPECT_EQ(predicted, 20);
+}
+
+TEST_F(EvaluateModelTest, WindowSetDoesNotDependOnTheModel) {
+  const json a = evaluate("speech-a"), b = evaluate("speech-b");
+  EXPECT_EQ(a.at("windows"), b.at("windows"));
+  // Same windows, so the baselines agree exactly; the models differ.
+  EXPECT_EQ(a.at("losses").at("zero_velocity"), b.at("losses").at("zero_velocity"));
+  EXPECT_EQ(a.at("losses").at("mean_pose"), b.at("losses").at("mean_pose"));
+  EXPECT_NE(a.at("losses").at("model"), b.at("losses").at("model"));
+}
+
+TEST_F(EvaluateModelTest, MotionModelSkipsWholeTakesAndLongHorizons) {
+  const json r = evaluate("motion");
+  EXPECT_EQ(r.at("model").at("task"), "motion");
+  EXPECT_FALSE(r.at("windows").at("predicted_inside_context").get<bool>());
+  EXPECT_EQ(r.at("windows").at("predicted_frames"), 15);
+  const json& h = r.at("euler_error").at("horizons");
+  ASSERT_EQ(h.size(), 2u);  // 80 and 160 ms; 320 ms = 16 frames is beyond the 15 predicted
+  EXPECT_EQ(h[1].at("frame"), 8);
+  EXPECT_TRUE(r.at("whole_takes").at("skipped").is_string());
+  const std::string summary = summary_markdown({r, evaluate("speech-a")}, {"motion", "speech"});
+  EXPECT_NE(summary.find("| motion |"), std::string::npos);
+  EXPECT_NE(summary.find("skipped"), std::string::npos);
+  EXPECT_NE(summary.find("400 ms"), std::string::npos);
+}
+
+TEST_F(EvaluateModelTest, UnknownTakeIsAnError) {
+  EvaluationOptions options;
+  options.model = run("speech-a");
+  options.corpus = root_->corpus;
+  options.takes = {"no_such_take"};
+  std::ostringstream log;
+  EXPECT_THROW(evaluate_model(options, log), ConfigError);
+}
+
+}  // namespace
+}  // namespace gesturegru::train

@@ -1,0 +1,96 @@
+// evaluate: scores a trained model on a corpus's validation takes (training-style losses and
+// Martinez's Euler-angle error on a fixed seeded window set, with zero-velocity and mean-pose
+// baselines; speed, acceleration, jerk and speech-motion correlation on whole predicted takes),
+// as JSON and Markdown. With --summary it instead tabulates earlier JSON reports side by side.
+// Definitions: docs/evaluation.md.
+#include <CLI/CLI.hpp>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "gesturegru/train/evaluation.h"
+#include "gesturegru/util/atomic_file.h"
+#include "gesturegru/util/error.h"
+
+namespace {
+
+std::vector<std::string> split_commas(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream s(text);
+  std::string item;
+  while (std::getline(s, item, ',')) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+nlohmann::json read_report(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw gesturegru::DataError("cannot read the report '" + path + "'");
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw gesturegru::DataError("report '" + path + "': not JSON: " + e.what());
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace gesturegru;
+  train::EvaluationOptions options;
+  std::string takes, out_json, out_markdown, names;
+  std::vector<std::string> summary;
+  bool no_whole_takes = false, quiet = false;
+  CLI::App app{"Evaluate a trained model on a corpus's validation takes (docs/evaluation.md). Example:\n"
+               "  evaluate --model runs/deep --corpus data/trinity --out deep.json --markdown deep.md\n"
+               "  evaluate --summary a.json b.json --names A,B --markdown summary.md"};
+  app.add_option("--model", options.model, "Run folder (its checkpoint-best.ckpt) or checkpoint file");
+  app.add_option("--corpus", options.corpus, "Corpus folder (default: the one the model was trained on)");
+  app.add_option("--takes", takes, "Comma-separated takes to evaluate (default: the validation takes)");
+  app.add_option("--windows", options.windows, "Windows in the fixed evaluation set")->capture_default_str();
+  app.add_option("--seed", options.seed, "Seed of the window set")->capture_default_str();
+  app.add_option("--out", out_json, "JSON report file (default: stdout)");
+  app.add_option("--markdown", out_markdown, "Markdown report file");
+  app.add_option("--dump-window", options.dump_window,
+                 "TSV of true and predicted joint angles (degrees) over one window, for tools/plot_angles.sh");
+  app.add_option("--dump-window-index", options.dump_window_index, "Which window of the set --dump-window writes")
+      ->capture_default_str();
+  app.add_option("--dump-channels", options.dump_channels, "Joint-angle channels dumped (the most moving ones)")
+      ->capture_default_str();
+  app.add_option("--histogram-bins", options.histogram_bins, "Speed histogram bins (plus one overflow bin)")
+      ->capture_default_str();
+  app.add_flag("--no-whole-takes", no_whole_takes, "Skip the whole-take metrics (quicker)");
+  app.add_option("--threads", options.threads, "Worker threads (0: every core)")->capture_default_str();
+  app.add_flag("--quiet", quiet, "No progress lines");
+  app.add_option("--summary", summary, "Instead of evaluating: tabulate these JSON reports (with --markdown)");
+  app.add_option("--names", names, "Comma-separated row labels for --summary");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : static_cast<int>(ExitCode::kUsage);
+  }
+  try {
+    if (!summary.empty()) {
+      std::vector<nlohmann::json> reports;
+      for (const auto& path : summary) reports.push_back(read_report(path));
+      const std::string md = train::summary_markdown(reports, split_commas(names));
+      if (out_markdown.empty()) std::cout << md;
+      else write_file_atomically(out_markdown, md);
+      return 0;
+    }
+    if (options.model.empty()) throw ConfigError("evaluate: --model is required (or --summary REPORTS...)");
+    options.takes = split_commas(takes);
+    options.whole_takes = !no_whole_takes;
+    std::ostringstream discard;
+    const nlohmann::json report = train::evaluate_model(options, quiet ? discard : std::cerr);
+    if (out_json.empty()) std::cout << report.dump(2) << "\n";
+    else write_file_atomically(out_json, report.dump(2) + "\n");
+    if (!out_markdown.empty()) write_file_atomically(out_markdown, train::report_markdown(report));
+    if (!quiet && !out_json.empty()) std::cerr << "evaluate: wrote " << out_json << "\n";
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "evaluate: error: " << e.what() << "\n";
+    return exit_code(e);
+  }
+}

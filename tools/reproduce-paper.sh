@@ -1,0 +1,141 @@
+#!/usr/bin/env bash
+# Runs the paper's experiment grid and writes a report folder:
+#   motion pretraining; shallow and deep speech-to-motion with the pretrained decoder and without
+#   pretraining; the deep model with the pretrained decoder frozen. Then evaluates every model
+#   (evaluate, docs/evaluation.md) and draws the paper's figures with gnuplot.
+#
+# Usage: tools/reproduce-paper.sh [CORPUS] [OUT] [--scale paper|mini] [--bin DIR] [--threads N]
+#                                 [--windows N] [--seed K]
+#   CORPUS   corpus folder (takes + manifest). With --scale mini, when it is omitted or does not
+#            exist, make-synthetic-corpus writes one there (default OUT/synthetic-corpus).
+#   OUT      report folder (default: runs/reproduce-<scale>)
+#   --scale  paper: configs/*.json (1024 units, 100k steps each: days on a CPU);
+#            mini:  configs/mini/*.json (64 units, 300 steps: a few minutes in total)
+#   --bin    folder of the built executables (default: $GESTUREGRU_BIN_DIR or build/bin)
+# Runs whose folder already holds checkpoint-latest.ckpt are kept, not retrained (delete the
+# folder to retrain). Output:
+#   OUT/runs/<name>/            training runs (train-log.jsonl, checkpoints)
+#   OUT/eval/<name>.json, .md   evaluation reports; <name>-window.tsv joint angles of window 0
+#   OUT/summary.md              every model's metrics and baselines, with the figures
+#   OUT/figures/*.png           fig2-pretraining, fig3-speech-pretrained, fig4-frozen-and-scratch,
+#                               fig-pretrained-vs-scratch, fig5-angles
+set -euo pipefail
+
+root="$(cd "$(dirname "$0")/.." && pwd)"
+scale=mini
+bin="${GESTUREGRU_BIN_DIR:-$root/build/bin}"
+threads=0
+windows=64
+seed=1
+positional=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --scale) scale="$2"; shift 2 ;;
+    --bin) bin="$2"; shift 2 ;;
+    --threads) threads="$2"; shift 2 ;;
+    --windows) windows="$2"; shift 2 ;;
+    --seed) seed="$2"; shift 2 ;;
+    -h|--help) sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -*) echo "reproduce-paper.sh: unknown option '$1'" >&2; exit 1 ;;
+    *) positional+=("$1"); shift ;;
+  esac
+done
+case "$scale" in
+  paper) configs="$root/configs" ;;
+  mini) configs="$root/configs/mini" ;;
+  *) echo "reproduce-paper.sh: --scale must be paper or mini" >&2; exit 1 ;;
+esac
+corpus="${positional[0]:-}"
+out="${positional[1]:-runs/reproduce-$scale}"
+for exe in pretrain-motion train-speech2motion evaluate; do
+  [[ -x "$bin/$exe" ]] || { echo "reproduce-paper.sh: '$bin/$exe' not found; build first or pass --bin DIR" >&2; exit 1; }
+done
+mkdir -p "$out"/{runs,eval,figures,logs}
+
+if [[ -z "$corpus" || ( $scale == mini && ! -e "$corpus" ) ]]; then
+  [[ $scale == mini ]] || { echo "reproduce-paper.sh: --scale paper needs a CORPUS folder" >&2; exit 1; }
+  [[ -x "$bin/make-synthetic-corpus" ]] || { echo "reproduce-paper.sh: '$bin/make-synthetic-corpus' not found" >&2; exit 1; }
+  corpus="${corpus:-$out/synthetic-corpus}"
+  echo "== synthetic corpus in $corpus"
+  "$bin/make-synthetic-corpus" --out "$corpus"
+fi
+[[ -d "$corpus" ]] || { echo "reproduce-paper.sh: corpus folder '$corpus' not found" >&2; exit 1; }
+
+SECONDS=0
+train() {  # train NAME EXECUTABLE [ARGS...]
+  local name="$1" exe="$2"; shift 2
+  local run="$out/runs/$name"
+  if [[ -f "$run/checkpoint-latest.ckpt" ]]; then
+    echo "== $name: kept (already trained in $run)"
+    return
+  fi
+  echo "== $name: training ($exe, log in $out/logs/$name.log)"
+  local t0=$SECONDS
+  "$bin/$exe" --config "$configs/$name.json" --set "corpus.folder=$corpus" --out "$run" \
+    --threads "$threads" "$@" > "$out/logs/$name.log" 2>&1 \
+    || { echo "reproduce-paper.sh: $name failed; see $out/logs/$name.log" >&2; tail -5 "$out/logs/$name.log" >&2; exit 3; }
+  echo "   done in $((SECONDS - t0)) s"
+}
+
+pretrained="$out/runs/pretrain-motion"
+train pretrain-motion pretrain-motion
+train speech-shallow-pretrained train-speech2motion --init-decoder "$pretrained"
+train speech-deep-pretrained train-speech2motion --init-decoder "$pretrained"
+train speech-deep-frozen train-speech2motion --init-decoder "$pretrained"
+train speech-shallow-scratch train-speech2motion
+train speech-deep-scratch train-speech2motion
+
+names=(pretrain-motion speech-shallow-pretrained speech-deep-pretrained speech-deep-frozen speech-shallow-scratch speech-deep-scratch)
+reports=()
+for name in "${names[@]}"; do
+  echo "== $name: evaluating"
+  "$bin/evaluate" --model "$out/runs/$name" --corpus "$corpus" --windows "$windows" --seed "$seed" \
+    --threads "$threads" --out "$out/eval/$name.json" --markdown "$out/eval/$name.md" \
+    --dump-window "$out/eval/$name-window.tsv" --quiet
+  reports+=("$out/eval/$name.json")
+done
+
+echo "== figures"
+plot="$root/tools/plot-losses"
+r="$out/runs"
+f="$out/figures"
+"$plot" --out "$f/fig2-pretraining.png" --title "Figure 2: motion pretraining (200 -> 15 frames)" --baseline \
+  "$r/pretrain-motion=pretraining"
+"$plot" --out "$f/fig3-speech-pretrained.png" --title "Figure 3: speech to motion after pretraining" \
+  "$r/speech-shallow-pretrained=shallow" "$r/speech-deep-pretrained=deep"
+"$plot" --out "$f/fig4-frozen-and-scratch.png" --title "Figure 4" \
+  --panel "deep, pretrained decoder frozen" "$r/speech-deep-frozen=deep, frozen decoder" \
+  --panel "without pretraining" "$r/speech-shallow-scratch=shallow" "$r/speech-deep-scratch=deep"
+"$plot" --out "$f/fig-pretrained-vs-scratch.png" --title "Pretrained decoder vs random initialisation" \
+  --panel "shallow" "$r/speech-shallow-pretrained=pretrained" "$r/speech-shallow-scratch=not pretrained" \
+  --panel "deep" "$r/speech-deep-pretrained=pretrained" "$r/speech-deep-scratch=not pretrained"
+"$root/tools/plot_angles.sh" "$out/eval/speech-deep-pretrained-window.tsv" "$f/fig5-angles.png" \
+  "Figure 5 style: deep speech-to-motion model (pretrained), true (solid) vs predicted (dashed)"
+
+labels=$(IFS=,; echo "${names[*]}")
+table="$("$bin/evaluate" --summary "${reports[@]}" --names "$labels")"
+{
+  echo "# Paper experiment grid ($scale scale)"
+  echo
+  echo "Corpus: \`$corpus\`; configs: \`${configs#$root/}\`; evaluation on $windows fixed windows (seed $seed) of the"
+  echo "validation takes and on the whole validation takes. Generated by tools/reproduce-paper.sh"
+  echo "in $SECONDS s. Definitions: docs/evaluation.md. Cells \"a / b / c\" are model / zero-velocity"
+  echo "baseline / mean-pose baseline; whole-take cells are prediction / truth."
+  echo
+  echo "$table"
+  echo
+  echo "Per-model reports: eval/<name>.md."
+  echo
+  echo "## Figures"
+  echo
+  echo "![Figure 2](figures/fig2-pretraining.png)"
+  echo
+  echo "![Figure 3](figures/fig3-speech-pretrained.png)"
+  echo
+  echo "![Figure 4](figures/fig4-frozen-and-scratch.png)"
+  echo
+  echo "![Pretrained vs not](figures/fig-pretrained-vs-scratch.png)"
+  echo
+  echo "![Figure 5](figures/fig5-angles.png)"
+} > "$out/summary.md"
+echo "reproduce-paper.sh: report in $out/summary.md ($SECONDS s)"
