@@ -281,7 +281,7 @@ motion::BvhMotion render_motion(const SyntheticCorpusOptions& o, Rng& rng, const
     const double pd = td < 0 ? 0.0 : sample_at(pitch, rate, td);
     auto row = m.frames.row(f);
     for (int c = 0; c < channels; ++c) {
-      noise_state[c] = 0.95 * noise_state[c] + 0.05 * rng.uniform(-1.0, 1.0) * 3.0;  // ~0.3 deg
+      noise_state[c] = 0.95 * noise_state[c] + 0.05 * rng.uniform(-1.0, 1.0) * 1.0;  // ~0.1 deg
       row(c) = sway[c].at(t) + noise_state[c];
     }
     row(1) += 95.0;  // standing hip height, cm
