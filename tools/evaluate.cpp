@@ -54,7 +54,7 @@ int main(int argc, char** argv) {
   app.add_option("--markdown", out_markdown, "Markdown report file");
   app.add_option("--dump-window", options.dump_window,
                  "TSV of true and predicted joint angles (degrees) over one window, for tools/plot_angles.sh");
-  app.add_option("--dump-window-index", options.dump_window_index, "Which window of the set --dump-window writes")
+  app.add_option("--dump-window-index", options.dump_window_index, "Which window of the set --dump-window writes (-1: the one moving most)")
       ->capture_default_str();
   app.add_option("--dump-channels", options.dump_channels, "Joint-angle channels dumped (the most moving ones)")
       ->capture_default_str();

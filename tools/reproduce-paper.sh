@@ -15,7 +15,8 @@
 # Runs whose folder already holds checkpoint-latest.ckpt are kept, not retrained (delete the
 # folder to retrain). Output:
 #   OUT/runs/<name>/            training runs (train-log.jsonl, checkpoints)
-#   OUT/eval/<name>.json, .md   evaluation reports; <name>-window.tsv joint angles of window 0
+#   OUT/eval/<name>.json, .md   evaluation reports; <name>-window.tsv joint angles of the window
+#                               that moves most (Figure 5)
 #   OUT/summary.md              every model's metrics and baselines, with the figures
 #   OUT/figures/*.png           fig2-pretraining, fig3-speech-pretrained, fig4-frozen-and-scratch,
 #                               fig-pretrained-vs-scratch, fig5-angles
@@ -91,7 +92,7 @@ for name in "${names[@]}"; do
   echo "== $name: evaluating"
   "$bin/evaluate" --model "$out/runs/$name" --corpus "$corpus" --windows "$windows" --seed "$seed" \
     --threads "$threads" --out "$out/eval/$name.json" --markdown "$out/eval/$name.md" \
-    --dump-window "$out/eval/$name-window.tsv" --quiet
+    --dump-window "$out/eval/$name-window.tsv" --dump-window-index -1 --quiet
   reports+=("$out/eval/$name.json")
 done
 
@@ -99,14 +100,14 @@ echo "== figures"
 plot="$root/tools/plot-losses"
 r="$out/runs"
 f="$out/figures"
-"$plot" --out "$f/fig2-pretraining.png" --title "Figure 2: motion pretraining (200 -> 15 frames)" --baseline \
+"$plot" --out "$f/fig2-pretraining.png" --title "Figure 2: motion pretraining ($scale scale)" --baseline \
   "$r/pretrain-motion=pretraining"
-"$plot" --out "$f/fig3-speech-pretrained.png" --title "Figure 3: speech to motion after pretraining" \
+"$plot" --out "$f/fig3-speech-pretrained.png" --title "Figure 3: speech to motion after pretraining ($scale scale)" \
   "$r/speech-shallow-pretrained=shallow" "$r/speech-deep-pretrained=deep"
-"$plot" --out "$f/fig4-frozen-and-scratch.png" --title "Figure 4" \
+"$plot" --out "$f/fig4-frozen-and-scratch.png" --title "Figure 4 ($scale scale)" \
   --panel "deep, pretrained decoder frozen" "$r/speech-deep-frozen=deep, frozen decoder" \
   --panel "without pretraining" "$r/speech-shallow-scratch=shallow" "$r/speech-deep-scratch=deep"
-"$plot" --out "$f/fig-pretrained-vs-scratch.png" --title "Pretrained decoder vs random initialisation" \
+"$plot" --out "$f/fig-pretrained-vs-scratch.png" --title "Pretrained decoder vs random initialisation ($scale scale)" \
   --panel "shallow" "$r/speech-shallow-pretrained=pretrained" "$r/speech-shallow-scratch=not pretrained" \
   --panel "deep" "$r/speech-deep-pretrained=pretrained" "$r/speech-deep-scratch=not pretrained"
 "$root/tools/plot_angles.sh" "$out/eval/speech-deep-pretrained-window.tsv" "$f/fig5-angles.png" \

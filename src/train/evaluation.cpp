@@ -465,7 +465,19 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
 
     // ---- one window's joint angles, for a Figure 5 style plot --------------------------------
     if (!options.dump_window.empty()) {
-      const int idx = options.dump_window_index;
+      int idx = options.dump_window_index;
+      if (idx == -1) {
+        // The window whose true motion moves most over the predicted frames (summed Euler variance).
+        double most = -1;
+        for (int b = 0; b < W; ++b) {
+          const Eigen::MatrixXd a = truth_e.middleRows(static_cast<Eigen::Index>(b) * To, To);
+          const double v = (a.rowwise() - a.colwise().mean()).squaredNorm();
+          if (v > most) {
+            most = v;
+            idx = b;
+          }
+        }
+      }
       if (idx < 0 || idx >= W) {
         throw ConfigError("evaluate --dump-window-index: " + std::to_string(idx) + " is outside the " +
                           std::to_string(W) + " windows");

@@ -48,7 +48,8 @@ struct EvaluationOptions {
   // Audio-energy / speed correlation is also searched over motion lags in [0, this] seconds
   // (gesture follows speech by a fraction of a second).
   double max_lag_seconds = 0.5;
-  // Window written by dump_window (index into the window set) and channels dumped.
+  // Window written by dump_window (index into the window set; -1: the window whose true motion
+  // moves most over the predicted frames) and channels dumped.
   int dump_window_index = 0;
   int dump_channels = 4;
   // TSV with true and predicted joint angles over one window (empty: none).
