@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
                      "first window's known pose: mean, or a BVH/C3D file whose last frame is used (predict.seed_pose)");
     cli.add_key_flag("--batch", "predict.batch", "files predicted together as batch rows, 0 = 8 (predict.batch)");
     // One value per --set / --config, so that the inputs after them stay inputs.
-    for (const char* name : {"--set", "--config"}) app.get_option(name)->expected(1);
+    for (const char* name : {"--set", "--config"}) app.get_option(name)->allow_extra_args(false);
     if (auto code = cli.parse(argc, argv)) return *code;
 
     if (model.empty()) throw ConfigError("--model: the speech-to-motion run folder or checkpoint is required");

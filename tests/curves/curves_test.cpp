@@ -1,0 +1,223 @@
+// Golden loss curves: every mini config of configs/mini/ is trained by the real executables on a
+// fresh synthetic corpus, and every evaluation record of its train-log.jsonl is compared with the
+// committed curve tests/golden/<config>.json. The speech configs get tests/curves/
+// speech-overrides.json layered over them (Adam, 400 steps, 64 validation windows: why is in
+// that file), so that the trained models must also beat the baselines by a clear margin.
+//
+// Tolerance: |value - golden| <= 1e-3 + 2% of |golden|, per field and record. Training is
+// deterministic from the seed (same binary, same machine: identical logs), and the runs use
+// --threads 1 so that the order of float sums does not depend on the core count; what may still
+// differ on another machine is the compiler's and Eigen's choice of SIMD kernels (SSE vs AVX/FMA
+// change the rounding of the matrix products), which moves these 300-step curves by far less than
+// 2% but is not zero. The absolute term covers values near 0 (late learning rates, small MSEs).
+//
+// Re-bless on purpose (after a change that is meant to move the curves) with
+// tools/bless_golden_curves.sh, which runs this test with GESTUREGRU_BLESS_GOLDEN=1: the curves
+// are then written to tests/golden/ instead of compared. Review the diff before committing.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <future>
+#include <map>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "common/test_util.h"
+
+namespace gesturegru {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+constexpr double kRelativeTolerance = 0.02;
+constexpr double kAbsoluteTolerance = 1e-3;
+// The trained speech model must beat each baseline's validation MSE by this fraction.
+constexpr double kBaselineMargin = 0.10;
+// Evaluation records averaged for the baseline comparison (8 windows each: one alone is noisy).
+constexpr int kLastRecords = 3;
+
+// The synthetic corpus every curve is trained on (make-synthetic-corpus arguments).
+constexpr int kTakes = 8;
+constexpr int kSeconds = 60;
+constexpr int kCorpusSeed = 1;
+
+const std::vector<std::string> kFields = {"learning_rate",      "train_mse",         "train_angle_loss",
+                                          "validation_mse",     "validation_angle_loss", "zero_velocity_mse",
+                                          "mean_pose_mse"};
+
+bool blessing() {
+  const char* env = std::getenv("GESTUREGRU_BLESS_GOLDEN");
+  return env && *env && std::string(env) != "0";
+}
+
+std::string golden_path(const std::string& config) {
+  return testing::source_dir() + "/tests/golden/" + config + ".json";
+}
+
+// Runs a command; "" when it exited 0, otherwise its status and stderr.
+std::string run_command(const std::string& command, const std::string& err_file) {
+  const int status = std::system((command + " >/dev/null 2>" + err_file).c_str());
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
+  std::ifstream in(err_file);
+  std::stringstream text;
+  text << in.rdbuf();
+  return "'" + command + "' failed (status " + std::to_string(status) + "):\n" + text.str();
+}
+
+// The corpus and the runs, in a folder removed at the end. ctest runs each test in its own process,
+// so the whole set is one test (training it twice would double the CI time).
+class Runs {
+ public:
+  Runs() : root_((fs::temp_directory_path() / ("gesturegru-curves-" + std::to_string(::getpid()))).string()) {
+    fs::create_directories(root_);
+  }
+  ~Runs() {
+    std::error_code ec;
+    fs::remove_all(root_, ec);
+  }
+
+  std::string make_corpus() const {
+    return run_command(testing::bin_dir() + "/make-synthetic-corpus --out " + root_ + "/corpus --takes " +
+                           std::to_string(kTakes) + " --seconds " + std::to_string(kSeconds) + " --seed " +
+                           std::to_string(kCorpusSeed),
+                       root_ + "/corpus.err");
+  }
+
+  // Trains the configs of each round two at a time (independent runs, one thread each: both
+  // cores); a round starts when the previous one has finished. Returns config -> "" or failure.
+  std::map<std::string, std::string> train(const std::vector<std::vector<std::string>>& rounds) const {
+    std::map<std::string, std::string> result;
+    for (const auto& round : rounds) {
+      std::vector<std::future<std::string>> jobs;
+      for (const auto& config : round) {
+        jobs.push_back(std::async(std::launch::async, [this, config] { return train_one(config); }));
+      }
+      for (std::size_t i = 0; i < round.size(); ++i) result[round[i]] = jobs[i].get();
+    }
+    return result;
+  }
+
+  std::vector<json> records(const std::string& config) const {
+    std::vector<json> records;
+    std::ifstream in(root_ + "/" + config + "/train-log.jsonl");
+    std::string line;
+    while (std::getline(in, line)) {
+      if (!line.empty()) records.push_back(json::parse(line));
+    }
+    return records;
+  }
+
+ private:
+  static bool uses_pretrained_decoder(const std::string& config) {
+    return config.find("pretrained") != std::string::npos || config.find("frozen") != std::string::npos;
+  }
+
+  // One run of the executable that trains `config`, with --threads 1 (see the tolerance note).
+  std::string train_one(const std::string& config) const {
+    const bool motion = config == "pretrain-motion";
+    std::string command = testing::bin_dir() + (motion ? "/pretrain-motion" : "/train-speech2motion") +
+                          " --config " + testing::source_dir() + "/configs/mini/" + config +
+                          ".json --set corpus.folder=" + root_ + "/corpus --out " + root_ + "/" + config +
+                          " --threads 1 --quiet";
+    if (!motion) command += " --config " + testing::source_dir() + "/tests/curves/speech-overrides.json";
+    if (uses_pretrained_decoder(config)) command += " --init-decoder " + root_ + "/pretrain-motion";
+    return run_command(command, root_ + "/" + config + ".err");
+  }
+
+  std::string root_;
+};
+
+json golden_document(const std::string& config, const std::vector<json>& records) {
+  json curve = json::array();
+  for (const json& r : records) {
+    json point = {{"iteration", r.at("iteration")}};
+    for (const auto& f : kFields) point[f] = r.at(f);
+    curve.push_back(point);
+  }
+  return {{"comment", "Golden loss curve of configs/mini/" + config +
+                          ".json (tests/curves/curves_test.cpp; re-bless with tools/bless_golden_curves.sh)"},
+          {"config", "configs/mini/" + config + ".json"},
+          {"overrides", config == "pretrain-motion" ? json(nullptr) : json("tests/curves/speech-overrides.json")},
+          {"corpus", {{"takes", kTakes}, {"seconds", kSeconds}, {"seed", kCorpusSeed}}},
+          {"threads", 1},
+          {"tolerance", {{"relative", kRelativeTolerance}, {"absolute", kAbsoluteTolerance}}},
+          {"records", curve}};
+}
+
+double mean_of_last(const std::vector<json>& records, const std::string& field) {
+  double sum = 0;
+  const std::size_t n = std::min<std::size_t>(kLastRecords, records.size());
+  for (std::size_t i = records.size() - n; i < records.size(); ++i) sum += records[i].at(field).get<double>();
+  return n ? sum / static_cast<double>(n) : 0.0;
+}
+
+void compare_with_golden(const std::string& config, const std::vector<json>& records) {
+  std::ifstream in(golden_path(config));
+  ASSERT_TRUE(in) << "no golden curve " << golden_path(config) << " (run tools/bless_golden_curves.sh)";
+  const json golden = json::parse(in);
+  const json& expected = golden.at("records");
+  ASSERT_EQ(records.size(), expected.size()) << config << ": evaluation count differs from the golden curve";
+  for (std::size_t i = 0; i < records.size(); ++i) {
+    ASSERT_EQ(records[i].at("iteration"), expected[i].at("iteration")) << config << " record " << i;
+    for (const auto& f : kFields) {
+      const double got = records[i].at(f).get<double>(), want = expected[i].at(f).get<double>();
+      EXPECT_LE(std::abs(got - want), kAbsoluteTolerance + kRelativeTolerance * std::abs(want))
+          << config << " iteration " << records[i].at("iteration") << " " << f << ": " << got << " vs golden "
+          << want;
+    }
+  }
+}
+
+TEST(GoldenCurves, MiniConfigsMatchTheCommittedCurvesAndBeatTheBaselines) {
+  Runs runs;
+  ASSERT_EQ(runs.make_corpus(), "");
+  // Motion pretraining first (three speech configs start from its decoder), beside a scratch run.
+  const std::vector<std::vector<std::string>> rounds = {
+      {"pretrain-motion", "speech-shallow-scratch"},
+      {"speech-shallow-pretrained", "speech-deep-scratch"},
+      {"speech-deep-pretrained", "speech-deep-frozen"}};
+  const auto failures = runs.train(rounds);
+  for (const auto& [config, error] : failures) ASSERT_EQ(error, "") << config;
+
+  for (const auto& round : rounds) {
+    for (const std::string& config : round) {
+      const std::vector<json> records = runs.records(config);
+      ASSERT_FALSE(records.empty()) << config << ": no evaluation records";
+      if (blessing()) {
+        fs::create_directories(fs::path(golden_path(config)).parent_path());
+        std::ofstream out(golden_path(config));
+        out << golden_document(config, records).dump(2) << "\n";
+        out.close();
+        ASSERT_TRUE(out) << "cannot write " << golden_path(config);
+        std::cout << "blessed " << golden_path(config) << " (" << records.size() << " records)\n";
+      } else {
+        compare_with_golden(config, records);
+      }
+    }
+  }
+
+  // The trained speech models predict better than repeating the known pose (zero velocity) and
+  // than the mean pose, on the same validation windows (mean of the last evaluations). The frozen
+  // deep model is left out: the paper reports that it learns badly.
+  for (const std::string config :
+       {"speech-shallow-pretrained", "speech-shallow-scratch", "speech-deep-pretrained", "speech-deep-scratch"}) {
+    const std::vector<json> records = runs.records(config);
+    ASSERT_GE(records.size(), static_cast<std::size_t>(kLastRecords)) << config;
+    const double model = mean_of_last(records, "validation_mse");
+    const double zero = mean_of_last(records, "zero_velocity_mse");
+    const double mean = mean_of_last(records, "mean_pose_mse");
+    std::cout << config << ": validation MSE " << model << ", zero-velocity " << zero << ", mean pose " << mean
+              << "\n";
+    EXPECT_LE(model, (1 - kBaselineMargin) * zero) << config << " does not beat the zero-velocity baseline";
+    EXPECT_LE(model, (1 - kBaselineMargin) * mean) << config << " does not beat the mean-pose baseline";
+  }
+}
+
+}  // namespace
+}  // namespace gesturegru
