@@ -134,4 +134,80 @@ void parallel_gemm(std::vector<ThreadGemms<T>>& plans, int team, Eigen::Index m,
   }
 }
 
+// A fixed left operand packed once for many products (the recurrent weights during one forward or
+// backward pass). In Eigen's column-major terms the product is
+//   out^T (N x M) (+)= alpha * L (N x K) * R (K x M),
+// where L is the weight matrix (storage order LhsOrder, leading dimension ldl), R = activations^T
+// (column-major, i.e. the activations row-major M x K with leading dimension ldr) and out^T is
+// column-major (the output row-major M x N with leading dimension ldo). Only rows [r0, r0 + nr) of
+// L are packed (one thread's hidden units); per product only the small R block is packed, so the
+// weights are not re-packed every time step as a plain GEMM call would do.
+template <class T, int LhsOrder>
+class PackedLhs {
+ public:
+  static constexpr Eigen::Index kDepthBlock = 256;  // k-block: R's packed block (kc x M) stays in L1
+
+  void pack(const T* l, Eigen::Index ldl, Eigen::Index r0, Eigen::Index nr, Eigen::Index depth) {
+    r0_ = r0;
+    nr_ = nr;
+    depth_ = depth;
+    offsets_.clear();
+    Eigen::Index total = 0;
+    for (Eigen::Index k2 = 0; k2 < depth; k2 += kDepthBlock) {
+      offsets_.push_back(total);
+      const Eigen::Index kc = std::min(kDepthBlock, depth - k2);
+      total += (nr * kc + 15) / 16 * 16;  // keep every block 64-byte aligned
+    }
+    if (static_cast<Eigen::Index>(packed_.size()) < total) packed_.resize(total);
+    if (nr == 0) return;
+    LhsMapper lhs(l, ldl);
+    PackLhs pack_lhs;
+    for (size_t b = 0; b < offsets_.size(); ++b) {
+      const Eigen::Index k2 = static_cast<Eigen::Index>(b) * kDepthBlock;
+      const Eigen::Index kc = std::min(kDepthBlock, depth - k2);
+      pack_lhs(packed_.data() + offsets_[b], lhs.getSubMapper(r0, k2), kc, nr);
+    }
+  }
+
+  // Sizes the R packing buffer for up to `max_cols` columns (M: the batch rows).
+  void reserve_rhs(Eigen::Index max_cols) {
+    const Eigen::Index need = kDepthBlock * ((max_cols + 7) / 8 * 8);
+    if (static_cast<Eigen::Index>(rhs_.size()) < need) rhs_.resize(need);
+  }
+
+  void multiply(const T* r, Eigen::Index ldr, Eigen::Index cols, T* out, Eigen::Index ldo, T alpha,
+                bool accumulate) {
+    if (!accumulate) {
+      for (Eigen::Index b = 0; b < cols; ++b) std::fill(out + b * ldo + r0_, out + b * ldo + r0_ + nr_, T(0));
+    }
+    if (nr_ == 0 || cols == 0) return;
+    eigen_assert(static_cast<Eigen::Index>(rhs_.size()) >= kDepthBlock * cols);
+    RhsMapper rhs(r, ldr);
+    ResMapper res(out, ldo, 1);
+    PackRhs pack_rhs;
+    Kernel gebp;
+    for (size_t b = 0; b < offsets_.size(); ++b) {
+      const Eigen::Index k2 = static_cast<Eigen::Index>(b) * kDepthBlock;
+      const Eigen::Index kc = std::min(kDepthBlock, depth_ - k2);
+      pack_rhs(rhs_.data(), rhs.getSubMapper(k2, 0), kc, cols);
+      gebp(res.getSubMapper(r0_, 0), packed_.data() + offsets_[b], rhs_.data(), nr_, kc, cols, alpha);
+    }
+  }
+
+ private:
+  using Traits = Eigen::internal::gebp_traits<T, T>;
+  using LhsMapper = Eigen::internal::const_blas_data_mapper<T, Eigen::Index, LhsOrder>;
+  using RhsMapper = Eigen::internal::const_blas_data_mapper<T, Eigen::Index, Eigen::ColMajor>;
+  using ResMapper = Eigen::internal::blas_data_mapper<T, Eigen::Index, Eigen::ColMajor, Eigen::Unaligned, 1>;
+  using PackLhs = Eigen::internal::gemm_pack_lhs<T, Eigen::Index, LhsMapper, Traits::mr, Traits::LhsProgress,
+                                                 typename Traits::LhsPacket4Packing, LhsOrder>;
+  using PackRhs = Eigen::internal::gemm_pack_rhs<T, Eigen::Index, RhsMapper, Traits::nr, Eigen::ColMajor>;
+  using Kernel = Eigen::internal::gebp_kernel<T, T, Eigen::Index, ResMapper, Traits::mr, Traits::nr, false, false>;
+
+  std::vector<T, Eigen::aligned_allocator<T>> packed_;
+  std::vector<T, Eigen::aligned_allocator<T>> rhs_;
+  std::vector<Eigen::Index> offsets_;
+  Eigen::Index r0_ = 0, nr_ = 0, depth_ = 0;
+};
+
 }  // namespace gesturegru::nn::detail

@@ -54,21 +54,6 @@ void chunk_of(int n, int parts, int i, int* begin, int* end) {
   *end = std::min(n, *begin + per);
 }
 
-// dst = src^T in tiles, so that both sides are walked in cache-sized pieces (a plain strided
-// transpose of the 3H x H recurrent matrix costs ~10x more).
-template <class T>
-void blocked_transpose(const Matrix<T>& src, Matrix<T>& dst) {
-  constexpr int kTile = 32;
-  dst.resize(src.cols(), src.rows());
-  for (Eigen::Index i = 0; i < src.rows(); i += kTile) {
-    const Eigen::Index ni = std::min<Eigen::Index>(kTile, src.rows() - i);
-    for (Eigen::Index j = 0; j < src.cols(); j += kTile) {
-      const Eigen::Index nj = std::min<Eigen::Index>(kTile, src.cols() - j);
-      dst.block(j, i, nj, ni) = src.block(i, j, ni, nj).transpose();
-    }
-  }
-}
-
 std::string shape(Eigen::Index r, Eigen::Index c) {
   return std::to_string(r) + " x " + std::to_string(c);
 }
@@ -85,22 +70,23 @@ void add_row_sums(const Block& m, Eigen::Ref<RowVector<T>> out) {
 namespace detail {
 template <class T>
 struct GruKernels {
-  struct PerThread {
-    Gemm<T, Eigen::RowMajor, Eigen::RowMajor> forward;   // h (B x H) * W_hh^T[:, chunk] (H x c)
-    Gemm<T, Eigen::RowMajor, Eigen::RowMajor> backward;  // dGh (B x 3H) * W_hh[:, chunk] (3H x c)
+  // One per chunk of hidden units (= per thread of the team).
+  struct PerChunk {
+    PackedLhs<T, Eigen::RowMajor> forward[3];  // rows g*H + [j0, j1) of W_hh (3H x H), one per gate
+    PackedLhs<T, Eigen::ColMajor> backward;    // rows [j0, j1) of W_hh^T (H x 3H)
   };
-  std::vector<PerThread> threads;
+  std::vector<PerChunk> chunks;
   Gemm<T, Eigen::RowMajor, Eigen::ColMajor> input_step;     // x_t (B x D) * W_ih^T (D x 3H)
   Gemm<T, Eigen::RowMajor, Eigen::RowMajor> input_grad;     // dGi part (B x 2H) * W_ih rows (2H x D)
   std::vector<ThreadGemms<T>> sequence;                      // whole-sequence products, per thread
   int batch = 0;
 
   void reserve(int team, int B, int D, int H) {
-    if (static_cast<int>(threads.size()) >= team && batch == B) return;
-    threads.resize(std::max<size_t>(threads.size(), team));
-    for (auto& t : threads) {
-      t.forward.reserve(B, H, H);
-      t.backward.reserve(B, H, 3 * H);
+    if (static_cast<int>(chunks.size()) >= team && batch == B) return;
+    chunks.resize(std::max<size_t>(chunks.size(), team));
+    for (auto& c : chunks) {
+      for (auto& f : c.forward) f.reserve_rhs(B);
+      c.backward.reserve_rhs(B);
     }
     input_step.reserve(B, 3 * H, D);
     input_grad.reserve(B, D, 2 * H);
@@ -186,11 +172,34 @@ void Gru<T>::ensure_workspace(int batch, int max_steps) {
 template <class T>
 void Gru<T>::prepare_forward() {
   const int H = hidden();
-  blocked_transpose(params_.W_hh, w_hh_t_);
-  kernels_->reserve(team_size(H), batch_, input_dim(), H);
+  team_ = team_size(H);
+  kernels_->reserve(team_, batch_, input_dim(), H);
+  // Pack each chunk's rows of W_hh once for all steps of this forward (see PackedLhs).
+#pragma omp parallel num_threads(team_) if (team_ > 1)
+  for (int i = thread_index(); i < team_; i += team_count()) {
+    int j0, j1;
+    chunk_of(H, team_, i, &j0, &j1);
+    for (int g = 0; g < 3; ++g) {
+      kernels_->chunks[i].forward[g].pack(params_.W_hh.data(), H, g * H + j0, j1 - j0, H);
+    }
+  }
+  backward_packed_ = false;
   // b_hr and b_hz are plain additions like b_ir, b_iz; b_hn sits inside r * (...).
   gi_bias_ = params_.b_ih;
   gi_bias_.head(2 * H) += params_.b_hh.head(2 * H);
+}
+
+template <class T>
+void Gru<T>::prepare_backward() {
+  const int H = hidden();
+#pragma omp parallel num_threads(team_) if (team_ > 1)
+  for (int i = thread_index(); i < team_; i += team_count()) {
+    int j0, j1;
+    chunk_of(H, team_, i, &j0, &j1);
+    // W_hh^T (H x 3H) is W_hh read column-major.
+    kernels_->chunks[i].backward.pack(params_.W_hh.data(), H, j0, j1 - j0, 3 * H);
+  }
+  backward_packed_ = true;
 }
 
 template <class T>
@@ -200,19 +209,16 @@ void Gru<T>::recurrent_step(int t) {
   auto h_next = h_.middleRows(static_cast<Eigen::Index>(t + 1) * B, B);      // B x H
   const auto gi = gi_.middleRows(static_cast<Eigen::Index>(t) * B, B);       // B x 3H
   auto gates = gates_.middleRows(static_cast<Eigen::Index>(t) * B, B);       // B x 4H
-  const int team = team_size(H);
-  kernels_->reserve(team, B, input_dim(), H);
+  const int team = team_;
 #pragma omp parallel num_threads(team) if (team > 1)
-  {
+  for (int i = thread_index(); i < team; i += team_count()) {
     int j0, j1;
-    chunk_of(H, team_count(), thread_index(), &j0, &j1);
+    chunk_of(H, team, i, &j0, &j1);
     const int c = j1 - j0;
     if (c > 0) {
-      auto& gemm = kernels_->threads[thread_index()].forward;
-      // gh = h W_hh^T for this thread's units of each gate (rows of W_hh = columns of W_hh^T).
-      for (int g = 0; g < 3; ++g) {
-        detail::gemm_rm(gemm, h_prev, w_hh_t_.middleCols(g * H + j0, c), gh_.middleCols(g * H + j0, c), T(1),
-                        false);
+      // gh = h W_hh^T for this chunk's units of each gate (its rows of W_hh, packed once).
+      for (auto& packed : kernels_->chunks[i].forward) {
+        packed.multiply(h_prev.data(), H, B, gh_.data(), 3 * H, T(1), false);
       }
       auto r = gates.middleCols(j0, c).array();
       auto z = gates.middleCols(H + j0, c).array();
@@ -336,14 +342,15 @@ void Gru<T>::recurrent_backward(int t, Matrix<T>& d_h) {
   const auto h_prev = h_.middleRows(row0, B);   // B x H
   const auto gates = gates_.middleRows(row0, B);  // B x 4H: r, z, n, W_hn h + b_hn
   auto dg = dg_.middleRows(row0, B);            // B x 4H: dr~, dz~, dn~ * r, dn~
-  const int team = team_size(H);
-  kernels_->reserve(team, B, input_dim(), H);
+  if (!backward_packed_) prepare_backward();
+  const int team = team_;
 #pragma omp parallel num_threads(team) if (team > 1)
   {
-    int j0, j1;
-    chunk_of(H, team_count(), thread_index(), &j0, &j1);
-    const int c = j1 - j0;
-    if (c > 0) {
+    for (int i = thread_index(); i < team; i += team_count()) {
+      int j0, j1;
+      chunk_of(H, team, i, &j0, &j1);
+      const int c = j1 - j0;
+      if (c == 0) continue;
       const auto r = gates.middleCols(j0, c).array();
       const auto z = gates.middleCols(H + j0, c).array();
       const auto n = gates.middleCols(2 * H + j0, c).array();
@@ -363,13 +370,15 @@ void Gru<T>::recurrent_backward(int t, Matrix<T>& d_h) {
       d_ghn = d_an * r;
     }
 #pragma omp barrier
-    if (c > 0) {
-      // h' = ... + z h  and  gh = W_hh h:  dh_prev = dh z + dGh W_hh  (this thread's columns of
+    for (int i = thread_index(); i < team; i += team_count()) {
+      int j0, j1;
+      chunk_of(H, team, i, &j0, &j1);
+      const int c = j1 - j0;
+      if (c == 0) continue;
+      // h' = ... + z h  and  gh = W_hh h:  dh_prev = dh z + dGh W_hh  (this chunk's columns of
       // dh_prev need every unit's dGh, hence the barrier above).
-      auto dh = d_h.middleCols(j0, c);
-      dh.array() *= gates.middleCols(H + j0, c).array();
-      detail::gemm_rm(kernels_->threads[thread_index()].backward, dg.leftCols(3 * H), params_.W_hh.middleCols(j0, c),
-                      dh, T(1), true);
+      d_h.middleCols(j0, c).array() *= gates.middleCols(H + j0, c).array();
+      kernels_->chunks[i].backward.multiply(dg.data(), 4 * H, B, d_h.data(), H, T(1), true);
     }
   }
 }

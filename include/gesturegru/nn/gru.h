@@ -104,7 +104,8 @@ class Gru {
 
  private:
   void ensure_workspace(int batch, int max_steps);
-  void prepare_forward();  // refreshes W_hh^T and the folded input bias from the parameters
+  void prepare_forward();   // packs W_hh for the forward products, folds the input bias
+  void prepare_backward();  // packs W_hh^T for the backward products (once per backward)
   void recurrent_step(int t);
   // Gate gradients of step t into dg_ and d_h <- gradient w.r.t. the state before step t.
   void recurrent_backward(int t, Matrix<T>& d_h);
@@ -118,6 +119,8 @@ class Gru {
   int steps_ = 0;      // steps run since begin()
   int capacity_ = 0;   // steps the workspace holds
   int max_steps_ = 0;  // steps allowed since begin()
+  int team_ = 1;       // threads (= chunks of hidden units) of the time loop, fixed per forward
+  bool backward_packed_ = false;
   // Workspaces (time-major; rows t*B + b), sized in ensure_workspace.
   Matrix<T> x_;        // capacity*B x D   inputs (needed for dW_ih)
   Matrix<T> gi_;       // capacity*B x 3H  W_ih x + b_ih
@@ -128,7 +131,6 @@ class Gru {
                        //                  dGi = cols [0, 2H) and [3H, 4H)
   Matrix<T> d_h_;      // B x H            running state gradient of backward_sequence
   RowVector<T> gi_bias_;  // 1 x 3H        b_ih + [b_hr, b_hz, 0]: the biases outside r * (...)
-  Matrix<T> w_hh_t_;   // H x 3H           W_hh^T, the fast operand layout of the forward product
   std::unique_ptr<detail::GruKernels<T>> kernels_;
 };
 
