@@ -290,6 +290,24 @@ Vector3<T> nearest_equivalent_expmap(const Vector3<T>& r, const Vector3<T>& prev
   return axis * (theta + k * two_pi);
 }
 
+template <typename T>
+Vector3<T> martinez_euler_from_expmap(const Vector3<T>& r) {
+  const Matrix3<T> R = expmap_to_matrix(r);
+  Vector3<T> e;
+  if (R(0, 2) == 1 || R(0, 2) == -1) {  // his exact-equality test for gimbal lock
+    const T delta = std::atan2(R(0, 1), R(0, 2));
+    e[2] = 0;
+    e[1] = R(0, 2) == -1 ? static_cast<T>(M_PI / 2) : static_cast<T>(-M_PI / 2);
+    e[0] = delta;
+  } else {
+    e[1] = -std::asin(R(0, 2));
+    const T c = std::cos(e[1]);
+    e[0] = std::atan2(R(1, 2) / c, R(2, 2) / c);
+    e[2] = std::atan2(R(0, 1) / c, R(0, 0) / c);
+  }
+  return e;
+}
+
 #define GESTUREGRU_INSTANTIATE_ROTATION(T)                                                      \
   template T deg2rad<T>(T);                                                                     \
   template T rad2deg<T>(T);                                                                     \
@@ -303,7 +321,8 @@ Vector3<T> nearest_equivalent_expmap(const Vector3<T>& r, const Vector3<T>& prev
   template Quaternion<T> expmap_to_quaternion<T>(const Vector3<T>&);                            \
   template Vector3<T> matrix_to_expmap<T>(const Matrix3<T>&);                                   \
   template Vector3<T> quaternion_to_expmap<T>(const Quaternion<T>&);                            \
-  template Vector3<T> nearest_equivalent_expmap<T>(const Vector3<T>&, const Vector3<T>&);
+  template Vector3<T> nearest_equivalent_expmap<T>(const Vector3<T>&, const Vector3<T>&);       \
+  template Vector3<T> martinez_euler_from_expmap<T>(const Vector3<T>&);
 
 GESTUREGRU_INSTANTIATE_ROTATION(float)
 GESTUREGRU_INSTANTIATE_ROTATION(double)

@@ -226,6 +226,19 @@ TEST(Rotation, MartinezTestVector) {
   EXPECT_NEAR(E1, -0.129826, 1e-6);
   EXPECT_NEAR(E2, 0.181535, 1e-6);
   EXPECT_NEAR(E3, -0.313083, 1e-6);
+  // The library function used for his Euler-angle error.
+  const Eigen::Vector3d m = martinez_euler_from_expmap(Eigen::Vector3d(0.1, -0.2, 0.3));
+  EXPECT_NEAR(m[0], -0.129826, 1e-6);
+  EXPECT_NEAR(m[1], 0.181535, 1e-6);
+  EXPECT_NEAR(m[2], -0.313083, 1e-6);
+  for (const auto& c : fixture()["cases"]) {  // equals minus our XYZ angles away from gimbal lock
+    const Eigen::Vector3d rv = vec_of(c["rotvec"]);
+    double xyz_c[3];
+    matrix_to_euler(AxisOrder::parse("XYZ"), expmap_to_matrix(rv), xyz_c);
+    if (std::fabs(std::fabs(xyz_c[1]) - M_PI / 2) < 1e-3) continue;
+    const Eigen::Vector3d e = martinez_euler_from_expmap(rv);
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(e[i], -xyz_c[i], 1e-9) << c.dump();
+  }
   // Our ZYX extrinsic reading of R^T gives the same: R^T = Rz(E3) Ry(E2) Rx(E1).
   const double e[3] = {E3, E2, E1};
   EXPECT_LT((euler_to_matrix(AxisOrder::parse("ZYX"), e) - R.transpose()).cwiseAbs().maxCoeff(), 1e-12);

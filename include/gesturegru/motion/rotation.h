@@ -103,4 +103,10 @@ Vector3<T> quaternion_to_expmap(const Quaternion<T>& q);
 template <typename T>
 Vector3<T> nearest_equivalent_expmap(const Vector3<T>& r, const Vector3<T>& previous);
 
+// Martinez et al.'s evaluation angles: his rotmat2euler(expmap2rotmat(r)), i.e. minus the
+// intrinsic XYZ angles of R (R = Rx(-e0) Ry(-e1) Rz(-e2)); his gimbal-lock branch included. Used for
+// the Euler-angle error he reports; r = (0.1, -0.2, 0.3) gives (-0.129826, 0.181535, -0.313083).
+template <typename T>
+Vector3<T> martinez_euler_from_expmap(const Vector3<T>& r);
+
 }  // namespace gesturegru::motion
