@@ -55,6 +55,9 @@ std::vector<std::string> Parameter::strings() const {
   // A zero length with a nonzero count still means that many (empty) strings.
   std::size_t declared = 1;
   for (std::size_t d = 1; d < dimensions.size(); ++d) declared *= static_cast<std::size_t>(dimensions[d]);
+  // Such a parameter holds no bytes, so its count is not backed by the file: 0 x 255^6 would make
+  // 2.7e14 strings. No count in a C3D file exceeds 65535 (16-bit USED words).
+  if (length == 0) declared = std::min<std::size_t>(declared, 65535);
   out.reserve(declared);
   for (std::size_t i = 0; i < declared; ++i) {
     out.push_back(i < count ? trim_right(chars.substr(i * length, length)) : std::string());
