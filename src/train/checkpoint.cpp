@@ -125,7 +125,8 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& source
     if (!ok) bad(source, "malformed tensor table entry " + entry.dump());
     const auto rows = entry["shape"][0].get<std::uint64_t>(), cols = entry["shape"][1].get<std::uint64_t>();
     const auto count = entry["count"].get<std::uint64_t>();
-    if (rows * cols != count || entry["offset"].get<std::uint64_t>() != data_size || rows > INT32_MAX ||
+    // count <= file size / 4 keeps the running total from wrapping around 2^64 into a small size.
+    if (count > bytes.size() / 4 || rows * cols != count || entry["offset"].get<std::uint64_t>() != data_size || rows > INT32_MAX ||
         cols > INT32_MAX) {
       bad(source, "inconsistent tensor table entry " + entry.dump());
     }
