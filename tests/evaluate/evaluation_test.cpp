@@ -3,9 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+
+#include <sys/wait.h>
 
 #include "common/test_util.h"
 #include "gesturegru/corpus/synthetic.h"
@@ -407,6 +410,54 @@ TEST_F(EvaluateModelTest, UnknownTakeIsAnError) {
   options.takes = {"no_such_take"};
   std::ostringstream log;
   EXPECT_THROW(evaluate_model(options, log), ConfigError);
+}
+
+bool png_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  char magic[8] = {};
+  in.read(magic, 8);
+  return in.gcount() == 8 && std::string(magic + 1, 3) == "PNG" && fs::file_size(path) > 1000;
+}
+
+int run_command(const std::string& command) { return std::system((command + " > /dev/null 2>&1").c_str()); }
+
+TEST_F(EvaluateModelTest, ExecutableWritesJsonMarkdownAndSummary) {
+  const std::string exe = testing::bin_dir() + "/evaluate";
+  if (!fs::exists(exe)) GTEST_SKIP() << "evaluate not built in " << testing::bin_dir();
+  const testing::TempDir tmp;
+  const std::string cmd = exe + " --model " + run("speech-a") + " --corpus " + root_->corpus +
+                          " --windows 6 --seed 3 --threads 1 --quiet --out " + tmp.file("r.json") + " --markdown " +
+                          tmp.file("r.md");
+  ASSERT_EQ(run_command(cmd), 0) << cmd;
+  std::ifstream in(tmp.file("r.json"));
+  const json r = json::parse(in);
+  // The executable and the library agree on the same windows.
+  EXPECT_EQ(r.at("windows"), evaluate("speech-a").at("windows"));
+  EXPECT_EQ(r.at("losses"), evaluate("speech-a").at("losses"));
+  EXPECT_TRUE(fs::exists(tmp.file("r.md")));
+  ASSERT_EQ(run_command(exe + " --summary " + tmp.file("r.json") + " --names A --markdown " + tmp.file("s.md")), 0);
+  std::ifstream s(tmp.file("s.md"));
+  std::stringstream text;
+  text << s.rdbuf();
+  EXPECT_NE(text.str().find("| A |"), std::string::npos) << text.str();
+  // A model path that does not exist: a data error, exit code 2.
+  EXPECT_EQ(WEXITSTATUS(std::system((exe + " --model " + tmp.file("none") + " --quiet 2> /dev/null").c_str())), 2);
+}
+
+TEST_F(EvaluateModelTest, PlotScriptsWritePngs) {
+  if (run_command("command -v gnuplot") != 0) GTEST_SKIP() << "gnuplot not installed (tools/setup.sh)";
+  const testing::TempDir tmp;
+  const std::string tools = testing::source_dir() + "/tools";
+  ASSERT_EQ(run_command(tools + "/plot-losses --out " + tmp.file("one.png") + " " + run("speech-a")), 0);
+  EXPECT_TRUE(png_file(tmp.file("one.png")));
+  ASSERT_EQ(run_command(tools + "/plot-losses --metric mse --out " + tmp.file("two.png") + " --panel left " +
+                        run("speech-a") + "=A --panel right " + run("speech-b") + " " + run("motion")),
+            0);
+  EXPECT_TRUE(png_file(tmp.file("two.png")));
+  EXPECT_NE(run_command(tools + "/plot-losses --out " + tmp.file("bad.png") + " " + tmp.file("no-run")), 0);
+  evaluate("speech-a", tmp.file("w.tsv"));
+  ASSERT_EQ(run_command(tools + "/plot_angles.sh " + tmp.file("w.tsv") + " " + tmp.file("angles.png")), 0);
+  EXPECT_TRUE(png_file(tmp.file("angles.png")));
 }
 
 }  // namespace
