@@ -175,13 +175,19 @@ class PackedLhs {
     if (static_cast<Eigen::Index>(rhs_.size()) < need) rhs_.resize(need);
   }
 
+  // rhs_buffer: kDepthBlock * round_up(cols, 8) values for the packed R block, or null for this
+  // object's own buffer (reserve_rhs); threads sharing one PackedLhs pass their own.
   void multiply(const T* r, Eigen::Index ldr, Eigen::Index cols, T* out, Eigen::Index ldo, T alpha,
-                bool accumulate) {
+                bool accumulate, T* rhs_buffer = nullptr) {
     if (!accumulate) {
       for (Eigen::Index b = 0; b < cols; ++b) std::fill(out + b * ldo + r0_, out + b * ldo + r0_ + nr_, T(0));
     }
     if (nr_ == 0 || cols == 0) return;
-    eigen_assert(static_cast<Eigen::Index>(rhs_.size()) >= kDepthBlock * cols);
+    T* block_b = rhs_buffer;
+    if (!block_b) {
+      eigen_assert(static_cast<Eigen::Index>(rhs_.size()) >= kDepthBlock * cols);
+      block_b = rhs_.data();
+    }
     RhsMapper rhs(r, ldr);
     ResMapper res(out, ldo, 1);
     PackRhs pack_rhs;
@@ -189,8 +195,8 @@ class PackedLhs {
     for (size_t b = 0; b < offsets_.size(); ++b) {
       const Eigen::Index k2 = static_cast<Eigen::Index>(b) * kDepthBlock;
       const Eigen::Index kc = std::min(kDepthBlock, depth_ - k2);
-      pack_rhs(rhs_.data(), rhs.getSubMapper(k2, 0), kc, cols);
-      gebp(res.getSubMapper(r0_, 0), packed_.data() + offsets_[b], rhs_.data(), nr_, kc, cols, alpha);
+      pack_rhs(block_b, rhs.getSubMapper(k2, 0), kc, cols);
+      gebp(res.getSubMapper(r0_, 0), packed_.data() + offsets_[b], block_b, nr_, kc, cols, alpha);
     }
   }
 

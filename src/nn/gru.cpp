@@ -79,11 +79,15 @@ struct GruKernels {
   Gemm<T, Eigen::RowMajor, Eigen::ColMajor> input_step;     // x_t (B x D) * W_ih^T (D x 3H)
   Gemm<T, Eigen::RowMajor, Eigen::RowMajor> input_grad;     // dGi part (B x 2H) * W_ih rows (2H x D)
   std::vector<ThreadGemms<T>> sequence;                      // whole-sequence products, per thread
+  // Batch-split time loop: each thread's packed R blocks (the packed weights are shared).
+  std::vector<std::vector<T, Eigen::aligned_allocator<T>>> row_buffers;
   int batch = 0;
 
   void reserve(int team, int B, int D, int H) {
     if (static_cast<int>(chunks.size()) >= team && batch == B) return;
     chunks.resize(std::max<size_t>(chunks.size(), team));
+    row_buffers.resize(chunks.size());
+    for (auto& b : row_buffers) b.resize(PackedLhs<T, Eigen::RowMajor>::kDepthBlock * ((B + 7) / 8 * 8));
     for (auto& c : chunks) {
       for (auto& f : c.forward) f.reserve_rhs(B);
       c.backward.reserve_rhs(B);
@@ -203,36 +207,115 @@ void Gru<T>::prepare_backward() {
 }
 
 template <class T>
+void Gru<T>::gates_forward(int t, int b0, int nb, int j0, int c) {
+  const int B = batch_, H = hidden();
+  const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
+  const auto h_prev = h_.middleRows(row0, nb);       // nb x H   (rows b0.. of step t's input state)
+  auto h_next = h_.middleRows(row0 + B, nb);         // nb x H
+  const auto gi = gi_.middleRows(row0, nb);          // nb x 3H
+  const auto gh = gh_.middleRows(b0, nb);            // nb x 3H
+  auto gates = gates_.middleRows(row0, nb);          // nb x 4H
+  auto r = gates.middleCols(j0, c).array();
+  auto z = gates.middleCols(H + j0, c).array();
+  auto n = gates.middleCols(2 * H + j0, c).array();
+  auto ghn = gates.middleCols(3 * H + j0, c).array();
+  // r = sigmoid(W_ir x + b_ir + W_hr h + b_hr), z likewise (b_hr, b_hz folded into gi).
+  r = (gi.middleCols(j0, c).array() + gh.middleCols(j0, c).array()).logistic();
+  z = (gi.middleCols(H + j0, c).array() + gh.middleCols(H + j0, c).array()).logistic();
+  // n = tanh(W_in x + b_in + r * (W_hn h + b_hn))
+  ghn = gh.middleCols(2 * H + j0, c).array().rowwise() + params_.b_hh.segment(2 * H + j0, c).array();
+  n = (gi.middleCols(2 * H + j0, c).array() + r * ghn).tanh();
+  // h' = (1 - z) * n + z * h
+  h_next.middleCols(j0, c).array() = n + z * (h_prev.middleCols(j0, c).array() - n);
+}
+
+template <class T>
+void Gru<T>::gates_backward(int t, Matrix<T>& d_h, int b0, int nb, int j0, int c) {
+  const int B = batch_, H = hidden();
+  const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
+  const auto h_prev = h_.middleRows(row0, nb);     // nb x H
+  const auto gates = gates_.middleRows(row0, nb);  // nb x 4H: r, z, n, W_hn h + b_hn
+  auto dg = dg_.middleRows(row0, nb);              // nb x 4H: dr~, dz~, dn~ * r, dn~
+  const auto r = gates.middleCols(j0, c).array();
+  const auto z = gates.middleCols(H + j0, c).array();
+  const auto n = gates.middleCols(2 * H + j0, c).array();
+  const auto ghn = gates.middleCols(3 * H + j0, c).array();
+  const auto dh = d_h.middleRows(b0, nb).middleCols(j0, c).array();
+  auto d_ar = dg.middleCols(j0, c).array();
+  auto d_az = dg.middleCols(H + j0, c).array();
+  auto d_ghn = dg.middleCols(2 * H + j0, c).array();
+  auto d_an = dg.middleCols(3 * H + j0, c).array();
+  // h' = (1 - z) n + z h:  dn = dh (1 - z),  dz = dh (h - n)
+  // n = tanh(a_n):  da_n = dn (1 - n^2)
+  d_an = dh * (T(1) - z) * (T(1) - n * n);
+  // z = sigmoid(a_z):  da_z = dz z (1 - z)
+  d_az = dh * (h_prev.middleCols(j0, c).array() - n) * z * (T(1) - z);
+  // a_n = gi_n + r * ghn:  dr = da_n ghn, d ghn = da_n r;  r = sigmoid(a_r): da_r = dr r (1 - r)
+  d_ar = d_an * ghn * r * (T(1) - r);
+  d_ghn = d_an * r;
+}
+
+template <class T>
+bool Gru<T>::batch_split() const {
+  // Whole sequences split by batch rows need no synchronisation inside the time loop, which keeps
+  // the threads efficient when the cores are shared; it needs a few rows per thread.
+  return team_ > 1 && batch_ >= 2 * team_;
+}
+
+template <class T>
 void Gru<T>::recurrent_step(int t) {
   const int B = batch_, H = hidden();
-  const auto h_prev = h_.middleRows(static_cast<Eigen::Index>(t) * B, B);    // B x H
-  auto h_next = h_.middleRows(static_cast<Eigen::Index>(t + 1) * B, B);      // B x H
-  const auto gi = gi_.middleRows(static_cast<Eigen::Index>(t) * B, B);       // B x 3H
-  auto gates = gates_.middleRows(static_cast<Eigen::Index>(t) * B, B);       // B x 4H
+  const auto h_prev = h_.middleRows(static_cast<Eigen::Index>(t) * B, B);  // B x H
   const int team = team_;
 #pragma omp parallel num_threads(team) if (team > 1)
   for (int i = thread_index(); i < team; i += team_count()) {
     int j0, j1;
     chunk_of(H, team, i, &j0, &j1);
     const int c = j1 - j0;
-    if (c > 0) {
-      // gh = h W_hh^T for this chunk's units of each gate (its rows of W_hh, packed once).
+    if (c == 0) continue;
+    // gh = h W_hh^T for this chunk's units of each gate (its rows of W_hh, packed once).
+    for (auto& packed : kernels_->chunks[i].forward) packed.multiply(h_prev.data(), H, B, gh_.data(), 3 * H, T(1), false);
+    gates_forward(t, 0, B, j0, c);
+  }
+}
+
+template <class T>
+void Gru<T>::forward_rows(int b0, int nb, T* buffer) {
+  const int B = batch_, H = hidden();
+  for (int t = 0; t < steps_; ++t) {
+    const T* h_prev = h_.data() + (static_cast<Eigen::Index>(t) * B + b0) * H;
+    // gh (nb x 3H) = h W_hh^T over all packed chunks of W_hh's rows.
+    for (int i = 0; i < team_; ++i) {
       for (auto& packed : kernels_->chunks[i].forward) {
-        packed.multiply(h_prev.data(), H, B, gh_.data(), 3 * H, T(1), false);
+        packed.multiply(h_prev, H, nb, gh_.data() + static_cast<Eigen::Index>(b0) * 3 * H, 3 * H, T(1), false, buffer);
       }
-      auto r = gates.middleCols(j0, c).array();
-      auto z = gates.middleCols(H + j0, c).array();
-      auto n = gates.middleCols(2 * H + j0, c).array();
-      auto ghn = gates.middleCols(3 * H + j0, c).array();
-      // r = sigmoid(W_ir x + b_ir + W_hr h + b_hr), z likewise (b_hr, b_hz folded into gi).
-      r = (gi.middleCols(j0, c).array() + gh_.middleCols(j0, c).array()).logistic();
-      z = (gi.middleCols(H + j0, c).array() + gh_.middleCols(H + j0, c).array()).logistic();
-      // n = tanh(W_in x + b_in + r * (W_hn h + b_hn))
-      ghn = gh_.middleCols(2 * H + j0, c).array().rowwise() +
-            params_.b_hh.segment(2 * H + j0, c).array();
-      n = (gi.middleCols(2 * H + j0, c).array() + r * ghn).tanh();
-      // h' = (1 - z) * n + z * h
-      h_next.middleCols(j0, c).array() = n + z * (h_prev.middleCols(j0, c).array() - n);
+    }
+    gates_forward(t, b0, nb, 0, H);
+  }
+}
+
+template <class T>
+void Gru<T>::backward_rows(const T* d_states, const T* d_final, int b0, int nb, T* buffer) {
+  const int B = batch_, H = hidden();
+  auto d_h = d_h_.middleRows(b0, nb);  // nb x H
+  for (int t = steps_ - 1; t >= 0; --t) {
+    const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
+    if (d_states) {
+      const Eigen::Map<const Matrix<T>> external(d_states + row0 * H, nb, H);
+      if (t == steps_ - 1) {
+        d_h = external;
+      } else {
+        d_h += external;
+      }
+    } else if (t == steps_ - 1) {
+      d_h = Eigen::Map<const Matrix<T>>(d_final + static_cast<Eigen::Index>(b0) * H, nb, H);
+    }
+    gates_backward(t, d_h_, b0, nb, 0, H);
+    // dh_prev = dh z + dGh W_hh
+    d_h.array() *= gates_.middleRows(row0, nb).middleCols(H, H).array();
+    for (int i = 0; i < team_; ++i) {
+      kernels_->chunks[i].backward.multiply(dg_.data() + row0 * 4 * H, 4 * H, nb, d_h_.data() + static_cast<Eigen::Index>(b0) * H, H,
+                              T(1), true, buffer);
     }
   }
 }
@@ -261,8 +344,16 @@ void Gru<T>::forward_sequence(const Eigen::Ref<const Matrix<T>>& x, const Eigen:
                                                              input_dim(), x_.data(), input_dim(), params_.W_ih.data(),
                                                              input_dim(), gi_.data(), 3 * H, T(1), true);
   h_.topRows(batch) = h0;
-  for (int t = 0; t < steps; ++t) recurrent_step(t);
   steps_ = steps;
+  if (batch_split()) {
+#pragma omp parallel num_threads(team_)
+    for (int i = thread_index(); i < team_; i += team_count()) {
+      const int b0 = batch * i / team_, b1 = batch * (i + 1) / team_;
+      if (b1 > b0) forward_rows(b0, b1 - b0, kernels_->row_buffers[i].data());
+    }
+  } else {
+    for (int t = 0; t < steps; ++t) recurrent_step(t);
+  }
 }
 
 template <class T>
@@ -351,23 +442,7 @@ void Gru<T>::recurrent_backward(int t, Matrix<T>& d_h) {
       chunk_of(H, team, i, &j0, &j1);
       const int c = j1 - j0;
       if (c == 0) continue;
-      const auto r = gates.middleCols(j0, c).array();
-      const auto z = gates.middleCols(H + j0, c).array();
-      const auto n = gates.middleCols(2 * H + j0, c).array();
-      const auto ghn = gates.middleCols(3 * H + j0, c).array();
-      const auto dh = d_h.middleCols(j0, c).array();
-      auto d_ar = dg.middleCols(j0, c).array();
-      auto d_az = dg.middleCols(H + j0, c).array();
-      auto d_ghn = dg.middleCols(2 * H + j0, c).array();
-      auto d_an = dg.middleCols(3 * H + j0, c).array();
-      // h' = (1 - z) n + z h:  dn = dh (1 - z),  dz = dh (h - n)
-      // n = tanh(a_n):  da_n = dn (1 - n^2)
-      d_an = dh * (T(1) - z) * (T(1) - n * n);
-      // z = sigmoid(a_z):  da_z = dz z (1 - z)
-      d_az = dh * (h_prev.middleCols(j0, c).array() - n) * z * (T(1) - z);
-      // a_n = gi_n + r * ghn:  dr = da_n ghn, d ghn = da_n r;  r = sigmoid(a_r): da_r = dr r (1 - r)
-      d_ar = d_an * ghn * r * (T(1) - r);
-      d_ghn = d_an * r;
+      gates_backward(t, d_h, 0, B, j0, c);
     }
 #pragma omp barrier
     for (int i = thread_index(); i < team; i += team_count()) {
@@ -427,17 +502,26 @@ void Gru<T>::backward_impl(const T* d_states, const T* d_final, Matrix<T>* d_x, 
   const int B = batch_, H = hidden();
   const Eigen::Index block = static_cast<Eigen::Index>(B) * H;
   // The recurrent part of backward_step without the per-step input gradient (done once below).
-  for (int t = steps_ - 1; t >= 0; --t) {
-    if (t == steps_ - 1) {
-      if (d_states) {
-        d_h_ = Eigen::Map<const Matrix<T>>(d_states + t * block, B, H);
-      } else {
-        d_h_ = Eigen::Map<const Matrix<T>>(d_final, B, H);
-      }
-    } else if (d_states) {
-      d_h_ += Eigen::Map<const Matrix<T>>(d_states + t * block, B, H);
+  if (!backward_packed_) prepare_backward();
+  if (batch_split()) {
+#pragma omp parallel num_threads(team_)
+    for (int i = thread_index(); i < team_; i += team_count()) {
+      const int b0 = B * i / team_, b1 = B * (i + 1) / team_;
+      if (b1 > b0) backward_rows(d_states, d_final, b0, b1 - b0, kernels_->row_buffers[i].data());
     }
-    recurrent_backward(t, d_h_);
+  } else {
+    for (int t = steps_ - 1; t >= 0; --t) {
+      if (t == steps_ - 1) {
+        if (d_states) {
+          d_h_ = Eigen::Map<const Matrix<T>>(d_states + t * block, B, H);
+        } else {
+          d_h_ = Eigen::Map<const Matrix<T>>(d_final, B, H);
+        }
+      } else if (d_states) {
+        d_h_ += Eigen::Map<const Matrix<T>>(d_states + t * block, B, H);
+      }
+      recurrent_backward(t, d_h_);
+    }
   }
   finish_backward();
   if (d_x) input_gradient(d_x);

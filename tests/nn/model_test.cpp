@@ -223,7 +223,7 @@ TEST(Seq2Seq, NoAllocationsInsideTheTimeLoop) {
     Seq2Seq<float> model(c);
     Rng rng(1);
     model.initialize(rng);
-    const int B = 2;
+    const int B = 4;  // >= 2 rows per thread: the encoders take the batch-split path
     const Matrix<float> input = random_matrix<float>(rng, B * encoder_steps, 27);
     const Matrix<float> pose = random_matrix<float>(rng, B, 54);
     const Matrix<float> target = random_matrix<float>(rng, B * decoder_steps, 54);
@@ -249,34 +249,44 @@ TEST(Seq2Seq, NoAllocationsInsideTheTimeLoop) {
 }
 #endif
 
-// The threaded recurrent kernels (hidden units split per thread, H not a multiple of the chunk
-// alignment) give the same forward and backward as one thread.
+// The threaded recurrent kernels give the same forward and backward as one thread: hidden units
+// split per thread (B 3) and batch rows split per thread (B 6), H not a multiple of the chunk
+// alignment.
 TEST(Gru, ThreadedKernelsMatchSingleThread) {
-  const int B = 3, T = 4, D = 5, H = 260;
-  Rng rng(77);
-  Gru<double> gru(D, H);
-  gru.initialize(rng);
-  const M x = random_matrix<double>(rng, T * B, D), h0 = random_matrix<double>(rng, B, H);
-  const M d_states = random_matrix<double>(rng, T * B, H);
-  auto run = [&](int threads, M* states, M* dx, M* dh0, GruParams<double>* grads) {
-    set_num_threads(threads);
-    gru.zero_grad();
-    gru.forward_sequence(x, h0, B);
-    *states = gru.states();
-    gru.backward_sequence(d_states, dx, dh0);
-    *grads = gru.grads();
-  };
-  M s1, dx1, dh1, s2, dx2, dh2;
-  GruParams<double> g1, g2;
-  run(1, &s1, &dx1, &dh1, &g1);
-  run(2, &s2, &dx2, &dh2, &g2);
-  set_num_threads(0);
-  EXPECT_LT((s1 - s2).norm() / s1.norm(), 1e-13);
-  EXPECT_LT((dx1 - dx2).norm() / dx1.norm(), 1e-13);
-  EXPECT_LT((dh1 - dh2).norm() / dh1.norm(), 1e-13);
-  EXPECT_LT((g1.W_hh - g2.W_hh).norm() / g1.W_hh.norm(), 1e-13);
-  EXPECT_LT((g1.W_ih - g2.W_ih).norm() / g1.W_ih.norm(), 1e-13);
-  EXPECT_LT((g1.b_hh - g2.b_hh).norm() / g1.b_hh.norm(), 1e-13);
+  for (const int B : {3, 6}) {
+    SCOPED_TRACE("batch " + std::to_string(B));
+    const int T = 4, D = 5, H = 260;
+    Rng rng(77);
+    Gru<double> gru(D, H);
+    gru.initialize(rng);
+    const M x = random_matrix<double>(rng, T * B, D), h0 = random_matrix<double>(rng, B, H);
+    const M d_states = random_matrix<double>(rng, T * B, H);
+    auto run = [&](int threads, M* states, M* dx, M* dh0, GruParams<double>* grads) {
+      set_num_threads(threads);
+      gru.zero_grad();
+      gru.forward_sequence(x, h0, B);
+      *states = gru.states();
+      gru.backward_sequence(d_states, dx, dh0);
+      *grads = gru.grads();
+    };
+    M s1, dx1, dh1, s2, dx2, dh2;
+    GruParams<double> g1, g2;
+    run(1, &s1, &dx1, &dh1, &g1);
+    run(2, &s2, &dx2, &dh2, &g2);
+    set_num_threads(0);
+    EXPECT_LT((s1 - s2).norm() / s1.norm(), 1e-13);
+    EXPECT_LT((dx1 - dx2).norm() / dx1.norm(), 1e-13);
+    EXPECT_LT((dh1 - dh2).norm() / dh1.norm(), 1e-13);
+    EXPECT_LT((g1.W_hh - g2.W_hh).norm() / g1.W_hh.norm(), 1e-13);
+    EXPECT_LT((g1.W_ih - g2.W_ih).norm() / g1.W_ih.norm(), 1e-13);
+    EXPECT_LT((g1.b_hh - g2.b_hh).norm() / g1.b_hh.norm(), 1e-13);
+    // Step mode (the decoder's path, always split by units) agrees as well.
+    set_num_threads(2);
+    gru.begin(h0, T);
+    for (int t = 0; t < T; ++t) gru.step(x.middleRows(t * B, B));
+    set_num_threads(0);
+    EXPECT_LT((M(gru.states()) - s1).norm() / s1.norm(), 1e-13);
+  }
 }
 
 TEST(Rng, DeterministicUniformRangesAndStateRoundTrip) {

@@ -106,7 +106,15 @@ class Gru {
   void ensure_workspace(int batch, int max_steps);
   void prepare_forward();   // packs W_hh for the forward products, folds the input bias
   void prepare_backward();  // packs W_hh^T for the backward products (once per backward)
-  void recurrent_step(int t);
+  void recurrent_step(int t);  // all rows, hidden units split per thread
+  // Gate arithmetic of step t for rows [b0, b0+nb) and units [j0, j0+c) (forward: from gh_ and gi_;
+  // backward: into dg_ from the state gradient d_h).
+  void gates_forward(int t, int b0, int nb, int j0, int c);
+  void gates_backward(int t, Matrix<T>& d_h, int b0, int nb, int j0, int c);
+  bool batch_split() const;
+  // Whole time loop for rows [b0, b0+nb) (batch split; `buffer` is the thread's packing buffer).
+  void forward_rows(int b0, int nb, T* buffer);
+  void backward_rows(const T* d_states, const T* d_final, int b0, int nb, T* buffer);
   // Gate gradients of step t into dg_ and d_h <- gradient w.r.t. the state before step t.
   void recurrent_backward(int t, Matrix<T>& d_h);
   // d_states: T*B x H (or null), d_final: B x H (or null), both contiguous row-major.
