@@ -54,7 +54,8 @@ std::optional<int> CommandLine::parse(int argc, const char* const* argv) {
   try {
     app_.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app_.exit(e);  // prints help (0) or the usage error (non-zero)
+    // Prints the help (0) or the usage error; CLI11's own error numbers become the usage code.
+    return app_.exit(e) == 0 ? 0 : static_cast<int>(ExitCode::kUsage);
   }
   ConfigLayers layers(task_defaults_);
   if (!resume_.empty()) layers.add_json(read_run_config(resume_), "'" + resume_ + "/config.json'");
