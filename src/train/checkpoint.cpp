@@ -16,6 +16,12 @@ namespace {
 constexpr std::size_t kMagicSize = 8;
 constexpr std::size_t kPreambleSize = kMagicSize + 4 + 8;  // magic, version, header length
 constexpr std::size_t kChecksumSize = 8;
+// Floats are stored little-endian; such hosts copy them as they are.
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+constexpr bool kLittleEndianHost = true;
+#else
+constexpr bool kLittleEndianHost = false;
+#endif
 
 template <class U>
 void put_le(std::string& out, U value) {
@@ -75,6 +81,10 @@ std::string encode_checkpoint(const Checkpoint& checkpoint) {
   put_le<std::uint64_t>(out, header_text.size());
   out += header_text;
   for (const auto& t : checkpoint.tensors) {
+    if (kLittleEndianHost) {
+      if (!t.values.empty()) out.append(reinterpret_cast<const char*>(t.values.data()), 4 * t.values.size());
+      continue;
+    }
     for (float v : t.values) {
       std::uint32_t bits;
       std::memcpy(&bits, &v, 4);
@@ -152,6 +162,12 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& source
     t.rows = entry["shape"][0].get<int>();
     t.cols = entry["shape"][1].get<int>();
     t.values.resize(entry["count"].get<std::size_t>());
+    if (kLittleEndianHost) {
+      if (!t.values.empty()) std::memcpy(t.values.data(), bytes.data() + at, 4 * t.values.size());
+      at += 4 * t.values.size();
+      checkpoint.tensors.push_back(std::move(t));
+      continue;
+    }
     for (float& v : t.values) {
       const auto bits = get_le<std::uint32_t>(bytes, at);
       std::memcpy(&v, &bits, 4);

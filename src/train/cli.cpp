@@ -58,7 +58,11 @@ std::optional<int> CommandLine::parse(int argc, const char* const* argv) {
     return app_.exit(e) == 0 ? 0 : static_cast<int>(ExitCode::kUsage);
   }
   ConfigLayers layers(task_defaults_);
-  if (!resume_.empty()) layers.add_json(read_run_config(resume_), "'" + resume_ + "/config.json'");
+  if (!resume_.empty()) {
+    layers.add_json(read_run_config(resume_), "'" + resume_ + "/config.json'");
+    // The folder may have moved since: it is the run folder unless --out says otherwise.
+    layers.set("train.out", resume_, "--resume");
+  }
   for (const auto& file : config_files_) layers.add_file(file);
   for (const auto& assignment : assignments_) layers.add_assignment(assignment);
   for (const auto& flag : key_flags_) {
@@ -68,9 +72,6 @@ std::optional<int> CommandLine::parse(int argc, const char* const* argv) {
     layers.set(flag.key, value, source);
   }
   if (quiet_option_ && quiet_option_->count() > 0) layers.set("train.quiet", quiet_, "--quiet");
-  if (!resume_.empty() && layers.values().at("train.out").get<std::string>().empty()) {
-    layers.set("train.out", resume_, "--resume");
-  }
   config_ = layers.resolve();
   if (markdown_) {
     std::cout << config_markdown_table(config_);
