@@ -13,7 +13,7 @@
 #            mini:  configs/mini/*.json (64 units, 300 steps: a few minutes in total)
 #   --bin    folder of the built executables (default: $GESTUREGRU_BIN_DIR or build/bin)
 # Runs whose folder already holds checkpoint-latest.ckpt are kept, not retrained (delete the
-# folder to retrain). Output:
+# folder to retrain). Every model is evaluated in its final state (checkpoint-latest). Output:
 #   OUT/runs/<name>/            training runs (train-log.jsonl, checkpoints)
 #   OUT/eval/<name>.json, .md   evaluation reports; <name>-window.tsv joint angles of the window
 #                               that moves most (Figure 5)
@@ -90,7 +90,9 @@ names=(pretrain-motion speech-shallow-pretrained speech-deep-pretrained speech-d
 reports=()
 for name in "${names[@]}"; do
   echo "== $name: evaluating"
-  "$bin/evaluate" --model "$out/runs/$name" --corpus "$corpus" --windows "$windows" --seed "$seed" \
+  # The final state, as the paper compares models after their full training; checkpoint-best was
+  # picked on 8 random windows per evaluation, which at mini scale is mostly noise.
+  "$bin/evaluate" --model "$out/runs/$name/checkpoint-latest.ckpt" --corpus "$corpus" --windows "$windows" --seed "$seed" \
     --threads "$threads" --out "$out/eval/$name.json" --markdown "$out/eval/$name.md" \
     --dump-window "$out/eval/$name-window.tsv" --dump-window-index -1 --quiet
   reports+=("$out/eval/$name.json")

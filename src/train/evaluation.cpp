@@ -254,7 +254,7 @@ KinematicSeries kinematic_series(const Eigen::MatrixXd& positions, double fps) {
     throw DataError("kinematics: " + std::to_string(positions.cols()) + " position columns are not x y z triples");
   }
   if (!(fps > 0)) throw ConfigError("kinematics: frame rate must be positive");
-  const Eigen::Index F = positions.rows(), J = positions.cols() / 3;
+  const Eigen::Index J = positions.cols() / 3;
   auto difference = [fps](const Eigen::MatrixXd& x) -> Eigen::MatrixXd {
     if (x.rows() < 2) return Eigen::MatrixXd(0, x.cols());
     return (x.bottomRows(x.rows() - 1) - x.topRows(x.rows() - 1)) * fps;
@@ -264,7 +264,6 @@ KinematicSeries kinematic_series(const Eigen::MatrixXd& positions, double fps) {
     for (Eigen::Index j = 0; j < J; ++j) m.col(j) = x.middleCols(3 * j, 3).rowwise().norm();
     return m;
   };
-  (void)F;
   const Eigen::MatrixXd v = difference(positions);
   const Eigen::MatrixXd a = difference(v);
   const Eigen::MatrixXd jk = difference(a);
