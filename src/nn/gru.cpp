@@ -79,14 +79,25 @@ struct GruKernels {
   Gemm<T, Eigen::RowMajor, Eigen::ColMajor> input_step;     // x_t (B x D) * W_ih^T (D x 3H)
   Gemm<T, Eigen::RowMajor, Eigen::RowMajor> input_grad;     // dGi part (B x 2H) * W_ih rows (2H x D)
   std::vector<ThreadGemms<T>> sequence;                      // whole-sequence products, per thread
-  // Batch-split time loop: each thread's packed R blocks (the packed weights are shared).
+  // Batch-split time loop: each thread's packed R blocks (the packed weights are shared) and its
+  // small input products.
   std::vector<std::vector<T, Eigen::aligned_allocator<T>>> row_buffers;
+  struct RowGemms {
+    Gemm<T, Eigen::RowMajor, Eigen::ColMajor> input_step;
+    Gemm<T, Eigen::RowMajor, Eigen::RowMajor> input_grad;
+  };
+  std::vector<RowGemms> row_gemms;
   int batch = 0;
 
   void reserve(int team, int B, int D, int H) {
     if (static_cast<int>(chunks.size()) >= team && batch == B) return;
     chunks.resize(std::max<size_t>(chunks.size(), team));
     row_buffers.resize(chunks.size());
+    row_gemms.resize(chunks.size());
+    for (auto& g : row_gemms) {
+      g.input_step.reserve(B, 3 * H, D);
+      g.input_grad.reserve(B, D, 2 * H);
+    }
     for (auto& b : row_buffers) b.resize(PackedLhs<T, Eigen::RowMajor>::kDepthBlock * ((B + 7) / 8 * 8));
     for (auto& c : chunks) {
       for (auto& f : c.forward) f.reserve_rhs(B);
@@ -389,6 +400,52 @@ Eigen::Map<const Matrix<T>> Gru<T>::step(const Eigen::Ref<const Matrix<T>>& x_t)
   recurrent_step(t);
   ++steps_;
   return state(t);
+}
+
+template <class T>
+void Gru<T>::step_rows(int t, const T* x, int b0, int nb, int thread) {
+  const int B = batch_, H = hidden(), D = input_dim();
+  const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
+  x_.middleRows(row0, nb) = Eigen::Map<const Matrix<T>>(x, nb, D);
+  // gi = x_t W_ih^T + b for these rows.
+  auto gi = gi_.middleRows(row0, nb);
+  gi.rowwise() = gi_bias_;
+  kernels_->row_gemms[thread].input_step.run(nb, 3 * H, D, x, D, params_.W_ih.data(), D, gi.data(), 3 * H, T(1));
+  T* buffer = kernels_->row_buffers[thread].data();
+  const T* h_prev = h_.data() + row0 * H;
+  for (int i = 0; i < team_; ++i) {
+    for (auto& packed : kernels_->chunks[i].forward) {
+      packed.multiply(h_prev, H, nb, gh_.data() + static_cast<Eigen::Index>(b0) * 3 * H, 3 * H, T(1), false, buffer);
+    }
+  }
+  gates_forward(t, b0, nb, 0, H);
+}
+
+template <class T>
+void Gru<T>::end_rows(int steps) {
+  if (steps < 0 || steps > max_steps_) {
+    throw ConfigError("GRU end_rows: " + std::to_string(steps) + " steps, begin() allowed " + std::to_string(max_steps_));
+  }
+  steps_ = steps;
+}
+
+template <class T>
+void Gru<T>::backward_step_rows(int t, Matrix<T>& d_h, int b0, int nb, T* d_x, int thread) {
+  const int B = batch_, H = hidden(), D = input_dim();
+  const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
+  gates_backward(t, d_h, b0, nb, 0, H);
+  // dh_prev = dh z + dGh W_hh
+  d_h.middleRows(b0, nb).array() *= gates_.middleRows(row0, nb).middleCols(H, H).array();
+  T* buffer = kernels_->row_buffers[thread].data();
+  for (int i = 0; i < team_; ++i) {
+    kernels_->chunks[i].backward.multiply(dg_.data() + row0 * 4 * H, 4 * H, nb, d_h.data() + static_cast<Eigen::Index>(b0) * H,
+                                          H, T(1), true, buffer);
+  }
+  // dx = dGi W_ih (dGi = dg columns 0..2H and 3H..4H)
+  auto& gemm = kernels_->row_gemms[thread].input_grad;
+  for (int b = 0; b < nb; ++b) std::fill(d_x + b * D, d_x + (b + 1) * D, T(0));
+  gemm.run(nb, D, 2 * H, dg_.data() + row0 * 4 * H, 4 * H, params_.W_ih.data(), D, d_x, D, T(1));
+  gemm.run(nb, D, H, dg_.data() + row0 * 4 * H + 3 * H, 4 * H, params_.W_ih.data() + 2 * H * D, D, d_x, D, T(1));
 }
 
 template <class T>

@@ -7,6 +7,10 @@
 
 #include <string>
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 namespace gesturegru::nn {
 
 namespace {
@@ -83,6 +87,11 @@ struct DecoderKernels {
   Gemm<T, Eigen::RowMajor, Eigen::ColMajor> output;  // h_t (B x H) * W_o^T (H x D)
   Gemm<T, Eigen::RowMajor, Eigen::RowMajor> state;   // dy_t (B x D) * W_o (D x H)
   std::vector<ThreadGemms<T>> sequence;              // dW_o over all steps
+  struct RowGemms {                                  // per row thread (batch-split decoding)
+    Gemm<T, Eigen::RowMajor, Eigen::ColMajor> output;
+    Gemm<T, Eigen::RowMajor, Eigen::RowMajor> state;
+  };
+  std::vector<RowGemms> rows;
 };
 }  // namespace detail
 
@@ -131,6 +140,41 @@ void ResidualDecoder<T>::forward(const Matrix<T>& h0, const Matrix<T>& known_pos
   const auto& W_o = out_.params().W;  // D x H
   const auto& b_o = out_.params().b;  // 1 x D
   gru_.begin(h0, steps);
+  const int row_threads = gru_.row_threads();
+  if (row_threads > 1) {
+    // Rows of the batch are independent sequences: each thread decodes its rows through all steps.
+    if (static_cast<int>(kernels_->rows.size()) < row_threads) kernels_->rows.resize(row_threads);
+    for (auto& g : kernels_->rows) {
+      g.output.reserve(B, D, hidden());
+      g.state.reserve(B, hidden(), D);
+    }
+#pragma omp parallel num_threads(row_threads)
+    {
+#ifdef _OPENMP
+      const int first = omp_get_thread_num(), stride = omp_get_num_threads();
+#else
+      const int first = 0, stride = 1;
+#endif
+      for (int i = first; i < row_threads; i += stride) {
+        const int b0 = B * i / row_threads, nb = B * (i + 1) / row_threads - b0;
+        if (nb == 0) continue;
+        for (int t = 0; t < steps; ++t) {
+          // Sampling-based decoding: x_0 = known pose, x_t = y_{t-1}.
+          const T* x = t == 0 ? known_pose.data() + static_cast<Eigen::Index>(b0) * D
+                              : y_.data() + (static_cast<Eigen::Index>(t - 1) * B + b0) * D;
+          gru_.step_rows(t, x, b0, nb, i);
+          const T* h = gru_.state(t).data() + static_cast<Eigen::Index>(b0) * hidden();
+          auto y_t = y_.middleRows(static_cast<Eigen::Index>(t) * B + b0, nb);
+          // y_t = x_t + W_o h_t + b_o
+          y_t = Eigen::Map<const Matrix<T>>(x, nb, D);
+          y_t.rowwise() += b_o;
+          kernels_->rows[i].output.run(nb, D, hidden(), h, hidden(), W_o.data(), W_o.cols(), y_t.data(), D, T(1));
+        }
+      }
+    }
+    gru_.end_rows(steps);
+    return;
+  }
   for (int t = 0; t < steps; ++t) {
     // Sampling-based decoding: x_0 = known pose, x_t = y_{t-1}.
     const T* x_data = t == 0 ? known_pose.data() : y_.data() + static_cast<Eigen::Index>(t - 1) * B * D;
@@ -155,16 +199,46 @@ void ResidualDecoder<T>::backward(const Matrix<T>& d_prediction, Matrix<T>* d_h0
   const auto& W_o = out_.params().W;  // D x H
   d_y_ = d_prediction;
   d_h_.setZero();  // the last state feeds nothing but y_{T-1}
-  for (int t = steps_ - 1; t >= 0; --t) {
-    auto g_y = d_y_.middleRows(static_cast<Eigen::Index>(t) * B, B);  // B x D
-    // x_{t+1} = y_t: the gradient of the next step's input flows back into y_t (feedback path).
-    if (t + 1 < steps_) g_y += d_x_;
-    // y_t = x_t + W_o h_t + b_o:  dh_t += dy_t W_o
-    detail::gemm_rm(kernels_->state, g_y, W_o, d_h_, T(1), true);
-    // Through the GRU step: d_h_ becomes dL/dh_{t-1}, d_x_ = dL/dx_t via the gates.
-    gru_.backward_step(t, d_h_, d_x_);
-    // y_t = x_t + ...: the residual path adds dy_t to dx_t.
-    d_x_ += g_y;
+  const int row_threads = gru_.row_threads();
+  if (row_threads > 1) {
+    gru_.begin_backward();
+    const int D = motion_dim();
+#pragma omp parallel num_threads(row_threads)
+    {
+#ifdef _OPENMP
+      const int first = omp_get_thread_num(), stride = omp_get_num_threads();
+#else
+      const int first = 0, stride = 1;
+#endif
+      for (int i = first; i < row_threads; i += stride) {
+        const int b0 = B * i / row_threads, nb = B * (i + 1) / row_threads - b0;
+        if (nb == 0) continue;
+        auto d_x = d_x_.middleRows(b0, nb);
+        auto d_h = d_h_.middleRows(b0, nb);
+        for (int t = steps_ - 1; t >= 0; --t) {
+          auto g_y = d_y_.middleRows(static_cast<Eigen::Index>(t) * B + b0, nb);  // nb x D
+          // x_{t+1} = y_t: the next step's input gradient flows back into y_t (feedback path).
+          if (t + 1 < steps_) g_y += d_x;
+          // y_t = x_t + W_o h_t + b_o:  dh_t += dy_t W_o
+          kernels_->rows[i].state.run(nb, hidden(), D, g_y.data(), D, W_o.data(), hidden(), d_h.data(), hidden(), T(1));
+          gru_.backward_step_rows(t, d_h_, b0, nb, d_x.data(), i);
+          // y_t = x_t + ...: the residual path adds dy_t to dx_t.
+          d_x += g_y;
+        }
+      }
+    }
+  } else {
+    for (int t = steps_ - 1; t >= 0; --t) {
+      auto g_y = d_y_.middleRows(static_cast<Eigen::Index>(t) * B, B);  // B x D
+      // x_{t+1} = y_t: the gradient of the next step's input flows back into y_t (feedback path).
+      if (t + 1 < steps_) g_y += d_x_;
+      // y_t = x_t + W_o h_t + b_o:  dh_t += dy_t W_o
+      detail::gemm_rm(kernels_->state, g_y, W_o, d_h_, T(1), true);
+      // Through the GRU step: d_h_ becomes dL/dh_{t-1}, d_x_ = dL/dx_t via the gates.
+      gru_.backward_step(t, d_h_, d_x_);
+      // y_t = x_t + ...: the residual path adds dy_t to dx_t.
+      d_x_ += g_y;
+    }
   }
   gru_.finish_backward();
   // y = H W_o^T + b_o over all steps:  dW_o += dY^T H,  db_o += sum of dY rows (one product).

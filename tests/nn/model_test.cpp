@@ -289,6 +289,37 @@ TEST(Gru, ThreadedKernelsMatchSingleThread) {
   }
 }
 
+// The decoder's batch-row split (B >= 2 rows per thread) gives the same prediction and gradients as
+// one thread.
+TEST(ResidualDecoder, ThreadedRowsMatchSingleThread) {
+  const int B = 6, T = 5, D = 7, H = 260;
+  Rng rng(78);
+  ResidualDecoder<double> decoder(D, H);
+  decoder.initialize(rng);
+  decoder.out().params().W *= 5.0;
+  const M h0 = random_matrix<double>(rng, B, H), pose = random_matrix<double>(rng, B, D);
+  const M d_pred = random_matrix<double>(rng, T * B, D);
+  auto run = [&](int threads, M* pred, M* dh0, M* dpose, std::vector<M>* grads) {
+    set_num_threads(threads);
+    decoder.zero_grad();
+    decoder.forward(h0, pose, T);
+    *pred = decoder.prediction();
+    decoder.backward(d_pred, dh0, dpose);
+    grads->clear();
+    for (const auto& g : decoder.named_gradients("decoder.", "decoder")) grads->push_back(g.map());
+  };
+  M p1, dh1, dp1, p2, dh2, dp2;
+  std::vector<M> g1, g2;
+  run(1, &p1, &dh1, &dp1, &g1);
+  run(2, &p2, &dh2, &dp2, &g2);
+  set_num_threads(0);
+  EXPECT_LT((p1 - p2).norm() / p1.norm(), 1e-13);
+  EXPECT_LT((dh1 - dh2).norm() / dh1.norm(), 1e-13);
+  EXPECT_LT((dp1 - dp2).norm() / dp1.norm(), 1e-13);
+  ASSERT_EQ(g1.size(), g2.size());
+  for (size_t i = 0; i < g1.size(); ++i) EXPECT_LT((g1[i] - g2[i]).norm() / g1[i].norm(), 1e-13) << i;
+}
+
 TEST(Rng, DeterministicUniformRangesAndStateRoundTrip) {
   Rng a(123), b(123);
   for (int i = 0; i < 100; ++i) EXPECT_EQ(a.next_u64(), b.next_u64());

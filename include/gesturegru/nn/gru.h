@@ -95,6 +95,22 @@ class Gru {
   // Adds the parameter gradients of all steps (each weight gradient is ONE product over all steps).
   void finish_backward();
 
+  // ---- step by step, split by batch rows (used by ResidualDecoder) ----
+  // After begin(): threads over which the rows of a step may be split without changing results
+  // (1 = use step() / backward_step()). Row thread i owns rows [B*i/n, B*(i+1)/n).
+  int row_threads() const { return batch_split() ? team_ : 1; }
+  // Step t for rows [b0, b0+nb) from their inputs x (nb x D, leading dimension D), called by row
+  // thread `thread` for t = 0, 1, ... (concurrently for different threads); then end_rows(steps).
+  void step_rows(int t, const T* x, int b0, int nb, int thread);
+  void end_rows(int steps);
+  // Backward of step t for rows [b0, b0+nb): d_h rows as backward_step; d_x: nb x D output
+  // (leading dimension D). finish_backward() follows as usual.
+  void backward_step_rows(int t, Matrix<T>& d_h, int b0, int nb, T* d_x, int thread);
+  // Packs the backward weights; call once before backward_step_rows from several threads.
+  void begin_backward() {
+    if (!backward_packed_) prepare_backward();
+  }
+
   int batch() const { return batch_; }
   int steps() const { return steps_; }
   // h_1..h_T of the last forward, T*B x H time-major.
