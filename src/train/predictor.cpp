@@ -328,7 +328,7 @@ PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::
     std::vector<Job> jobs(end - start);
     std::vector<std::string> errors(jobs.size());
     // Reading and feature extraction are independent per file.
-#pragma omp parallel for schedule(dynamic)
+#pragma omp parallel for schedule(dynamic) num_threads(nn::num_threads())
     for (long g = 0; g < static_cast<long>(jobs.size()); ++g) {
       Job& job = jobs[static_cast<std::size_t>(g)];
       job.report_index = by_length[start + static_cast<std::size_t>(g)].second;
