@@ -29,7 +29,15 @@ constexpr int kChunkAlign = 16;
 // Below this many hidden units the fork/join costs more than it saves.
 constexpr int kMinParallelHidden = 256;
 
-int team_size(int hidden) { return hidden >= kMinParallelHidden ? num_threads() : 1; }
+// Threads of the time loop. Only batches with >= 2 rows per thread are split (by rows, with no
+// synchronisation inside the loop). Splitting a step's hidden units instead (recurrent_step's
+// chunks) needs a fork/join or barrier per step: measured ~1.7x faster for batch 1 on an idle
+// machine but up to 10x slower when the two cores are shared with other processes, so smaller
+// batches run on one thread.
+int team_size(int hidden, int batch) {
+  const int n = num_threads();
+  return hidden >= kMinParallelHidden && batch >= 2 * n ? n : 1;
+}
 
 int thread_index() {
 #ifdef _OPENMP
@@ -187,7 +195,7 @@ void Gru<T>::ensure_workspace(int batch, int max_steps) {
 template <class T>
 void Gru<T>::prepare_forward() {
   const int H = hidden();
-  team_ = team_size(H);
+  team_ = team_size(H, batch_);
   kernels_->reserve(team_, batch_, input_dim(), H);
   // Pack each chunk's rows of W_hh once for all steps of this forward (see PackedLhs).
 #pragma omp parallel num_threads(team_) if (team_ > 1)
@@ -270,7 +278,7 @@ template <class T>
 bool Gru<T>::batch_split() const {
   // Whole sequences split by batch rows need no synchronisation inside the time loop, which keeps
   // the threads efficient when the cores are shared; it needs a few rows per thread.
-  return team_ > 1 && batch_ >= 2 * team_;
+  return team_ > 1 && batch_ >= 2 * team_;  // (team_size() only gives team_ > 1 for such batches)
 }
 
 template <class T>

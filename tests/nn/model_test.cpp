@@ -249,9 +249,9 @@ TEST(Seq2Seq, NoAllocationsInsideTheTimeLoop) {
 }
 #endif
 
-// The threaded recurrent kernels give the same forward and backward as one thread: hidden units
-// split per thread (B 3) and batch rows split per thread (B 6), H not a multiple of the chunk
-// alignment.
+// The threaded recurrent kernels give the same forward and backward as one thread: batch rows split
+// per thread (B 6; B 3 stays on one thread) and, in step mode, hidden units split per thread, with H
+// not a multiple of the chunk alignment.
 TEST(Gru, ThreadedKernelsMatchSingleThread) {
   for (const int B : {3, 6}) {
     SCOPED_TRACE("batch " + std::to_string(B));

@@ -17,7 +17,7 @@ openblas_dir=/usr/lib/x86_64-linux-gnu/openblas-openmp
 tcmalloc=libtcmalloc_minimal.so.4
 missing=()
 [[ -e $openblas_dir/libblas.so.3 ]] || missing+=(libopenblas0-openmp)
-/sbin/ldconfig -p | grep -q "$tcmalloc" || missing+=(libtcmalloc-minimal4)
+[[ $(/sbin/ldconfig -p) == *"$tcmalloc"* ]] || missing+=(libtcmalloc-minimal4)
 if (( ${#missing[@]} )); then
   echo "compare.sh: PyTorch would run without OpenBLAS/tcmalloc and be unfairly slow." >&2
   echo "  install: apt-get install ${missing[*]}" >&2
