@@ -271,6 +271,7 @@ class EvaluateModelTest : public ::testing::Test {
     train("speech-a", Task::kSpeech, 8, 1);
     train("speech-b", Task::kSpeech, 12, 2);
     train("motion", Task::kMotion, 8, 1);
+    train("speech-60fps", Task::kSpeech, 8, 1, 60.0, 24);
   }
   static void TearDownTestSuite() {
     std::error_code ec;
@@ -283,13 +284,15 @@ class EvaluateModelTest : public ::testing::Test {
     std::string corpus = dir + "/corpus";
   };
 
-  static void train(const std::string& name, Task task, int hidden, int seed) {
+  static void train(const std::string& name, Task task, int hidden, int seed, double fps = 50, int predicted = 0) {
     ConfigLayers layers(task_defaults(task));
+    layers.set("corpus.fps", fps, "test");
+    if (task == Task::kSpeech) layers.set("audio.fps", fps, "test");
     layers.set("corpus.folder", root_->corpus, "test");
     layers.set("train.out", run(name), "test");
     layers.set("model.hidden", hidden, "test");
     layers.set("model.encoder_steps", 30, "test");
-    layers.set("model.decoder_steps", task == Task::kMotion ? 15 : 20, "test");
+    layers.set("model.decoder_steps", predicted > 0 ? predicted : task == Task::kMotion ? 15 : 20, "test");
     layers.set("train.iterations", 6, "test");
     layers.set("train.batch_size", 4, "test");
     layers.set("train.eval_every", 3, "test");
@@ -401,6 +404,27 @@ TEST_F(EvaluateModelTest, MotionModelSkipsWholeTakesAndLongHorizons) {
   EXPECT_NE(summary.find("| motion |"), std::string::npos);
   EXPECT_NE(summary.find("skipped"), std::string::npos);
   EXPECT_NE(summary.find("400 ms"), std::string::npos);
+}
+
+TEST_F(EvaluateModelTest, SixtyFpsModelUsesItsOwnFrameRate) {
+  const json r = evaluate("speech-60fps");
+  EXPECT_EQ(r.at("model").at("fps"), 60.0);
+  const json& e = r.at("euler_error");
+  ASSERT_EQ(e.at("frames").size(), 24u);
+  EXPECT_NEAR(e.at("frames")[0].at("ms").get<double>(), 1000.0 / 60, 1e-9);
+  ASSERT_EQ(e.at("horizons").size(), 4u);  // 80 160 320 400 ms = frames 5 10 19 24 at 60 fps
+  EXPECT_EQ(e.at("horizons")[0].at("frame"), 5);
+  EXPECT_EQ(e.at("horizons")[1].at("frame"), 10);
+  EXPECT_EQ(e.at("horizons")[2].at("frame"), 19);
+  EXPECT_EQ(e.at("horizons")[3].at("frame"), 24);
+  const json& wt = r.at("whole_takes");
+  EXPECT_EQ(wt.at("fps"), 60.0);
+  // 8 s of motion at 60 fps (the 50 fps corpus takes have 400 frames).
+  EXPECT_NEAR(r.at("corpus").at("takes")[0].at("frames").get<double>(), 480, 2);
+  // The recording's speed does not depend on the frame rate it is sampled at (within resampling
+  // and noise differences): compare with the 50 fps model on the same take.
+  const double s50 = evaluate("speech-a").at("whole_takes").at("truth").at("mean_speed").get<double>();
+  EXPECT_NEAR(wt.at("truth").at("mean_speed").get<double>(), s50, 0.25 * s50);
 }
 
 TEST_F(EvaluateModelTest, UnknownTakeIsAnError) {
