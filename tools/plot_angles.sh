@@ -9,7 +9,7 @@
 #               there is no prediction; a '#' header line naming the prediction's first frame)
 set -euo pipefail
 
-if [[ $# -lt 2 || "$1" == -h || "$1" == --help ]]; then sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 1; fi
+if [[ $# -lt 2 || "$1" == -h || "$1" == --help ]]; then sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 1; fi
 tsv="$1"; out="$2"; title="${3:-}"
 [[ -f "$tsv" ]] || { echo "plot_angles.sh: '$tsv' not found" >&2; exit 2; }
 command -v gnuplot >/dev/null || { echo "plot_angles.sh: gnuplot not found (tools/setup.sh installs gnuplot-nox)" >&2; exit 1; }
