@@ -3,10 +3,12 @@
 // the backward keeps the pre-activation gradients in dg_, so that the weight gradients of all steps
 // are single large products in finish_backward().
 //
-// Threading: the per-step products are too small for Eigen's own GEMM splitting to pay off (B = 16
-// rows), so each step splits the hidden units into one contiguous chunk per thread; a thread
-// computes its units' columns of the product and then their gate arithmetic, touching only its own
-// part of the weights. Inside the OpenMP region Eigen runs single-threaded.
+// Speed: W_hh (forward) and W_hh^T (backward) are packed once per pass into GEBP panels, one set
+// per chunk of hidden units (detail::PackedLhs), so a step only packs its small h / dGh block.
+// Threading (see team_size): batches with >= 2 rows per thread are split by rows, each thread
+// running the whole time loop for its rows over all chunks' panels with no synchronisation in the
+// loop; step() with several threads splits the hidden units (one chunk per thread: its columns of
+// the product, then their gate arithmetic). Eigen's own GEMM threading is not used here.
 #include "gesturegru/nn/gru.h"
 
 #include "gemm.h"
