@@ -166,11 +166,19 @@ class Session {
                         "another folder");
     }
     try {
-      write_file_atomically(path("config.json"), config_to_json(config_).dump(2) + "\n");
+      // A resumed run keeps its config.json until the checkpoint proved compatible (restore()).
+      if (resume_dir_.empty()) {
+        write_config();
+      } else {
+        write_file_atomically(path(".write-test"), "");
+        fs::remove(path(".write-test"), ec);
+      }
     } catch (const RuntimeFailure& e) {
       throw ConfigError("config key 'train.out' (--out): the run folder '" + out + "' is not writable: " + e.what());
     }
   }
+
+  void write_config() { write_file_atomically(path("config.json"), config_to_json(config_).dump(2) + "\n"); }
 
   std::string path(const std::string& name) const { return (fs::path(config_.train.out) / name).string(); }
 
@@ -356,6 +364,7 @@ class Session {
       if (record["iteration"].get<long long>() <= start_iteration_) records_.push_back(record);
     }
     rewrite_log();
+    write_config();
     log_info("resuming " + config_.train.out + " at iteration " + std::to_string(start_iteration_));
     source_model_.reset();
   }

@@ -10,6 +10,7 @@
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/train/checkpoint.h"
 #include "gesturegru/train/trained_model.h"
+#include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 
 namespace gesturegru::train {
@@ -173,6 +174,13 @@ TEST_F(TrainerTest, ResumeReproducesTheUninterruptedCurve) {
   EXPECT_EQ(resumed.iterations, 60);
   EXPECT_EQ(curve(resumed.records), curve(uninterrupted.records));
   EXPECT_EQ(curve(read_log(parts)), curve(uninterrupted.records));
+
+  // An incompatible resume (another model size) is refused and leaves the run's config alone.
+  const std::string config_before = read_file(parts + "/config.json");
+  Config other = config;
+  other.model.hidden = 20;
+  EXPECT_THROW(run(other, Task::kSpeech, parts), DataError);
+  EXPECT_EQ(read_file(parts + "/config.json"), config_before);
 
   // The final weights are bit-identical.
   const Checkpoint a = read_checkpoint(whole + "/" + kLatestCheckpoint);
