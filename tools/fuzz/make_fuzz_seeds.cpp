@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
                      {"train", {{"out", (scratch / "run").string()}, {"iterations", 2}, {"batch_size", 2},
                                 {"eval_every", 1}, {"eval_windows", 2}, {"checkpoint_every", 0}, {"quiet", true}}}},
                     "make-fuzz-seeds");
-    train::train(layers.resolve(), train::Task::kMotion);
+    train::run_training(layers.resolve(), train::Task::kMotion);
     put(out / "checkpoint", "run-latest.ckpt", read_file((scratch / "run" / train::kLatestCheckpoint).string()));
     train::Checkpoint small;
     small.header = {{"note", "hand-made"}};
