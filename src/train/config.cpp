@@ -236,6 +236,9 @@ void ConfigLayers::add_file(const std::string& path) {
     object = json::parse(text);
   } catch (const json::parse_error& e) {
     throw ConfigError("'" + path + "': not valid JSON at byte " + std::to_string(e.byte) + ": " + e.what());
+  } catch (const json::exception& e) {
+    // out_of_range 406: a number too large for a double ("1e400")
+    throw ConfigError("'" + path + "': not valid JSON: " + e.what());
   }
   add_json(object, "'" + path + "'");
 }
