@@ -119,6 +119,9 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& source
   } catch (const json::parse_error& e) {
     // A damaged header is reported as such; the checksum below would catch it too.
     bad(source, "header is not valid JSON at header byte " + std::to_string(e.byte) + " (corrupted?)");
+  } catch (const json::exception& e) {
+    // out_of_range 406: a number too large for a double
+    bad(source, std::string("header is not valid JSON (corrupted?): ") + e.what());
   }
   if (!checkpoint.header.is_object() || !checkpoint.header.contains("tensors") ||
       !checkpoint.header["tensors"].is_array()) {
