@@ -82,11 +82,12 @@ int main(int argc, char** argv) {
         R"( "audio.window": "hann", "train.iterations": 10})");
     put(out / "config", "mini-pretrain.json", read_file(std::string(GESTUREGRU_FUZZ_SOURCE_DIR) + "/configs/mini/pretrain-motion.json"));
 
-    // A real run: 2 steps on 3 one-second takes, 8 GRU units.
+    // A real run: 2 steps on 3 takes of 2.5 s, 8 GRU units. Checkpoint seeds start with the flag
+    // byte of run_checkpoint (odd: recompute the checksum after mutating).
     corpus::SyntheticCorpusOptions synth;
     synth.out_dir = (scratch / "corpus").string();
     synth.takes = 3;
-    synth.seconds = 1.5;
+    synth.seconds = 2.5;
     synth.validation_takes = 1;
     synth.sample_rate = 8000;
     corpus::write_synthetic_corpus(synth);
@@ -99,12 +100,12 @@ int main(int argc, char** argv) {
                                 {"eval_every", 1}, {"eval_windows", 2}, {"checkpoint_every", 0}, {"quiet", true}}}},
                     "make-fuzz-seeds");
     train::run_training(layers.resolve(), train::Task::kMotion);
-    put(out / "checkpoint", "run-latest.ckpt", read_file((scratch / "run" / train::kLatestCheckpoint).string()));
+    put(out / "checkpoint", "run-latest.ckpt", "\x01" + read_file((scratch / "run" / train::kLatestCheckpoint).string()));
     train::Checkpoint small;
     small.header = {{"note", "hand-made"}};
     small.tensors.push_back({"param/w", 2, 3, {1, 2, 3, 4, 5, 6}});
     small.tensors.push_back({"optim/m/w", 1, 1, {0.5f}});
-    put(out / "checkpoint", "tensors-only.ckpt", train::encode_checkpoint(small));
+    put(out / "checkpoint", "tensors-only.ckpt", "\x01" + train::encode_checkpoint(small));
     fs::remove_all(scratch);
   } catch (const std::exception& e) {
     std::cerr << "make-fuzz-seeds: " << e.what() << "\n";
