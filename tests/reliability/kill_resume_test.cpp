@@ -26,7 +26,7 @@ using testing::Process;
 using testing::ProcessResult;
 using testing::TempDir;
 
-constexpr int kIterations = 600;
+constexpr int kIterations = 1200;  // long enough that an optimised build is still running when killed
 constexpr int kEvalEvery = 20;
 
 std::vector<json> read_log(const std::string& path) {
