@@ -497,7 +497,6 @@ template <class T>
 void Gru<T>::recurrent_backward(int t, Matrix<T>& d_h) {
   const int B = batch_, H = hidden();
   const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B;
-  const auto h_prev = h_.middleRows(row0, B);   // B x H
   const auto gates = gates_.middleRows(row0, B);  // B x 4H: r, z, n, W_hn h + b_hn
   auto dg = dg_.middleRows(row0, B);            // B x 4H: dr~, dz~, dn~ * r, dn~
   if (!backward_packed_) prepare_backward();
