@@ -5,6 +5,7 @@
 
 #include "gesturegru/util/error.h"
 
+#include <algorithm>
 #include <map>
 
 namespace gesturegru::nn {
@@ -107,48 +108,75 @@ void Seq2Seq<T>::initialize(Rng& rng) {
 }
 
 template <class T>
+void Seq2Seq<T>::check_encoder_input(const Matrix<T>& encoder_input, int batch) const {
+  const int Te = config_.encoder_steps;
+  if (batch <= 0 || encoder_input.rows() != static_cast<Eigen::Index>(batch) * Te ||
+      encoder_input.cols() != config_.input_dim) {
+    throw ConfigError("Seq2Seq: encoder_input is " + shape(encoder_input.rows(), encoder_input.cols()) +
+                      ", expected (" + std::to_string(std::max(batch, 1)) + "*" + std::to_string(Te) + ") x " +
+                      std::to_string(config_.input_dim));
+  }
+}
+
+template <class T>
+const Matrix<T>& Seq2Seq<T>::encode(const Matrix<T>& encoder_input) {
+  const int Te = config_.encoder_steps, H = config_.hidden;
+  const int B = static_cast<int>(encoder_input.rows() / Te);
+  check_encoder_input(encoder_input, B);
+  batch_ = 0;  // the stored activations no longer belong to one forward: no backward
+  if (zeros_h_.rows() != B) zeros_h_ = Matrix<T>::Zero(B, H);
+  to_time_major(encoder_input, B, Te, x_tm_);
+  // Encoder from h0 = 0 over Te steps.
+  encoder_.forward_sequence(x_tm_, zeros_h_, B);
+  if (middle_) {
+    // Deep: m = GRU_mid(e) over the encoder's state sequence, z_t = e_t + m_t; z_T starts the decoder.
+    middle_->forward_sequence(encoder_.states(), zeros_h_, B);
+    decoder_h0_ = encoder_.state(Te - 1) + middle_->state(Te - 1);
+  } else {
+    // Shallow: the encoder's final state starts the decoder.
+    decoder_h0_ = encoder_.state(Te - 1);
+  }
+  return decoder_h0_;
+}
+
+template <class T>
+const Matrix<T>& Seq2Seq<T>::decode(const Matrix<T>& initial_state, const Matrix<T>& known_pose,
+                                    int decoder_steps) {
+  const int B = static_cast<int>(known_pose.rows());
+  const int To = decoder_steps > 0 ? decoder_steps : config_.decoder_steps;
+  if (B <= 0 || known_pose.cols() != config_.motion_dim) {
+    throw ConfigError("Seq2Seq: known_pose is " + shape(known_pose.rows(), known_pose.cols()) +
+                      ", expected B x " + std::to_string(config_.motion_dim));
+  }
+  if (initial_state.rows() != B || initial_state.cols() != config_.hidden) {
+    throw ConfigError("Seq2Seq decode: initial_state is " + shape(initial_state.rows(), initial_state.cols()) +
+                      ", expected " + shape(B, config_.hidden) + " (one row per known_pose row)");
+  }
+  batch_ = 0;
+  decoder_.forward(initial_state, known_pose, To);
+  to_batch_major<T>(decoder_.prediction(), B, To, prediction_bm_);
+  return prediction_bm_;
+}
+
+template <class T>
 const Matrix<T>& Seq2Seq<T>::forward(const Matrix<T>& encoder_input, const Matrix<T>& known_pose,
                                      int decoder_steps) {
   const int B = static_cast<int>(known_pose.rows());
-  const int Te = config_.encoder_steps, H = config_.hidden;
-  const int To = decoder_steps > 0 ? decoder_steps : config_.decoder_steps;
   if (B <= 0 || known_pose.cols() != config_.motion_dim) {
     throw ConfigError("Seq2Seq forward: known_pose is " + shape(known_pose.rows(), known_pose.cols()) +
                       ", expected B x " + std::to_string(config_.motion_dim));
   }
-  if (encoder_input.rows() != static_cast<Eigen::Index>(B) * Te || encoder_input.cols() != config_.input_dim) {
-    throw ConfigError("Seq2Seq forward: encoder_input is " + shape(encoder_input.rows(), encoder_input.cols()) +
-                      ", expected (" + std::to_string(B) + "*" + std::to_string(Te) + ") x " +
-                      std::to_string(config_.input_dim));
-  }
-  if (B != batch_) {
-    zeros_h_ = Matrix<T>::Zero(B, H);
-    decoder_h0_.resize(B, H);
-  }
+  check_encoder_input(encoder_input, B);
+  decode(encode(encoder_input), known_pose, decoder_steps);
   batch_ = B;
-  out_steps_ = To;
-  to_time_major(encoder_input, B, Te, x_tm_);
-  // Encoder from h0 = 0 over Te steps.
-  encoder_.forward_sequence(x_tm_, zeros_h_, B);
-  const auto e_last = encoder_.state(Te - 1);  // B x H
-  if (middle_) {
-    // Deep: m = GRU_mid(e) over the encoder's state sequence, z_t = e_t + m_t; z_T starts the decoder.
-    middle_->forward_sequence(encoder_.states(), zeros_h_, B);
-    decoder_h0_ = e_last + middle_->state(Te - 1);
-    decoder_.forward(decoder_h0_, known_pose, To);
-  } else {
-    // Shallow: the encoder's final state starts the decoder.
-    decoder_h0_ = e_last;
-    decoder_.forward(decoder_h0_, known_pose, To);
-  }
-  to_batch_major<T>(decoder_.prediction(), B, To, prediction_bm_);
+  out_steps_ = decoder_steps > 0 ? decoder_steps : config_.decoder_steps;
   return prediction_bm_;
 }
 
 template <class T>
 void Seq2Seq<T>::backward(const Matrix<T>& d_prediction) {
   const int B = batch_, Te = config_.encoder_steps, To = out_steps_;
-  if (B == 0) throw ConfigError("Seq2Seq backward: called before forward");
+  if (B == 0) throw ConfigError("Seq2Seq backward: needs a forward() first (encode / decode alone keep no gradient path)");
   if (d_prediction.rows() != prediction_bm_.rows() || d_prediction.cols() != prediction_bm_.cols()) {
     throw ConfigError("Seq2Seq backward: d_prediction is " + shape(d_prediction.rows(), d_prediction.cols()) +
                       ", expected " + shape(prediction_bm_.rows(), prediction_bm_.cols()));

@@ -191,6 +191,8 @@ std::vector<KeySpec> register_keys() {
           "first window's known pose: mean, or a BVH/C3D file whose last frame is used");
   r.field("predict.batch", &Config::predict, &P::batch, "files predicted together as batch rows (0: 8)",
           between(0, 1024));
+  r.field("predict.encode_batch", &Config::predict, &P::encode_batch,
+          "windows whose encoders run together as one batch (0: 32)", between(0, 4096));
   return r.take();
 }
 

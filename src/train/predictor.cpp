@@ -27,6 +27,7 @@ using Mat = nn::Matrix<float>;
 namespace {
 
 constexpr int kDefaultBatch = 8;
+constexpr int kDefaultEncodeBatch = 32;
 
 std::string lowercase(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -94,6 +95,7 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options)
                       std::to_string(mc.decoder_steps) + " frames per window (frames in between would be missing)");
   }
   batch_ = options_.batch > 0 ? options_.batch : kDefaultBatch;
+  encode_batch_ = options_.encode_batch > 0 ? options_.encode_batch : kDefaultEncodeBatch;
   const auto formats = model_.representation->formats();
   if (options_.format != "npy" && std::find(formats.begin(), formats.end(), options_.format) == formats.end()) {
     std::string allowed = "npy";
@@ -187,21 +189,59 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     ramp_out[j] = j >= To - L ? static_cast<float>(To - j) / static_cast<float>(L + 1) : 1.0f;
   }
 
+  // Phase 1, the encoders: a window's encoder reads only its own audio and starts from h0 = 0, so
+  // the windows of all clips are encoded together in batches of encode_batch_ windows, whatever
+  // the chaining of the decoders. The last batch is padded with copies of the last window so that
+  // every batch has the same size (a new size would reallocate the GRU's workspaces).
+  std::vector<int> first_window(n);  // row of clip i's window 0 in initial_states_
+  int total_windows = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    first_window[i] = total_windows;
+    total_windows += windows[i];
+  }
+  const int H = mc.hidden;
+  initial_states_.resize(total_windows, H);  // W x H, W = windows of all clips
+  const int E = std::min(encode_batch_, total_windows);
+  encoder_input_.resize(static_cast<Eigen::Index>(E) * Te, Din);  // E*Te x Din
+  std::size_t clip = 0;
+  int clip_window = 0;  // window of `clip` at list position `w`
+  for (int start = 0; start < total_windows; start += E) {
+    const int count = std::min(E, total_windows - start);
+    for (int e = 0; e < E; ++e) {
+      if (e < count) {
+        while (clip_window >= windows[clip]) {
+          ++clip;
+          clip_window = 0;
+        }
+        encoder_input_.middleRows(static_cast<Eigen::Index>(e) * Te, Te) =
+            padded[clip].middleRows(static_cast<Eigen::Index>(clip_window) * hop_, Te);
+        ++clip_window;
+      } else {
+        encoder_input_.middleRows(static_cast<Eigen::Index>(e) * Te, Te) =
+            encoder_input_.middleRows(static_cast<Eigen::Index>(count - 1) * Te, Te);
+      }
+    }
+    const Mat& states = model_.model->encode(encoder_input_);  // E x H
+    initial_states_.middleRows(start, count) = states.topRows(count);
+  }
+
+  // Phase 2, the decoders, window after window: window k of every clip still running is one row
+  // of the batch, its known pose the clip's own prediction of the frame before the window.
   const int max_windows = n > 0 ? windows[order[0]] : 0;
   int active = static_cast<int>(n);
   for (int k = 0; k < max_windows; ++k) {
     while (active > 0 && windows[order[static_cast<std::size_t>(active - 1)]] <= k) --active;
     const int B = active;
-    if (encoder_input_.rows() != static_cast<Eigen::Index>(B) * Te || encoder_input_.cols() != Din) {
-      encoder_input_.resize(static_cast<Eigen::Index>(B) * Te, Din);  // B*Te x Din
-      known_pose_.resize(B, Dm);                                      // B x Dm
+    if (known_pose_.rows() != B) {
+      decoder_state_.resize(B, H);  // B x H
+      known_pose_.resize(B, Dm);    // B x Dm
     }
     for (int b = 0; b < B; ++b) {
       const std::size_t i = order[static_cast<std::size_t>(b)];
-      encoder_input_.middleRows(static_cast<Eigen::Index>(b) * Te, Te) = padded[i].middleRows(k * hop_, Te);
+      decoder_state_.row(b) = initial_states_.row(first_window[i] + k);
       known_pose_.row(b) = known[i].row(0);
     }
-    const Mat& prediction = model_.model->forward(encoder_input_, known_pose_);  // B*To x Dm
+    const Mat& prediction = model_.model->decode(decoder_state_, known_pose_);  // B*To x Dm
     for (int b = 0; b < B; ++b) {
       const std::size_t i = order[static_cast<std::size_t>(b)];
       const auto y = prediction.middleRows(static_cast<Eigen::Index>(b) * To, To);

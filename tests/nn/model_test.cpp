@@ -129,6 +129,39 @@ TEST(Seq2Seq, ConfigAndShapeErrorsNameTheProblem) {
   EXPECT_THROW(model.backward(M::Zero(2 * 3, 4)), ConfigError);  // before any forward
 }
 
+// encode() of many windows at once, then decode() of any rows, equals forward() of each window:
+// the split that lets predict batch the encoders of chained windows.
+TEST(Seq2Seq, EncodeThenDecodeEqualsForwardPerWindow) {
+  for (Arrangement a : {Arrangement::kSpeechShallow, Arrangement::kSpeechDeep}) {
+    SCOPED_TRACE(to_string(a));
+    const Seq2SeqConfig c = tiny(a);
+    Seq2Seq<double> model(c);
+    Rng rng(5);
+    model.initialize(rng);
+    const int W = 4;
+    const M windows = random_matrix<double>(rng, W * c.encoder_steps, c.input_dim);
+    const M poses = random_matrix<double>(rng, W, c.motion_dim);
+    const M states = model.encode(windows);  // W x H
+    ASSERT_EQ(states.rows(), W);
+    ASSERT_EQ(states.cols(), c.hidden);
+    EXPECT_THROW(model.backward(M::Zero(c.decoder_steps, c.motion_dim)), ConfigError);  // no forward
+    for (int w = 0; w < W; ++w) {
+      const M one_state = states.row(w), one_pose = poses.row(w);
+      const M decoded = model.decode(one_state, one_pose);
+      const M expected = model.forward(windows.middleRows(w * c.encoder_steps, c.encoder_steps), one_pose);
+      EXPECT_LT((decoded - expected).cwiseAbs().maxCoeff(), 1e-12) << "window " << w;
+    }
+    // Rows in another order and several at once.
+    const M reversed = states.colwise().reverse();
+    const M pair = reversed.topRows(2), pair_poses = poses.colwise().reverse().topRows(2);
+    const M decoded = model.decode(pair, pair_poses);
+    const M last = model.forward(windows.bottomRows(c.encoder_steps), poses.bottomRows(1));
+    EXPECT_LT((decoded.topRows(c.decoder_steps) - last).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_THROW(model.decode(states, poses.topRows(2)), ConfigError);  // 4 states, 2 poses
+    EXPECT_THROW(model.encode(M::Zero(c.encoder_steps + 1, c.input_dim)), ConfigError);
+  }
+}
+
 TEST(Seq2Seq, InitialisationRangesAndDeterminism) {
   const auto c = tiny(Arrangement::kSpeechDeep);
   Seq2Seq<double> a(c), b(c), other(c);

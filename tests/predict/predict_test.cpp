@@ -247,6 +247,44 @@ TEST_F(PredictTest, WindowsArePaddedWithSilenceAndChainedThroughTheLastPose) {
   EXPECT_LT((predicted.middleRows(To, To) - expected1).cwiseAbs().maxCoeff(), 1e-5);
 }
 
+// The batched path (encoders of many windows and files as batches, the last batch padded; then the
+// chained decoders with files as rows) gives what forward() window after window gives, per file.
+TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
+  PredictOptions options;
+  options.encode_batch = 5;  // 67 + 42 + 17 windows: batches cross files, the last one is padded
+  options.batch = 3;
+  Predictor p = predictor(options);
+  TrainedModel m = load_trained_model(speech_run());
+  const int Te = m.model_config.encoder_steps, To = m.model_config.decoder_steps;
+  std::vector<audio::FeatureMatrix> features;
+  for (double seconds : {8.0, 5.0, 2.0}) {
+    features.push_back(p.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(seconds, kRate, 3)}));
+  }
+  const std::vector<motion::FrameMatrix> predicted =
+      p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
+  ASSERT_EQ(predicted.size(), 3u);
+  int total_windows = 0;
+  for (std::size_t i = 0; i < features.size(); ++i) {
+    const audio::FeatureMatrix& f = features[i];
+    const int frames = static_cast<int>(f.rows()), windows = p.window_count(frames);
+    total_windows += windows;
+    corpus::Normalizer::Matrix padded((windows - 1) * To + Te, f.cols());
+    padded.setConstant(static_cast<float>(std::log(m.config.audio.log_floor)));
+    padded.middleRows(Te - To, frames) = f;
+    const Mat audio = m.audio_normalizer.normalize(padded);
+    Mat known = Mat::Zero(1, m.model_config.motion_dim), chained((windows - 1) * To + To, known.cols());
+    for (int k = 0; k < windows; ++k) {
+      const Mat y = m.model->forward(audio.middleRows(k * To, Te), known);
+      chained.middleRows(k * To, To) = y;
+      known = y.bottomRows(1);
+    }
+    const motion::FrameMatrix expected = m.motion_normalizer.denormalize(chained.topRows(frames));
+    ASSERT_EQ(predicted[i].rows(), frames);
+    EXPECT_LT((predicted[i] - expected).cwiseAbs().maxCoeff(), 1e-4) << "file " << i << ", " << windows << " windows";
+  }
+  EXPECT_EQ(total_windows % options.encode_batch, 1);  // the last encoder batch is padded
+}
+
 // Chained windows continue each other: the step across a window boundary is no larger than the
 // steps the decoder makes inside a window (a window restarting from another pose would jump).
 TEST_F(PredictTest, ChainedWindowsHaveNoJumpsAtTheBoundaries) {

@@ -61,6 +61,17 @@ class Seq2Seq {
   // valid until the next forward. ConfigError on shape mismatch (naming the argument).
   const Matrix<T>& forward(const Matrix<T>& encoder_input, const Matrix<T>& known_pose,
                            int decoder_steps = 0);
+  // Inference in two halves; forward() is encode() then decode(). Every encoder window starts from
+  // h0 = 0 and reads only its own input, so many windows can be encoded as one batch while the
+  // caller chains the known poses between decodes (predict). backward() needs forward(): after
+  // encode() or decode() alone it throws ConfigError.
+  // encode: encoder_input B*Te x Din batch-major (B = rows / Te). Returns the decoder's initial
+  // states, B x H (shallow: e_T; deep: z_T = e_T + m_T), valid until the next encode / forward.
+  const Matrix<T>& encode(const Matrix<T>& encoder_input);
+  // decode: initial_state B x H (rows of encode()'s result, in any order), known_pose B x D.
+  // Returns the prediction B*To x D batch-major as forward(), valid until the next decode / forward.
+  const Matrix<T>& decode(const Matrix<T>& initial_state, const Matrix<T>& known_pose, int decoder_steps = 0);
+
   // d_prediction: shape of the last forward's prediction. Accumulates (+=) into gradients() and
   // fills d_encoder_input() (B*Te x Din) and d_known_pose() (B x D).
   void backward(const Matrix<T>& d_prediction);
@@ -84,12 +95,13 @@ class Seq2Seq {
   Gru<T> encoder_;
   std::unique_ptr<Gru<T>> middle_;
   ResidualDecoder<T> decoder_;
-  int batch_ = 0;
+  int batch_ = 0;      // B of the last forward (0: none, or encode / decode ran since)
   int out_steps_ = 0;
   // Workspaces (TM = time-major, BM = batch-major), reallocated only when B or To changes.
+  void check_encoder_input(const Matrix<T>& encoder_input, int batch) const;
   Matrix<T> x_tm_;                // Te*B x Din   encoder input, time-major
-  Matrix<T> zeros_h_;             // B x H        zero initial state
-  Matrix<T> decoder_h0_;          // B x H        deep: z_T = e_T + m_T
+  Matrix<T> zeros_h_;             // B x H        zero initial state of the encoder (and middle GRU)
+  Matrix<T> decoder_h0_;          // B x H        the decoder's initial state: e_T or z_T = e_T + m_T
   Matrix<T> prediction_bm_;       // B*To x D
   Matrix<T> d_prediction_tm_;     // To*B x D
   Matrix<T> d_h0_;                // B x H        gradient of the decoder's initial state

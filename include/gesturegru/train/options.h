@@ -50,6 +50,9 @@ struct PredictOptions {
   // Files predicted together as rows of one batch (independent of each other, so they share the
   // matrix products); 0 = 8.
   int batch = 0;
+  // Windows whose encoders run together as one batch (they do not depend on the chained poses);
+  // 0 = 32. Larger batches make the matrix products more efficient and cost ~1 MB per window.
+  int encode_batch = 0;
 };
 
 }  // namespace gesturegru::train

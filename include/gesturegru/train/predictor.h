@@ -16,9 +16,12 @@
 // Output length: the log-mel frame count T = ceil(samples * 50 / sample_rate); with --fps f the
 // frames are resampled (rotations by slerp) to floor((T - 1) f / 50) + 1 frames (motion/resample.h).
 //
-// Batches: windows of one file depend on each other through the known pose, different files do
-// not, so up to predict.batch files run together as the rows of one batch (the matrix products
-// then use both cores well); files are grouped by length so rows finish together.
+// Batches: a window's encoder reads only its own audio frames and starts from a zero state, so the
+// encoders of all windows (of all files in flight) run as batches of predict.encode_batch windows
+// first. The decoders then run window after window, because each starts from the previous
+// window's pose; windows of different files do not depend on each other, so up to predict.batch
+// files decode together as the rows of one batch; files are grouped by length so rows finish
+// together.
 #pragma once
 
 #include <iosfwd>
@@ -102,8 +105,11 @@ class Predictor {
   int batch_ = 8;
   nn::Matrix<float> seed_pose_;         // 1 x Dm, normalised
   nn::Matrix<float> silence_;           // 1 x Din, normalised log-floor frame
+  int encode_batch_ = 32;
   // Workspaces, reallocated only when the number of rows in flight changes.
-  nn::Matrix<float> encoder_input_;     // B*Te x Din
+  nn::Matrix<float> encoder_input_;     // E*Te x Din   E = windows encoded together
+  nn::Matrix<float> initial_states_;    // W x H        decoder initial state of every window
+  nn::Matrix<float> decoder_state_;     // B x H        B = clips still running
   nn::Matrix<float> known_pose_;        // B x Dm
 };
 
