@@ -123,7 +123,7 @@ const Matrix<T>& Seq2Seq<T>::encode(const Matrix<T>& encoder_input) {
   const int Te = config_.encoder_steps, H = config_.hidden;
   const int B = static_cast<int>(encoder_input.rows() / Te);
   check_encoder_input(encoder_input, B);
-  batch_ = 0;  // the stored activations no longer belong to one forward: no backward
+  encoder_from_forward_ = false;  // the stored activations no longer belong to one forward
   if (zeros_h_.rows() != B) zeros_h_ = Matrix<T>::Zero(B, H);
   to_time_major(encoder_input, B, Te, x_tm_);
   // Encoder from h0 = 0 over Te steps.
@@ -152,7 +152,7 @@ const Matrix<T>& Seq2Seq<T>::decode(const Matrix<T>& initial_state, const Matrix
     throw ConfigError("Seq2Seq decode: initial_state is " + shape(initial_state.rows(), initial_state.cols()) +
                       ", expected " + shape(B, config_.hidden) + " (one row per known_pose row)");
   }
-  batch_ = 0;
+  decoder_from_forward_ = false;
   decoder_.forward(initial_state, known_pose, To);
   to_batch_major<T>(decoder_.prediction(), B, To, prediction_bm_);
   return prediction_bm_;
@@ -168,6 +168,7 @@ const Matrix<T>& Seq2Seq<T>::forward(const Matrix<T>& encoder_input, const Matri
   }
   check_encoder_input(encoder_input, B);
   decode(encode(encoder_input), known_pose, decoder_steps);
+  encoder_from_forward_ = decoder_from_forward_ = true;
   batch_ = B;
   out_steps_ = decoder_steps > 0 ? decoder_steps : config_.decoder_steps;
   return prediction_bm_;
@@ -176,7 +177,7 @@ const Matrix<T>& Seq2Seq<T>::forward(const Matrix<T>& encoder_input, const Matri
 template <class T>
 void Seq2Seq<T>::backward(const Matrix<T>& d_prediction) {
   const int B = batch_, Te = config_.encoder_steps, To = out_steps_;
-  if (B == 0) throw ConfigError("Seq2Seq backward: needs a forward() first (encode / decode alone keep no gradient path)");
+  if (B == 0 || !encoder_from_forward_ || !decoder_from_forward_) throw ConfigError("Seq2Seq backward: needs a forward() first (encode / decode alone keep no gradient path)");
   if (d_prediction.rows() != prediction_bm_.rows() || d_prediction.cols() != prediction_bm_.cols()) {
     throw ConfigError("Seq2Seq backward: d_prediction is " + shape(d_prediction.rows(), d_prediction.cols()) +
                       ", expected " + shape(prediction_bm_.rows(), prediction_bm_.cols()));

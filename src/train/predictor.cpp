@@ -4,12 +4,16 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <exception>
 #include <filesystem>
 #include <iomanip>
 #include <map>
+#include <mutex>
 #include <ostream>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/motion/bvh.h"
@@ -189,58 +193,92 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     ramp_out[j] = j >= To - L ? static_cast<float>(To - j) / static_cast<float>(L + 1) : 1.0f;
   }
 
-  // Phase 1, the encoders: a window's encoder reads only its own audio and starts from h0 = 0, so
-  // the windows of all clips are encoded together in batches of encode_batch_ windows, whatever
-  // the chaining of the decoders. The last batch is padded with copies of the last window so that
-  // every batch has the same size (a new size would reallocate the GRU's workspaces).
-  std::vector<int> first_window(n);  // row of clip i's window 0 in initial_states_
-  int total_windows = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    first_window[i] = total_windows;
-    total_windows += windows[i];
+  // Window k runs for the clips order[0 .. active[k]) (sorted by window count, so the running
+  // clips are a prefix that only shrinks).
+  const int max_windows = n > 0 ? windows[order[0]] : 0;
+  std::vector<int> active(static_cast<std::size_t>(max_windows)), offset(static_cast<std::size_t>(max_windows) + 1, 0);
+  for (int k = 0, running = static_cast<int>(n); k < max_windows; ++k) {
+    while (running > 0 && windows[order[static_cast<std::size_t>(running - 1)]] <= k) --running;
+    active[static_cast<std::size_t>(k)] = running;
+    offset[static_cast<std::size_t>(k) + 1] = offset[static_cast<std::size_t>(k)] + running;
   }
+  const int total_windows = offset.back();
+
+  // The encoders: a window's encoder reads only its own audio and starts from h0 = 0, so the
+  // windows of all clips are encoded in batches of encode_batch_ windows, whatever the chaining of
+  // the decoders. Window-major order (row offset[k] + b = window k of clip order[b]) makes the
+  // initial states of decoder step k one contiguous block that is complete early. The last batch
+  // is padded with copies of its last window so that every batch has the same size (a new size
+  // would reallocate the GRU's workspaces).
   const int H = mc.hidden;
   initial_states_.resize(total_windows, H);  // W x H, W = windows of all clips
   const int E = std::min(encode_batch_, total_windows);
   encoder_input_.resize(static_cast<Eigen::Index>(E) * Te, Din);  // E*Te x Din
-  std::size_t clip = 0;
-  int clip_window = 0;  // window of `clip` at list position `w`
-  for (int start = 0; start < total_windows; start += E) {
-    const int count = std::min(E, total_windows - start);
-    for (int e = 0; e < E; ++e) {
-      if (e < count) {
-        while (clip_window >= windows[clip]) {
-          ++clip;
-          clip_window = 0;
+  std::mutex mutex;
+  std::condition_variable encoded_more;
+  int encoded = 0;  // rows of initial_states_ ready (guarded by mutex)
+  std::exception_ptr encoder_error;
+  auto encode_all = [&] {
+    try {
+      int k = 0, b = 0;  // window and batch row of the next list entry
+      for (int start = 0; start < total_windows; start += E) {
+        const int count = std::min(E, total_windows - start);
+        for (int e = 0; e < E; ++e) {
+          auto rows = encoder_input_.middleRows(static_cast<Eigen::Index>(e) * Te, Te);
+          if (e >= count) {
+            rows = encoder_input_.middleRows(static_cast<Eigen::Index>(count - 1) * Te, Te);
+            continue;
+          }
+          if (b == active[static_cast<std::size_t>(k)]) {
+            ++k;
+            b = 0;
+          }
+          rows = padded[order[static_cast<std::size_t>(b)]].middleRows(static_cast<Eigen::Index>(k) * hop_, Te);
+          ++b;
         }
-        encoder_input_.middleRows(static_cast<Eigen::Index>(e) * Te, Te) =
-            padded[clip].middleRows(static_cast<Eigen::Index>(clip_window) * hop_, Te);
-        ++clip_window;
-      } else {
-        encoder_input_.middleRows(static_cast<Eigen::Index>(e) * Te, Te) =
-            encoder_input_.middleRows(static_cast<Eigen::Index>(count - 1) * Te, Te);
+        const Mat& states = model_.model->encode(encoder_input_);  // E x H
+        initial_states_.middleRows(start, count) = states.topRows(count);
+        {
+          std::lock_guard<std::mutex> lock(mutex);
+          encoded = start + count;
+        }
+        encoded_more.notify_one();
       }
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mutex);
+      encoder_error = std::current_exception();
+      encoded = total_windows;
+      encoded_more.notify_one();
     }
-    const Mat& states = model_.model->encode(encoder_input_);  // E x H
-    initial_states_.middleRows(start, count) = states.topRows(count);
+  };
+  // With more than one thread the encoders run on a thread of their own while this one decodes
+  // (the decoders of a few rows keep about one core busy); Seq2Seq's encode and decode touch
+  // disjoint layers. The result does not depend on it: the batches are the same.
+  std::thread encoder_thread;
+  struct Joiner {
+    std::thread& thread;
+    ~Joiner() {
+      if (thread.joinable()) thread.join();
+    }
+  } joiner{encoder_thread};
+  if (nn::num_threads() > 1 && total_windows > E) {
+    encoder_thread = std::thread(encode_all);
+  } else {
+    encode_all();
   }
 
-  // Phase 2, the decoders, window after window: window k of every clip still running is one row
-  // of the batch, its known pose the clip's own prediction of the frame before the window.
-  const int max_windows = n > 0 ? windows[order[0]] : 0;
-  int active = static_cast<int>(n);
+  // The decoders, window after window: window k of every clip still running is one row of the
+  // batch, its known pose the clip's own prediction of the frame before the window.
   for (int k = 0; k < max_windows; ++k) {
-    while (active > 0 && windows[order[static_cast<std::size_t>(active - 1)]] <= k) --active;
-    const int B = active;
-    if (known_pose_.rows() != B) {
-      decoder_state_.resize(B, H);  // B x H
-      known_pose_.resize(B, Dm);    // B x Dm
+    const int B = active[static_cast<std::size_t>(k)];
+    {
+      std::unique_lock<std::mutex> lock(mutex);
+      encoded_more.wait(lock, [&] { return encoded >= offset[static_cast<std::size_t>(k) + 1]; });
+      if (encoder_error) break;
     }
-    for (int b = 0; b < B; ++b) {
-      const std::size_t i = order[static_cast<std::size_t>(b)];
-      decoder_state_.row(b) = initial_states_.row(first_window[i] + k);
-      known_pose_.row(b) = known[i].row(0);
-    }
+    decoder_state_ = initial_states_.middleRows(offset[static_cast<std::size_t>(k)], B);  // B x H
+    if (known_pose_.rows() != B) known_pose_.resize(B, Dm);                             // B x Dm
+    for (int b = 0; b < B; ++b) known_pose_.row(b) = known[order[static_cast<std::size_t>(b)]].row(0);
     const Mat& prediction = model_.model->decode(decoder_state_, known_pose_);  // B*To x Dm
     for (int b = 0; b < B; ++b) {
       const std::size_t i = order[static_cast<std::size_t>(b)];
@@ -256,6 +294,9 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
       known[i].row(0) = y.row(hop_ - 1);
     }
   }
+
+  if (encoder_thread.joinable()) encoder_thread.join();
+  if (encoder_error) std::rethrow_exception(encoder_error);
 
   std::vector<motion::FrameMatrix> out(n);
   for (std::size_t i = 0; i < n; ++i) {

@@ -260,8 +260,11 @@ TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
   for (double seconds : {8.0, 5.0, 2.0}) {
     features.push_back(p.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(seconds, kRate, 3)}));
   }
+  const int threads = nn::num_threads();
+  nn::set_num_threads(2);  // the encoders on a thread of their own, beside the decoders
   const std::vector<motion::FrameMatrix> predicted =
       p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
+  nn::set_num_threads(threads);
   ASSERT_EQ(predicted.size(), 3u);
   int total_windows = 0;
   for (std::size_t i = 0; i < features.size(); ++i) {
@@ -283,6 +286,12 @@ TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
     EXPECT_LT((predicted[i] - expected).cwiseAbs().maxCoeff(), 1e-4) << "file " << i << ", " << windows << " windows";
   }
   EXPECT_EQ(total_windows % options.encode_batch, 1);  // the last encoder batch is padded
+  // With one thread the encoders run before the decoders instead of beside them: the same bytes.
+  nn::set_num_threads(1);
+  const std::vector<motion::FrameMatrix> one_thread =
+      p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
+  nn::set_num_threads(threads);
+  for (std::size_t i = 0; i < features.size(); ++i) EXPECT_TRUE(one_thread[i] == predicted[i]) << "file " << i;
 }
 
 // Chained windows continue each other: the step across a window boundary is no larger than the

@@ -64,7 +64,8 @@ class Seq2Seq {
   // Inference in two halves; forward() is encode() then decode(). Every encoder window starts from
   // h0 = 0 and reads only its own input, so many windows can be encoded as one batch while the
   // caller chains the known poses between decodes (predict). backward() needs forward(): after
-  // encode() or decode() alone it throws ConfigError.
+  // encode() or decode() alone it throws ConfigError. encode() and decode() use disjoint layers
+  // and workspaces: one thread may run encode() while another runs decode().
   // encode: encoder_input B*Te x Din batch-major (B = rows / Te). Returns the decoder's initial
   // states, B x H (shallow: e_T; deep: z_T = e_T + m_T), valid until the next encode / forward.
   const Matrix<T>& encode(const Matrix<T>& encoder_input);
@@ -95,7 +96,12 @@ class Seq2Seq {
   Gru<T> encoder_;
   std::unique_ptr<Gru<T>> middle_;
   ResidualDecoder<T> decoder_;
-  int batch_ = 0;      // B of the last forward (0: none, or encode / decode ran since)
+  int batch_ = 0;      // B of the last forward (0: none yet)
+  // Whether the encoder's / decoder's stored activations are the last forward's (false after an
+  // encode / decode of its own). One flag per half: encode() and decode() touch disjoint members,
+  // so one thread may encode while another decodes.
+  bool encoder_from_forward_ = false;
+  bool decoder_from_forward_ = false;
   int out_steps_ = 0;
   // Workspaces (TM = time-major, BM = batch-major), reallocated only when B or To changes.
   void check_encoder_input(const Matrix<T>& encoder_input, int batch) const;
