@@ -1,32 +1,74 @@
-// bench: times the nn module at the paper's shapes (B 16, H 1024, 27 audio / 54 motion features):
-// one training iteration (forward + MSE + backward + clipped SGD step) and forward-only inference at
-// batch 16 and 1, for the shallow (200 -> 20), pretraining (200 -> 15) and deep arrangements; also
-// the machine's single-precision matrix-product rate (a large Eigen sgemm in the same run), the
-// achieved GFLOP/s of the model's matrix products and the peak resident memory. Prints JSON with the
-// same keys as tools/bench/pytorch_bench.py.
+// bench: times the toolkit at the paper's shapes and prints JSON.
 //
-//   bench [--iterations N] [--threads N] [--only shallow|pretrain|deep] [--out FILE]
+// Model cases (B 16, H 1024, 27 audio / 54 motion features), keys under "cases": one training
+// iteration (forward + MSE + backward + clipped SGD step) and forward-only inference at batch 16 and
+// 1, for the shallow (200 -> 20), pretraining (200 -> 15) and deep arrangements, the achieved GFLOP/s
+// of the model's matrix products, and the case's own peak resident memory; the same keys as
+// tools/bench/pytorch_bench.py. Also the machine's single-precision matrix-product rate (a large
+// Eigen sgemm in the same run, "sgemm_gflops").
+//
+// Pipeline cases (C++ only), each under its own key:
+//   "predict": speech to motion as `predict` runs it, on a long synthetic 44.1 kHz mono WAV with a
+//              random-initialised paper-size shallow model: end to end (read WAV, log-mel, model,
+//              BVH write) and its parts; real-time factor = audio seconds / wall seconds;
+//   "logmel":  read_audio and LogMelExtractor::compute on the same WAV;
+//   "bvh":     read_bvh and the expmap encoding of a long BVH on the synthetic skeleton.
+//
+// Every case runs in its own forked process, so that its "peak_rss_mb" (getrusage ru_maxrss of that
+// process) is its own and not the high-water mark of the cases before it. The parent does no
+// numerical work (no OpenMP thread pool exists when it forks: GNU libgomp does not survive a fork).
+//
+//   bench [--iterations N] [--threads N] [--only CASE,...] [--skip CASE,...] [--predict-minutes M]
+//         [--bvh-frames N] [--temp-dir DIR] [--out FILE]
+//   CASE: shallow, pretrain, deep, predict, logmel, bvh
+#include "gesturegru/audio/audio_file.h"
+#include "gesturegru/audio/logmel.h"
+#include "gesturegru/corpus/normalizer.h"
+#include "gesturegru/corpus/synthetic.h"
+#include "gesturegru/motion/bvh.h"
+#include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/nn/loss.h"
 #include "gesturegru/nn/optimizer.h"
 #include "gesturegru/nn/rng.h"
 #include "gesturegru/nn/seq2seq.h"
+#include "gesturegru/train/predictor.h"
+#include "gesturegru/train/trained_model.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <functional>
 #include <iostream>
+#include <sstream>
 #include <string>
 #include <vector>
 
 namespace nn = gesturegru::nn;
+namespace fs = std::filesystem;
+using gesturegru::RuntimeFailure;
 using Mat = nn::Matrix<float>;
 
 namespace {
+
+constexpr int kSampleRate = 44100;  // the Trinity recordings' rate
+
+struct BenchOptions {
+  int iterations = 5;            // timed runs per measurement (after one warm-up)
+  double predict_minutes = 10;   // length of the predict / logmel WAV (the 10-minute file)
+  int bvh_frames = 100000;       // frames of the long BVH (~28 min at 59.94 fps)
+  std::string work_dir;          // temporary files of this run
+};
 
 double now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -99,7 +141,17 @@ Timing time_it(int iterations, F&& f) {
   return t;
 }
 
-nlohmann::json run_case(const std::string& name, nn::Arrangement arrangement, int iterations) {
+template <class F>
+double time_once(F&& f) {
+  const double t0 = now();
+  f();
+  return now() - t0;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Model cases
+
+nlohmann::json run_model_case(const std::string& name, nn::Arrangement arrangement, int iterations) {
   const nn::Seq2SeqConfig config = nn::Seq2SeqConfig::paper(arrangement);
   nn::Seq2Seq<float> model(config);
   nn::Rng rng(1);
@@ -138,40 +190,375 @@ nlohmann::json run_case(const std::string& name, nn::Arrangement arrangement, in
   j["infer_b16_gflops"] = model_flops(config, B, false) / infer16.mean / 1e9;
   j["infer_b1_s"] = infer1.mean;
   j["final_loss"] = loss;
+  // Kept from the single-process version; each case now has its own process, so this equals
+  // "peak_rss_mb" up to the JSON written after it.
   j["peak_rss_mb_so_far"] = peak_rss_mb();
   std::cerr << name << ": train " << train.mean << " s/iter (best " << train.best << "), infer B16 "
             << infer16.mean << " s, B1 " << infer1.mean << " s\n";
   return j;
 }
 
+// ---------------------------------------------------------------------------------------------
+// Pipeline cases
+
+std::uintmax_t file_bytes(const std::string& path) { return fs::file_size(path); }
+
+// The speech-like WAV of the predict and logmel cases (16-bit PCM mono at 44.1 kHz): a harmonic
+// series on a gliding pitch with a syllable-rate envelope, a chirp and noise
+// (audio::make_test_signal). Written by whichever case needs it first.
+std::string ensure_wav(const BenchOptions& o) {
+  const std::string path = (fs::path(o.work_dir) / "speech.wav").string();
+  if (!fs::exists(path)) {
+    gesturegru::audio::write_wav(path, gesturegru::audio::make_test_signal(o.predict_minutes * 60.0, kSampleRate),
+                                 kSampleRate);
+  }
+  return path;
+}
+
+// The synthetic upper-body skeleton has 14 joints (3 root position + 14 * 3 = 45 expmap dims); the
+// paper's motion vector has 54. A finger chain below RightHand (the last joint, so that the
+// depth-first order holds) with one rotating joint per missing 3 dims gives exactly `motion_dim`.
+gesturegru::motion::BvhMotion with_motion_dims(gesturegru::motion::BvhMotion m, int motion_dim) {
+  using gesturegru::motion::Channel;
+  auto& joints = m.skeleton.joints;
+  const int extra = (motion_dim - 3) / 3 - static_cast<int>(joints.size());
+  if (joints.empty() || joints.back().name != "RightHand" || extra < 0 || (motion_dim - 3) % 3 != 0) {
+    throw RuntimeFailure("the synthetic skeleton (" + std::to_string(joints.size()) + " joints, last '" +
+                         (joints.empty() ? std::string() : joints.back().name) +
+                         "', expected 'RightHand') cannot be extended to " + std::to_string(motion_dim) + " dims");
+  }
+  const Eigen::Index old_cols = m.frames.cols();
+  m.frames.conservativeResize(Eigen::NoChange, old_cols + 3 * extra);
+  for (int k = 0; k < extra; ++k) {
+    gesturegru::motion::Joint finger;
+    finger.name = "RightHandIndex" + std::to_string(k + 1);
+    finger.parent = static_cast<int>(joints.size()) - 1;
+    finger.offset = Eigen::Vector3d(-4, 0, 0);
+    finger.channels = {Channel::kZrotation, Channel::kXrotation, Channel::kYrotation};
+    finger.first_channel = m.skeleton.num_channels();
+    finger.has_end_site = k + 1 == extra;
+    finger.end_site = Eigen::Vector3d(-3, 0, 0);
+    joints.back().has_end_site = false;
+    joints.push_back(finger);
+    for (Eigen::Index f = 0; f < m.frames.rows(); ++f) {
+      const double t = static_cast<double>(f) * m.frame_time;
+      for (int a = 0; a < 3; ++a) {
+        m.frames(f, finger.first_channel + a) = 10.0 * std::sin(2.0 * M_PI * (0.3 + 0.1 * a + 0.05 * k) * t + a + k);
+      }
+    }
+  }
+  return m;
+}
+
+// A paper-size shallow speech-to-motion model (Seq2SeqConfig::paper, random weights) with what
+// predict needs around it, built as load_trained_model would from a checkpoint: the default config
+// (50 fps, 27 log-mel bands), an expmap representation of the synthetic skeleton (54 dims) and
+// normalisers fitted on 20 s of synthetic motion and speech-like audio.
+gesturegru::train::TrainedModel make_paper_model(const BenchOptions& o) {
+  namespace corpus = gesturegru::corpus;
+  gesturegru::train::TrainedModel tm;
+  tm.path = "(bench: random-initialised paper-size model)";
+  tm.model_config = nn::Seq2SeqConfig::paper(nn::Arrangement::kSpeechShallow);
+  corpus::SyntheticCorpusOptions synthetic;
+  synthetic.out_dir = o.work_dir;  // required by validate(); synthesize_take writes nothing
+  synthetic.takes = 1;
+  synthetic.validation_takes = 0;
+  synthetic.seconds = 20;
+  const std::string reference = (fs::path(o.work_dir) / "reference.bvh").string();
+  gesturegru::motion::write_bvh(reference,
+      with_motion_dims(corpus::synthesize_take(synthetic, 0).motion, tm.model_config.motion_dim));
+  tm.representation = gesturegru::motion::create_representation(reference, tm.config.motion);
+  tm.motion_normalizer = corpus::Normalizer::fit_matrix(tm.representation->load(reference, tm.config.corpus.fps));
+  const gesturegru::audio::LogMelExtractor extractor(tm.config.audio, kSampleRate);
+  tm.audio_normalizer =
+      corpus::Normalizer::fit_matrix(extractor.compute(gesturegru::audio::make_test_signal(20.0, kSampleRate, 2)));
+  if (tm.motion_normalizer.model_dim() != tm.model_config.motion_dim ||
+      tm.audio_normalizer.model_dim() != tm.model_config.input_dim) {
+    throw RuntimeFailure("the synthetic data give " + std::to_string(tm.motion_normalizer.model_dim()) +
+                         " motion and " + std::to_string(tm.audio_normalizer.model_dim()) +
+                         " audio dims, the paper-size model has " + std::to_string(tm.model_config.motion_dim) +
+                         " and " + std::to_string(tm.model_config.input_dim));
+  }
+  tm.config.model = tm.model_config;
+  tm.model = std::make_unique<nn::Seq2Seq<float>>(tm.model_config);
+  nn::Rng rng(1);
+  tm.model->initialize(rng);
+  return tm;
+}
+
+nlohmann::json run_predict_case(const BenchOptions& o) {
+  namespace train = gesturegru::train;
+  const std::string wav = ensure_wav(o);
+  const nn::Seq2SeqConfig model_config = nn::Seq2SeqConfig::paper(nn::Arrangement::kSpeechShallow);
+  train::TrainedModel tm = make_paper_model(o);
+  const std::int64_t parameters = tm.model->parameter_count();
+  const train::PredictOptions predict_options = tm.config.predict;  // defaults: BVH at 50 fps, hop = To
+  train::Predictor predictor(std::move(tm), predict_options);
+
+  // End to end, as the predict executable runs after loading the model: one run (a 10-minute file
+  // is ~1500 windows, so first-call allocations do not matter and a warm-up would double the time).
+  const std::string out_dir = (fs::path(o.work_dir) / "predicted").string();
+  std::ostringstream log;
+  train::PredictReport report;
+  const double end_to_end = time_once([&] { report = predictor.run({wav}, out_dir, log, /*quiet=*/true); });
+  if (report.succeeded() != 1 || report.files.size() != 1) {
+    throw RuntimeFailure("predict on '" + wav + "' failed: " +
+                         (report.files.empty() ? log.str() : report.files[0].error));
+  }
+  const train::PredictedFile& done = report.files[0];
+
+  // The parts, one run each, in the order run() does them.
+  gesturegru::audio::AudioClip clip;
+  const double read_s = time_once([&] { clip = gesturegru::audio::read_audio(wav); });
+  gesturegru::audio::FeatureMatrix features;
+  const double logmel_s = time_once([&] { features = predictor.features(clip); });
+  gesturegru::motion::FrameMatrix frames;
+  const double model_s = time_once([&] { frames = predictor.predict(features, wav); });
+  const std::string bvh = (fs::path(o.work_dir) / "model-part.bvh").string();
+  const double write_s = time_once([&] { predictor.write(frames, bvh, wav); });
+
+  const double audio_s = clip.duration_seconds();
+  nlohmann::json j;
+  j["audio_seconds"] = audio_s;
+  j["sample_rate"] = clip.sample_rate;
+  j["wav_mb"] = static_cast<double>(file_bytes(wav)) / 1e6;
+  j["arrangement"] = nn::to_string(model_config.arrangement);
+  j["hidden"] = model_config.hidden;
+  j["encoder_steps"] = model_config.encoder_steps;
+  j["decoder_steps"] = model_config.decoder_steps;
+  j["input_dim"] = model_config.input_dim;
+  j["motion_dim"] = model_config.motion_dim;
+  j["parameters"] = parameters;
+  j["hop"] = predictor.hop();
+  j["model_frames"] = done.model_frames;
+  j["windows"] = done.windows;
+  j["bvh_mb"] = static_cast<double>(file_bytes(done.output)) / 1e6;
+  j["end_to_end_s"] = end_to_end;
+  j["end_to_end_rtf"] = audio_s / end_to_end;
+  j["read_audio_s"] = read_s;
+  j["logmel_s"] = logmel_s;
+  j["model_s"] = model_s;
+  j["model_rtf"] = audio_s / model_s;
+  j["write_bvh_s"] = write_s;
+  std::cerr << "predict: " << audio_s << " s of audio end to end in " << end_to_end << " s ("
+            << audio_s / end_to_end << "x real time); model part " << model_s << " s (" << audio_s / model_s
+            << "x), read " << read_s << " s, log-mel " << logmel_s << " s, BVH write " << write_s << " s\n";
+  return j;
+}
+
+nlohmann::json run_logmel_case(const BenchOptions& o) {
+  const std::string wav = ensure_wav(o);
+  gesturegru::audio::AudioClip clip;
+  const Timing read = time_it(o.iterations, [&] { clip = gesturegru::audio::read_audio(wav); });
+  const gesturegru::audio::LogMelExtractor extractor(gesturegru::audio::LogMelOptions{}, clip.sample_rate);
+  gesturegru::audio::FeatureMatrix features;
+  const Timing compute = time_it(o.iterations, [&] { features = extractor.compute(clip.samples); });
+  const double audio_s = clip.duration_seconds();
+  nlohmann::json j;
+  j["audio_seconds"] = audio_s;
+  j["sample_rate"] = clip.sample_rate;
+  j["wav_mb"] = static_cast<double>(file_bytes(wav)) / 1e6;
+  j["frames"] = features.rows();
+  j["bands"] = features.cols();
+  j["read_audio_s"] = read.mean;
+  j["read_audio_rtf"] = audio_s / read.mean;
+  j["compute_s"] = compute.mean;
+  j["compute_s_best"] = compute.best;
+  j["compute_rtf"] = audio_s / compute.mean;
+  std::cerr << "logmel: " << audio_s << " s of audio: read " << read.mean << " s (" << audio_s / read.mean
+            << "x), compute " << compute.mean << " s (" << audio_s / compute.mean << "x real time)\n";
+  return j;
+}
+
+nlohmann::json run_bvh_case(const BenchOptions& o) {
+  namespace motion = gesturegru::motion;
+  gesturegru::corpus::SyntheticCorpusOptions synthetic;
+  synthetic.out_dir = o.work_dir;
+  synthetic.takes = 1;
+  synthetic.validation_takes = 0;
+  synthetic.seconds = 60;
+  const motion::BvhMotion take = gesturegru::corpus::synthesize_take(synthetic, 0).motion;
+  // A long take: the 60 s take repeated (the values are what matters for parsing, not continuity).
+  const std::string path = (fs::path(o.work_dir) / "long.bvh").string();
+  {
+    motion::BvhMotion long_take;
+    long_take.skeleton = take.skeleton;
+    long_take.frame_time = take.frame_time;
+    long_take.frames.resize(o.bvh_frames, take.frames.cols());
+    for (int f = 0; f < o.bvh_frames; ++f) long_take.frames.row(f) = take.frames.row(f % take.num_frames());
+    motion::write_bvh(path, long_take);
+  }
+  const double bytes = static_cast<double>(file_bytes(path));
+  motion::BvhMotion read;
+  const Timing parse = time_it(o.iterations, [&] { read = motion::read_bvh(path); });
+  if (read.num_frames() != o.bvh_frames) {
+    throw RuntimeFailure("'" + path + "' read back " + std::to_string(read.num_frames()) + " frames, wrote " +
+                         std::to_string(o.bvh_frames));
+  }
+  const motion::ExpmapRepresentation representation(take, motion::RepresentationOptions{}, "synthetic take");
+  motion::FrameMatrix encoded;
+  const Timing encode = time_it(o.iterations, [&] { encoded = representation.encode(read, 50.0, path); });
+  nlohmann::json j;
+  j["frames"] = o.bvh_frames;
+  j["channels"] = read.frames.cols();
+  j["fps"] = read.fps();
+  j["mb"] = bytes / 1e6;
+  j["read_s"] = parse.mean;
+  j["read_s_best"] = parse.best;
+  j["read_mb_per_s"] = bytes / 1e6 / parse.mean;
+  j["read_frames_per_s"] = o.bvh_frames / parse.mean;
+  j["encode_s"] = encode.mean;
+  j["encode_frames_per_s"] = o.bvh_frames / encode.mean;
+  j["encoded_frames"] = encoded.rows();
+  j["encoded_dims"] = encoded.cols();
+  std::cerr << "bvh: " << o.bvh_frames << " frames, " << bytes / 1e6 << " MB: read_bvh " << parse.mean << " s ("
+            << bytes / 1e6 / parse.mean << " MB/s, " << o.bvh_frames / parse.mean << " frames/s), expmap encode "
+            << encode.mean << " s\n";
+  return j;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Process per case
+
+void write_all(int fd, const std::string& text) {
+  std::size_t done = 0;
+  while (done < text.size()) {
+    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return;  // the parent reports the truncated JSON
+    done += static_cast<std::size_t>(n);
+  }
+}
+
+// Runs `work` in a forked child and returns its JSON with the child's "peak_rss_mb" added.
+// RuntimeFailure naming the case when it throws, crashes or is killed (e.g. out of memory).
+nlohmann::json run_in_child(const std::string& name, const std::function<nlohmann::json()>& work) {
+  int fds[2];
+  if (::pipe(fds) != 0) throw RuntimeFailure("pipe() for case '" + name + "': " + std::strerror(errno));
+  std::cout.flush();
+  std::cerr.flush();
+  const pid_t pid = ::fork();
+  if (pid < 0) throw RuntimeFailure("fork() for case '" + name + "': " + std::strerror(errno));
+  if (pid == 0) {
+    ::close(fds[0]);
+    nlohmann::json j;
+    int code = 0;
+    try {
+      j = work();
+      j["peak_rss_mb"] = peak_rss_mb();
+    } catch (const std::exception& e) {
+      j = {{"error", e.what()}};
+      code = std::max(1, gesturegru::exit_code(e));
+    }
+    write_all(fds[1], j.dump());
+    ::close(fds[1]);
+    std::cerr.flush();
+    ::_exit(code);  // no static destructors of the parent's state in the child
+  }
+  ::close(fds[1]);
+  std::string text;
+  char buffer[4096];
+  for (;;) {
+    const ssize_t n = ::read(fds[0], buffer, sizeof buffer);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    text.append(buffer, static_cast<std::size_t>(n));
+  }
+  ::close(fds[0]);
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFSIGNALED(status)) {
+    throw RuntimeFailure("case '" + name + "' was killed by signal " + std::to_string(WTERMSIG(status)) +
+                         (WTERMSIG(status) == SIGKILL ? " (out of memory?)" : ""));
+  }
+  nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object()) {
+    throw RuntimeFailure("case '" + name + "' exited with code " + std::to_string(WEXITSTATUS(status)) +
+                         " without a result");
+  }
+  if (j.contains("error")) throw RuntimeFailure("case '" + name + "': " + j["error"].get<std::string>());
+  return j;
+}
+
+// A fresh folder under `parent`, removed with everything in it when the run ends.
+class WorkDir {
+ public:
+  explicit WorkDir(const std::string& parent) {
+    std::string pattern = (fs::path(parent) / "gesturegru-bench-XXXXXX").string();
+    if (!::mkdtemp(pattern.data())) {
+      throw gesturegru::ConfigError("--temp-dir '" + parent + "': cannot create a folder in it: " + std::strerror(errno));
+    }
+    path_ = pattern;
+  }
+  ~WorkDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  WorkDir(const WorkDir&) = delete;
+  WorkDir& operator=(const WorkDir&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Times the GRU seq2seq model at the paper's shapes"};
-  int iterations = 5, threads = 0;
-  std::string only, out;
-  app.add_option("--iterations", iterations, "Timed iterations per measurement (after one warm-up)")
+  CLI::App app{"Times the GRU seq2seq model at the paper's shapes and the speech-to-motion pipeline"};
+  BenchOptions o;
+  int threads = 0;
+  std::vector<std::string> only, skip;
+  std::string out, temp_dir;
+  const std::vector<std::string> names = {"shallow", "pretrain", "deep", "predict", "logmel", "bvh"};
+  app.add_option("--iterations", o.iterations, "Timed iterations per measurement (after one warm-up)")
       ->check(CLI::PositiveNumber);
   app.add_option("--threads", threads, "Threads for the matrix products (0 = all cores)");
-  app.add_option("--only", only, "Run one case: shallow, pretrain or deep")
-      ->check(CLI::IsMember({"shallow", "pretrain", "deep"}));
+  app.add_option("--only", only, "Run only these cases (comma-separated): shallow, pretrain, deep, predict, logmel, bvh")
+      ->delimiter(',')
+      ->check(CLI::IsMember(names));
+  app.add_option("--skip", skip, "Leave out these cases (comma-separated)")->delimiter(',')->check(CLI::IsMember(names));
+  app.add_option("--predict-minutes", o.predict_minutes, "Length of the predict / logmel WAV in minutes")
+      ->check(CLI::Range(0.01, 600.0));
+  app.add_option("--bvh-frames", o.bvh_frames, "Frames of the long BVH of the bvh case")->check(CLI::Range(1, 10000000));
+  app.add_option("--temp-dir", temp_dir, "Folder for the temporary WAV / BVH files (default: the system's)");
   app.add_option("--out", out, "Also write the JSON to this file");
   CLI11_PARSE(app, argc, argv);
+  auto selected = [&](const std::string& name) {
+    return (only.empty() || std::count(only.begin(), only.end(), name) > 0) &&
+           std::count(skip.begin(), skip.end(), name) == 0;
+  };
   try {
     nn::set_num_threads(threads);
+    const WorkDir work(temp_dir.empty() ? fs::temp_directory_path().string() : temp_dir);
+    o.work_dir = work.path();
     nlohmann::json result;
     result["implementation"] = "gesturegru-eigen";
     result["threads"] = nn::num_threads();
-    result["sgemm_gflops"] = sgemm_gflops(2048);
-    const std::vector<std::pair<std::string, nn::Arrangement>> cases = {
+    result["sgemm_gflops"] = run_in_child("sgemm", [] { return nlohmann::json{{"gflops", sgemm_gflops(2048)}}; })["gflops"];
+    double peak = 0;
+    const std::vector<std::pair<std::string, nn::Arrangement>> model_cases = {
         {"shallow", nn::Arrangement::kSpeechShallow},
         {"pretrain", nn::Arrangement::kMotionPretrain},
         {"deep", nn::Arrangement::kSpeechDeep}};
-    for (const auto& [name, arrangement] : cases) {
-      if (!only.empty() && only != name) continue;
-      result["cases"][name] = run_case(name, arrangement, iterations);
+    result["cases"] = nlohmann::json::object();
+    for (const auto& [name, arrangement] : model_cases) {
+      if (!selected(name)) continue;
+      result["cases"][name] = run_in_child(name, [&, n = name, a = arrangement] { return run_model_case(n, a, o.iterations); });
+      peak = std::max(peak, result["cases"][name]["peak_rss_mb"].get<double>());
     }
-    result["peak_rss_mb"] = peak_rss_mb();
+    const std::vector<std::pair<std::string, std::function<nlohmann::json()>>> pipeline_cases = {
+        {"predict", [&] { return run_predict_case(o); }},
+        {"logmel", [&] { return run_logmel_case(o); }},
+        {"bvh", [&] { return run_bvh_case(o); }}};
+    for (const auto& [name, work_fn] : pipeline_cases) {
+      if (!selected(name)) continue;
+      result[name] = run_in_child(name, work_fn);
+      peak = std::max(peak, result[name]["peak_rss_mb"].get<double>());
+    }
+    // The largest case's own peak (each case runs in its own process).
+    result["peak_rss_mb"] = peak;
     const std::string text = result.dump(2) + "\n";
     std::cout << text;
     if (!out.empty()) gesturegru::write_file_atomically(out, text);

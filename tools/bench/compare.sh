@@ -1,8 +1,14 @@
 #!/usr/bin/env bash
 # Runs the C++ `bench` and the PyTorch reference (tools/bench/pytorch_bench.py) on the same models
-# and shapes, then prints a side-by-side table with the speed-up of the C++ code.
+# and shapes, then prints a side-by-side table with the speed-up of the C++ code, the achieved
+# GFLOP/s against each side's sgemm peak, each case's own peak RSS, and the C++-only pipeline lines
+# (predict real-time factor on a long WAV, log-mel extraction, long-BVH loading).
 #
-#   tools/bench/compare.sh [BUILD_DIR] [extra flags for both, e.g. --iterations 3 --only shallow]
+#   tools/bench/compare.sh [BUILD_DIR] [flags for both, e.g. --iterations 3 --only shallow,predict]
+#
+# The flags go to both programs (pytorch_bench.py accepts and ignores the C++-only ones:
+# --predict-minutes, --bvh-frames, --temp-dir, and the case names predict, logmel, bvh). A quick run:
+#   tools/bench/compare.sh build --iterations 1 --skip deep --predict-minutes 1 --bvh-frames 20000
 #
 # A fair PyTorch needs Debian's OpenMP OpenBLAS and tcmalloc (not in tools/setup.sh: only this
 # comparison needs them):  apt-get install libopenblas0-openmp libtcmalloc-minimal4
@@ -35,10 +41,13 @@ LD_LIBRARY_PATH=$openblas_dir LD_PRELOAD=$tcmalloc \
 /usr/bin/python3 - "$out/cpp.json" "$out/torch.json" <<'PY'
 import json, sys
 cpp, torch = (json.load(open(p)) for p in sys.argv[1:3])
-print(f"threads: C++ {cpp['threads']}, PyTorch {torch['threads']}; sgemm peak GFLOP/s: "
-      f"C++/Eigen {cpp['sgemm_gflops']:.0f}, PyTorch {torch['sgemm_gflops']:.0f}")
-print(f"peak RSS MB: C++ {cpp['peak_rss_mb']:.0f}, PyTorch {torch['peak_rss_mb']:.0f}")
-print(f"{'case':9} {'measure':18} {'C++':>10} {'PyTorch':>10} {'speed-up':>9}")
+print(f"threads: C++ {cpp['threads']}, PyTorch {torch['threads']}")
+print(f"sgemm peak GFLOP/s (2048^3, best of 3, same run): C++/Eigen {cpp['sgemm_gflops']:.0f}, "
+      f"PyTorch/BLAS {torch['sgemm_gflops']:.0f}")
+print(f"peak RSS MB (largest case; each case in its own process): C++ {cpp['peak_rss_mb']:.0f}, "
+      f"PyTorch {torch['peak_rss_mb']:.0f}")
+if cpp["cases"]:
+    print(f"{'case':9} {'measure':18} {'C++':>10} {'PyTorch':>10} {'speed-up':>9}")
 for name, c in cpp["cases"].items():
     t = torch["cases"].get(name)
     if not t:
@@ -46,5 +55,29 @@ for name, c in cpp["cases"].items():
     for key, label in (("train_s_per_iter", "train s/iter"), ("infer_b16_s", "infer B16 s"),
                        ("infer_b1_s", "infer B1 s")):
         print(f"{name:9} {label:18} {c[key]:10.4f} {t[key]:10.4f} {t[key] / c[key]:8.2f}x")
-    print(f"{name:9} {'train GFLOP/s':18} {c['train_gflops']:10.1f} {t['train_gflops']:10.1f}")
+    for key, label in (("train_gflops", "train GFLOP/s"), ("infer_b16_gflops", "infer B16 GFLOP/s")):
+        print(f"{name:9} {label:18} {c[key]:10.1f} {t[key]:10.1f}   (of sgemm peak: C++ "
+              f"{100 * c[key] / cpp['sgemm_gflops']:.0f}%, PyTorch {100 * t[key] / torch['sgemm_gflops']:.0f}%)")
+    print(f"{name:9} {'peak RSS MB':18} {c['peak_rss_mb']:10.0f} {t['peak_rss_mb']:10.0f}")
+p = cpp.get("predict")
+if p:
+    print(f"predict (C++ only): {p['audio_seconds']:.0f} s of {p['sample_rate'] / 1000:g} kHz audio, paper-size "
+          f"{p['arrangement']} model (H {p['hidden']}, {p['encoder_steps']} -> {p['decoder_steps']}, hop {p['hop']}, "
+          f"{p['windows']} windows, {p['model_frames']} frames)")
+    print(f"  end to end (read WAV, log-mel, model, BVH write): {p['end_to_end_s']:.2f} s = "
+          f"{p['end_to_end_rtf']:.1f}x real time")
+    print(f"  model only (Predictor::predict on the features):  {p['model_s']:.2f} s = {p['model_rtf']:.1f}x real time")
+    print(f"  parts: read_audio {p['read_audio_s']:.3f} s ({p['wav_mb']:.0f} MB WAV), log-mel {p['logmel_s']:.3f} s, "
+          f"BVH write {p['write_bvh_s']:.3f} s ({p['bvh_mb']:.1f} MB); peak RSS {p['peak_rss_mb']:.0f} MB")
+m = cpp.get("logmel")
+if m:
+    print(f"logmel (C++ only): {m['audio_seconds']:.0f} s of {m['sample_rate'] / 1000:g} kHz audio, {m['frames']} "
+          f"frames x {m['bands']} bands: LogMelExtractor::compute {m['compute_s']:.3f} s = {m['compute_rtf']:.0f}x "
+          f"real time; read_audio {m['read_audio_s']:.3f} s = {m['read_audio_rtf']:.0f}x; peak RSS "
+          f"{m['peak_rss_mb']:.0f} MB")
+b = cpp.get("bvh")
+if b:
+    print(f"bvh (C++ only): {b['frames']} frames x {b['channels']} channels, {b['mb']:.1f} MB: read_bvh {b['read_s']:.3f} s "
+          f"= {b['read_mb_per_s']:.0f} MB/s, {b['read_frames_per_s']:.0f} frames/s; expmap encode {b['encode_s']:.3f} s "
+          f"= {b['encode_frames_per_s']:.0f} frames/s; peak RSS {b['peak_rss_mb']:.0f} MB")
 PY

@@ -6,14 +6,23 @@ decoder (x_0 = known pose, y_t = x_t + W_o h_t + b_o, x_{t+1} = y_t), untied enc
 variant with a residual middle GRU over the encoder states. Training iteration = zero_grad, forward,
 MSE loss, backward, global-norm clipping at 5 (TF form), plain SGD step at 0.005.
 
+Each case runs in a fresh Python process (this script re-invoked with --child CASE), so that its
+"peak_rss_mb" (getrusage ru_maxrss of that process, torch import included) is its own, as the C++
+bench's forked case processes report theirs; the top-level "peak_rss_mb" is the largest case's.
+
 For a fair comparison run it with OpenBLAS (OpenMP build) and tcmalloc, as tools/bench/compare.sh
 does:
   LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp LD_PRELOAD=libtcmalloc_minimal.so.4 \
-    /usr/bin/python3 tools/bench/pytorch_bench.py [--iterations N] [--threads N] [--only CASE] [--out FILE]
+    /usr/bin/python3 tools/bench/pytorch_bench.py [--iterations N] [--threads N] [--only CASE,...]
+    [--skip CASE,...] [--out FILE]
+The C++ bench's pipeline cases (predict, logmel, bvh) and their options (--predict-minutes,
+--bvh-frames, --temp-dir) are accepted and ignored, so that compare.sh can pass the same flags to both.
 """
 import argparse
 import json
+import os
 import resource
+import subprocess
 import sys
 import time
 
@@ -22,6 +31,7 @@ import torch
 B, H, AUDIO, MOTION, TE = 16, 1024, 27, 54, 200
 CASES = {"shallow": ("speech_shallow", AUDIO, 20), "pretrain": ("motion_pretrain", MOTION, 15),
          "deep": ("speech_deep", AUDIO, 20)}
+CPP_ONLY_CASES = ("predict", "logmel", "bvh")  # the C++ bench's pipeline cases: nothing to compare
 
 
 class Seq2Seq(torch.nn.Module):
@@ -140,25 +150,52 @@ def run_case(name, iterations):
             "infer_b1_s": infer1, "final_loss": state["loss"], "peak_rss_mb_so_far": peak_rss_mb()}
 
 
+def case_list(text):
+    names = [n for n in text.split(",") if n]
+    for n in names:
+        if n not in CASES and n not in CPP_ONLY_CASES:
+            raise argparse.ArgumentTypeError(f"unknown case '{n}' (expected {', '.join(list(CASES) + list(CPP_ONLY_CASES))})")
+    return names
+
+
+def set_threads(threads):
+    torch.set_num_threads(threads if threads > 0 else os.cpu_count())
+
+
+def run_child(name, args):
+    """Runs one case in a fresh interpreter; returns its JSON with the child's own peak RSS."""
+    command = [sys.executable, os.path.abspath(__file__), "--child", name, "--iterations", str(args.iterations),
+               "--threads", str(args.threads)]
+    done = subprocess.run(command, stdout=subprocess.PIPE, check=False)
+    if done.returncode != 0:
+        sys.exit(f"pytorch_bench.py: case '{name}' failed with exit code {done.returncode}")
+    return json.loads(done.stdout)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--iterations", type=int, default=5)
     parser.add_argument("--threads", type=int, default=0, help="0 = all cores")
-    parser.add_argument("--only", choices=sorted(CASES))
+    parser.add_argument("--only", type=case_list, default=[], help="comma-separated cases")
+    parser.add_argument("--skip", type=case_list, default=[], help="comma-separated cases")
     parser.add_argument("--out")
+    parser.add_argument("--child", choices=sorted(CASES), help=argparse.SUPPRESS)
+    for ignored in ("--predict-minutes", "--bvh-frames", "--temp-dir"):
+        parser.add_argument(ignored, help="C++ bench only; ignored")
     args = parser.parse_args()
-    if args.threads > 0:
-        torch.set_num_threads(args.threads)
-    else:
-        import os
-        torch.set_num_threads(os.cpu_count())
+    set_threads(args.threads)
+    if args.child:
+        case = run_case(args.child, args.iterations)
+        case["peak_rss_mb"] = peak_rss_mb()
+        print(json.dumps(case))
+        return
     result = {"implementation": "pytorch-" + torch.__version__, "threads": torch.get_num_threads(),
               "sgemm_gflops": sgemm_gflops(), "cases": {}}
-    for name in ("shallow", "pretrain", "deep"):
-        if args.only and args.only != name:
+    for name in CASES:
+        if (args.only and name not in args.only) or name in args.skip:
             continue
-        result["cases"][name] = run_case(name, args.iterations)
-    result["peak_rss_mb"] = peak_rss_mb()
+        result["cases"][name] = run_child(name, args)
+    result["peak_rss_mb"] = max((c["peak_rss_mb"] for c in result["cases"].values()), default=0.0)
     text = json.dumps(result, indent=2, sort_keys=True) + "\n"
     print(text, end="")
     if args.out:
