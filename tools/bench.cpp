@@ -203,16 +203,36 @@ nlohmann::json run_model_case(const std::string& name, nn::Arrangement arrangeme
 
 std::uintmax_t file_bytes(const std::string& path) { return fs::file_size(path); }
 
+// The input files are written by their own processes before the cases that read them, so that
+// generating them does not count in a case's peak memory.
+std::string wav_path(const BenchOptions& o) { return (fs::path(o.work_dir) / "speech.wav").string(); }
+std::string long_bvh_path(const BenchOptions& o) { return (fs::path(o.work_dir) / "long.bvh").string(); }
+
 // The speech-like WAV of the predict and logmel cases (16-bit PCM mono at 44.1 kHz): a harmonic
-// series on a gliding pitch with a syllable-rate envelope, a chirp and noise
-// (audio::make_test_signal). Written by whichever case needs it first.
-std::string ensure_wav(const BenchOptions& o) {
-  const std::string path = (fs::path(o.work_dir) / "speech.wav").string();
-  if (!fs::exists(path)) {
-    gesturegru::audio::write_wav(path, gesturegru::audio::make_test_signal(o.predict_minutes * 60.0, kSampleRate),
-                                 kSampleRate);
-  }
-  return path;
+// series on a gliding pitch with a syllable-rate envelope, a chirp and noise (audio::make_test_signal).
+nlohmann::json write_test_wav(const BenchOptions& o) {
+  gesturegru::audio::write_wav(wav_path(o), gesturegru::audio::make_test_signal(o.predict_minutes * 60.0, kSampleRate),
+                               kSampleRate);
+  return nlohmann::json::object();
+}
+
+// The long BVH of the bvh case: a 60 s synthetic take (synthetic skeleton, 45 channels, 59.94 fps)
+// repeated to `bvh_frames` frames (the values are what matters for parsing, not continuity).
+nlohmann::json write_long_bvh(const BenchOptions& o) {
+  namespace motion = gesturegru::motion;
+  gesturegru::corpus::SyntheticCorpusOptions synthetic;
+  synthetic.out_dir = o.work_dir;  // required by validate(); synthesize_take writes nothing
+  synthetic.takes = 1;
+  synthetic.validation_takes = 0;
+  synthetic.seconds = 60;
+  const motion::BvhMotion take = gesturegru::corpus::synthesize_take(synthetic, 0).motion;
+  motion::BvhMotion long_take;
+  long_take.skeleton = take.skeleton;
+  long_take.frame_time = take.frame_time;
+  long_take.frames.resize(o.bvh_frames, take.frames.cols());
+  for (int f = 0; f < o.bvh_frames; ++f) long_take.frames.row(f) = take.frames.row(f % take.num_frames());
+  motion::write_bvh(long_bvh_path(o), long_take);
+  return nlohmann::json::object();
 }
 
 // The synthetic upper-body skeleton has 14 joints (3 root position + 14 * 3 = 45 expmap dims); the
@@ -288,7 +308,7 @@ gesturegru::train::TrainedModel make_paper_model(const BenchOptions& o) {
 
 nlohmann::json run_predict_case(const BenchOptions& o) {
   namespace train = gesturegru::train;
-  const std::string wav = ensure_wav(o);
+  const std::string wav = wav_path(o);
   const nn::Seq2SeqConfig model_config = nn::Seq2SeqConfig::paper(nn::Arrangement::kSpeechShallow);
   train::TrainedModel tm = make_paper_model(o);
   const std::int64_t parameters = tm.model->parameter_count();
@@ -306,6 +326,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
                          (report.files.empty() ? log.str() : report.files[0].error));
   }
   const train::PredictedFile& done = report.files[0];
+  const double end_to_end_peak = peak_rss_mb();  // model set-up and run(), before the parts below
 
   // The parts, one run each, in the order run() does them.
   gesturegru::audio::AudioClip clip;
@@ -335,6 +356,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   j["bvh_mb"] = static_cast<double>(file_bytes(done.output)) / 1e6;
   j["end_to_end_s"] = end_to_end;
   j["end_to_end_rtf"] = audio_s / end_to_end;
+  j["end_to_end_peak_rss_mb"] = end_to_end_peak;
   j["read_audio_s"] = read_s;
   j["logmel_s"] = logmel_s;
   j["model_s"] = model_s;
@@ -347,7 +369,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
 }
 
 nlohmann::json run_logmel_case(const BenchOptions& o) {
-  const std::string wav = ensure_wav(o);
+  const std::string wav = wav_path(o);
   gesturegru::audio::AudioClip clip;
   const Timing read = time_it(o.iterations, [&] { clip = gesturegru::audio::read_audio(wav); });
   const gesturegru::audio::LogMelExtractor extractor(gesturegru::audio::LogMelOptions{}, clip.sample_rate);
@@ -372,22 +394,7 @@ nlohmann::json run_logmel_case(const BenchOptions& o) {
 
 nlohmann::json run_bvh_case(const BenchOptions& o) {
   namespace motion = gesturegru::motion;
-  gesturegru::corpus::SyntheticCorpusOptions synthetic;
-  synthetic.out_dir = o.work_dir;
-  synthetic.takes = 1;
-  synthetic.validation_takes = 0;
-  synthetic.seconds = 60;
-  const motion::BvhMotion take = gesturegru::corpus::synthesize_take(synthetic, 0).motion;
-  // A long take: the 60 s take repeated (the values are what matters for parsing, not continuity).
-  const std::string path = (fs::path(o.work_dir) / "long.bvh").string();
-  {
-    motion::BvhMotion long_take;
-    long_take.skeleton = take.skeleton;
-    long_take.frame_time = take.frame_time;
-    long_take.frames.resize(o.bvh_frames, take.frames.cols());
-    for (int f = 0; f < o.bvh_frames; ++f) long_take.frames.row(f) = take.frames.row(f % take.num_frames());
-    motion::write_bvh(path, long_take);
-  }
+  const std::string path = long_bvh_path(o);
   const double bytes = static_cast<double>(file_bytes(path));
   motion::BvhMotion read;
   const Timing parse = time_it(o.iterations, [&] { read = motion::read_bvh(path); });
@@ -395,7 +402,8 @@ nlohmann::json run_bvh_case(const BenchOptions& o) {
     throw RuntimeFailure("'" + path + "' read back " + std::to_string(read.num_frames()) + " frames, wrote " +
                          std::to_string(o.bvh_frames));
   }
-  const motion::ExpmapRepresentation representation(take, motion::RepresentationOptions{}, "synthetic take");
+  // Every joint, absolute root position: the default representation; the file is its own reference.
+  const motion::ExpmapRepresentation representation(read, motion::RepresentationOptions{}, path);
   motion::FrameMatrix encoded;
   const Timing encode = time_it(o.iterations, [&] { encoded = representation.encode(read, 50.0, path); });
   nlohmann::json j;
@@ -552,6 +560,8 @@ int main(int argc, char** argv) {
         {"predict", [&] { return run_predict_case(o); }},
         {"logmel", [&] { return run_logmel_case(o); }},
         {"bvh", [&] { return run_bvh_case(o); }}};
+    if (selected("predict") || selected("logmel")) run_in_child("write WAV", [&] { return write_test_wav(o); });
+    if (selected("bvh")) run_in_child("write BVH", [&] { return write_long_bvh(o); });
     for (const auto& [name, work_fn] : pipeline_cases) {
       if (!selected(name)) continue;
       result[name] = run_in_child(name, work_fn);

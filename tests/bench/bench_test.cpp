@@ -84,7 +84,8 @@ TEST(Bench, TinyPipelineRunPrintsTheExpectedJson) {
   expect_positive(p, "predict",
                   {"audio_seconds", "sample_rate", "wav_mb", "hidden", "encoder_steps", "decoder_steps", "input_dim",
                    "motion_dim", "parameters", "hop", "model_frames", "windows", "bvh_mb", "end_to_end_s",
-                   "end_to_end_rtf", "read_audio_s", "logmel_s", "model_s", "model_rtf", "write_bvh_s", "peak_rss_mb"});
+                   "end_to_end_rtf", "end_to_end_peak_rss_mb", "read_audio_s", "logmel_s", "model_s", "model_rtf",
+                   "write_bvh_s", "peak_rss_mb"});
   // Paper-size shallow model on 3 s of 44.1 kHz audio: 150 frames at 50 fps, ceil(130 / 20) + 1 windows.
   EXPECT_EQ(p.value("arrangement", ""), "speech_shallow");
   EXPECT_EQ(p.value("hidden", 0), 1024);

@@ -48,9 +48,9 @@ print(f"peak RSS MB (largest case; each case in its own process): C++ {cpp['peak
       f"PyTorch {torch['peak_rss_mb']:.0f}")
 if cpp["cases"]:
     print(f"{'case':9} {'measure':18} {'C++':>10} {'PyTorch':>10} {'speed-up':>9}")
-for name, c in cpp["cases"].items():
-    t = torch["cases"].get(name)
-    if not t:
+for name in ("shallow", "pretrain", "deep"):
+    c, t = cpp["cases"].get(name), torch["cases"].get(name)
+    if not c or not t:
         continue
     for key, label in (("train_s_per_iter", "train s/iter"), ("infer_b16_s", "infer B16 s"),
                        ("infer_b1_s", "infer B1 s")):
@@ -68,7 +68,9 @@ if p:
           f"{p['end_to_end_rtf']:.1f}x real time")
     print(f"  model only (Predictor::predict on the features):  {p['model_s']:.2f} s = {p['model_rtf']:.1f}x real time")
     print(f"  parts: read_audio {p['read_audio_s']:.3f} s ({p['wav_mb']:.0f} MB WAV), log-mel {p['logmel_s']:.3f} s, "
-          f"BVH write {p['write_bvh_s']:.3f} s ({p['bvh_mb']:.1f} MB); peak RSS {p['peak_rss_mb']:.0f} MB")
+          f"BVH write {p['write_bvh_s']:.3f} s ({p['bvh_mb']:.1f} MB)")
+    print(f"  peak RSS: {p['end_to_end_peak_rss_mb']:.0f} MB through the end-to-end run (model set-up included), "
+          f"{p['peak_rss_mb']:.0f} MB with the parts")
 m = cpp.get("logmel")
 if m:
     print(f"logmel (C++ only): {m['audio_seconds']:.0f} s of {m['sample_rate'] / 1000:g} kHz audio, {m['frames']} "
