@@ -124,13 +124,17 @@ struct Timing {
   double best = 0;
 };
 
-template <class F>
-Timing time_it(int iterations, F&& f) {
+// `before` runs untimed ahead of every run, e.g. to free the previous result so that a read does
+// not hold two copies of a file at once (which would double the case's peak memory).
+template <class F, class Before>
+Timing time_it(int iterations, F&& f, Before&& before) {
+  before();
   f();  // warm-up: allocates the workspaces
   Timing t;
   t.best = 1e30;
   double total = 0;
   for (int i = 0; i < iterations; ++i) {
+    before();
     const double t0 = now();
     f();
     const double dt = now() - t0;
@@ -139,6 +143,11 @@ Timing time_it(int iterations, F&& f) {
   }
   t.mean = total / iterations;
   return t;
+}
+
+template <class F>
+Timing time_it(int iterations, F&& f) {
+  return time_it(iterations, std::forward<F>(f), [] {});
 }
 
 template <class F>
@@ -371,7 +380,8 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
 nlohmann::json run_logmel_case(const BenchOptions& o) {
   const std::string wav = wav_path(o);
   gesturegru::audio::AudioClip clip;
-  const Timing read = time_it(o.iterations, [&] { clip = gesturegru::audio::read_audio(wav); });
+  const Timing read = time_it(
+      o.iterations, [&] { clip = gesturegru::audio::read_audio(wav); }, [&] { clip = {}; });
   const gesturegru::audio::LogMelExtractor extractor(gesturegru::audio::LogMelOptions{}, clip.sample_rate);
   gesturegru::audio::FeatureMatrix features;
   const Timing compute = time_it(o.iterations, [&] { features = extractor.compute(clip.samples); });
@@ -397,7 +407,7 @@ nlohmann::json run_bvh_case(const BenchOptions& o) {
   const std::string path = long_bvh_path(o);
   const double bytes = static_cast<double>(file_bytes(path));
   motion::BvhMotion read;
-  const Timing parse = time_it(o.iterations, [&] { read = motion::read_bvh(path); });
+  const Timing parse = time_it(o.iterations, [&] { read = motion::read_bvh(path); }, [&] { read = {}; });
   if (read.num_frames() != o.bvh_frames) {
     throw RuntimeFailure("'" + path + "' read back " + std::to_string(read.num_frames()) + " frames, wrote " +
                          std::to_string(o.bvh_frames));
