@@ -1,7 +1,8 @@
 // GRU forward / backward. Notation: B batch, T steps, D input features, H hidden units; sequences
-// are time-major (row t*B + b). Per step the forward keeps r, z, n and (W_hn h + b_hn) in gates_,
-// the backward keeps the pre-activation gradients in dg_, so that the weight gradients of all steps
-// are single large products in finish_backward().
+// are time-major (row t*B + b). One T*B x 4H block (gates_) holds per step first the input
+// projection, then r, z, n and (W_hn h + b_hn), then (after that step's backward) the pre-activation
+// gradients, so that the weight gradients of all steps are single large products in
+// finish_backward() without a separate gradient buffer.
 //
 // Speed: W_hh (forward) and W_hh^T (backward) are packed once per pass into GEBP panels, one set
 // per chunk of hidden units (detail::PackedLhs), so a step only packs its small h / dGh block.
@@ -183,12 +184,10 @@ void Gru<T>::ensure_workspace(int batch, int max_steps) {
   const int H = hidden();
   if (batch == batch_ && max_steps <= capacity_) return;  // reuse: the common case
   const Eigen::Index rows = static_cast<Eigen::Index>(batch) * max_steps;
-  x_.resize(rows, input_dim());
-  gi_.resize(rows, 3 * H);
   gh_.resize(batch, 3 * H);
   h_.resize(rows + batch, H);
   gates_.resize(rows, 4 * H);
-  dg_.resize(rows, 4 * H);
+  dn_.resize(batch, H);
   d_h_.resize(batch, H);
   batch_ = batch;
   capacity_ = max_steps;
@@ -209,6 +208,7 @@ void Gru<T>::prepare_forward() {
     }
   }
   backward_packed_ = false;
+  gates_consumed_ = false;
   // b_hr and b_hz are plain additions like b_ir, b_iz; b_hn sits inside r * (...).
   gi_bias_ = params_.b_ih;
   gi_bias_.head(2 * H) += params_.b_hh.head(2 * H);
@@ -233,9 +233,9 @@ void Gru<T>::gates_forward(int t, int b0, int nb, int j0, int c) {
   const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
   const auto h_prev = h_.middleRows(row0, nb);       // nb x H   (rows b0.. of step t's input state)
   auto h_next = h_.middleRows(row0 + B, nb);         // nb x H
-  const auto gi = gi_.middleRows(row0, nb);          // nb x 3H
+  auto gates = gates_.middleRows(row0, nb);          // nb x 4H: [gi_r, gi_z, gi_n, -] -> [r, z, n, ghn]
+  const auto gi = gates.leftCols(3 * H);             // nb x 3H  (each gate overwrites its own gi)
   const auto gh = gh_.middleRows(b0, nb);            // nb x 3H
-  auto gates = gates_.middleRows(row0, nb);          // nb x 4H
   auto r = gates.middleCols(j0, c).array();
   auto z = gates.middleCols(H + j0, c).array();
   auto n = gates.middleCols(2 * H + j0, c).array();
@@ -254,26 +254,32 @@ template <class T>
 void Gru<T>::gates_backward(int t, Matrix<T>& d_h, int b0, int nb, int j0, int c) {
   const int B = batch_, H = hidden();
   const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
-  const auto h_prev = h_.middleRows(row0, nb);     // nb x H
-  const auto gates = gates_.middleRows(row0, nb);  // nb x 4H: r, z, n, W_hn h + b_hn
-  auto dg = dg_.middleRows(row0, nb);              // nb x 4H: dr~, dz~, dn~ * r, dn~
-  const auto r = gates.middleCols(j0, c).array();
-  const auto z = gates.middleCols(H + j0, c).array();
-  const auto n = gates.middleCols(2 * H + j0, c).array();
-  const auto ghn = gates.middleCols(3 * H + j0, c).array();
-  const auto dh = d_h.middleRows(b0, nb).middleCols(j0, c).array();
-  auto d_ar = dg.middleCols(j0, c).array();
-  auto d_az = dg.middleCols(H + j0, c).array();
-  auto d_ghn = dg.middleCols(2 * H + j0, c).array();
-  auto d_an = dg.middleCols(3 * H + j0, c).array();
+  const auto h_prev = h_.middleRows(row0, nb);  // nb x H
+  // nb x 4H: in [r, z, n, ghn] (ghn = W_hn h + b_hn), out [dn~, dr~, dz~, dn~ * r]. The order of
+  // the lines below lets each value be overwritten once it is no longer read; only dn~ needs the
+  // scratch dn_ (it is read after r and ghn, whose places it must not take earlier).
+  auto slots = gates_.middleRows(row0, nb);
+  auto slot0 = slots.middleCols(j0, c).array();          // r    -> dn~
+  auto slot1 = slots.middleCols(H + j0, c).array();      // z    -> dr~
+  auto slot2 = slots.middleCols(2 * H + j0, c).array();  // n    -> dz~
+  auto slot3 = slots.middleCols(3 * H + j0, c).array();  // ghn  -> dn~ * r
+  const auto& r = slot0;
+  const auto& z = slot1;
+  const auto& n = slot2;
+  const auto& ghn = slot3;
+  auto d_an = dn_.middleRows(b0, nb).middleCols(j0, c).array();
+  auto dh = d_h.middleRows(b0, nb).middleCols(j0, c).array();
   // h' = (1 - z) n + z h:  dn = dh (1 - z),  dz = dh (h - n)
   // n = tanh(a_n):  da_n = dn (1 - n^2)
   d_an = dh * (T(1) - z) * (T(1) - n * n);
-  // z = sigmoid(a_z):  da_z = dz z (1 - z)
-  d_az = dh * (h_prev.middleCols(j0, c).array() - n) * z * (T(1) - z);
+  // z = sigmoid(a_z):  da_z = dz z (1 - z)   (over n: n is not read after this line)
+  slot2 = dh * (h_prev.middleCols(j0, c).array() - n) * z * (T(1) - z);
+  // h' = ... + z h:  the direct part of dh_prev = dh z (the caller adds dGh W_hh; z is dead after)
+  dh *= z;
   // a_n = gi_n + r * ghn:  dr = da_n ghn, d ghn = da_n r;  r = sigmoid(a_r): da_r = dr r (1 - r)
-  d_ar = d_an * ghn * r * (T(1) - r);
-  d_ghn = d_an * r;
+  slot1 = d_an * ghn * r * (T(1) - r);
+  slot3 = d_an * r;
+  slot0 = d_an;
 }
 
 template <class T>
@@ -331,41 +337,66 @@ void Gru<T>::backward_rows(const T* d_states, const T* d_final, int b0, int nb, 
     } else if (t == steps_ - 1) {
       d_h = Eigen::Map<const Matrix<T>>(d_final + static_cast<Eigen::Index>(b0) * H, nb, H);
     }
-    gates_backward(t, d_h_, b0, nb, 0, H);
+    gates_backward(t, d_h_, b0, nb, 0, H);  // d_h <- dh z
     // dh_prev = dh z + dGh W_hh
-    d_h.array() *= gates_.middleRows(row0, nb).middleCols(H, H).array();
     for (int i = 0; i < team_; ++i) {
-      kernels_->chunks[i].backward.multiply(dg_.data() + row0 * 4 * H, 4 * H, nb, d_h_.data() + static_cast<Eigen::Index>(b0) * H, H,
-                              T(1), true, buffer);
+      kernels_->chunks[i].backward.multiply(gates_.data() + row0 * 4 * H + H, 4 * H, nb,
+                                            d_h_.data() + static_cast<Eigen::Index>(b0) * H, H, T(1), true, buffer);
     }
   }
 }
 
 template <class T>
-void Gru<T>::forward_sequence(const Eigen::Ref<const Matrix<T>>& x, const Eigen::Ref<const Matrix<T>>& h0,
+void Gru<T>::forward_sequence(const Matrix<T>& x, const Eigen::Ref<const Matrix<T>>& h0, int batch) {
+  if (x.cols() != input_dim()) {
+    throw ConfigError("GRU forward_sequence: input is " + shape(x.rows(), x.cols()) + ", expected (steps*" +
+                      std::to_string(batch) + ") x " + std::to_string(input_dim()));
+  }
+  forward_sequence_impl(x.data(), x.rows(), h0, batch);
+}
+
+template <class T>
+void Gru<T>::forward_sequence(const Eigen::Map<const Matrix<T>>& x, const Eigen::Ref<const Matrix<T>>& h0,
                               int batch) {
+  if (x.cols() != input_dim()) {
+    throw ConfigError("GRU forward_sequence: input is " + shape(x.rows(), x.cols()) + ", expected (steps*" +
+                      std::to_string(batch) + ") x " + std::to_string(input_dim()));
+  }
+  forward_sequence_impl(x.data(), x.rows(), h0, batch);
+}
+
+template <class T>
+void Gru<T>::forward_sequence_impl(const T* x, Eigen::Index rows, const Eigen::Ref<const Matrix<T>>& h0,
+                                   int batch) {
   const int H = hidden();
-  if (batch <= 0 || x.rows() % batch != 0 || x.rows() == 0 || x.cols() != input_dim()) {
-    throw ConfigError("GRU forward_sequence: input is " + shape(x.rows(), x.cols()) +
-                      ", expected (steps*" + std::to_string(batch) + ") x " + std::to_string(input_dim()));
+  if (batch <= 0 || rows % batch != 0 || rows == 0) {
+    throw ConfigError("GRU forward_sequence: input is " + shape(rows, input_dim()) + ", expected (steps*" +
+                      std::to_string(batch) + ") x " + std::to_string(input_dim()));
   }
   if (h0.rows() != batch || h0.cols() != H) {
     throw ConfigError("GRU forward_sequence: initial state is " + shape(h0.rows(), h0.cols()) +
                       ", expected " + shape(batch, H));
   }
-  const int steps = static_cast<int>(x.rows() / batch);
+  const int steps = static_cast<int>(rows / batch);
   ensure_workspace(batch, steps);
-  prepare_forward();
-  const Eigen::Index rows = x.rows();
-  x_.topRows(rows) = x;
-  // Input projection of all steps at once: gi (T*B x 3H) = x W_ih^T + b (W_ih row-major is
-  // W_ih^T column-major).
-  gi_.topRows(rows).rowwise() = gi_bias_;
-  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::ColMajor>(kernels_->sequence, num_threads(), rows, 3 * H,
-                                                             input_dim(), x_.data(), input_dim(), params_.W_ih.data(),
-                                                             input_dim(), gi_.data(), 3 * H, T(1), true);
   h_.topRows(batch) = h0;
   steps_ = steps;
+  input_ = x;  // not copied: the caller keeps x until the backward (see gru.h)
+  sequence_mode_ = true;
+  run_sequence();
+}
+
+template <class T>
+void Gru<T>::run_sequence() {
+  const int H = hidden(), batch = batch_, steps = steps_;
+  prepare_forward();
+  const Eigen::Index rows = static_cast<Eigen::Index>(steps) * batch;
+  // Input projection of all steps at once: gi (T*B x 3H, the left columns of gates_) = x W_ih^T + b
+  // (W_ih row-major is W_ih^T column-major).
+  gates_.topRows(rows).leftCols(3 * H).rowwise() = gi_bias_;
+  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::ColMajor>(kernels_->sequence, num_threads(), rows, 3 * H,
+                                                             input_dim(), input_, input_dim(), params_.W_ih.data(),
+                                                             input_dim(), gates_.data(), 4 * H, T(1), true);
   if (batch_split()) {
 #pragma omp parallel num_threads(team_)
     for (int i = thread_index(); i < team_; i += team_count()) {
@@ -378,6 +409,25 @@ void Gru<T>::forward_sequence(const Eigen::Ref<const Matrix<T>>& x, const Eigen:
 }
 
 template <class T>
+void Gru<T>::start_backward(const char* where) {
+  if (gates_consumed_) {
+    if (!sequence_mode_) {
+      throw ConfigError(std::string("GRU ") + where +
+                        ": the stored gates of the steps were consumed by an earlier backward; run begin() and "
+                        "the steps again");
+    }
+    run_sequence();  // a second backward of one forward_sequence: recompute the gates (same values)
+  }
+  gates_consumed_ = true;
+  if (!backward_packed_) prepare_backward();
+}
+
+template <class T>
+void Gru<T>::begin_backward() {
+  start_backward("begin_backward");
+}
+
+template <class T>
 void Gru<T>::begin(const Eigen::Ref<const Matrix<T>>& h0, int max_steps) {
   if (h0.cols() != hidden()) {
     throw ConfigError("GRU begin: initial state is " + shape(h0.rows(), h0.cols()) + ", expected B x " +
@@ -385,6 +435,11 @@ void Gru<T>::begin(const Eigen::Ref<const Matrix<T>>& h0, int max_steps) {
   }
   ensure_workspace(static_cast<int>(h0.rows()), max_steps);
   prepare_forward();
+  // The step inputs arrive one by one (the decoder's own predictions): keep copies for dW_ih.
+  const Eigen::Index rows = static_cast<Eigen::Index>(capacity_) * batch_;
+  if (x_.rows() != rows || x_.cols() != input_dim()) x_.resize(rows, input_dim());
+  input_ = x_.data();
+  sequence_mode_ = false;
   h_.topRows(batch_) = h0;
   steps_ = 0;
   max_steps_ = max_steps;
@@ -402,7 +457,7 @@ Eigen::Map<const Matrix<T>> Gru<T>::step(const Eigen::Ref<const Matrix<T>>& x_t)
   }
   const int t = steps_;
   x_.middleRows(static_cast<Eigen::Index>(t) * B, B) = x_t;
-  auto gi = gi_.middleRows(static_cast<Eigen::Index>(t) * B, B);  // B x 3H
+  auto gi = gates_.middleRows(static_cast<Eigen::Index>(t) * B, B).leftCols(3 * hidden());  // B x 3H
   // gi = x_t W_ih^T + b (W_ih row-major is W_ih^T column-major).
   gi.rowwise() = gi_bias_;
   kernels_->input_step.run(B, 3 * hidden(), input_dim(), x_t.data(), x_t.outerStride(), params_.W_ih.data(),
@@ -417,10 +472,10 @@ void Gru<T>::step_rows(int t, const T* x, int b0, int nb, int thread) {
   const int B = batch_, H = hidden(), D = input_dim();
   const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
   x_.middleRows(row0, nb) = Eigen::Map<const Matrix<T>>(x, nb, D);
-  // gi = x_t W_ih^T + b for these rows.
-  auto gi = gi_.middleRows(row0, nb);
+  // gi = x_t W_ih^T + b for these rows (the left columns of gates_).
+  auto gi = gates_.middleRows(row0, nb).leftCols(3 * H);
   gi.rowwise() = gi_bias_;
-  kernels_->row_gemms[thread].input_step.run(nb, 3 * H, D, x, D, params_.W_ih.data(), D, gi.data(), 3 * H, T(1));
+  kernels_->row_gemms[thread].input_step.run(nb, 3 * H, D, x, D, params_.W_ih.data(), D, gi.data(), 4 * H, T(1));
   T* buffer = kernels_->row_buffers[thread].data();
   const T* h_prev = h_.data() + row0 * H;
   for (int i = 0; i < team_; ++i) {
@@ -443,19 +498,19 @@ template <class T>
 void Gru<T>::backward_step_rows(int t, Matrix<T>& d_h, int b0, int nb, T* d_x, int thread) {
   const int B = batch_, H = hidden(), D = input_dim();
   const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
-  gates_backward(t, d_h, b0, nb, 0, H);
+  gates_backward(t, d_h, b0, nb, 0, H);  // d_h <- dh z
   // dh_prev = dh z + dGh W_hh
-  d_h.middleRows(b0, nb).array() *= gates_.middleRows(row0, nb).middleCols(H, H).array();
+  const T* dg = gates_.data() + row0 * 4 * H;  // nb x 4H: [dn~, dr~, dz~, dn~ * r]
   T* buffer = kernels_->row_buffers[thread].data();
   for (int i = 0; i < team_; ++i) {
-    kernels_->chunks[i].backward.multiply(dg_.data() + row0 * 4 * H, 4 * H, nb, d_h.data() + static_cast<Eigen::Index>(b0) * H,
-                                          H, T(1), true, buffer);
+    kernels_->chunks[i].backward.multiply(dg + H, 4 * H, nb, d_h.data() + static_cast<Eigen::Index>(b0) * H, H, T(1),
+                                          true, buffer);
   }
-  // dx = dGi W_ih (dGi = dg columns 0..2H and 3H..4H)
+  // dx = dGi W_ih (dGi = [dr~, dz~] in columns H..3H, dn~ in columns 0..H)
   auto& gemm = kernels_->row_gemms[thread].input_grad;
   for (int b = 0; b < nb; ++b) std::fill(d_x + b * D, d_x + (b + 1) * D, T(0));
-  gemm.run(nb, D, 2 * H, dg_.data() + row0 * 4 * H, 4 * H, params_.W_ih.data(), D, d_x, D, T(1));
-  gemm.run(nb, D, H, dg_.data() + row0 * 4 * H + 3 * H, 4 * H, params_.W_ih.data() + 2 * H * D, D, d_x, D, T(1));
+  gemm.run(nb, D, 2 * H, dg + H, 4 * H, params_.W_ih.data(), D, d_x, D, T(1));
+  gemm.run(nb, D, H, dg, 4 * H, params_.W_ih.data() + 2 * H * D, D, d_x, D, T(1));
 }
 
 template <class T>
@@ -481,24 +536,24 @@ void Gru<T>::backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x) {
     throw ConfigError("GRU backward_step: state gradient is " + shape(d_h.rows(), d_h.cols()) +
                       ", expected " + shape(B, H));
   }
-  recurrent_backward(t, d_h);
-  // gi = W_ih x:  dx = dGi W_ih, with dGi = [dr~, dz~, dn~] (columns 0..2H and 3H..4H of dg).
   if (d_x.rows() != B || d_x.cols() != input_dim()) {
     throw ConfigError("GRU backward_step: input gradient is " + shape(d_x.rows(), d_x.cols()) +
                       ", expected " + shape(B, input_dim()));
   }
-  const auto dg = dg_.middleRows(static_cast<Eigen::Index>(t) * B, B);
+  if (t == steps_ - 1) start_backward("backward_step");
+  recurrent_backward(t, d_h);
+  // gi = W_ih x:  dx = dGi W_ih, with dGi = [dr~, dz~, dn~] (columns H..3H and 0..H of the step's
+  // block of gates_).
+  const auto dg = gates_.middleRows(static_cast<Eigen::Index>(t) * B, B);
   auto& gemm = kernels_->input_grad;
-  detail::gemm_rm(gemm, dg.leftCols(2 * H), params_.W_ih.topRows(2 * H), d_x, T(1), false);
-  detail::gemm_rm(gemm, dg.rightCols(H), params_.W_ih.bottomRows(H), d_x, T(1), true);
+  detail::gemm_rm(gemm, dg.middleCols(H, 2 * H), params_.W_ih.topRows(2 * H), d_x, T(1), false);
+  detail::gemm_rm(gemm, dg.leftCols(H), params_.W_ih.bottomRows(H), d_x, T(1), true);
 }
 
 template <class T>
 void Gru<T>::recurrent_backward(int t, Matrix<T>& d_h) {
   const int B = batch_, H = hidden();
-  const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B;
-  const auto gates = gates_.middleRows(row0, B);  // B x 4H: r, z, n, W_hn h + b_hn
-  auto dg = dg_.middleRows(row0, B);            // B x 4H: dr~, dz~, dn~ * r, dn~
+  const T* dgh = gates_.data() + static_cast<Eigen::Index>(t) * B * 4 * H + H;  // B x 3H, leading dim. 4H
   if (!backward_packed_) prepare_backward();
   const int team = team_;
 #pragma omp parallel num_threads(team) if (team > 1)
@@ -508,7 +563,7 @@ void Gru<T>::recurrent_backward(int t, Matrix<T>& d_h) {
       chunk_of(H, team, i, &j0, &j1);
       const int c = j1 - j0;
       if (c == 0) continue;
-      gates_backward(t, d_h, 0, B, j0, c);
+      gates_backward(t, d_h, 0, B, j0, c);  // also d_h <- dh z for these units
     }
 #pragma omp barrier
     for (int i = thread_index(); i < team; i += team_count()) {
@@ -518,8 +573,7 @@ void Gru<T>::recurrent_backward(int t, Matrix<T>& d_h) {
       if (c == 0) continue;
       // h' = ... + z h  and  gh = W_hh h:  dh_prev = dh z + dGh W_hh  (this chunk's columns of
       // dh_prev need every unit's dGh, hence the barrier above).
-      d_h.middleCols(j0, c).array() *= gates.middleCols(H + j0, c).array();
-      kernels_->chunks[i].backward.multiply(dg.data(), 4 * H, B, d_h.data(), H, T(1), true);
+      kernels_->chunks[i].backward.multiply(dgh, 4 * H, B, d_h.data(), H, T(1), true);
     }
   }
 }
@@ -529,23 +583,23 @@ void Gru<T>::finish_backward() {
   const int H = hidden();
   const Eigen::Index rows = static_cast<Eigen::Index>(steps_) * batch_;
   const int D = input_dim(), team = num_threads();
-  const auto dg = dg_.topRows(rows);        // T*B x 4H
+  const auto dg = gates_.topRows(rows);  // T*B x 4H: [dn~, dr~, dz~, dn~ * r] per step
+  const T* dgh = gates_.data() + H;      // dGh = columns H..4H (dGi: H..3H and 0..H), leading dim. 4H
   auto& plans = kernels_->sequence;
   // gh = h W_hh^T + b_hh over all steps:  dW_hh (3H x H) += dGh^T H_prev, with H_prev = h_0..h_{T-1}
-  // (T*B x H, the state each step read) and dGh^T the column-major view of dg's first 3H columns;
-  // db_hh += sum of dGh rows.
-  detail::parallel_gemm<T, Eigen::ColMajor, Eigen::RowMajor>(plans, team, 3 * H, H, rows, dg_.data(), 4 * H,
-                                                             h_.data(), H, grads_.W_hh.data(), H, T(1), true);
-  add_row_sums<T>(dg.leftCols(3 * H), grads_.b_hh);
-  // gi = x W_ih^T + b_ih:  dW_ih += dGi^T X (rows r, z from dg columns 0..2H, rows n from 3H..4H),
+  // (T*B x H, the state each step read) and dGh^T the column-major view of dGh; db_hh += sum of
+  // dGh rows.
+  detail::parallel_gemm<T, Eigen::ColMajor, Eigen::RowMajor>(plans, team, 3 * H, H, rows, dgh, 4 * H, h_.data(), H,
+                                                             grads_.W_hh.data(), H, T(1), true);
+  add_row_sums<T>(dg.middleCols(H, 3 * H), grads_.b_hh);
+  // gi = x W_ih^T + b_ih:  dW_ih += dGi^T X (rows r, z from columns H..3H, rows n from 0..H),
   // db_ih += sum of dGi rows.
-  detail::parallel_gemm<T, Eigen::ColMajor, Eigen::RowMajor>(plans, team, 2 * H, D, rows, dg_.data(), 4 * H,
-                                                             x_.data(), D, grads_.W_ih.data(), D, T(1), true);
-  detail::parallel_gemm<T, Eigen::ColMajor, Eigen::RowMajor>(plans, team, H, D, rows, dg_.data() + 3 * H, 4 * H,
-                                                             x_.data(), D, grads_.W_ih.data() + 2 * H * D, D, T(1),
-                                                             true);
-  add_row_sums<T>(dg.leftCols(2 * H), grads_.b_ih.head(2 * H));
-  add_row_sums<T>(dg.rightCols(H), grads_.b_ih.tail(H));
+  detail::parallel_gemm<T, Eigen::ColMajor, Eigen::RowMajor>(plans, team, 2 * H, D, rows, dgh, 4 * H, input_, D,
+                                                             grads_.W_ih.data(), D, T(1), true);
+  detail::parallel_gemm<T, Eigen::ColMajor, Eigen::RowMajor>(plans, team, H, D, rows, gates_.data(), 4 * H, input_, D,
+                                                             grads_.W_ih.data() + 2 * H * D, D, T(1), true);
+  add_row_sums<T>(dg.middleCols(H, 2 * H), grads_.b_ih.head(2 * H));
+  add_row_sums<T>(dg.leftCols(H), grads_.b_ih.tail(H));
 }
 
 template <class T>
@@ -555,10 +609,11 @@ void Gru<T>::input_gradient(Matrix<T>* d_x) {
   const int D = input_dim(), team = num_threads();
   d_x->resize(rows, D);
   auto& plans = kernels_->sequence;
-  // gi = x W_ih^T of all steps:  dX = dGi W_ih as one product (two column groups of dg).
-  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::RowMajor>(plans, team, rows, D, 2 * H, dg_.data(), 4 * H,
+  // gi = x W_ih^T of all steps:  dX = dGi W_ih as one product (two column groups of gates_:
+  // [dr~, dz~] at H..3H, dn~ at 0..H).
+  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::RowMajor>(plans, team, rows, D, 2 * H, gates_.data() + H, 4 * H,
                                                              params_.W_ih.data(), D, d_x->data(), D, T(1), false);
-  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::RowMajor>(plans, team, rows, D, H, dg_.data() + 3 * H, 4 * H,
+  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::RowMajor>(plans, team, rows, D, H, gates_.data(), 4 * H,
                                                              params_.W_ih.data() + 2 * H * D, D, d_x->data(), D, T(1),
                                                              true);
 }
@@ -568,7 +623,7 @@ void Gru<T>::backward_impl(const T* d_states, const T* d_final, Matrix<T>* d_x, 
   const int B = batch_, H = hidden();
   const Eigen::Index block = static_cast<Eigen::Index>(B) * H;
   // The recurrent part of backward_step without the per-step input gradient (done once below).
-  if (!backward_packed_) prepare_backward();
+  start_backward("backward");
   if (batch_split()) {
 #pragma omp parallel num_threads(team_)
     for (int i = thread_index(); i < team_; i += team_count()) {

@@ -14,6 +14,9 @@
 #include <gtest/gtest.h>
 
 #include <iostream>
+#include <string>
+#include <type_traits>
+#include <utility>
 
 namespace gesturegru::nn {
 namespace {
@@ -92,6 +95,60 @@ TEST(GruGradient, FinalStateOnlyMatchesFullStateGradient) {
   EXPECT_LT((dh1 - dh2).norm(), 1e-14);
   EXPECT_LT((gW1 - gru.grads().W_hh).norm(), 1e-14);
 }
+
+// Backward overwrites the stored gates with the gate gradients. A second backward of one
+// forward_sequence replays that forward first and gives bit-identical results; in step mode the
+// inputs are gone with the gates, so a second pass throws.
+TEST(GruGradient, SecondBackwardReplaysSequenceAndRefusesSteps) {
+  const int B = 2, T = 4, D = 3, H = 5;
+  Rng rng(14);
+  Gru<double> gru(D, H);
+  gru.initialize(rng);
+  const M x = random_matrix(rng, T * B, D), h0 = random_matrix(rng, B, H);
+  const M d_states = random_matrix(rng, T * B, H);
+  gru.forward_sequence(x, h0, B);
+  const M states = gru.states();
+  M dx1, dh1, dx2, dh2;
+  gru.zero_grad();
+  gru.backward_sequence(d_states, &dx1, &dh1);
+  const GruParams<double> g1 = gru.grads();
+  gru.zero_grad();
+  gru.backward_sequence(d_states, &dx2, &dh2);
+  EXPECT_EQ(dx1, dx2);
+  EXPECT_EQ(dh1, dh2);
+  EXPECT_EQ(g1.W_ih, gru.grads().W_ih);
+  EXPECT_EQ(g1.W_hh, gru.grads().W_hh);
+  EXPECT_EQ(g1.b_ih, gru.grads().b_ih);
+  EXPECT_EQ(g1.b_hh, gru.grads().b_hh);
+  EXPECT_EQ(states, M(gru.states()));
+
+  gru.begin(h0, T);
+  for (int t = 0; t < T; ++t) gru.step(x.middleRows(t * B, B));
+  M d_h = M::Zero(B, H), d_x(B, D);
+  for (int t = T - 1; t >= 0; --t) gru.backward_step(t, d_h, d_x);
+  gru.finish_backward();
+  try {
+    gru.backward_step(T - 1, d_h, d_x);
+    FAIL() << "expected ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("consumed"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(gru.begin_backward(), ConfigError);
+}
+
+// forward_sequence keeps a pointer to its input, so it accepts only a matrix or a map of existing
+// storage, never an expression (whose temporary would die with the call).
+template <class G, class X, class = void>
+struct AcceptsSequence : std::false_type {};
+template <class G, class X>
+struct AcceptsSequence<G, X,
+                       std::void_t<decltype(std::declval<G&>().forward_sequence(std::declval<X>(), std::declval<const M&>(), 1))>>
+    : std::true_type {};
+static_assert(AcceptsSequence<Gru<double>, const M&>::value, "a matrix is accepted");
+static_assert(AcceptsSequence<Gru<double>, Eigen::Map<const M>>::value, "a map is accepted");
+static_assert(!AcceptsSequence<Gru<double>, decltype(std::declval<const M&>() * 2.0)>::value,
+              "an expression is refused");
+static_assert(!AcceptsSequence<Gru<double>, M&&>::value, "a temporary matrix is refused");
 
 TEST(GruGradient, StepModeEqualsSequenceMode) {
   const int B = 2, T = 3, D = 3, H = 4;

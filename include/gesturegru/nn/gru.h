@@ -16,6 +16,14 @@
 //     (the decoder feeds back its own prediction).
 // All workspaces live in the layer and are (re)allocated only when the batch size or the number of
 // steps changes; nothing is allocated inside the time loop.
+//
+// Memory: per step the layer keeps only what backward needs, in one T*B x 4H block (see gates_):
+// the input projection W_ih x + b is written there and overwritten by the gates of the same step,
+// and backward overwrites the gates of a step with its gate gradients. A backward therefore
+// CONSUMES the stored activations: a second backward after one forward_sequence first replays that
+// forward (same results, the cost of a forward); after begin / step it throws ConfigError (the inputs
+// of the steps would have to be given again). forward_sequence does not copy its input: it must stay
+// valid and unchanged until the backward of that forward has finished (dW_ih reads it).
 #pragma once
 
 #include "gesturegru/nn/rng.h"
@@ -71,11 +79,15 @@ class Gru {
 
   // ---- whole known input sequence ----
   // x: T*B x D time-major, h0: B x H. Afterwards states() holds h_1..h_T (T*B x H, time-major).
-  void forward_sequence(const Eigen::Ref<const Matrix<T>>& x, const Eigen::Ref<const Matrix<T>>& h0,
-                        int batch);
+  // x is NOT copied: its storage must stay valid and unchanged until the backward of this forward has
+  // finished (or the next forward). Hence only a matrix or a map of existing storage is accepted; an
+  // expression would be evaluated into a temporary that dies with the call (the deleted overload).
+  void forward_sequence(const Matrix<T>& x, const Eigen::Ref<const Matrix<T>>& h0, int batch);
+  void forward_sequence(const Eigen::Map<const Matrix<T>>& x, const Eigen::Ref<const Matrix<T>>& h0, int batch);
+  void forward_sequence(Matrix<T>&& x, const Eigen::Ref<const Matrix<T>>& h0, int batch) = delete;
   // d_states: T*B x H, the loss gradient w.r.t. every state returned by states() (zero where a state
   // is not used). Accumulates (+=) the parameter gradients; writes d_x (T*B x D) and d_h0 (B x H)
-  // when the pointers are non-null (resized as needed).
+  // when the pointers are non-null (resized as needed). Consumes the stored gates (see above).
   void backward_sequence(const Eigen::Ref<const Matrix<T>>& d_states, Matrix<T>* d_x, Matrix<T>* d_h0);
   // The same when only the final state h_T receives gradient (d_final: B x H), without a mostly-zero
   // T*B x H matrix.
@@ -90,7 +102,8 @@ class Gru {
   // Backward of the steps run since begin(), called for t = steps()-1 down to 0. d_h: in, the total
   // loss gradient w.r.t. h_t (B x H); out, the gradient w.r.t. h_{t-1} flowing through this step
   // (the caller adds further gradient on h_{t-1} before the next call). d_x (B x D): out, the
-  // gradient w.r.t. x_t. finish_backward() must follow the call for t = 0.
+  // gradient w.r.t. x_t. finish_backward() must follow the call for t = 0. Each call consumes step
+  // t's stored gates (a pass starting again at t = steps()-1 replays or throws, see above).
   void backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x);
   // Adds the parameter gradients of all steps (each weight gradient is ONE product over all steps).
   void finish_backward();
@@ -106,10 +119,9 @@ class Gru {
   // Backward of step t for rows [b0, b0+nb): d_h rows as backward_step; d_x: nb x D output
   // (leading dimension D). finish_backward() follows as usual.
   void backward_step_rows(int t, Matrix<T>& d_h, int b0, int nb, T* d_x, int thread);
-  // Packs the backward weights; call once before backward_step_rows from several threads.
-  void begin_backward() {
-    if (!backward_packed_) prepare_backward();
-  }
+  // Packs the backward weights; call once before backward_step_rows from several threads (starts a
+  // backward pass: replays or throws after an earlier one, as backward_step).
+  void begin_backward();
 
   int batch() const { return batch_; }
   int steps() const { return steps_; }
@@ -123,16 +135,23 @@ class Gru {
   void prepare_forward();   // packs W_hh for the forward products, folds the input bias
   void prepare_backward();  // packs W_hh^T for the backward products (once per backward)
   void recurrent_step(int t);  // all rows, hidden units split per thread
-  // Gate arithmetic of step t for rows [b0, b0+nb) and units [j0, j0+c) (forward: from gh_ and gi_;
-  // backward: into dg_ from the state gradient d_h).
+  // Gate arithmetic of step t for rows [b0, b0+nb) and units [j0, j0+c) (forward: from gh_ and the
+  // input projection in gates_; backward: gates_ -> gate gradients in place, d_h -> d_h * z).
   void gates_forward(int t, int b0, int nb, int j0, int c);
   void gates_backward(int t, Matrix<T>& d_h, int b0, int nb, int j0, int c);
   bool batch_split() const;
   // Whole time loop for rows [b0, b0+nb) (batch split; `buffer` is the thread's packing buffer).
   void forward_rows(int b0, int nb, T* buffer);
   void backward_rows(const T* d_states, const T* d_final, int b0, int nb, T* buffer);
-  // Gate gradients of step t into dg_ and d_h <- gradient w.r.t. the state before step t.
+  // Gate gradients of step t over its gates in gates_, d_h <- gradient w.r.t. the state before step t.
   void recurrent_backward(int t, Matrix<T>& d_h);
+  // Common part of the two forward_sequence overloads (x: T*B x D contiguous, kept by the caller).
+  void forward_sequence_impl(const T* x, Eigen::Index rows, const Eigen::Ref<const Matrix<T>>& h0, int batch);
+  // forward_sequence's loop over the stored input and h_0 (forward, and replay before a 2nd backward).
+  void run_sequence();
+  // Called when a backward pass starts: replays the forward if an earlier backward consumed the
+  // stored gates (sequence mode) or throws (step mode, `where` names the caller).
+  void start_backward(const char* where);
   // d_states: T*B x H (or null), d_final: B x H (or null), both contiguous row-major.
   void backward_impl(const T* d_states, const T* d_final, Matrix<T>* d_x, Matrix<T>* d_h0);
   void input_gradient(Matrix<T>* d_x);
@@ -145,14 +164,21 @@ class Gru {
   int max_steps_ = 0;  // steps allowed since begin()
   int team_ = 1;       // threads (= chunks of hidden units) of the time loop, fixed per forward
   bool backward_packed_ = false;
-  // Workspaces (time-major; rows t*B + b), sized in ensure_workspace.
-  Matrix<T> x_;        // capacity*B x D   inputs (needed for dW_ih)
-  Matrix<T> gi_;       // capacity*B x 3H  W_ih x + b_ih
+  bool gates_consumed_ = false;  // a backward pass has started since the last forward
+  bool sequence_mode_ = false;   // the last forward was forward_sequence (it can be replayed)
+  const T* input_ = nullptr;     // T*B x D inputs of the last forward (the caller's x, or x_)
+  // Workspaces (time-major; rows t*B + b), sized in ensure_workspace (x_ in begin()).
+  Matrix<T> x_;        // capacity*B x D   step mode only: copies of the step inputs (for dW_ih)
   Matrix<T> gh_;       // B x 3H           W_hh h + b_hh of the current step
   Matrix<T> h_;        // (capacity+1)*B x H  h_0 .. h_T
-  Matrix<T> gates_;    // capacity*B x 4H  r, z, n, (W_hn h + b_hn) per step
-  Matrix<T> dg_;       // capacity*B x 4H  per step [dr~, dz~, dn~ * r, dn~]: dGh = cols 0..3H,
-                       //                  dGi = cols [0, 2H) and [3H, 4H)
+  // capacity*B x 4H, the rows of step t pass through three contents:
+  //   forward, before step t:   [gi_r, gi_z, gi_n, -]  (W_ih x + b_ih + [b_hr, b_hz, 0])
+  //   forward, after step t:    [r, z, n, W_hn h + b_hn]
+  //   after backward of step t: [dn~, dr~, dz~, dn~ * r]  (~: w.r.t. the pre-activation)
+  // so dGh = cols [H, 4H) (order r, z, n as W_hh's rows) and dGi = cols [H, 3H) (r, z) and
+  // [0, H) (n), strided views for the products.
+  Matrix<T> gates_;
+  Matrix<T> dn_;       // B x H            dn~ of the current step (backward scratch)
   Matrix<T> d_h_;      // B x H            running state gradient of backward_sequence
   RowVector<T> gi_bias_;  // 1 x 3H        b_ih + [b_hr, b_hz, 0]: the biases outside r * (...)
   std::unique_ptr<detail::GruKernels<T>> kernels_;
