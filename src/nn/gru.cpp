@@ -198,6 +198,13 @@ void Gru<T>::prepare_forward() {
   const int H = hidden();
   team_ = team_size(H, batch_);
   kernels_->reserve(team_, batch_, input_dim(), H);
+  backward_packed_ = false;
+  gates_consumed_ = false;
+  // b_hr and b_hz are plain additions like b_ir, b_iz; b_hn sits inside r * (...).
+  gi_bias_ = params_.b_ih;
+  gi_bias_.head(2 * H) += params_.b_hh.head(2 * H);
+  // One row (batch 1: predict's chained decoders) runs matrix-vector products on W_hh itself.
+  if (single_row()) return;
   // Pack each chunk's rows of W_hh once for all steps of this forward (see PackedLhs).
 #pragma omp parallel num_threads(team_) if (team_ > 1)
   for (int i = thread_index(); i < team_; i += team_count()) {
@@ -207,11 +214,6 @@ void Gru<T>::prepare_forward() {
       kernels_->chunks[i].forward[g].pack(params_.W_hh.data(), H, g * H + j0, j1 - j0, H);
     }
   }
-  backward_packed_ = false;
-  gates_consumed_ = false;
-  // b_hr and b_hz are plain additions like b_ir, b_iz; b_hn sits inside r * (...).
-  gi_bias_ = params_.b_ih;
-  gi_bias_.head(2 * H) += params_.b_hh.head(2 * H);
 }
 
 template <class T>
@@ -293,6 +295,14 @@ template <class T>
 void Gru<T>::recurrent_step(int t) {
   const int B = batch_, H = hidden();
   const auto h_prev = h_.middleRows(static_cast<Eigen::Index>(t) * B, B);  // B x H
+  if (single_row()) {
+    // gh = h W_hh^T as one matrix-vector product (row-major W_hh: a dot product per output). A
+    // one-column GEBP over packed panels measured 2x slower, and packing W_hh per forward cost
+    // as much as 3 of the decoder's 20 steps.
+    gh_.noalias() = h_prev * params_.W_hh.transpose();
+    gates_forward(t, 0, 1, 0, H);
+    return;
+  }
   const int team = team_;
 #pragma omp parallel num_threads(team) if (team > 1)
   for (int i = thread_index(); i < team; i += team_count()) {
@@ -460,8 +470,12 @@ Eigen::Map<const Matrix<T>> Gru<T>::step(const Eigen::Ref<const Matrix<T>>& x_t)
   auto gi = gates_.middleRows(static_cast<Eigen::Index>(t) * B, B).leftCols(3 * hidden());  // B x 3H
   // gi = x_t W_ih^T + b (W_ih row-major is W_ih^T column-major).
   gi.rowwise() = gi_bias_;
-  kernels_->input_step.run(B, 3 * hidden(), input_dim(), x_t.data(), x_t.outerStride(), params_.W_ih.data(),
-                           params_.W_ih.cols(), gi.data(), gi.outerStride(), T(1));
+  if (single_row()) {
+    gi.noalias() += x_t * params_.W_ih.transpose();  // matrix-vector product, nothing packed
+  } else {
+    kernels_->input_step.run(B, 3 * hidden(), input_dim(), x_t.data(), x_t.outerStride(), params_.W_ih.data(),
+                             params_.W_ih.cols(), gi.data(), gi.outerStride(), T(1));
+  }
   recurrent_step(t);
   ++steps_;
   return state(t);

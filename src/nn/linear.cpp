@@ -184,7 +184,11 @@ void ResidualDecoder<T>::forward(const Matrix<T>& h0, const Matrix<T>& known_pos
     // y_t = x_t + W_o h_t + b_o
     y_t = x_t;
     y_t.rowwise() += b_o;
-    kernels_->output.run(B, D, hidden(), h_t.data(), hidden(), W_o.data(), W_o.cols(), y_t.data(), D, T(1));
+    if (B == 1) {
+      y_t.noalias() += h_t * W_o.transpose();  // matrix-vector product: no packing per step
+    } else {
+      kernels_->output.run(B, D, hidden(), h_t.data(), hidden(), W_o.data(), W_o.cols(), y_t.data(), D, T(1));
+    }
   }
 }
 

@@ -251,33 +251,36 @@ TEST_P(Seq2SeqGradient, AllParametersAndInputs) {
   config.hidden = 5;
   config.encoder_steps = 4;
   config.decoder_steps = 3;
-  const int B = 2;
-  Rng rng(31);
-  Seq2Seq<double> model(config);
-  model.initialize(rng);
-  scale_parameters(model.parameters(), 1.5);
-  model.decoder().out().params().W *= 5.0;
-  M input = random_matrix(rng, B * config.encoder_steps, config.input_dim);
-  M pose = random_matrix(rng, B, config.motion_dim);
-  const M target = random_matrix(rng, B * config.decoder_steps, config.motion_dim);
+  // Batch 1 runs the forward as matrix-vector products, larger batches as packed GEMMs.
+  for (const int B : {1, 2}) {
+    SCOPED_TRACE("batch " + std::to_string(B));
+    Rng rng(31);
+    Seq2Seq<double> model(config);
+    model.initialize(rng);
+    scale_parameters(model.parameters(), 1.5);
+    model.decoder().out().params().W *= 5.0;
+    M input = random_matrix(rng, B * config.encoder_steps, config.input_dim);
+    M pose = random_matrix(rng, B, config.motion_dim);
+    const M target = random_matrix(rng, B * config.decoder_steps, config.motion_dim);
 
-  model.zero_grad();
-  M d_pred;
-  mse_loss(model.forward(input, pose), target, &d_pred);
-  model.backward(d_pred);
-  const M d_input = model.d_encoder_input();
-  const M d_pose = model.d_known_pose();
+    model.zero_grad();
+    M d_pred;
+    mse_loss(model.forward(input, pose), target, &d_pred);
+    model.backward(d_pred);
+    const M d_input = model.d_encoder_input();
+    const M d_pose = model.d_known_pose();
 
-  auto loss = [&] { return mse_loss<double>(model.forward(input, pose), target, nullptr); };
-  auto tensors = pair_tensors(model.parameters(), model.gradients());
-  const size_t n_params = tensors.size();
-  EXPECT_EQ(n_params, config.arrangement == Arrangement::kSpeechDeep ? 14u : 10u);
-  tensors.push_back({"encoder_input", input.data(), d_input.data(), input.size()});
-  tensors.push_back({"known_pose", pose.data(), d_pose.data(), pose.size()});
-  const auto checks = check_gradients(tensors, loss);
-  for (const auto& c : checks) EXPECT_GT(c.analytic_norm, 1e-6) << c.name;
-  EXPECT_LT(worst_relative_error(checks), kTolerance) << describe(checks);
-  std::cout << describe(checks);
+    auto loss = [&] { return mse_loss<double>(model.forward(input, pose), target, nullptr); };
+    auto tensors = pair_tensors(model.parameters(), model.gradients());
+    const size_t n_params = tensors.size();
+    EXPECT_EQ(n_params, config.arrangement == Arrangement::kSpeechDeep ? 14u : 10u);
+    tensors.push_back({"encoder_input", input.data(), d_input.data(), input.size()});
+    tensors.push_back({"known_pose", pose.data(), d_pose.data(), pose.size()});
+    const auto checks = check_gradients(tensors, loss);
+    for (const auto& c : checks) EXPECT_GT(c.analytic_norm, 1e-6) << c.name;
+    EXPECT_LT(worst_relative_error(checks), kTolerance) << describe(checks);
+    std::cout << describe(checks);
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Arrangements, Seq2SeqGradient,

@@ -162,6 +162,27 @@ TEST(Seq2Seq, EncodeThenDecodeEqualsForwardPerWindow) {
   }
 }
 
+// Batch 1 (matrix-vector products on the unpacked weights) gives what the same sequence gives
+// as a row of a larger batch (packed GEMMs), for every arrangement.
+TEST(Seq2Seq, BatchOneEqualsARowOfALargerBatch) {
+  for (Arrangement a : {Arrangement::kMotionPretrain, Arrangement::kSpeechShallow, Arrangement::kSpeechDeep}) {
+    SCOPED_TRACE(to_string(a));
+    const Seq2SeqConfig c = tiny(a);
+    Seq2Seq<double> model(c);
+    Rng rng(8);
+    model.initialize(rng);
+    const int B = 3;
+    const M input = random_matrix<double>(rng, B * c.encoder_steps, c.input_dim);
+    const M pose = random_matrix<double>(rng, B, c.motion_dim);
+    const M batched = model.forward(input, pose);
+    for (int b = 0; b < B; ++b) {
+      const M one = model.forward(input.middleRows(b * c.encoder_steps, c.encoder_steps), pose.middleRows(b, 1));
+      EXPECT_LT((one - batched.middleRows(b * c.decoder_steps, c.decoder_steps)).cwiseAbs().maxCoeff(), 1e-12)
+          << "row " << b;
+    }
+  }
+}
+
 TEST(Seq2Seq, InitialisationRangesAndDeterminism) {
   const auto c = tiny(Arrangement::kSpeechDeep);
   Seq2Seq<double> a(c), b(c), other(c);
@@ -245,7 +266,7 @@ TEST(Seq2Seq, BatchMajorRowsAreIndependentSequences) {
 // Workspaces are allocated once per shape: once they exist, a training iteration (forward, loss,
 // backward) allocates nothing, for short and long sequences.
 TEST(Seq2Seq, NoAllocationsInsideTheTimeLoop) {
-  auto count_for = [](int encoder_steps, int decoder_steps) {
+  auto count_for = [](int encoder_steps, int decoder_steps, int B) {
     Seq2SeqConfig c;
     c.arrangement = Arrangement::kSpeechDeep;
     c.input_dim = 27;
@@ -256,7 +277,6 @@ TEST(Seq2Seq, NoAllocationsInsideTheTimeLoop) {
     Seq2Seq<float> model(c);
     Rng rng(1);
     model.initialize(rng);
-    const int B = 4;  // >= 2 rows per thread: the encoders take the batch-split path
     const Matrix<float> input = random_matrix<float>(rng, B * encoder_steps, 27);
     const Matrix<float> pose = random_matrix<float>(rng, B, 54);
     const Matrix<float> target = random_matrix<float>(rng, B * decoder_steps, 54);
@@ -273,12 +293,16 @@ TEST(Seq2Seq, NoAllocationsInsideTheTimeLoop) {
     }
     return count;
   };
-  const long short_run = count_for(10, 5);
-  const long long_run = count_for(50, 20);
-  std::cout << "allocations per iteration: " << short_run << " (10+5 steps), " << long_run << " (50+20 steps)\n";
-  // All products use packing buffers owned by the layers, so a repeated iteration allocates nothing.
-  EXPECT_EQ(short_run, 0);
-  EXPECT_EQ(long_run, 0);
+  // B 4: >= 2 rows per thread, the encoders take the batch-split path; B 1: matrix-vector products.
+  for (const int B : {4, 1}) {
+    const long short_run = count_for(10, 5, B);
+    const long long_run = count_for(50, 20, B);
+    std::cout << "batch " << B << ", allocations per iteration: " << short_run << " (10+5 steps), " << long_run
+              << " (50+20 steps)\n";
+    // All products use packing buffers owned by the layers, so a repeated iteration allocates nothing.
+    EXPECT_EQ(short_run, 0) << "batch " << B;
+    EXPECT_EQ(long_run, 0) << "batch " << B;
+  }
 }
 #endif
 

@@ -140,6 +140,8 @@ class Gru {
   void gates_forward(int t, int b0, int nb, int j0, int c);
   void gates_backward(int t, Matrix<T>& d_h, int b0, int nb, int j0, int c);
   bool batch_split() const;
+  // Batch 1 on one thread: the forward products are matrix-vector products on the unpacked weights.
+  bool single_row() const { return batch_ == 1 && team_ == 1; }
   // Whole time loop for rows [b0, b0+nb) (batch split; `buffer` is the thread's packing buffer).
   void forward_rows(int b0, int nb, T* buffer);
   void backward_rows(const T* d_states, const T* d_final, int b0, int nb, T* buffer);
