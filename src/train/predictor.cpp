@@ -4,16 +4,12 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
-#include <condition_variable>
-#include <exception>
 #include <filesystem>
 #include <iomanip>
 #include <map>
-#include <mutex>
 #include <ostream>
 #include <set>
 #include <sstream>
-#include <thread>
 
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/motion/bvh.h"
@@ -205,77 +201,39 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
   const int total_windows = offset.back();
 
   // The encoders: a window's encoder reads only its own audio and starts from h0 = 0, so the
-  // windows of all clips are encoded in batches of encode_batch_ windows, whatever the chaining of
-  // the decoders. Window-major order (row offset[k] + b = window k of clip order[b]) makes the
-  // initial states of decoder step k one contiguous block that is complete early. The last batch
-  // is padded with copies of its last window so that every batch has the same size (a new size
-  // would reallocate the GRU's workspaces).
+  // windows of all clips are encoded first, in batches of encode_batch_ windows, whatever the
+  // chaining of the decoders. Window-major order (row offset[k] + b = window k of clip order[b])
+  // makes the initial states of decoder step k one contiguous block. The last batch is padded with
+  // copies of its last window so that every batch has the same size (a new size would reallocate
+  // the GRU's workspaces). (Running the decoders on a thread of their own beside the encoders was
+  // measured slower: the encoder's two row threads then wait for the one sharing a core.)
   const int H = mc.hidden;
   initial_states_.resize(total_windows, H);  // W x H, W = windows of all clips
   const int E = std::min(encode_batch_, total_windows);
   encoder_input_.resize(static_cast<Eigen::Index>(E) * Te, Din);  // E*Te x Din
-  std::mutex mutex;
-  std::condition_variable encoded_more;
-  int encoded = 0;  // rows of initial_states_ ready (guarded by mutex)
-  std::exception_ptr encoder_error;
-  auto encode_all = [&] {
-    try {
-      int k = 0, b = 0;  // window and batch row of the next list entry
-      for (int start = 0; start < total_windows; start += E) {
-        const int count = std::min(E, total_windows - start);
-        for (int e = 0; e < E; ++e) {
-          auto rows = encoder_input_.middleRows(static_cast<Eigen::Index>(e) * Te, Te);
-          if (e >= count) {
-            rows = encoder_input_.middleRows(static_cast<Eigen::Index>(count - 1) * Te, Te);
-            continue;
-          }
-          if (b == active[static_cast<std::size_t>(k)]) {
-            ++k;
-            b = 0;
-          }
-          rows = padded[order[static_cast<std::size_t>(b)]].middleRows(static_cast<Eigen::Index>(k) * hop_, Te);
-          ++b;
-        }
-        const Mat& states = model_.model->encode(encoder_input_);  // E x H
-        initial_states_.middleRows(start, count) = states.topRows(count);
-        {
-          std::lock_guard<std::mutex> lock(mutex);
-          encoded = start + count;
-        }
-        encoded_more.notify_one();
+  for (int start = 0, k = 0, b = 0; start < total_windows; start += E) {  // k, b: next window, row
+    const int count = std::min(E, total_windows - start);
+    for (int e = 0; e < E; ++e) {
+      auto rows = encoder_input_.middleRows(static_cast<Eigen::Index>(e) * Te, Te);
+      if (e >= count) {
+        rows = encoder_input_.middleRows(static_cast<Eigen::Index>(count - 1) * Te, Te);
+        continue;
       }
-    } catch (...) {
-      std::lock_guard<std::mutex> lock(mutex);
-      encoder_error = std::current_exception();
-      encoded = total_windows;
-      encoded_more.notify_one();
+      if (b == active[static_cast<std::size_t>(k)]) {
+        ++k;
+        b = 0;
+      }
+      rows = padded[order[static_cast<std::size_t>(b)]].middleRows(static_cast<Eigen::Index>(k) * hop_, Te);
+      ++b;
     }
-  };
-  // With more than one thread the encoders run on a thread of their own while this one decodes
-  // (the decoders of a few rows keep about one core busy); Seq2Seq's encode and decode touch
-  // disjoint layers. The result does not depend on it: the batches are the same.
-  std::thread encoder_thread;
-  struct Joiner {
-    std::thread& thread;
-    ~Joiner() {
-      if (thread.joinable()) thread.join();
-    }
-  } joiner{encoder_thread};
-  if (nn::num_threads() > 1 && total_windows > E) {
-    encoder_thread = std::thread(encode_all);
-  } else {
-    encode_all();
+    const Mat& states = model_.model->encode(encoder_input_);  // E x H
+    initial_states_.middleRows(start, count) = states.topRows(count);
   }
 
   // The decoders, window after window: window k of every clip still running is one row of the
   // batch, its known pose the clip's own prediction of the frame before the window.
   for (int k = 0; k < max_windows; ++k) {
     const int B = active[static_cast<std::size_t>(k)];
-    {
-      std::unique_lock<std::mutex> lock(mutex);
-      encoded_more.wait(lock, [&] { return encoded >= offset[static_cast<std::size_t>(k) + 1]; });
-      if (encoder_error) break;
-    }
     decoder_state_ = initial_states_.middleRows(offset[static_cast<std::size_t>(k)], B);  // B x H
     if (known_pose_.rows() != B) known_pose_.resize(B, Dm);                             // B x Dm
     for (int b = 0; b < B; ++b) known_pose_.row(b) = known[order[static_cast<std::size_t>(b)]].row(0);
@@ -294,9 +252,6 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
       known[i].row(0) = y.row(hop_ - 1);
     }
   }
-
-  if (encoder_thread.joinable()) encoder_thread.join();
-  if (encoder_error) std::rethrow_exception(encoder_error);
 
   std::vector<motion::FrameMatrix> out(n);
   for (std::size_t i = 0; i < n; ++i) {

@@ -261,7 +261,7 @@ TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
     features.push_back(p.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(seconds, kRate, 3)}));
   }
   const int threads = nn::num_threads();
-  nn::set_num_threads(2);  // the encoders on a thread of their own, beside the decoders
+  nn::set_num_threads(2);  // the encoders' batches split by rows over two threads
   const std::vector<motion::FrameMatrix> predicted =
       p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
   nn::set_num_threads(threads);
@@ -286,7 +286,7 @@ TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
     EXPECT_LT((predicted[i] - expected).cwiseAbs().maxCoeff(), 1e-4) << "file " << i << ", " << windows << " windows";
   }
   EXPECT_EQ(total_windows % options.encode_batch, 1);  // the last encoder batch is padded
-  // With one thread the encoders run before the decoders instead of beside them: the same bytes.
+  // One thread gives the same bytes.
   nn::set_num_threads(1);
   const std::vector<motion::FrameMatrix> one_thread =
       p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
