@@ -102,7 +102,7 @@ int cmd_logmel(const std::string& in, const std::string& out, audio::LogMelOptio
   options.validate();
   const audio::AudioClip clip = audio::read_audio(in);
   const audio::LogMelExtractor extractor(options, clip.sample_rate);
-  const audio::FeatureMatrix f = extractor.compute(clip.samples);
+  const audio::FeatureMatrix f = extractor.compute(clip);  // DataError names the file
   write_npy(out, f.data(), {static_cast<std::int64_t>(f.rows()), static_cast<std::int64_t>(f.cols())});
   std::vector<std::string> columns;
   char buf[16];
@@ -150,12 +150,25 @@ int cmd_npy2bvh(const std::string& in, const std::string& skeleton, const std::s
   json side = json::object();
   const std::string side_path = npy_sidecar_path(in);
   if (std::ifstream(side_path).good()) side = read_npy_sidecar(in);
-  if (!options_given && side.contains("motion") && side["motion"].is_object()) {
-    o.root_position = side["motion"].value("root_position", o.root_position);
-    o.joints = side["motion"].value("joints", o.joints);
-  }
   double rate = fps;
-  if (rate <= 0 && side.contains("fps") && side["fps"].is_number()) rate = side["fps"].get<double>();
+  std::vector<std::string> side_columns;
+  bool has_side_columns = false;
+  try {
+    if (!side.is_object()) throw DataError("'" + side_path + "': expected a JSON object");
+    if (!options_given && side.contains("motion") && side["motion"].is_object()) {
+      o.root_position = side["motion"].value("root_position", o.root_position);
+      o.joints = side["motion"].value("joints", o.joints);
+    }
+    if (rate <= 0 && side.contains("fps") && side["fps"].is_number()) rate = side["fps"].get<double>();
+    if (side.contains("columns") && side["columns"].is_array()) {
+      side_columns = side["columns"].get<std::vector<std::string>>();
+      has_side_columns = true;
+    }
+  } catch (const json::exception& e) {
+    // e.g. "joints": [1, 2] or "columns": [null]
+    throw DataError("'" + side_path + "': expected \"motion\" {root_position, joints} strings and \"columns\" " +
+                    "strings: " + e.what());
+  }
   if (rate <= 0) throw ConfigError("--fps: no frame rate given and '" + side_path + "' has none");
   const motion::BvhMotion ref = motion::read_bvh(skeleton);
   const motion::ExpmapRepresentation rep(ref, o, skeleton);
@@ -163,8 +176,7 @@ int cmd_npy2bvh(const std::string& in, const std::string& skeleton, const std::s
     throw DataError("'" + in + "': " + std::to_string(cols) + " columns, but the skeleton '" + skeleton +
                     "' with these options has " + std::to_string(rep.dim()));
   }
-  if (side.contains("columns") && side["columns"].is_array() &&
-      side["columns"].get<std::vector<std::string>>() != rep.column_names()) {
+  if (has_side_columns && side_columns != rep.column_names()) {
     throw DataError("'" + side_path + "': columns differ from those of the skeleton '" + skeleton +
                     "' (different skeleton or --root-position/--joints?)");
   }

@@ -90,7 +90,10 @@ json read_run_config(const std::string& run_dir) {
   try {
     return json::parse(text);
   } catch (const json::parse_error& e) {
-    throw DataError("'" + path + "': not valid JSON at byte " + std::to_string(e.byte));
+    throw DataError("'" + path + "': not valid JSON at byte " + std::to_string(e.byte) + ": " + e.what());
+  } catch (const json::exception& e) {
+    // out_of_range 406: a number too large for a double ("1e400").
+    throw DataError("'" + path + "': not valid JSON (expected the run's config object): " + e.what());
   }
 }
 

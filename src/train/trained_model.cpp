@@ -1,5 +1,7 @@
 #include "gesturegru/train/trained_model.h"
 
+#include <cstdint>
+
 #include "gesturegru/util/error.h"
 
 namespace gesturegru::train {
@@ -15,18 +17,26 @@ const json& require(const json& object, const char* key, const std::string& path
   return object[key];
 }
 
-int require_int(const json& object, const char* key, const std::string& path) {
+long long require_integer(const json& object, const char* key, const std::string& path, long long min,
+                          long long max) {
   const json& v = require(object, key, path);
-  if (!v.is_number_integer()) throw DataError("checkpoint '" + path + "': header \"" + key + "\" is not an integer");
-  return v.get<int>();
+  // get<long long> of an unsigned above 2^63 would wrap: compare as unsigned first.
+  const bool too_large_unsigned =
+      v.is_number_unsigned() && v.get<unsigned long long>() > static_cast<unsigned long long>(max);
+  if (!v.is_number_integer() || too_large_unsigned || v.get<long long>() < min || v.get<long long>() > max) {
+    throw DataError("checkpoint '" + path + "': header \"" + key + "\" = " + v.dump() + ", expected an integer in [" +
+                    std::to_string(min) + ", " + std::to_string(max) + "]");
+  }
+  return v.get<long long>();
 }
 
-}  // namespace
+int require_int(const json& object, const char* key, const std::string& path) {
+  return static_cast<int>(require_integer(object, key, path, INT32_MIN, INT32_MAX));
+}
 
-TrainedModel load_trained_model(const std::string& run_or_checkpoint, const char* preferred) {
-  TrainedModel out;
-  out.path = resolve_checkpoint(run_or_checkpoint, preferred);
-  out.checkpoint = read_checkpoint(out.path);
+// The header's fields into `out`. nlohmann::json exceptions (a value of an unexpected type that
+// the checks here do not look at) are left to the caller.
+void read_header(TrainedModel& out) {
   const json& header = out.checkpoint.header;
   const std::string& path = out.path;
   if (!header.contains("format") || header["format"] != kCheckpointFormatName) {
@@ -75,9 +85,22 @@ TrainedModel load_trained_model(const std::string& run_or_checkpoint, const char
                     std::to_string(out.audio_normalizer.model_dim()) + " dims, the model reads " +
                     std::to_string(out.model_config.input_dim));
   }
-  out.iteration = require(header, "iteration", path).get<long long>();
+  out.iteration = require_integer(header, "iteration", path, 0, INT64_MAX);
+}
+
+}  // namespace
+
+TrainedModel load_trained_model(const std::string& run_or_checkpoint, const char* preferred) {
+  TrainedModel out;
+  out.path = resolve_checkpoint(run_or_checkpoint, preferred);
+  out.checkpoint = read_checkpoint(out.path);
+  try {
+    read_header(out);
+  } catch (const json::exception& e) {
+    throw DataError("checkpoint '" + out.path + "': header has a value of an unexpected type: " + e.what());
+  }
   out.model = std::make_unique<nn::Seq2Seq<float>>(out.model_config);
-  restore_tensors(out.checkpoint, "param/", out.model->parameters(), path);
+  restore_tensors(out.checkpoint, "param/", out.model->parameters(), out.path);
   return out;
 }
 

@@ -320,37 +320,41 @@ class Session {
     const TrainedModel& latest = *source_model_;
     const std::string& from = latest.path;
     const json& h = latest.checkpoint.header;
-    if (h.value("task", "") != to_string(task_)) {
-      throw DataError("checkpoint '" + from + "' is from a " + h.value("task", std::string("?")) +
-                      " run, not " + to_string(task_));
-    }
-    if (latest.model_config.arrangement != model_config_.arrangement || latest.model_config.hidden != model_config_.hidden ||
-        latest.model_config.input_dim != model_config_.input_dim ||
-        latest.model_config.motion_dim != model_config_.motion_dim ||
-        latest.model_config.encoder_steps != model_config_.encoder_steps ||
-        latest.model_config.decoder_steps != model_config_.decoder_steps) {
-      throw DataError("checkpoint '" + from + "': its model " + h["model"].dump() +
-                      " differs from the one the config describes");
-    }
-    restore_tensors(latest.checkpoint, "param/", model_->parameters(), from);
-    if (h["optimizer"].value("kind", "") != nn::to_string(config_.optim.kind)) {
-      throw DataError("checkpoint '" + from + "': optimiser " + h["optimizer"].dump() + ", config key 'optim.kind' is " +
-                      nn::to_string(config_.optim.kind));
-    }
-    restore_tensors(latest.checkpoint, "optim/", optimizer_->state(), from);
-    optimizer_->set_step_count(h["optimizer"].at("step_count").get<std::int64_t>());
+    // Header fields the model loader does not check; one of an unexpected type (e.g. "task": 3)
+    // makes nlohmann::json throw, reported as bad data below.
     try {
+      if (h.value("task", "") != to_string(task_)) {
+        throw DataError("checkpoint '" + from + "' is from a " + h.value("task", std::string("?")) +
+                        " run, not " + to_string(task_));
+      }
+      if (latest.model_config.arrangement != model_config_.arrangement ||
+          latest.model_config.hidden != model_config_.hidden ||
+          latest.model_config.input_dim != model_config_.input_dim ||
+          latest.model_config.motion_dim != model_config_.motion_dim ||
+          latest.model_config.encoder_steps != model_config_.encoder_steps ||
+          latest.model_config.decoder_steps != model_config_.decoder_steps) {
+        throw DataError("checkpoint '" + from + "': its model " + h.at("model").dump() +
+                        " differs from the one the config describes");
+      }
+      restore_tensors(latest.checkpoint, "param/", model_->parameters(), from);
+      const json& optimizer = h.at("optimizer");
+      if (optimizer.value("kind", "") != nn::to_string(config_.optim.kind)) {
+        throw DataError("checkpoint '" + from + "': optimiser " + optimizer.dump() + ", config key 'optim.kind' is " +
+                        nn::to_string(config_.optim.kind));
+      }
+      restore_tensors(latest.checkpoint, "optim/", optimizer_->state(), from);
+      optimizer_->set_step_count(optimizer.at("step_count").get<std::int64_t>());
       train_rng_.set_state(h.at("rng").at("train").get<std::string>());
       val_rng_.set_state(h.at("rng").at("validation").get<std::string>());
       const json& p = h.at("progress");
       period_ = Period::from_json(p.at("period"));
       if (!p.at("best_validation_mse").is_null()) {
-        best_mse_ = p["best_validation_mse"].get<double>();
+        best_mse_ = p.at("best_validation_mse").get<double>();
         best_iteration_ = p.at("best_iteration").get<long long>();
       }
       previous_seconds_ = p.at("elapsed_seconds").get<double>();
     } catch (const json::exception& e) {
-      throw DataError("checkpoint '" + from + "': progress fields: " + e.what());
+      throw DataError("checkpoint '" + from + "': task, optimiser or progress fields: " + e.what());
     }
     start_iteration_ = latest.iteration;
     last_saved_iteration_ = latest.iteration;
@@ -360,7 +364,11 @@ class Session {
     while (std::getline(in, line)) {
       if (line.empty()) continue;
       json record = json::parse(line, nullptr, false);
-      if (record.is_discarded() || !record.contains("iteration")) continue;
+      // Lines that do not parse or have no integer iteration (cut by a kill) are dropped.
+      if (record.is_discarded() || !record.is_object() || !record.contains("iteration") ||
+          !record["iteration"].is_number_integer()) {
+        continue;
+      }
       if (record["iteration"].get<long long>() <= start_iteration_) records_.push_back(record);
     }
     rewrite_log();

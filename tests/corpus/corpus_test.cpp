@@ -225,6 +225,8 @@ TEST(CorpusListing, BadManifestsNameTheFileAndPlace) {
   expect_error("{\"takes\": [{\"motion\": \"a.bvh\"}, {\"motion\": \"a.bvh\"}]}", "twice");
   expect_error("{\"format\": \"other\", \"takes\": []}", "\"format\"");
   expect_error("{\"takes\": []}", "no takes");
+  // A number beyond double (nlohmann::json::out_of_range 406, not a parse_error) is bad data too.
+  expect_error("{\"takes\": [{\"motion\": \"a.bvh\"}], \"version\": 1e400}", "not valid JSON");
 }
 
 TEST(CorpusOptions, ValidateNamesTheKey) {

@@ -81,6 +81,14 @@ TEST(Npy, SidecarBesideTheArray) {
   EXPECT_EQ(j["fps"], 50.0);
   write_file_atomically(dir.file("g.json"), std::string("{nope"));
   EXPECT_THROW(read_npy_sidecar(dir.file("g.npy")), DataError);
+  // out_of_range 406 (a number beyond double) is a DataError naming the sidecar as well.
+  write_file_atomically(dir.file("h.json"), std::string("{\"fps\": 1e400}"));
+  try {
+    read_npy_sidecar(dir.file("h.npy"));
+    ADD_FAILURE() << "expected DataError";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find(dir.file("h.json")), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

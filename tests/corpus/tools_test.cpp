@@ -93,6 +93,16 @@ TEST(Tools, GestureDataConvertsAndRoundTrips) {
   EXPECT_EQ(run(gd + " npy2bvh " + dir.file("narrow.npy") + " --skeleton " + bvh + " " + dir.file("n.bvh")), 1)
       << "no frame rate: neither --fps nor a sidecar";
   EXPECT_EQ(run(gd + " logmel " + wav + " " + dir.file("y.npy") + " --bands 0"), 1);
+  // A sidecar whose values have the wrong type (nlohmann::json type_error) or a number beyond
+  // double (out_of_range) is bad data, not a crash or a runtime failure.
+  for (const std::string side_text : {R"({"motion": {"joints": [1, 2]}, "fps": 50})",
+                                      R"({"columns": [null], "fps": 50})", R"({"fps": 1e400})", "[1, 2]"}) {
+    fs::copy_file(dir.file("m.npy"), dir.file("typed.npy"), fs::copy_options::overwrite_existing);
+    write_file_atomically(dir.file("typed.json"), side_text);
+    EXPECT_EQ(run(gd + " npy2bvh " + dir.file("typed.npy") + " --skeleton " + bvh + " --fps 50 " + dir.file("t.bvh")), 2)
+        << side_text;
+    EXPECT_FALSE(fs::exists(dir.file("t.bvh"))) << side_text;
+  }
 }
 
 TEST(Tools, GestureDataC3dToNpyMarksInvalidPointsAsNan) {

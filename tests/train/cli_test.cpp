@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 
 #include "common/test_util.h"
@@ -76,6 +77,25 @@ TEST(CommandLine, HelpListsKeysAndBadInputFails) {
   EXPECT_THROW(parse(typed, {"--iterations", "lots"}), ConfigError);
   CommandLine unknown("prog", "test");
   EXPECT_THROW(parse(unknown, {"--set", "train.iteration=5"}), ConfigError);
+}
+
+TEST(CommandLine, ResumeFromARunWhoseConfigIsBrokenIsBadData) {
+  testing::TempDir dir;
+  const std::string run = dir.file("run");
+  std::filesystem::create_directories(run);
+  auto expect_bad = [&](const std::string& text, const std::string& needle) {
+    std::ofstream(run + "/config.json") << text;
+    try {
+      read_run_config(run);
+      ADD_FAILURE() << "expected DataError for " << text;
+    } catch (const DataError& e) {
+      EXPECT_NE(std::string(e.what()).find(run + "/config.json"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  expect_bad("{\"train\": ", "byte");
+  // nlohmann::json::out_of_range 406, which is not a parse_error.
+  expect_bad("{\"train\": {\"iterations\": 1e400}}", "not valid JSON");
 }
 
 }  // namespace

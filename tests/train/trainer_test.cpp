@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include "common/test_util.h"
@@ -281,6 +282,42 @@ TEST_F(TrainerTest, InitDecoderCopiesAndFreezeKeepsTheDecoder) {
   Config missing = tiny_config(Task::kSpeech, dir.file("missing"), 10);
   missing.train.init_decoder = dir.file("no-such-run");
   EXPECT_THROW(run(missing, Task::kSpeech), DataError);
+}
+
+TEST_F(TrainerTest, ResumeFromACheckpointWithHeaderFieldsOfTheWrongTypeIsBadData) {
+  testing::TempDir dir;
+  Config config = tiny_config(Task::kMotion, dir.file("run"), 10);
+  run(config, Task::kMotion);
+  const std::string latest = config.train.out + "/" + kLatestCheckpoint;
+  const std::string good = read_file(latest);
+  config.train.iterations = 20;
+  // Each edit keeps the checksum valid (the checkpoint is written again), so only the header's
+  // interpretation can reject it. nlohmann::json's type_error / out_of_range must not escape.
+  const std::vector<std::pair<std::string, std::function<void(json&)>>> edits = {
+      {"task is a number", [](json& h) { h["task"] = 3; }},
+      {"no optimizer", [](json& h) { h.erase("optimizer"); }},
+      {"optimizer kind is a number", [](json& h) { h["optimizer"]["kind"] = 1; }},
+      {"step_count is a string", [](json& h) { h["optimizer"]["step_count"] = "ten"; }},
+      {"rng state is a number", [](json& h) { h["rng"]["train"] = 5; }},
+      {"no progress", [](json& h) { h.erase("progress"); }},
+      {"iteration is a string", [](json& h) { h["iteration"] = "ten"; }},
+      {"hidden beyond int", [](json& h) { h["model"]["hidden"] = 1099511627788ULL; }},
+  };
+  for (const auto& [name, edit] : edits) {
+    Checkpoint c = decode_checkpoint(good, latest);
+    edit(c.header);
+    write_checkpoint(latest, c);
+    try {
+      run(config, Task::kMotion, config.train.out);
+      ADD_FAILURE() << name << ": resumed";
+    } catch (const DataError& e) {
+      EXPECT_NE(std::string(e.what()).find(latest), std::string::npos) << name << ": " << e.what();
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << name << ": not a DataError: " << e.what();
+    }
+  }
+  write_file_atomically(latest, good);
+  EXPECT_EQ(run(config, Task::kMotion, config.train.out).iterations, 20);
 }
 
 TEST_F(TrainerTest, ConfigProblemsStopBeforeTraining) {
