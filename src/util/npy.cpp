@@ -179,7 +179,8 @@ NpyArray parse_npy(std::string_view bytes, const std::string& source) {
   if (!host_is_little_endian()) throw RuntimeFailure("parse_npy: big-endian hosts are not supported");
   a.data.resize(static_cast<std::size_t>(n));
   if (item == 4) {
-    std::memcpy(a.data.data(), bytes.data() + data_start, need);
+    // An empty array leaves data() null, and memcpy from or to null is undefined even for 0 bytes.
+    if (need > 0) std::memcpy(a.data.data(), bytes.data() + data_start, need);
   } else {
     for (std::int64_t i = 0; i < n; ++i) {
       double v;
