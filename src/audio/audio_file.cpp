@@ -175,6 +175,14 @@ AudioClip read_audio(const std::string& path) {
         }
         sum += frame[c];
       }
+      if (!std::isfinite(sum)) {
+        // Finite samples near the float limit (e.g. 3e38 in both channels) overflow the float
+        // sum; their mean is finite and is taken in double.
+        double wide = 0.0;
+        for (int c = 0; c < channels; ++c) wide += frame[c];
+        clip.samples.push_back(static_cast<float>(wide / channels));
+        continue;
+      }
       clip.samples.push_back(channels == 1 ? sum : sum * inv_channels);
     }
     done += got;

@@ -8,6 +8,7 @@
 #include <mutex>
 #include <sstream>
 
+#include "gesturegru/audio/audio_file.h"
 #include "gesturegru/util/error.h"
 
 namespace gesturegru::audio {
@@ -426,8 +427,54 @@ void LogMelExtractor::compute_into(const float* samples, std::size_t num_samples
       const int count = m.weight_offset[b + 1] - m.weight_offset[b];
       float sum = 0.0f;
       for (int k = 0; k < count; ++k) sum += wts[k] * mag[k];
+      // NaN or inf: a non-finite sample in the window, or a spectrum beyond float (|x| ~ 1e17).
+      if (!(sum <= std::numeric_limits<float>::max())) reject_frame(samples, num_samples, i);
       row[b] = std::log(std::max(sum, floor_value));
     }
+  }
+}
+
+void LogMelExtractor::reject_frame(const float* samples, std::size_t num_samples, std::size_t frame) const {
+  const Impl& m = *impl_;
+  const long long length = static_cast<long long>(num_samples);
+  const long long start = frame_start_sample(frame);
+  const bool reflect = m.options.padding == "reflect";
+  // The samples the frame was made of, as compute_into maps them (plus the one before each for
+  // pre-emphasis), in order.
+  long long peak_index = -1;
+  float peak = 0.0f;
+  for (long long j = start - 1; j < start + m.window_length; ++j) {
+    long long source = j;
+    if (source < 0 || source >= length) {
+      if (!reflect) continue;
+      source = source < 0 ? -source : 2 * (length - 1) - source;
+      if (source < 0 || source >= length) continue;
+    }
+    const float v = samples[source];
+    if (!std::isfinite(v)) {
+      const double t = static_cast<double>(source) / m.sample_rate;
+      throw DataError("sample " + std::to_string(source) + " (t = " + number(t) + " s, in log-mel frame " +
+                      std::to_string(frame) + ") is " + (std::isnan(v) ? "NaN" : "infinite") +
+                      ", expected a finite value");
+    }
+    if (std::abs(v) > peak || peak_index < 0) {
+      peak = std::abs(v);
+      peak_index = source;
+    }
+  }
+  std::ostringstream peak_text;  // float precision: 1e26f prints as 1e+26
+  peak_text << peak;
+  throw DataError("log-mel frame " + std::to_string(frame) + " (t = " + number(frame / m.options.fps) +
+                  " s): the spectrum overflows float; the window's largest sample is " + peak_text.str() +
+                  " (sample " + std::to_string(peak_index) +
+                  "), expected sound samples within about [-1, 1] (a float file holding garbage?)");
+}
+
+FeatureMatrix LogMelExtractor::compute(const AudioClip& clip) const {
+  try {
+    return compute(clip.samples);
+  } catch (const DataError& e) {
+    throw DataError("'" + clip.path + "': " + e.what());
   }
 }
 

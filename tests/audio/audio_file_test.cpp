@@ -167,6 +167,20 @@ TEST(AudioFile, StereoAndMultichannelMixToTheMean) {
   }
 }
 
+TEST(AudioFile, MixdownNearTheFloatLimitStaysFinite) {
+  // 3e38 in both channels: the float sum overflows, the mean does not.
+  testing::TempDir dir;
+  const auto path = dir.file("loud-stereo.wav");
+  const float big = 3e38f;
+  write_audio(path, {big, big, -big, -big, big, -big, 0.5f, 0.25f}, 2, 8000, AudioEncoding::kWavFloat32);
+  const AudioClip clip = read_audio(path);
+  ASSERT_EQ(clip.samples.size(), 4u);
+  EXPECT_EQ(clip.samples[0], big);
+  EXPECT_EQ(clip.samples[1], -big);
+  EXPECT_EQ(clip.samples[2], 0.0f);
+  EXPECT_EQ(clip.samples[3], 0.375f);
+}
+
 TEST(AudioFile, FlacAndAiffAreLossless16Bit) {
   testing::TempDir dir;
   const auto x = ramp_signal(3000, 2);

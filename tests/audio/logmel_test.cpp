@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <set>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -213,6 +214,92 @@ TEST(LogMel, ReflectPaddingNeedsEnoughSamples) {
   const LogMelExtractor extractor(options, 16000);  // W = 400: reaches 200 samples before 0
   EXPECT_THROW(extractor.compute(std::vector<float>(150, 0.1f)), DataError);
   EXPECT_NO_THROW(extractor.compute(std::vector<float>(400, 0.1f)));
+}
+
+// Text of the DataError that `f` throws ("" and a test failure when it throws none).
+template <typename F>
+std::string data_error_of(F&& f) {
+  try {
+    f();
+  } catch (const DataError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "expected DataError";
+  return "";
+}
+
+TEST(LogMel, NonFiniteSampleInAWindowIsRejectedNamingTheSample) {
+  for (const char* padding : {"zero", "reflect"}) {
+    LogMelOptions options;
+    options.padding = padding;
+    const LogMelExtractor extractor(options, 16000);
+    for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+                      -std::numeric_limits<float>::infinity()}) {
+      std::vector<float> x = make_test_signal(0.5, 16000);
+      x[4000] = bad;  // t = 0.25 s; frames 12 ([3640, 4040)) and 13 contain it
+      const std::string message = data_error_of([&] { extractor.compute(x); });
+      EXPECT_NE(message.find("sample 4000 "), std::string::npos) << message;
+      EXPECT_NE(message.find("frame 12"), std::string::npos) << message;
+      EXPECT_NE(message.find(std::isnan(bad) ? "NaN" : "infinite"), std::string::npos) << message;
+    }
+  }
+  // With pre-emphasis the NaN also reaches the next sample's difference: still named.
+  LogMelOptions emphasis;
+  emphasis.pre_emphasis = 0.97;
+  std::vector<float> x = make_test_signal(0.5, 16000);
+  x[0] = std::numeric_limits<float>::quiet_NaN();
+  const std::string message = data_error_of([&] { LogMelExtractor(emphasis, 16000).compute(x); });
+  EXPECT_NE(message.find("sample 0 "), std::string::npos) << message;
+  EXPECT_NE(message.find("frame 0"), std::string::npos) << message;
+}
+
+TEST(LogMel, AbsurdAmplitudesAreRejectedNamingTheFrameAndLargeOnesStayExact) {
+  const LogMelExtractor extractor(LogMelOptions{}, 16000);
+  const std::vector<float> x = make_test_signal(0.5, 16000);
+  const FeatureMatrix reference = extractor.compute(x);
+  // Large but representable: log-mel of a * x is ln(a) + log-mel of x (magnitude spectrum), for
+  // a power of two exactly up to the rounding of the log. 2^40 = 1.1e12.
+  const float scale = std::ldexp(1.0f, 40);
+  std::vector<float> loud(x);
+  for (float& v : loud) v *= scale;
+  const FeatureMatrix shifted = extractor.compute(loud);
+  ASSERT_TRUE(shifted.allFinite());
+  const float ln_scale = 40.0f * std::log(2.0f);
+  for (Eigen::Index i = 0; i < reference.rows(); ++i) {
+    for (Eigen::Index b = 0; b < reference.cols(); ++b) {
+      if (reference(i, b) < std::log(1e-10f) + 1.0f) continue;  // at the floor, which does not scale
+      ASSERT_NEAR(shifted(i, b), reference(i, b) + ln_scale, 1e-4 * std::abs(reference(i, b) + ln_scale))
+          << "frame " << i << " band " << b;
+    }
+  }
+  // 1e26 from t = 0.25 s on (a float WAV holding garbage): the first frame that reaches it is named.
+  std::vector<float> garbage(x);
+  for (std::size_t n = 4000; n < garbage.size(); ++n) garbage[n] = 1e26f;
+  std::string message = data_error_of([&] { extractor.compute(garbage); });
+  EXPECT_NE(message.find("log-mel frame 12 (t = 0.24 s)"), std::string::npos) << message;
+  EXPECT_NE(message.find("overflows"), std::string::npos) << message;
+  EXPECT_NE(message.find("1e+26"), std::string::npos) << message;
+  // The float maximum with pre-emphasis: x[n] - k x[n-1] itself overflows.
+  LogMelOptions emphasis;
+  emphasis.pre_emphasis = 0.97;
+  std::vector<float> extreme(8000);
+  for (std::size_t n = 0; n < extreme.size(); ++n) {
+    extreme[n] = (n % 2 ? 1.0f : -1.0f) * std::numeric_limits<float>::max();
+  }
+  message = data_error_of([&] { LogMelExtractor(emphasis, 16000).compute(extreme); });
+  EXPECT_NE(message.find("log-mel frame 0 "), std::string::npos) << message;
+}
+
+TEST(LogMel, ClipOverloadNamesTheFile) {
+  const LogMelExtractor extractor(LogMelOptions{}, 16000);
+  AudioClip clip;
+  clip.path = "/data/take07.wav";
+  clip.sample_rate = 16000;
+  clip.samples = make_test_signal(0.2, 16000);
+  EXPECT_TRUE(extractor.compute(clip).isApprox(extractor.compute(clip.samples), 0.0f));
+  clip.samples[100] = 1e30f;
+  const std::string message = data_error_of([&] { extractor.compute(clip); });
+  EXPECT_EQ(message.rfind("'/data/take07.wav': log-mel frame 0 ", 0), 0u) << message;
 }
 
 TEST(LogMel, ConcurrentExtractorsAgreeWithASingleThread) {

@@ -79,7 +79,8 @@ TEST(BadDataExit, GestureDataBvh2NpyOnBrokenBvh) {
 TEST(BadDataExit, GestureDataOnBrokenWavAndC3d) {
   if (testing::executable("gesture-data").empty()) GTEST_SKIP() << "gesture-data is not built";
   TempDir dir;
-  const auto wavs = hostile::broken_wav();
+  auto wavs = hostile::broken_wav();
+  for (auto& loud : hostile::unfeaturable_wav()) wavs.push_back(loud);  // readable, features rejected
   for (std::size_t i = 0; i < wavs.size(); ++i) {
     const std::string in = dir.file("bad" + std::to_string(i) + ".wav");
     const std::string out = dir.file("logmel" + std::to_string(i) + ".npy");
@@ -87,6 +88,7 @@ TEST(BadDataExit, GestureDataOnBrokenWavAndC3d) {
     const ProcessResult r = testing::run_process({"gesture-data", "logmel", in, out}, dir.file("log.txt"));
     EXPECT_EQ(r.exit_code, 2) << wavs[i].name << ": " << r.output;
     EXPECT_NE(r.output.find(in), std::string::npos) << wavs[i].name << ": " << r.output;
+    EXPECT_NE(r.output.find(wavs[i].place), std::string::npos) << wavs[i].name << ": " << r.output;
     EXPECT_FALSE(fs::exists(out)) << wavs[i].name << ": partial output left behind";
   }
   const auto c3ds = hostile::broken_c3d();
@@ -119,7 +121,8 @@ TEST(BadDataExit, PredictOnBrokenWav) {
   ProcessResult r = testing::run_process(
       {"train-speech2motion", "--config", speech_config, "--out", model, "--quiet"}, dir.file("train.log"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  const auto wavs = hostile::broken_wav();
+  auto wavs = hostile::broken_wav();
+  for (auto& loud : hostile::unfeaturable_wav()) wavs.push_back(loud);  // readable, features rejected
   for (std::size_t i = 0; i < wavs.size(); ++i) {
     const std::string in = dir.file("bad" + std::to_string(i) + ".wav");
     const std::string out = dir.file("predicted" + std::to_string(i));
@@ -127,6 +130,7 @@ TEST(BadDataExit, PredictOnBrokenWav) {
     r = testing::run_process({"predict", "--model", model, "--out-dir", out, "--quiet", in}, dir.file("predict.log"));
     EXPECT_EQ(r.exit_code, 2) << wavs[i].name << ": " << r.output;
     EXPECT_NE(r.output.find(in), std::string::npos) << wavs[i].name << ": " << r.output;
+    EXPECT_NE(r.output.find(wavs[i].place), std::string::npos) << wavs[i].name << ": " << r.output;
     EXPECT_FALSE(fs::exists(out + "/bad" + std::to_string(i) + ".bvh")) << wavs[i].name << ": output written";
   }
 }

@@ -360,6 +360,27 @@ std::vector<BrokenFile> broken_wav() {
   return out;
 }
 
+std::vector<BrokenFile> unfeaturable_wav() {
+  std::vector<BrokenFile> out;
+  WavFields w;
+  w.format = 3;
+  w.bits = 32;
+  // 0.5 s at 16 kHz; frame i's window is [320 i - 200, 320 i + 200).
+  std::vector<float> s(8000);
+  for (std::size_t i = 0; i < s.size(); ++i) s[i] = 0.3f * std::sin(0.05f * static_cast<float>(i));
+  std::vector<float> garbage = s;
+  for (std::size_t i = 4000; i < garbage.size(); ++i) garbage[i] = 1.9e26f;  // first reached by frame 12
+  out.push_back({"float WAV with 1.9e26 samples from t = 0.25 s", wav_bytes(garbage, w), "log-mel frame 12 "});
+  std::vector<float> loud = s;
+  for (float& v : loud) v *= 1e20f;
+  out.push_back({"float WAV of a sine with amplitude 3e19", wav_bytes(loud, w), "log-mel frame 0 "});
+  WavFields stereo = w;
+  stereo.channels = 2;
+  std::vector<float> limit(2 * 4000, std::numeric_limits<float>::max());  // the mixdown is FLT_MAX
+  out.push_back({"stereo float WAV at the float maximum", wav_bytes(limit, stereo), "log-mel frame 0 "});
+  return out;
+}
+
 // ------------------------------------------------------------------------------------ damage
 
 std::string truncated(const std::string& bytes, std::size_t size) { return bytes.substr(0, std::min(size, bytes.size())); }

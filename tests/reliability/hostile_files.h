@@ -47,6 +47,9 @@ struct WavFields {
 std::string wav_bytes(const std::vector<float>& interleaved, const WavFields& fields = {});
 std::string valid_wav(int frames = 800, int sample_rate = 16000);
 std::vector<BrokenFile> broken_wav();
+// Float WAVs that read (every sample finite) but whose log-mel features cannot be computed:
+// absurd amplitudes whose float spectrum overflows. `place` is the frame the extractor names.
+std::vector<BrokenFile> unfeaturable_wav();
 
 // ---- generic damage
 std::string truncated(const std::string& bytes, std::size_t size);

@@ -3,11 +3,13 @@
 // anything else (the sanitizer build turns any out-of-bounds access into a failure too).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <iostream>
 #include <sstream>
 
 #include "common/test_util.h"
 #include "gesturegru/audio/audio_file.h"
+#include "gesturegru/audio/logmel.h"
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/motion/c3d.h"
 #include "gesturegru/util/error.h"
@@ -239,6 +241,22 @@ TEST(HostileWav, EveryBrokenCaseNamesTheFile) {
     hostile::write_bytes(path, c.bytes);
     const std::string message = data_error_of([&] { audio::read_audio(path); }, c.name);
     if (message.empty()) continue;
+    EXPECT_NE(message.find(path), std::string::npos) << c.name << ": " << message;
+    EXPECT_NE(message.find(c.place), std::string::npos) << c.name << ": expected '" << c.place << "' in: " << message;
+  }
+}
+
+TEST(HostileWav, AbsurdAmplitudesReadButTheirFeaturesAreRejectedNamingFileAndFrame) {
+  TempDir dir;
+  const auto cases = hostile::unfeaturable_wav();
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const auto& c = cases[i];
+    const std::string path = dir.file("loud" + std::to_string(i) + ".wav");
+    hostile::write_bytes(path, c.bytes);
+    const audio::AudioClip clip = audio::read_audio(path);  // finite samples: readable
+    for (float v : clip.samples) ASSERT_TRUE(std::isfinite(v)) << c.name;
+    const audio::LogMelExtractor extractor(audio::LogMelOptions{}, clip.sample_rate);
+    const std::string message = data_error_of([&] { extractor.compute(clip); }, c.name);
     EXPECT_NE(message.find(path), std::string::npos) << c.name << ": " << message;
     EXPECT_NE(message.find(c.place), std::string::npos) << c.name << ": expected '" << c.place << "' in: " << message;
   }

@@ -102,8 +102,9 @@ inline void run_c3d(const std::uint8_t* data, std::size_t size) {
 }
 
 // Sound-file bytes (through a scratch file: the readers take paths) -> probe_audio, read_audio
-// and, for clips of a sane length, log-mel features. ConfigError is an accepted outcome of the
-// extractor (a sample rate too low for a 25 ms window of 2 samples).
+// and, for clips of a sane length, log-mel features (finite, or DataError for absurd
+// amplitudes). ConfigError is an accepted outcome of the extractor (a sample rate too low for a
+// 25 ms window of 2 samples).
 inline void run_audio(const std::uint8_t* data, std::size_t size) {
   const std::string path = scratch_path(".wav");
   write_scratch(path, as_text(data, size));
@@ -116,12 +117,9 @@ inline void run_audio(const std::uint8_t* data, std::size_t size) {
     if (static_cast<std::size_t>(features.rows()) != extractor.num_frames(clip.samples.size())) {
       throw FuzzFinding("log-mel frame count differs from num_frames()");
     }
-    // Float files may hold any finite value; above ~1e18 the squared FFT magnitudes overflow
-    // float and features become inf (training then stops as diverged). Finite features are
-    // required for amplitudes up to 1e6 (far beyond any recording's +-1).
-    float peak = 0.0f;
-    for (float v : clip.samples) peak = std::max(peak, std::abs(v));
-    if (peak <= 1e6f && !features.allFinite()) throw FuzzFinding("non-finite log-mel feature from finite samples");
+    // Float files may hold any finite value; a frame whose float spectrum overflows (about 1e16
+    // and more) is a DataError, so whatever compute() returns is finite.
+    if (!features.allFinite()) throw FuzzFinding("non-finite log-mel feature returned");
   } catch (const DataError&) {
   } catch (const ConfigError&) {
   }

@@ -20,6 +20,8 @@
 
 namespace gesturegru::audio {
 
+struct AudioClip;
+
 // Frames x bands, row i = frame i.
 using FeatureMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
@@ -85,12 +87,17 @@ class LogMelExtractor {
   LogMelExtractor(LogMelExtractor&&) noexcept;
   LogMelExtractor& operator=(LogMelExtractor&&) noexcept;
 
-  // num_frames(n) x num_bands. An empty signal gives 0 rows. DataError for padding "reflect" on
-  // a signal too short to mirror (fewer samples than the first or last window overhangs, + 1).
+  // num_frames(n) x num_bands, every value finite. An empty signal gives 0 rows. DataError for
+  // padding "reflect" on a signal too short to mirror (fewer samples than the first or last window
+  // overhangs, + 1); for a NaN or infinite sample inside a frame's window (naming the sample index
+  // and time); and for a frame whose float spectrum overflows (samples of about 1e17 and more,
+  // never real sound: naming the frame, its time and its largest sample). See docs/audio.md.
   FeatureMatrix compute(const float* samples, std::size_t num_samples) const;
   FeatureMatrix compute(const std::vector<float>& samples) const {
     return compute(samples.data(), samples.size());
   }
+  // compute(clip.samples) with clip.path at the front of DataError messages.
+  FeatureMatrix compute(const AudioClip& clip) const;
   // Same, writing into `out` (resized to num_frames x num_bands; no allocation when it already
   // has that shape) — for callers that extract many clips of similar length.
   void compute_into(const float* samples, std::size_t num_samples, FeatureMatrix& out) const;
@@ -115,6 +122,9 @@ class LogMelExtractor {
   Eigen::MatrixXf filterbank() const;
 
  private:
+  // Throws the DataError for frame `frame` whose band sums came out NaN or infinite.
+  [[noreturn]] void reject_frame(const float* samples, std::size_t num_samples, std::size_t frame) const;
+
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
