@@ -3,13 +3,18 @@
 #include <algorithm>
 #include <cctype>
 #include <chrono>
+#include <atomic>
 #include <cmath>
+#include <condition_variable>
+#include <exception>
 #include <filesystem>
 #include <iomanip>
 #include <map>
+#include <mutex>
 #include <ostream>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/motion/bvh.h"
@@ -201,38 +206,113 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
   const int total_windows = offset.back();
 
   // The encoders: a window's encoder reads only its own audio and starts from h0 = 0, so the
-  // windows of all clips are encoded first, in batches of encode_batch_ windows, whatever the
-  // chaining of the decoders. Window-major order (row offset[k] + b = window k of clip order[b])
-  // makes the initial states of decoder step k one contiguous block. The last batch is padded with
-  // copies of its last window so that every batch has the same size (a new size would reallocate
-  // the GRU's workspaces). (Running the decoders on a thread of their own beside the encoders was
-  // measured slower: the encoder's two row threads then wait for the one sharing a core.)
+  // windows of all clips are encoded in batches of encode_batch_ windows, whatever the chaining of
+  // the decoders. Window-major order (row offset[k] + b = window k of clip order[b]) makes the
+  // initial states of decoder step k one contiguous block. The last batch is padded with copies
+  // of the last window so that every batch has the same size (a new size would reallocate the
+  // GRU's workspaces).
   const int H = mc.hidden;
   initial_states_.resize(total_windows, H);  // W x H, W = windows of all clips
   const int E = std::min(encode_batch_, total_windows);
-  encoder_input_.resize(static_cast<Eigen::Index>(E) * Te, Din);  // E*Te x Din
-  for (int start = 0, k = 0, b = 0; start < total_windows; start += E) {  // k, b: next window, row
-    const int count = std::min(E, total_windows - start);
+  const int batches = E > 0 ? (total_windows + E - 1) / E : 0;
+  // Encoder batch `index` with `model`, its input gathered into `input` (E*Te x Din).
+  auto encode_batch = [&](nn::Seq2Seq<float>& model, Mat& input, int index) {
+    const int start = index * E, count = std::min(E, total_windows - start);
+    input.resize(static_cast<Eigen::Index>(E) * Te, Din);
     for (int e = 0; e < E; ++e) {
-      auto rows = encoder_input_.middleRows(static_cast<Eigen::Index>(e) * Te, Te);
-      if (e >= count) {
-        rows = encoder_input_.middleRows(static_cast<Eigen::Index>(count - 1) * Te, Te);
-        continue;
-      }
-      if (b == active[static_cast<std::size_t>(k)]) {
-        ++k;
-        b = 0;
-      }
-      rows = padded[order[static_cast<std::size_t>(b)]].middleRows(static_cast<Eigen::Index>(k) * hop_, Te);
-      ++b;
+      const int entry = start + std::min(e, count - 1);
+      const int k = static_cast<int>(std::upper_bound(offset.begin(), offset.end(), entry) - offset.begin()) - 1;
+      const int b = entry - offset[static_cast<std::size_t>(k)];
+      input.middleRows(static_cast<Eigen::Index>(e) * Te, Te) =
+          padded[order[static_cast<std::size_t>(b)]].middleRows(static_cast<Eigen::Index>(k) * hop_, Te);
     }
-    const Mat& states = model_.model->encode(encoder_input_);  // E x H
+    const Mat& states = model.encode(input);  // E x H
     initial_states_.middleRows(start, count) = states.topRows(count);
+  };
+
+  // With two or more threads, a second thread encodes batches on its own copy of the encoder
+  // while this one decodes whatever windows are ready and, while the next window waits, encodes
+  // a batch itself. Both run their products on one thread each, with no synchronisation inside
+  // the time loops (a decoder split over two threads needs a barrier per step: 30x slower when
+  // another process shares a core). The batches and so the results are the same either way.
+  const int threads = nn::num_threads();
+  const bool share = threads > 1 && batches > 1;
+  std::mutex mutex;
+  std::condition_variable batch_done;
+  std::vector<char> encoded(static_cast<std::size_t>(batches), 0);  // guarded by mutex
+  std::atomic<int> next_batch{0};
+  bool helper_failed = false;  // guarded by mutex
+  std::exception_ptr helper_error;
+  auto finish_batch = [&](int index) {
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      encoded[static_cast<std::size_t>(index)] = 1;
+    }
+    batch_done.notify_all();
+  };
+  std::thread helper;
+  struct Restore {  // joins the helper and restores the thread count on every way out
+    std::thread& helper;
+    std::atomic<int>& next_batch;
+    int batches, threads;
+    ~Restore() {
+      next_batch.store(batches);
+      if (helper.joinable()) helper.join();
+      nn::set_num_threads(threads);
+    }
+  } restore{helper, next_batch, batches, threads};
+  if (share) {
+    if (!helper_model_) {
+      helper_model_ = std::make_unique<nn::Seq2Seq<float>>(mc);
+      for (const std::string& module : model_.model->modules()) {
+        if (module != "decoder") nn::copy_module(*model_.model, *helper_model_, module);
+      }
+    }
+    nn::set_num_threads(1);
+    helper = std::thread([&] {
+      try {
+        for (int index; (index = next_batch.fetch_add(1)) < batches;) {
+          encode_batch(*helper_model_, helper_input_, index);
+          finish_batch(index);
+        }
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex);
+        helper_error = std::current_exception();
+        helper_failed = true;
+      }
+      batch_done.notify_all();
+    });
+  } else {
+    for (int index = 0; index < batches; ++index) encode_batch(*model_.model, encoder_input_, index);
+    std::fill(encoded.begin(), encoded.end(), 1);
   }
+  // Whether the initial states of window k are all encoded (mutex held).
+  auto ready = [&](int k) {
+    const int first = offset[static_cast<std::size_t>(k)] / E, last = (offset[static_cast<std::size_t>(k) + 1] - 1) / E;
+    for (int index = first; index <= last; ++index) {
+      if (!encoded[static_cast<std::size_t>(index)]) return false;
+    }
+    return true;
+  };
 
   // The decoders, window after window: window k of every clip still running is one row of the
   // batch, its known pose the clip's own prediction of the frame before the window.
   for (int k = 0; k < max_windows; ++k) {
+    while (share) {
+      {
+        std::unique_lock<std::mutex> lock(mutex);
+        if (helper_failed) std::rethrow_exception(helper_error);
+        if (ready(k)) break;
+      }
+      const int index = next_batch.fetch_add(1);
+      if (index < batches) {
+        encode_batch(*model_.model, encoder_input_, index);
+        finish_batch(index);
+      } else {
+        std::unique_lock<std::mutex> lock(mutex);
+        batch_done.wait(lock, [&] { return helper_failed || ready(k); });
+      }
+    }
     const int B = active[static_cast<std::size_t>(k)];
     decoder_state_ = initial_states_.middleRows(offset[static_cast<std::size_t>(k)], B);  // B x H
     if (known_pose_.rows() != B) known_pose_.resize(B, Dm);                             // B x Dm

@@ -17,11 +17,12 @@
 // frames are resampled (rotations by slerp) to floor((T - 1) f / 50) + 1 frames (motion/resample.h).
 //
 // Batches: a window's encoder reads only its own audio frames and starts from a zero state, so the
-// encoders of all windows (of all files in flight) run as batches of predict.encode_batch windows
-// first. The decoders then run window after window, because each starts from the previous
-// window's pose; windows of different files do not depend on each other, so up to predict.batch
-// files decode together as the rows of one batch; files are grouped by length so rows finish
-// together.
+// encoders of all windows (of all files in flight) run as batches of predict.encode_batch windows.
+// The decoders run window after window, because each starts from the previous window's pose;
+// windows of different files do not depend on each other, so up to predict.batch files decode
+// together as the rows of one batch; files are grouped by length so rows finish together. With
+// two or more threads a helper thread encodes batches on a copy of the encoder while the calling
+// thread decodes the windows that are ready and encodes batches in between.
 #pragma once
 
 #include <iosfwd>
@@ -106,8 +107,11 @@ class Predictor {
   nn::Matrix<float> seed_pose_;         // 1 x Dm, normalised
   nn::Matrix<float> silence_;           // 1 x Din, normalised log-floor frame
   int encode_batch_ = 32;
+  // A second copy of the encoder (and middle GRU) for the helper thread of predict().
+  std::unique_ptr<nn::Seq2Seq<float>> helper_model_;
   // Workspaces, reallocated only when the number of rows in flight changes.
   nn::Matrix<float> encoder_input_;     // E*Te x Din   E = windows encoded together
+  nn::Matrix<float> helper_input_;      // E*Te x Din   the helper thread's
   nn::Matrix<float> initial_states_;    // W x H        decoder initial state of every window
   nn::Matrix<float> decoder_state_;     // B x H        B = clips still running
   nn::Matrix<float> known_pose_;        // B x Dm
