@@ -51,7 +51,8 @@ struct PredictOptions {
   // matrix products); 0 = 8.
   int batch = 0;
   // Windows whose encoders run together as one batch (they do not depend on the chained poses);
-  // 0 = 32. Larger batches make the matrix products more efficient and cost ~1 MB per window.
+  // 0 = 32. Larger batches make the matrix products a little more efficient; each window costs
+  // ~4 MB of encoder workspace at the paper size (twice with the helper thread of predict()).
   int encode_batch = 0;
 };
 
