@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Runs the whole test suite from a fresh machine: installs packages, builds (Release) and runs ctest,
-# then a sanitizer stage (AddressSanitizer + UndefinedBehaviorSanitizer, build-asan; see
-# docs/reliability.md).
+# then builds everything again with AddressSanitizer + UndefinedBehaviorSanitizer (build-asan) and
+# runs the whole suite there too (see docs/reliability.md for what it found and the times).
 # GESTUREGRU_REALDATA=<folder> enables the tests on real files written by other software.
-# GESTUREGRU_SANITIZE_STAGE: "reliability" (default: the hostile-input, kill/resume and fuzz
-# regression tests and the executables they run), "all" (every test), "0" (skip).
+# GESTUREGRU_SANITIZE_STAGE: "all" (default: every test, golden curves included), "reliability"
+# (only the hostile-input, kill/resume and fuzz regression tests and the executables they run),
+# "0" (skip).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 bash "$root/tools/setup.sh"
@@ -14,23 +15,26 @@ cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release \
 cmake --build "$build" -j"$(nproc)"
 (cd "$build" && ctest --output-on-failure -j"$(nproc)")
 
-stage=${GESTUREGRU_SANITIZE_STAGE:-reliability}
+stage=${GESTUREGRU_SANITIZE_STAGE:-all}
 if [ "$stage" != 0 ]; then
-  # -O2 keeps the training runs fast enough; -g1 gives file:line in reports at a fraction of the
+  # -O1 rather than -O2: the sanitizer build then costs ~57% of the compile time (~920 instead of
+  # ~1600 CPU seconds for everything, the largest part of CI), while the tests run about as fast
+  # (3 min for the whole suite on 2 cores). -g1 gives file:line in reports at a fraction of the
   # compile time of full debug information; NDEBUG is off so Eigen's index checks run too.
   asan=${GESTUREGRU_ASAN_BUILD_DIR:-$root/build-asan}
   echo "== sanitizer stage ($stage, ASan + UBSan) in $asan" >&2
-  cmake -S "$root" -B "$asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1" \
+  cmake -S "$root" -B "$asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
     -DGESTUREGRU_SANITIZE=ON -DGESTUREGRU_REALDATA_DIR="${GESTUREGRU_REALDATA:-}" >/dev/null
   export ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
   if [ "$stage" = all ]; then
     cmake --build "$asan" -j"$(nproc)"
-    # Tests labelled 'curves' (golden loss-curve training runs) take minutes under ASan and check
-    # numbers rather than memory safety: excluded.
-    (cd "$asan" && ctest --output-on-failure -j"$(nproc)" -LE curves)
-  else
+    (cd "$asan" && ctest --output-on-failure -j"$(nproc)")
+  elif [ "$stage" = reliability ]; then
     cmake --build "$asan" -j"$(nproc)" --target test-reliability pretrain-motion train-speech2motion predict \
       make-synthetic-corpus gesture-data
     (cd "$asan" && ctest --output-on-failure -j"$(nproc)" -L reliability)
+  else
+    echo "GESTUREGRU_SANITIZE_STAGE=$stage: expected all, reliability or 0" >&2
+    exit 1
   fi
 fi
