@@ -44,8 +44,12 @@ cpp, torch = (json.load(open(p)) for p in sys.argv[1:3])
 print(f"threads: C++ {cpp['threads']}, PyTorch {torch['threads']}")
 print(f"sgemm peak GFLOP/s (2048^3, best of 3, same run): C++/Eigen {cpp['sgemm_gflops']:.0f}, "
       f"PyTorch/BLAS {torch['sgemm_gflops']:.0f}")
-torch_peak = f"{torch['peak_rss_mb']:.0f}" if torch["cases"] else "- (no model case run)"
-print(f"peak RSS MB (largest case; each case in its own process): C++ {cpp['peak_rss_mb']:.0f}, PyTorch {torch_peak}")
+# The training cases' peaks side by side (predict / logmel / bvh have no PyTorch counterpart).
+if cpp["cases"] and torch["cases"]:
+    cpp_peak = max(c["peak_rss_mb"] for c in cpp["cases"].values())
+    torch_peak = max(c["peak_rss_mb"] for c in torch["cases"].values())
+    print(f"peak RSS MB (largest model case; each case in its own process): C++ {cpp_peak:.0f}, "
+          f"PyTorch {torch_peak:.0f}")
 if cpp["cases"]:
     print(f"{'case':9} {'measure':18} {'C++':>10} {'PyTorch':>10} {'speed-up':>9}")
 for name in ("shallow", "pretrain", "deep"):
