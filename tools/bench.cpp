@@ -14,19 +14,30 @@
 //   "logmel":  read_audio and LogMelExtractor::compute on the same WAV;
 //   "bvh":     read_bvh and the expmap encoding of a long BVH on the synthetic skeleton.
 //
+//   "subnormal": the slow path of subnormal floats, timed with FTZ + DAZ off and on: a matrix
+//              product whose left operand is subnormal, and the backward pass of the paper-size
+//              encoder GRU (200 steps) from a final-state gradient, with the share of subnormal
+//              values in its input gradient by distance from the last step (where they arise).
+//
+// Model cases and predict run as training and predict() do: FTZ + DAZ on unless
+// --no-flush-denormals (nn/float_mode.h); the JSON's "float_mode" says what was in force.
+//
 // Every case runs in its own forked process, so that its "peak_rss_mb" (getrusage ru_maxrss of that
 // process) is its own and not the high-water mark of the cases before it. The parent does no
 // numerical work (no OpenMP thread pool exists when it forks: GNU libgomp does not survive a fork).
 //
 //   bench [--iterations N] [--threads N] [--only CASE,...] [--skip CASE,...] [--predict-minutes M]
 //         [--bvh-frames N] [--temp-dir DIR] [--out FILE]
-//   CASE: shallow, pretrain, deep, predict, logmel, bvh
+//         [--no-flush-denormals]
+//   CASE: shallow, pretrain, deep, predict, logmel, bvh, subnormal
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/corpus/normalizer.h"
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/motion/expmap_representation.h"
+#include "gesturegru/nn/float_mode.h"
+#include "gesturegru/nn/gru.h"
 #include "gesturegru/nn/loss.h"
 #include "gesturegru/nn/optimizer.h"
 #include "gesturegru/nn/rng.h"
@@ -48,6 +59,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <iostream>
 #include <sstream>
@@ -68,6 +80,7 @@ struct BenchOptions {
   double predict_minutes = 10;   // length of the predict / logmel WAV (the 10-minute file)
   int bvh_frames = 100000;       // frames of the long BVH (~28 min at 59.94 fps)
   std::string work_dir;          // temporary files of this run
+  bool flush_denormals = true;   // FTZ + DAZ in the model and predict cases, as the library does
 };
 
 double now() {
@@ -160,7 +173,8 @@ double time_once(F&& f) {
 // ---------------------------------------------------------------------------------------------
 // Model cases
 
-nlohmann::json run_model_case(const std::string& name, nn::Arrangement arrangement, int iterations) {
+nlohmann::json run_model_case(const std::string& name, nn::Arrangement arrangement, int iterations, bool flush) {
+  const nn::ScopedFloatMode float_mode(flush);
   const nn::Seq2SeqConfig config = nn::Seq2SeqConfig::paper(arrangement);
   nn::Seq2Seq<float> model(config);
   nn::Rng rng(1);
@@ -204,6 +218,67 @@ nlohmann::json run_model_case(const std::string& name, nn::Arrangement arrangeme
   j["peak_rss_mb_so_far"] = peak_rss_mb();
   std::cerr << name << ": train " << train.mean << " s/iter (best " << train.best << "), infer B16 "
             << infer16.mean << " s, B1 " << infer1.mean << " s\n";
+  return j;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Subnormal case
+
+bool is_subnormal(float x) { return std::fpclassify(x) == FP_SUBNORMAL; }
+
+nlohmann::json run_subnormal_case(int iterations) {
+  nlohmann::json j;
+  nn::Rng rng(3);
+  // A product whose left operand is subnormal: every multiply reads a subnormal (DAZ's case).
+  const int n = 512;
+  Mat a = random_matrix(rng, n, n) * 1e-39f;  // subnormal: |x| < 1.18e-38
+  const Mat b = random_matrix(rng, n, n);
+  Mat c(n, n);
+  // The paper's encoder GRU (27 -> 1024, 200 steps, batch 16), backward from a final-state
+  // gradient of a typical size; the gradient shrinks step by step back in time.
+  const int B = 16, T = 200, D = 27, H = 1024;
+  nn::Gru<float> gru(D, H);
+  gru.initialize(rng);
+  const Mat x = random_matrix(rng, T * B, D);
+  const Mat h0 = Mat::Zero(B, H);
+  const Mat d_final = random_matrix(rng, B, H) * 1e-3f;
+  Mat d_x, d_h0;
+  for (const bool flush : {false, true}) {
+    const nn::ScopedFloatMode float_mode(flush);
+    const Timing product = time_it(iterations, [&] { c.noalias() = a * b; });
+    const Timing backward = time_it(iterations, [&] {
+      gru.forward_sequence(x, h0, B);
+      gru.zero_grad();
+      gru.backward_from_final(d_final, &d_x, &d_h0);
+    });
+    const std::string key = flush ? "flush" : "no_flush";
+    j[key] = {{"subnormal_product_s", product.mean}, {"encoder_backward_s", backward.mean}};
+    if (!flush) {
+      // Share of subnormal input-gradient values by steps before the end (d_x row block t*B).
+      nlohmann::json by_distance = nlohmann::json::array();
+      for (int back = 0; back < T; back += 10) {
+        const int t = T - 1 - back;
+        long long count = 0;
+        for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(B) * D; ++i) {
+          count += is_subnormal(d_x.data()[static_cast<Eigen::Index>(t) * B * D + i]);
+        }
+        by_distance.push_back({{"steps_before_end", back}, {"subnormal_share", static_cast<double>(count) / (B * D)}});
+      }
+      j["encoder_input_gradient_subnormals"] = by_distance;
+      long long grad_subnormal = 0, grad_total = 0;
+      for (const Mat* g : {&gru.grads().W_hh, &gru.grads().W_ih}) {
+        for (Eigen::Index i = 0; i < g->size(); ++i) grad_subnormal += is_subnormal(g->data()[i]);
+        grad_total += g->size();
+      }
+      j["weight_gradient_subnormal_share"] = static_cast<double>(grad_subnormal) / static_cast<double>(grad_total);
+    }
+  }
+  j["slowdown_subnormal_product"] = j["no_flush"]["subnormal_product_s"].get<double>() /
+                                    j["flush"]["subnormal_product_s"].get<double>();
+  j["slowdown_encoder_backward"] = j["no_flush"]["encoder_backward_s"].get<double>() /
+                                   j["flush"]["encoder_backward_s"].get<double>();
+  std::cerr << "subnormal: product " << j["slowdown_subnormal_product"].get<double>()
+            << "x slower without FTZ/DAZ, encoder backward " << j["slowdown_encoder_backward"].get<double>() << "x\n";
   return j;
 }
 
@@ -322,7 +397,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   train::TrainedModel tm = make_paper_model(o);
   const std::int64_t parameters = tm.model->parameter_count();
   const train::PredictOptions predict_options = tm.config.predict;  // defaults: BVH at 50 fps, hop = To
-  train::Predictor predictor(std::move(tm), predict_options);
+  train::Predictor predictor(std::move(tm), predict_options, nn::NumericsOptions{o.flush_denormals});
 
   // End to end, as the predict executable runs after loading the model: one run (a 10-minute file
   // is ~1500 windows, so first-call allocations do not matter and a warm-up would double the time).
@@ -499,6 +574,19 @@ nlohmann::json run_in_child(const std::string& name, const std::function<nlohman
   return j;
 }
 
+// The "model name" line of /proc/cpuinfo (Linux), or "unknown".
+std::string cpu_model_name() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("model name", 0) == 0) {
+      const auto colon = line.find(':');
+      if (colon != std::string::npos) return line.substr(line.find_first_not_of(" \t", colon + 1));
+    }
+  }
+  return "unknown";
+}
+
 // A fresh folder under `parent`, removed with everything in it when the run ends.
 class WorkDir {
  public:
@@ -529,11 +617,12 @@ int main(int argc, char** argv) {
   int threads = 0;
   std::vector<std::string> only, skip;
   std::string out, temp_dir;
-  const std::vector<std::string> names = {"shallow", "pretrain", "deep", "predict", "logmel", "bvh"};
+  const std::vector<std::string> names = {"shallow", "pretrain", "deep", "predict", "logmel", "bvh", "subnormal"};
   app.add_option("--iterations", o.iterations, "Timed iterations per measurement (after one warm-up)")
       ->check(CLI::PositiveNumber);
   app.add_option("--threads", threads, "Threads for the matrix products (0 = all cores)");
-  app.add_option("--only", only, "Run only these cases (comma-separated): shallow, pretrain, deep, predict, logmel, bvh")
+  app.add_option("--only", only,
+                 "Run only these cases (comma-separated): shallow, pretrain, deep, predict, logmel, bvh, subnormal")
       ->delimiter(',')
       ->check(CLI::IsMember(names));
   app.add_option("--skip", skip, "Leave out these cases (comma-separated)")->delimiter(',')->check(CLI::IsMember(names));
@@ -542,6 +631,9 @@ int main(int argc, char** argv) {
   app.add_option("--bvh-frames", o.bvh_frames, "Frames of the long BVH of the bvh case")->check(CLI::Range(1, 10000000));
   app.add_option("--temp-dir", temp_dir, "Folder for the temporary WAV / BVH files (default: the system's)");
   app.add_option("--out", out, "Also write the JSON to this file");
+  bool no_flush = false;
+  app.add_flag("--no-flush-denormals", no_flush,
+               "Model and predict cases without FTZ + DAZ (nn.flush_denormals false; the subnormal case times both)");
   CLI11_PARSE(app, argc, argv);
   auto selected = [&](const std::string& name) {
     return (only.empty() || std::count(only.begin(), only.end(), name) > 0) &&
@@ -554,6 +646,9 @@ int main(int argc, char** argv) {
     nlohmann::json result;
     result["implementation"] = "gesturegru-eigen";
     result["threads"] = nn::num_threads();
+    o.flush_denormals = !no_flush;
+    result["cpu"] = cpu_model_name();
+    result["float_mode"] = {{"supported", nn::float_mode_supported()}, {"flush_denormals", o.flush_denormals}};
     result["sgemm_gflops"] = run_in_child("sgemm", [] { return nlohmann::json{{"gflops", sgemm_gflops(2048)}}; })["gflops"];
     double peak = 0;
     const std::vector<std::pair<std::string, nn::Arrangement>> model_cases = {
@@ -563,7 +658,7 @@ int main(int argc, char** argv) {
     result["cases"] = nlohmann::json::object();
     for (const auto& [name, arrangement] : model_cases) {
       if (!selected(name)) continue;
-      result["cases"][name] = run_in_child(name, [&, n = name, a = arrangement] { return run_model_case(n, a, o.iterations); });
+      result["cases"][name] = run_in_child(name, [&, n = name, a = arrangement] { return run_model_case(n, a, o.iterations, o.flush_denormals); });
       peak = std::max(peak, result["cases"][name]["peak_rss_mb"].get<double>());
     }
     const std::vector<std::pair<std::string, std::function<nlohmann::json()>>> pipeline_cases = {
@@ -576,6 +671,9 @@ int main(int argc, char** argv) {
       if (!selected(name)) continue;
       result[name] = run_in_child(name, work_fn);
       peak = std::max(peak, result[name]["peak_rss_mb"].get<double>());
+    }
+    if (selected("subnormal")) {
+      result["subnormal"] = run_in_child("subnormal", [&] { return run_subnormal_case(o.iterations); });
     }
     // The largest case's own peak (each case runs in its own process).
     result["peak_rss_mb"] = peak;

@@ -62,6 +62,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--no-whole-takes", no_whole_takes, "Skip the whole-take metrics (quicker)");
   app.add_option("--threads", options.threads, "Worker threads (0: every core)")->capture_default_str();
+  bool no_flush = false;
+  app.add_flag("--no-flush-denormals", no_flush, "Keep subnormal floats (nn.flush_denormals false; slow on Intel)");
   app.add_flag("--quiet", quiet, "No progress lines");
   app.add_option("--summary", summary, "Instead of evaluating: tabulate these JSON reports (with --markdown)");
   app.add_option("--names", names, "Comma-separated row labels for --summary");
@@ -70,6 +72,7 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : static_cast<int>(ExitCode::kUsage);
   }
+  options.numerics.flush_denormals = !no_flush;
   try {
     if (!summary.empty()) {
       std::vector<nlohmann::json> reports;

@@ -193,6 +193,11 @@ std::vector<KeySpec> register_keys() {
           between(0, 1024));
   r.field("predict.encode_batch", &Config::predict, &P::encode_batch,
           "windows whose encoders run together as one batch (0: 32)", between(0, 4096));
+
+  using N = nn::NumericsOptions;
+  r.field("nn.flush_denormals", &Config::numerics, &N::flush_denormals,
+          "flush subnormal floats to zero (FTZ + DAZ) in every thread of training and prediction "
+          "(off: Intel cores slow down 12-40x in training)");
   return r.take();
 }
 

@@ -332,6 +332,7 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
     throw ConfigError("evaluate: histogram needs bins > 0 and a quantile in (0, 1]");
   }
   nn::set_num_threads(options.threads);
+  const nn::ScopedFloatMode float_mode(options.numerics.flush_denormals);  // nn/float_mode.h
   TrainedModel model = load_trained_model(options.model);
   const nn::Seq2SeqConfig& mc = model.model_config;
   const bool speech = mc.arrangement != nn::Arrangement::kMotionPretrain;
@@ -547,7 +548,7 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   }
   log << "evaluate: predicting " << takes.size() << " whole take(s)\n";
   const std::shared_ptr<const motion::MotionRepresentation> representation = model.representation;
-  Predictor predictor(std::move(model), PredictOptions{});
+  Predictor predictor(std::move(model), PredictOptions{}, options.numerics);
   std::vector<const audio::FeatureMatrix*> features;
   std::vector<std::string> take_names;
   for (const auto* t : takes) {

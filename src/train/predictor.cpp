@@ -82,8 +82,8 @@ std::vector<std::string> expand_inputs(const std::vector<std::string>& inputs, s
   return files;
 }
 
-Predictor::Predictor(TrainedModel model, const PredictOptions& options)
-    : model_(std::move(model)), options_(options) {
+Predictor::Predictor(TrainedModel model, const PredictOptions& options, const nn::NumericsOptions& numerics)
+    : model_(std::move(model)), options_(options), numerics_(numerics) {
   const nn::Seq2SeqConfig& mc = model_.model_config;
   if (mc.arrangement == nn::Arrangement::kMotionPretrain) {
     throw DataError("model '" + model_.path +
@@ -150,6 +150,10 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
   const int L = To - hop_;  // overlap of successive windows
   const std::size_t n = features.size();
   const int bands = model_.audio_normalizer.full_dim();
+  // FTZ + DAZ on this thread and the OpenMP workers until predict() returns; the helper thread
+  // sets its own.
+  const nn::ScopedFloatMode float_mode(numerics_.flush_denormals, nn::num_threads());
+  thread_modes_.assign(1, nn::float_mode());
 
   // Per clip: audio normalised and padded with silence, so that padded row p is audio frame
   // p - (Te - To) and window k reads rows [k hop, k hop + Te).
@@ -269,12 +273,15 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
       }
     }
     nn::set_num_threads(1);
-    helper = std::thread([&] {
+    thread_modes_.emplace_back();
+    helper = std::thread([&, flush = numerics_.flush_denormals, mode = &thread_modes_.back()] {
       try {
+        nn::set_float_mode({flush, flush});
         for (int index; (index = next_batch.fetch_add(1)) < batches;) {
           encode_batch(*helper_model_, helper_input_, index);
           finish_batch(index);
         }
+        *mode = nn::float_mode();
       } catch (...) {
         std::lock_guard<std::mutex> lock(mutex);
         helper_error = std::current_exception();
@@ -285,6 +292,10 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
   } else {
     for (int index = 0; index < batches; ++index) encode_batch(*model_.model, encoder_input_, index);
     std::fill(encoded.begin(), encoded.end(), 1);
+    if (threads > 1) {  // the OpenMP workers that ran the encoders' products
+      const std::vector<nn::FloatMode> team = nn::team_float_modes(threads);
+      thread_modes_.insert(thread_modes_.end(), team.begin() + 1, team.end());
+    }
   }
   // Whether the initial states of window k are all encoded (mutex held).
   auto ready = [&](int k) {
@@ -501,7 +512,7 @@ PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::
 PredictReport predict_files(const Config& config, const std::string& model, const std::string& out_dir,
                             const std::vector<std::string>& inputs, std::ostream& log) {
   nn::set_num_threads(config.train.threads);
-  Predictor predictor(load_trained_model(model), config.predict);
+  Predictor predictor(load_trained_model(model), config.predict, config.numerics);
   return predictor.run(inputs, out_dir, log, config.train.quiet);
 }
 

@@ -17,6 +17,7 @@
 #include "gesturegru/corpus/corpus.h"
 #include "gesturegru/corpus/normalizer.h"
 #include "gesturegru/corpus/windows.h"
+#include "gesturegru/nn/float_mode.h"
 #include "gesturegru/nn/loss.h"
 #include "gesturegru/nn/optimizer.h"
 #include "gesturegru/nn/rng.h"
@@ -119,6 +120,8 @@ class Session {
     check_task();
     prepare_run_folder();
     nn::set_num_threads(config_.train.threads);
+    // FTZ + DAZ on this thread and the OpenMP workers for the whole run (nn/float_mode.h).
+    const nn::ScopedFloatMode float_mode(config_.numerics.flush_denormals);
     load_data();
     build_model();
     if (!resume_dir_.empty()) restore();

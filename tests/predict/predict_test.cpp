@@ -467,3 +467,36 @@ TEST_F(PredictTest, ExecutableWritesFilesAndMapsFailuresToExitCodes) {
 
 }  // namespace
 }  // namespace gesturegru::train
+
+namespace gesturegru::train {
+namespace {
+
+// nn.flush_denormals: every thread that runs the model's arithmetic in predict() (the calling
+// thread and the helper encoder thread with two threads; the OpenMP workers with one batch) runs
+// with FTZ + DAZ, and with the key off none does.
+TEST_F(PredictTest, EveryArithmeticThreadFlushesSubnormals) {
+  if (!nn::float_mode_supported()) GTEST_SKIP() << "no MXCSR on this CPU: nothing to set";
+  Predictor probe = predictor();
+  const audio::FeatureMatrix features =
+      probe.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(6.0, kRate, 3)});
+  const int threads = nn::num_threads();
+  nn::set_num_threads(2);
+  for (const bool flush : {true, false}) {
+    for (const int encode_batch : {4, 4096}) {  // several batches: helper thread; one: OpenMP workers
+      SCOPED_TRACE(std::string(flush ? "flush" : "no flush") + ", encode_batch " + std::to_string(encode_batch));
+      PredictOptions options;
+      options.encode_batch = encode_batch;
+      Predictor p(load_trained_model(speech_run()), options, nn::NumericsOptions{flush});
+      const nn::FloatMode before = nn::float_mode();
+      p.predict(features);
+      const std::vector<nn::FloatMode>& modes = p.arithmetic_thread_modes();
+      EXPECT_EQ(modes.size(), 2u);  // the calling thread and one other
+      for (std::size_t t = 0; t < modes.size(); ++t) EXPECT_EQ(modes[t].flushing(), flush) << "thread " << t;
+      EXPECT_EQ(nn::float_mode(), before);
+    }
+  }
+  nn::set_num_threads(threads);
+}
+
+}  // namespace
+}  // namespace gesturegru::train

@@ -9,6 +9,7 @@
 
 #include "common/test_util.h"
 #include "gesturegru/corpus/synthetic.h"
+#include "gesturegru/nn/float_mode.h"
 #include "gesturegru/train/checkpoint.h"
 #include "gesturegru/train/trained_model.h"
 #include "gesturegru/util/atomic_file.h"
@@ -338,6 +339,43 @@ TEST_F(TrainerTest, ConfigProblemsStopBeforeTraining) {
   Config no_audio = tiny_config(Task::kSpeech, dir.file("no-audio"), 10);
   no_audio.corpus.audio = false;
   EXPECT_THROW(run(no_audio, Task::kSpeech), ConfigError);
+}
+
+}  // namespace
+}  // namespace gesturegru::train
+
+namespace gesturegru::train {
+namespace {
+
+// nn.flush_denormals: during training every thread of the model's OpenMP team runs with FTZ + DAZ
+// (its arithmetic flushes subnormals), and with the key off none does; the caller's mode is
+// restored afterwards.
+TEST_F(TrainerTest, EveryWorkerThreadFlushesSubnormalsDuringTraining) {
+  if (!nn::float_mode_supported()) GTEST_SKIP() << "no MXCSR on this CPU: nothing to set";
+  for (const bool flush : {true, false}) {
+    SCOPED_TRACE(flush ? "nn.flush_denormals true" : "nn.flush_denormals false");
+    const testing::TempDir dir;
+    ConfigLayers layers(task_defaults(Task::kSpeech));
+    layers.add_json(config_to_json(tiny_config(Task::kSpeech, dir.file("run"), 4)), "tiny");
+    layers.set("train.threads", 2, "test");
+    layers.set("nn.flush_denormals", flush, "test");
+    const nn::FloatMode before = nn::float_mode();
+    int checked = 0;
+    TrainHooks hooks;
+    hooks.after_step = [&](long long) {
+      const std::vector<nn::FloatMode> modes = nn::team_float_modes(2);
+      const std::vector<bool> flushes = nn::team_flushes_subnormals(2);
+      ASSERT_EQ(modes.size(), 2u);
+      for (std::size_t t = 0; t < modes.size(); ++t) {
+        EXPECT_EQ(modes[t].flushing(), flush) << "thread " << t;
+        EXPECT_EQ(flushes[t], flush) << "thread " << t;
+      }
+      ++checked;
+    };
+    run(layers.resolve(), Task::kSpeech, "", hooks);
+    EXPECT_EQ(checked, 4);
+    EXPECT_EQ(nn::float_mode(), before);
+  }
 }
 
 }  // namespace

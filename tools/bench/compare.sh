@@ -41,7 +41,9 @@ LD_LIBRARY_PATH=$openblas_dir LD_PRELOAD=$tcmalloc \
 /usr/bin/python3 - "$out/cpp.json" "$out/torch.json" <<'PY'
 import json, sys
 cpp, torch = (json.load(open(p)) for p in sys.argv[1:3])
-print(f"threads: C++ {cpp['threads']}, PyTorch {torch['threads']}")
+print(f"CPU: {cpp.get('cpu', '?')}")
+print(f"threads: C++ {cpp['threads']}, PyTorch {torch['threads']}; FTZ+DAZ: C++ "
+      f"{cpp['float_mode']['flush_denormals']}, PyTorch {torch['float_mode']['flush_denormals']}")
 print(f"sgemm peak GFLOP/s (2048^3, best of 3, same run): C++/Eigen {cpp['sgemm_gflops']:.0f}, "
       f"PyTorch/BLAS {torch['sgemm_gflops']:.0f}")
 # The training cases' peaks side by side (predict / logmel / bvh have no PyTorch counterpart).
@@ -81,6 +83,10 @@ if m:
           f"frames x {m['bands']} bands: LogMelExtractor::compute {m['compute_s']:.3f} s = {m['compute_rtf']:.0f}x "
           f"real time; read_audio {m['read_audio_s']:.3f} s = {m['read_audio_rtf']:.0f}x; peak RSS "
           f"{m['peak_rss_mb']:.0f} MB")
+s = cpp.get("subnormal")
+if s:
+    print(f"subnormal (C++ only): without FTZ+DAZ a product on subnormal operands is "
+          f"{s['slowdown_subnormal_product']:.1f}x and the encoder backward {s['slowdown_encoder_backward']:.1f}x slower")
 b = cpp.get("bvh")
 if b:
     print(f"bvh (C++ only): {b['frames']} frames x {b['channels']} channels, {b['mb']:.1f} MB: read_bvh {b['read_s']:.3f} s "

@@ -31,7 +31,7 @@ import torch
 B, H, AUDIO, MOTION, TE = 16, 1024, 27, 54, 200
 CASES = {"shallow": ("speech_shallow", AUDIO, 20), "pretrain": ("motion_pretrain", MOTION, 15),
          "deep": ("speech_deep", AUDIO, 20)}
-CPP_ONLY_CASES = ("predict", "logmel", "bvh")  # the C++ bench's pipeline cases: nothing to compare
+CPP_ONLY_CASES = ("predict", "logmel", "bvh", "subnormal")  # the C++ bench's pipeline cases: nothing to compare
 
 
 class Seq2Seq(torch.nn.Module):
@@ -162,10 +162,15 @@ def set_threads(threads):
     torch.set_num_threads(threads if threads > 0 else os.cpu_count())
 
 
+def set_flush(flush):
+    # The same advantage as the C++ side (nn.flush_denormals): FTZ + DAZ in PyTorch's threads.
+    return torch.set_flush_denormal(flush)
+
+
 def run_child(name, args):
     """Runs one case in a fresh interpreter; returns its JSON with the child's own peak RSS."""
     command = [sys.executable, os.path.abspath(__file__), "--child", name, "--iterations", str(args.iterations),
-               "--threads", str(args.threads)]
+               "--threads", str(args.threads)] + (["--no-flush-denormals"] if args.no_flush_denormals else [])
     done = subprocess.run(command, stdout=subprocess.PIPE, check=False)
     if done.returncode != 0:
         sys.exit(f"pytorch_bench.py: case '{name}' failed with exit code {done.returncode}")
@@ -180,16 +185,21 @@ def main():
     parser.add_argument("--skip", type=case_list, default=[], help="comma-separated cases")
     parser.add_argument("--out")
     parser.add_argument("--child", choices=sorted(CASES), help=argparse.SUPPRESS)
+    parser.add_argument("--no-flush-denormals", action="store_true",
+                        help="keep subnormal floats (torch.set_flush_denormal(False))")
     for ignored in ("--predict-minutes", "--bvh-frames", "--temp-dir"):
         parser.add_argument(ignored, help="C++ bench only; ignored")
     args = parser.parse_args()
     set_threads(args.threads)
+    flushing = set_flush(not args.no_flush_denormals)
     if args.child:
         case = run_case(args.child, args.iterations)
         case["peak_rss_mb"] = peak_rss_mb()
         print(json.dumps(case))
         return
     result = {"implementation": "pytorch-" + torch.__version__, "threads": torch.get_num_threads(),
+              "float_mode": {"supported": flushing or args.no_flush_denormals,
+                             "flush_denormals": flushing},
               "sgemm_gflops": sgemm_gflops(), "cases": {}}
     for name in CASES:
         if (args.only and name not in args.only) or name in args.skip:

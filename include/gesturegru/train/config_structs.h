@@ -5,6 +5,7 @@
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/corpus/corpus.h"
 #include "gesturegru/motion/representation.h"
+#include "gesturegru/nn/float_mode.h"
 #include "gesturegru/nn/optimizer.h"
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/train/options.h"
@@ -21,6 +22,7 @@ struct Config {
   nn::OptimizerOptions optim;            // "optim.*"
   TrainOptions train;                    // "train.*"
   PredictOptions predict;                // "predict.*"
+  nn::NumericsOptions numerics;          // "nn.*"
 };
 
 }  // namespace gesturegru::train

@@ -23,6 +23,7 @@
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/representation.h"
 #include "gesturegru/motion/rotation.h"
+#include "gesturegru/nn/float_mode.h"
 
 namespace gesturegru::train {
 
@@ -56,6 +57,8 @@ struct EvaluationOptions {
   std::string dump_window;
   // Worker threads (0: every core).
   int threads = 0;
+  // Float mode of every thread of the evaluation (FTZ + DAZ by default, nn/float_mode.h).
+  nn::NumericsOptions numerics;
 };
 
 // ---- building blocks (exposed for tests) ----------------------------------------------------

@@ -33,6 +33,7 @@
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/motion/representation.h"
+#include "gesturegru/nn/float_mode.h"
 #include "gesturegru/train/config.h"
 #include "gesturegru/train/trained_model.h"
 
@@ -64,8 +65,9 @@ class Predictor {
  public:
   // DataError when the model is not a speech-to-motion model, its audio and motion frame rates
   // differ, or the seed pose file cannot be read; ConfigError when predict.format is not one the
-  // representation writes or predict.hop exceeds the model's decoder_steps.
-  Predictor(TrainedModel model, const PredictOptions& options);
+  // representation writes or predict.hop exceeds the model's decoder_steps. `numerics` sets the
+  // float mode of every thread of predict() (nn/float_mode.h).
+  Predictor(TrainedModel model, const PredictOptions& options, const nn::NumericsOptions& numerics = {});
 
   // Log-mel features of a clip with the model's audio options (T x bands, not normalised).
   audio::FeatureMatrix features(const audio::AudioClip& clip) const;
@@ -98,10 +100,16 @@ class Predictor {
   int output_frame_count(int frames) const;
   // "bvh", "c3d" or "npy": the extension written.
   const std::string& format() const { return options_.format; }
+  // The float mode of each thread that ran the model's arithmetic in the last predict(), read in
+  // that thread while it ran: the calling thread, then the OpenMP workers of its products or the
+  // helper encoder thread.
+  const std::vector<nn::FloatMode>& arithmetic_thread_modes() const { return thread_modes_; }
 
  private:
   TrainedModel model_;
   PredictOptions options_;
+  nn::NumericsOptions numerics_;
+  std::vector<nn::FloatMode> thread_modes_;
   int hop_ = 0;
   int batch_ = 8;
   nn::Matrix<float> seed_pose_;         // 1 x Dm, normalised
