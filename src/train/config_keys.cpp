@@ -180,6 +180,10 @@ std::vector<KeySpec> register_keys() {
   r.field("train.quiet", &Config::train, &T::quiet, "no progress line on stderr");
   r.field("train.progress_seconds", &Config::train, &T::progress_seconds,
           "seconds between progress lines when stderr is not a terminal", at_least(0));
+  r.field("train.chain_windows", &Config::train, &T::chain_windows,
+          "consecutive windows per training sequence, each after the first seeded by the model's own "
+          "prediction as predict chains them (1: the paper, every window from the true pose)",
+          between(1, 1000));
 
   using P = PredictOptions;
   r.field("predict.hop", &Config::predict, &P::hop,

@@ -148,6 +148,10 @@ class Session {
     if (config_.corpus.folder.empty() && config_.corpus.manifest.empty()) {
       throw ConfigError("config key 'corpus.folder' (or corpus.manifest): no corpus given");
     }
+    if (config_.train.chain_windows > 1 && task_ != Task::kSpeech) {
+      throw ConfigError("config key 'train.chain_windows': only speech training chains windows (motion "
+                        "pretraining reads its seed frames from the take)");
+    }
     if (!config_.train.init_decoder.empty() && task_ != Task::kSpeech) {
       throw ConfigError("config key 'train.init_decoder': only speech training copies a pretrained decoder");
     }
@@ -249,7 +253,11 @@ class Session {
     std::vector<std::string> train_names, val_names;
     prepare(training, train_data_, train_lengths, train_names);
     prepare(validation, val_data_, val_lengths, val_names);
-    train_sampler_ = std::make_unique<corpus::WindowSampler>(train_lengths, train_names, shape_, log_, "training takes");
+    // A chain of K windows, each To frames after the one before, needs Te + (K-1) To frames.
+    corpus::WindowShape chain_shape = shape_;
+    chain_shape.context_frames += (config_.train.chain_windows - 1) * shape_.predicted_frames;
+    train_sampler_ =
+        std::make_unique<corpus::WindowSampler>(train_lengths, train_names, chain_shape, log_, "training takes");
     val_sampler_ = std::make_unique<corpus::WindowSampler>(val_lengths, val_names, shape_, log_, "validation takes");
     angle_columns_ = angle_columns(corpus_->representation(), motion_norm_);
     angle_scale_.resize(angle_columns_.size());
@@ -309,6 +317,7 @@ class Session {
     const int B = config_.train.batch_size, Te = model_config_.encoder_steps, To = model_config_.decoder_steps;
     enc_in_.resize(static_cast<Eigen::Index>(B) * Te, model_config_.input_dim);    // B*Te x Din
     known_.resize(B, model_config_.motion_dim);                                     // B x D
+    chain_seed_.resize(B, model_config_.motion_dim);                                // B x D
     target_.resize(static_cast<Eigen::Index>(B) * To, model_config_.motion_dim);   // B*To x D
     d_pred_.resize(target_.rows(), target_.cols());
     const int V = config_.train.eval_windows;
@@ -397,14 +406,25 @@ class Session {
         throw Interrupted("interrupted after iteration " + std::to_string(completed) + "; state saved to " +
                           path(kLatestCheckpoint) + " (continue with --resume " + config_.train.out + ")");
       }
-      const auto windows = train_sampler_->draw(train_rng_, config_.train.batch_size);
-      fill_batch(windows, train_data_, enc_in_, known_, target_);
-      const Mat& prediction = model_->forward(enc_in_, known_);
-      const double mse = nn::mse_loss(prediction, target_, &d_pred_);
-      const double angle = angle_loss(prediction, target_);
-      if (!std::isfinite(mse)) diverged(it, "training loss", mse);
+      auto windows = train_sampler_->draw(train_rng_, config_.train.batch_size);
+      const int K = config_.train.chain_windows, To = model_config_.decoder_steps;
+      double mse = 0, angle = 0;
       model_->zero_grad();
-      model_->backward(d_pred_);
+      for (int k = 0; k < K; ++k) {
+        fill_batch(windows, train_data_, enc_in_, known_, target_);
+        if (k > 0) known_ = chain_seed_;  // the model's own last frame of the window before (detached)
+        const Mat& prediction = model_->forward(enc_in_, known_);
+        const double window_mse = nn::mse_loss(prediction, target_, &d_pred_);
+        if (!std::isfinite(window_mse)) diverged(it, "training loss", window_mse);
+        mse += window_mse / K;
+        angle += angle_loss(prediction, target_) / K;
+        if (k + 1 < K) {
+          for (Eigen::Index b = 0; b < known_.rows(); ++b) chain_seed_.row(b) = prediction.row(b * To + To - 1);
+          for (corpus::Window& w : windows) w.start += To;
+        }
+        if (K > 1) d_pred_ *= 1.0f / static_cast<float>(K);  // the loss is the mean over the chain
+        model_->backward(d_pred_);
+      }
       const nn::OptimizerStepStats stats = optimizer_->step();
       if (!std::isfinite(stats.grad_norm)) diverged(it, "gradient norm", stats.grad_norm);
       last_lr_ = stats.learning_rate;
@@ -655,6 +675,7 @@ class Session {
 
   // Batch buffers, allocated once.
   Mat enc_in_, known_, target_, d_pred_;                   // B*Te x Din, B x D, B*To x D, B*To x D
+  Mat chain_seed_;                                         // B x D: next chained window's known pose
   Mat val_enc_in_, val_known_, val_target_, baseline_;     // same with V validation windows
 
   long long start_iteration_ = 0;

@@ -380,3 +380,39 @@ TEST_F(TrainerTest, EveryWorkerThreadFlushesSubnormalsDuringTraining) {
 
 }  // namespace
 }  // namespace gesturegru::train
+
+namespace gesturegru::train {
+namespace {
+
+// train.chain_windows: speech training only; a chain of K windows needs Te + (K-1) To frames of a
+// take (the 12 s takes hold 599 frames at 50 fps: 30 + 94*6 = 594 fits, 96 windows (600) do not).
+TEST_F(TrainerTest, ChainedWindowsNeedSpeechAndTakesLongEnoughForTheChain) {
+  const testing::TempDir dir;
+  {
+    ConfigLayers layers(task_defaults(Task::kMotion));
+    layers.add_json(config_to_json(tiny_config(Task::kMotion, dir.file("motion"), 2)), "tiny");
+    layers.set("train.chain_windows", 2, "test");
+    try {
+      run(layers.resolve(), Task::kMotion);
+      FAIL() << "motion pretraining accepted train.chain_windows";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("train.chain_windows"), std::string::npos) << e.what();
+    }
+  }
+  for (const int K : {95, 96}) {
+    ConfigLayers layers(task_defaults(Task::kSpeech));
+    layers.add_json(config_to_json(tiny_config(Task::kSpeech, dir.file("speech" + std::to_string(K)), 2)), "tiny");
+    layers.set("train.chain_windows", K, "test");
+    layers.set("train.eval_every", 1, "test");
+    if (K == 95) {
+      const TrainResult result = run(layers.resolve(), Task::kSpeech);
+      ASSERT_EQ(result.records.size(), 2u);
+      EXPECT_TRUE(std::isfinite(result.records.back()["train_mse"].get<double>()));
+    } else {
+      EXPECT_THROW(run(layers.resolve(), Task::kSpeech), DataError) << "a chain longer than every take";
+    }
+  }
+}
+
+}  // namespace
+}  // namespace gesturegru::train

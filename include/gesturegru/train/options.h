@@ -33,6 +33,11 @@ struct TrainOptions {
   bool quiet = false;
   // Seconds between progress lines when stderr is not a terminal.
   double progress_seconds = 30.0;
+  // Consecutive windows per training sequence (speech training). The first starts from the true
+  // pose before it, as in the paper (1); each later one from the model's own prediction of the
+  // frame before it, as predict() chains them, with that seed pose detached (no gradient through
+  // it). The loss is the mean over the windows; one optimiser step per sequence.
+  int chain_windows = 1;
 };
 
 struct PredictOptions {
