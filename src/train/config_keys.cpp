@@ -193,6 +193,22 @@ std::vector<KeySpec> register_keys() {
           between(0, 1024));
   r.field("predict.encode_batch", &Config::predict, &P::encode_batch,
           "windows whose encoders run together as one batch (0: 32)", between(0, 4096));
+  r.field("predict.report", &Config::predict, &P::report,
+          "JSON file of the realism numbers of every output (empty: none)");
+
+  using R = RealismOptions;
+  r.field("evaluate.range_margin", &Config::evaluate, &R::range_margin,
+          "in range: every joint within its training range widened by this share", between(0, 100));
+  r.field("evaluate.segment_seconds", &Config::evaluate, &R::segment_seconds,
+          "in-range rate per segment of this length; the worst is reported", between(0.1, 1e6));
+  r.field("evaluate.envelope_seconds", &Config::evaluate, &R::envelope_seconds,
+          "speed envelope: joint-mean speed smoothed over this window", between(0, 60));
+  r.field("evaluate.max_lag_seconds", &Config::evaluate, &R::max_lag_seconds,
+          "energy-speed correlation searched over motion lags up to this", between(0, 10));
+  r.field("evaluate.histogram_bins", &Config::evaluate, &R::histogram_bins,
+          "speed histogram bins (plus one overflow bin)", between(1, 100000));
+  r.field("evaluate.histogram_quantile", &Config::evaluate, &R::histogram_quantile,
+          "speed histogram bins span [0, this quantile of the true speeds)", between(0.01, 1));
   return r.take();
 }
 

@@ -22,6 +22,7 @@
 #include "gesturegru/nn/rng.h"
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/train/checkpoint.h"
+#include "gesturegru/train/realism.h"
 #include "gesturegru/train/trained_model.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -224,6 +225,9 @@ class Session {
     json normalisation = {{"motion", motion_norm_.to_json()},
                           {"audio", task_ == Task::kSpeech ? audio_norm_.to_json() : json(nullptr)}};
     normalisation_json_ = normalisation;
+    std::vector<const motion::FrameMatrix*> training_motion;
+    for (const auto* take : training) training_motion.push_back(&take->motion);
+    pose_range_ = fit_pose_range(training_motion, corpus_->representation(), config_.corpus.fps);
     write_file_atomically(path("normalisation.json"), normalisation.dump(2) + "\n");
 
     shape_ = task_ == Task::kMotion
@@ -548,6 +552,7 @@ class Session {
           {"parameter_count", model_->parameter_count()}}},
         {"representation", corpus_->representation().to_json()},
         {"normalisation", normalisation_json_},
+        {"pose_range", pose_range_ ? pose_range_->to_json() : json(nullptr)},
         {"iteration", iteration},
         {"optimizer",
          {{"kind", nn::to_string(config_.optim.kind)},
@@ -639,6 +644,7 @@ class Session {
   std::unique_ptr<corpus::Corpus> corpus_;
   corpus::Normalizer motion_norm_, audio_norm_;
   json normalisation_json_;
+  std::optional<PoseRange> pose_range_;  // of the training takes, for realism (checkpoint header)
   corpus::WindowShape shape_;
   std::vector<TakeData> train_data_, val_data_;
   std::unique_ptr<corpus::WindowSampler> train_sampler_, val_sampler_;

@@ -21,6 +21,7 @@ struct Config {
   nn::OptimizerOptions optim;            // "optim.*"
   TrainOptions train;                    // "train.*"
   PredictOptions predict;                // "predict.*"
+  RealismOptions evaluate;               // "evaluate.*"
 };
 
 }  // namespace gesturegru::train

@@ -9,12 +9,15 @@
 //   "representation": MotionRepresentation::to_json(),
 //   "normalisation": {"motion": Normalizer::to_json(), "audio": ... or null},
 //   "iteration", "optimizer": {"kind", "step_count", "learning_rate"},
-//   "rng": {"train", "validation"} (engine states), "progress": {...} (trainer bookkeeping)
+//   "rng": {"train", "validation"} (engine states), "progress": {...} (trainer bookkeeping),
+//   "pose_range": PoseRange::to_json() of the training takes (realism.h), or null for a
+//   representation without a skeleton; absent in checkpoints written before it existed
 // Tensors: "param/<parameter name>" (nn::Seq2Seq::parameters()) and "optim/<state name>"
 // (nn::Optimizer::state()).
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -24,6 +27,7 @@
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/train/checkpoint.h"
 #include "gesturegru/train/config.h"
+#include "gesturegru/train/realism.h"
 
 namespace gesturegru::train {
 
@@ -39,6 +43,9 @@ struct TrainedModel {
   corpus::Normalizer audio_normalizer;  // full_dim() == 0 for motion pretraining
   std::unique_ptr<nn::Seq2Seq<float>> model;  // parameters loaded from the checkpoint
   long long iteration = 0;
+  // The training takes' pose range (realism.h); empty when the checkpoint has none (older
+  // checkpoints, C3D marker models): realism then reports in-range rates as unavailable.
+  std::optional<PoseRange> pose_range;
 };
 
 // Reads a checkpoint (a run folder means its checkpoint-best.ckpt) and rebuilds everything.
