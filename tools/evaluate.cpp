@@ -1,13 +1,14 @@
 // evaluate: scores a trained model on a corpus's validation takes (training-style losses and
 // Martinez's Euler-angle error on a fixed seeded window set, with zero-velocity and mean-pose
 // baselines; speed, acceleration, jerk and speech-motion correlation on whole predicted takes),
-// as JSON and Markdown. With --summary it instead tabulates earlier JSON reports side by side.
+// whole-take realism and speech dependence, as JSON and Markdown. With --summary it instead tabulates earlier JSON reports side by side.
 // Definitions: docs/evaluation.md.
 #include <CLI/CLI.hpp>
 #include <fstream>
 #include <iostream>
 #include <sstream>
 
+#include "gesturegru/train/cli.h"
 #include "gesturegru/train/evaluation.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -42,9 +43,14 @@ int main(int argc, char** argv) {
   std::string takes, out_json, out_markdown, names;
   std::vector<std::string> summary;
   bool no_whole_takes = false, quiet = false;
-  CLI::App app{"Evaluate a trained model on a corpus's validation takes (docs/evaluation.md). Example:\n"
-               "  evaluate --model runs/deep --corpus data/trinity --out deep.json --markdown deep.md\n"
-               "  evaluate --summary a.json b.json --names A,B --markdown summary.md"};
+  bool no_speech_dependence = false;
+  train::CommandLine cli("evaluate",
+                         "Evaluate a trained model on a corpus's validation takes (docs/evaluation.md). Example:\n"
+                         "  evaluate --model runs/deep --corpus data/trinity --out deep.json --markdown deep.md\n"
+                         "  evaluate --summary a.json b.json --names A,B --markdown summary.md\n"
+                         "Only the evaluate.* keys matter here; everything else comes from the model's checkpoint.",
+                         nlohmann::json::object(), /*training_flags=*/false);
+  CLI::App& app = cli.app();
   app.add_option("--model", options.model, "Run folder (its checkpoint-best.ckpt) or checkpoint file");
   app.add_option("--corpus", options.corpus, "Corpus folder (default: the one the model was trained on)");
   app.add_option("--takes", takes, "Comma-separated takes to evaluate (default: the validation takes)");
@@ -58,19 +64,21 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--dump-channels", options.dump_channels, "Joint-angle channels dumped (the most moving ones)")
       ->capture_default_str();
-  app.add_option("--histogram-bins", options.histogram_bins, "Speed histogram bins (plus one overflow bin)")
-      ->capture_default_str();
-  app.add_flag("--no-whole-takes", no_whole_takes, "Skip the whole-take metrics (quicker)");
+  cli.add_key_flag("--histogram-bins", "evaluate.histogram_bins",
+                   "speed histogram bins, plus one overflow bin (evaluate.histogram_bins)");
+  cli.add_key_flag("--range-margin", "evaluate.range_margin",
+                   "in range: every joint within its training range widened by this share (evaluate.range_margin)");
+  cli.add_key_flag("--segment-seconds", "evaluate.segment_seconds",
+                   "in-range rate per segment of this length (evaluate.segment_seconds)");
+  app.add_flag("--no-whole-takes", no_whole_takes, "Skip the whole-take metrics and realism (quicker)");
+  app.add_flag("--no-speech-dependence", no_speech_dependence,
+               "Skip predicting each take from other audio and silence");
   app.add_option("--threads", options.threads, "Worker threads (0: every core)")->capture_default_str();
   app.add_flag("--quiet", quiet, "No progress lines");
   app.add_option("--summary", summary, "Instead of evaluating: tabulate these JSON reports (with --markdown)");
   app.add_option("--names", names, "Comma-separated row labels for --summary");
   try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : static_cast<int>(ExitCode::kUsage);
-  }
-  try {
+    if (auto code = cli.parse(argc, argv)) return *code;
     if (!summary.empty()) {
       std::vector<nlohmann::json> reports;
       for (const auto& path : summary) reports.push_back(read_report(path));
@@ -82,6 +90,8 @@ int main(int argc, char** argv) {
     if (options.model.empty()) throw ConfigError("evaluate: --model is required (or --summary REPORTS...)");
     options.takes = split_commas(takes);
     options.whole_takes = !no_whole_takes;
+    options.speech_dependence = !no_speech_dependence;
+    options.realism = cli.config().evaluate;
     std::ostringstream discard;
     const nlohmann::json report = train::evaluate_model(options, quiet ? discard : std::cerr);
     if (out_json.empty()) std::cout << report.dump(2) << "\n";

@@ -17,6 +17,7 @@
 #include "gesturegru/nn/rng.h"
 #include "gesturegru/nn/tensor.h"
 #include "gesturegru/train/predictor.h"
+#include "gesturegru/train/realism.h"
 #include "gesturegru/train/trained_model.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -71,15 +72,6 @@ double angle_loss(const Mat& prediction, const Mat& target, const std::vector<in
   return prediction.rows() > 0 ? total / static_cast<double>(prediction.rows()) : 0.0;
 }
 
-double quantile(std::vector<double> values, double q) {
-  if (values.empty()) return 0;
-  std::sort(values.begin(), values.end());
-  const double pos = q * static_cast<double>(values.size() - 1);
-  const auto lo = static_cast<std::size_t>(std::floor(pos));
-  const std::size_t hi = std::min(lo + 1, values.size() - 1);
-  return values[lo] + (pos - static_cast<double>(lo)) * (values[hi] - values[lo]);
-}
-
 // Nearest 2 pi multiple of `angle` to `previous` (plots only: keeps a track continuous).
 double unwrap_near(double angle, double previous) {
   return angle - 2 * kPi * std::round((angle - previous) / (2 * kPi));
@@ -89,27 +81,6 @@ double unwrap_near(double angle, double previous) {
 Eigen::VectorXd mean_speed_per_frame(const KinematicSeries& k) {
   if (k.speed.cols() == 0) return Eigen::VectorXd::Zero(k.speed.rows());
   return k.speed.rowwise().mean();
-}
-
-// Correlation of energy[t] with speed[t + lag] for lag = 0 .. max_lag; returns (lag 0, best, best lag).
-struct LagCorrelation {
-  double at_zero = std::numeric_limits<double>::quiet_NaN();
-  double best = std::numeric_limits<double>::quiet_NaN();
-  int best_lag = 0;
-};
-LagCorrelation lag_correlation(const Eigen::VectorXd& energy, const Eigen::VectorXd& speed, int max_lag) {
-  LagCorrelation out;
-  const Eigen::Index n = std::min(energy.size(), speed.size());
-  for (int lag = 0; lag <= max_lag && lag < n - 1; ++lag) {
-    const Eigen::Index m = n - lag;
-    const double r = pearson_correlation(energy.head(m), speed.segment(lag, m));
-    if (lag == 0) out.at_zero = r;
-    if (std::isfinite(r) && (!std::isfinite(out.best) || r > out.best)) {
-      out.best = r;
-      out.best_lag = lag;
-    }
-  }
-  return out;
 }
 
 // Frame-weighted accumulators over takes.
@@ -166,6 +137,262 @@ const json& at_path(const json& j, std::initializer_list<const char*> keys) {
     cur = &(*cur)[k];
   }
   return *cur;
+}
+
+// Whole-take realism of the model, the truth and the baselines, and speech dependence (fields:
+// docs/evaluation.md). `predicted[i]` is takes[i] predicted from its own audio.
+json realism_report(const std::vector<const corpus::Take*>& takes, const std::vector<motion::FrameMatrix>& predicted,
+                    Predictor& predictor, const PoseRange* range, const EvaluationOptions& options, std::ostream& log) {
+  const RealismOptions& ro = options.realism;
+  const TrainedModel& model = predictor.model();
+  const motion::MotionRepresentation& rep = *model.representation;
+  const double fps = model.config.corpus.fps;
+  const std::size_t n = takes.size();
+  json out = {{"skipped", nullptr},
+              {"options",
+               {{"range_margin", ro.range_margin},
+                {"segment_seconds", ro.segment_seconds},
+                {"envelope_seconds", ro.envelope_seconds},
+                {"max_lag_seconds", ro.max_lag_seconds}}},
+              {"positions", "root-relative joint positions (forward kinematics, world minus root)"},
+              {"energy", "mean of the log-mel bands per frame of the take's own speech"}};
+  if (range) {
+    out["pose_range"] = {{"joints", range->num_joints()}, {"frames", range->frames}};
+    out["note"] = nullptr;
+  } else {
+    out["pose_range"] = nullptr;
+    out["note"] = "the checkpoint holds no pose range (written before pose ranges were stored, or a model "
+                  "without a skeleton): in-range rates are unavailable; retrain to get them";
+    log << "evaluate: note: " << out["note"].get<std::string>() << "\n";
+  }
+
+  // Whole-take baselines: the take's first true frame held (zero velocity) and the training mean
+  // pose held (the pose predict starts from).
+  const corpus::Normalizer::Matrix mean_frame =
+      model.motion_normalizer.denormalize(corpus::Normalizer::Matrix::Zero(1, model.motion_normalizer.model_dim()));
+  std::vector<MotionTrace> truth(n), own(n), zero(n), mean(n);
+  std::vector<Eigen::VectorXd> energy(n);
+  std::vector<std::string> names;
+  for (std::size_t i = 0; i < n; ++i) {
+    const corpus::Take& take = *takes[i];
+    const int F = take.num_frames();
+    names.push_back(take.name);
+    truth[i] = trace_motion(take.motion, rep, fps, range, ro);
+    own[i] = trace_motion(predicted[i], rep, fps, range, ro);
+    zero[i] = trace_motion(take.motion.topRows(1).replicate(F, 1), rep, fps, range, ro);
+    mean[i] = trace_motion(mean_frame.replicate(F, 1), rep, fps, range, ro);
+    energy[i] = speech_energy(take.audio);
+  }
+  auto pointers = [](const std::vector<MotionTrace>& v) {
+    std::vector<const MotionTrace*> p;
+    for (const auto& t : v) p.push_back(&t);
+    return p;
+  };
+  std::vector<const Eigen::VectorXd*> energies;
+  for (const auto& e : energy) energies.push_back(&e);
+  const std::vector<const MotionTrace*> truths = pointers(truth);
+  const std::vector<std::pair<const char*, const std::vector<MotionTrace>*>> sources = {
+      {"truth", &truth}, {"model", &own}, {"zero_velocity", &zero}, {"mean_pose", &mean}};
+  json overall = json::object();
+  for (const auto& [who, traces] : sources) {
+    overall[who] = realism_json(pool_realism(pointers(*traces), ro, energies, truths), ro, names);
+  }
+  json per_take = json::array();
+  for (std::size_t i = 0; i < n; ++i) {
+    json t = {{"name", names[i]}, {"frames", takes[i]->num_frames()}};
+    for (const auto& [who, traces] : sources) {
+      t[who] = realism_json(measure_realism((*traces)[i], ro, &energy[i], &truth[i]), ro);
+    }
+    per_take.push_back(t);
+  }
+  out["overall"] = overall;
+  out["takes"] = per_take;
+  const json& m = overall["model"];
+  log << std::setprecision(3) << "evaluate: realism of the model on " << n << " whole take(s): in range "
+      << format_number(m["in_range_rate"], 3) << " (worst " << ro.segment_seconds << " s segment "
+      << format_number(at_path(m, {"worst_segment", "in_range_rate"}), 3) << "), speed ratio "
+      << format_number(m["speed_ratio"], 3) << ", speed Hellinger " << format_number(m["speed_hellinger"], 3)
+      << ", best-lag energy-speed r " << format_number(m["best_lag_correlation"], 3) << " (truth "
+      << format_number(overall["truth"]["best_lag_correlation"], 3) << "), envelope r "
+      << format_number(m["envelope_correlation"], 3) << "\n";
+
+  // ---- speech dependence: own audio, another take's audio (cyclic pairing), silence ----------
+  if (!options.speech_dependence) {
+    out["speech_dependence"] = {{"skipped", "disabled (--no-speech-dependence)"}};
+    return out;
+  }
+  const bool has_other = n >= 2;
+  const int bands = model.audio_normalizer.full_dim();
+  const float floor_value = static_cast<float>(std::log(model.config.audio.log_floor));
+  std::vector<audio::FeatureMatrix> inputs;  // other audio of every take (when n >= 2), then silence
+  std::vector<std::string> input_names;
+  for (std::size_t i = 0; has_other && i < n; ++i) {
+    const audio::FeatureMatrix& source = takes[(i + 1) % n]->audio;
+    const Eigen::Index F = takes[i]->audio.rows(), copy = std::min<Eigen::Index>(F, source.rows());
+    audio::FeatureMatrix f = audio::FeatureMatrix::Constant(F, bands, floor_value);  // padded with silence
+    f.topRows(copy) = source.topRows(copy);
+    inputs.push_back(std::move(f));
+    input_names.push_back(names[i] + " with the audio of " + names[(i + 1) % n]);
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    inputs.push_back(audio::FeatureMatrix::Constant(takes[i]->audio.rows(), bands, floor_value));
+    input_names.push_back(names[i] + " with silence");
+  }
+  std::vector<const audio::FeatureMatrix*> input_ptrs;
+  for (const auto& f : inputs) input_ptrs.push_back(&f);
+  log << "evaluate: speech dependence: predicting " << inputs.size() << " whole take(s) from other audio and silence\n";
+  const std::vector<motion::FrameMatrix> other_pred = predictor.predict(input_ptrs, input_names);
+  std::vector<MotionTrace> other(has_other ? n : 0), silence(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (has_other) other[i] = trace_motion(other_pred[i], rep, fps, range, ro);
+    silence[i] = trace_motion(other_pred[(has_other ? n : 0) + i], rep, fps, range, ro);
+  }
+  const int max_lag = static_cast<int>(std::lround(ro.max_lag_seconds * fps));
+  // One variant of one take: realism against the take's own speech and truth, plus the best-lag
+  // correlation with the energy of the audio the model heard.
+  auto variant = [&](const MotionTrace& trace, std::size_t i, const Eigen::VectorXd* heard) {
+    json v = realism_json(measure_realism(trace, ro, &energy[i], &truth[i]), ro);
+    v.erase("segments");
+    v["heard_best_lag_correlation"] = heard ? number(lag_correlation(*heard, trace.mean_speed, max_lag).best) : json(nullptr);
+    return v;
+  };
+  json dep_takes = json::array();
+  bool every = has_other;
+  for (std::size_t i = 0; i < n; ++i) {
+    json t = {{"name", names[i]}};
+    t["own"] = variant(own[i], i, &energy[i]);
+    if (has_other) {
+      const Eigen::VectorXd heard = speech_energy(inputs[i]);
+      t["other_audio"] = names[(i + 1) % n];
+      t["other"] = variant(other[i], i, &heard);
+      const json &a = t["own"]["envelope_correlation"], &b = t["other"]["envelope_correlation"];
+      const bool better = a.is_number() && b.is_number() && a.get<double>() > b.get<double>();
+      t["own_follows_truth_better"] = better;
+      every = every && better;
+    } else {
+      t["other_audio"] = nullptr;
+      t["other"] = nullptr;
+      t["own_follows_truth_better"] = nullptr;
+    }
+    t["silence"] = variant(silence[i], i, nullptr);
+    dep_takes.push_back(t);
+  }
+  json dep_overall = json::object();
+  auto pooled = [&](const std::vector<MotionTrace>& traces) {
+    json v = realism_json(pool_realism(pointers(traces), ro, energies, truths), ro, names);
+    return v;
+  };
+  dep_overall["own"] = pooled(own);
+  dep_overall["other"] = has_other ? pooled(other) : json(nullptr);
+  dep_overall["silence"] = pooled(silence);
+  out["speech_dependence"] = {
+      {"skipped", nullptr},
+      {"pairing", has_other ? "take i with the audio of take i+1 (cyclic), trimmed or padded with silence to take i's length"
+                            : "one take only: no other audio to pair with"},
+      {"envelope", "joint-mean root-relative speed per frame, moving average over envelope_seconds"},
+      {"overall", dep_overall},
+      {"takes", dep_takes},
+      {"own_follows_truth_better_on_every_take", has_other ? json(every) : json(nullptr)}};
+  log << "evaluate: speech dependence: envelope r with the truth own " << format_number(dep_overall["own"]["envelope_correlation"], 3)
+      << ", other " << format_number(at_path(dep_overall, {"other", "envelope_correlation"}), 3) << ", silence "
+      << format_number(dep_overall["silence"]["envelope_correlation"], 3) << "; best-lag energy-speed r own "
+      << format_number(dep_overall["own"]["best_lag_correlation"], 3) << ", other "
+      << format_number(at_path(dep_overall, {"other", "best_lag_correlation"}), 3) << ", silence "
+      << format_number(dep_overall["silence"]["best_lag_correlation"], 3) << "\n";
+  return out;
+}
+
+std::string percent(const json& rate) {
+  if (!rate.is_number()) return "–";
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(1) << 100.0 * rate.get<double>() << " %";
+  return s.str();
+}
+
+std::string worst_segment_text(const json& r) {
+  const json& w = at_path(r, {"worst_segment"});
+  if (!w.is_object()) return "–";
+  std::ostringstream s;
+  s << percent(w.at("in_range_rate")) << " (";
+  if (w.contains("take")) s << w.at("take").get<std::string>() << " ";
+  s << "from " << format_number(w.at("start_seconds"), 3) << " s)";
+  return s.str();
+}
+
+// The realism and speech-dependence tables of one report ("" when the report has none).
+std::string realism_markdown(const json& report) {
+  const json& r = at_path(report, {"realism"});
+  std::ostringstream md;
+  if (!r.is_object()) return "";
+  if (!r.at("skipped").is_null()) {
+    md << "\nWhole-take realism skipped: " << r.at("skipped").get<std::string>() << "\n";
+    return md.str();
+  }
+  const json& o = r.at("options");
+  md << "\n## Whole-take realism (root-relative joint positions)\n\n";
+  if (!r.at("note").is_null()) md << "Note: " << r.at("note").get<std::string>() << "\n\n";
+  md << "In range: every joint within its training range widened by " << percent(o.at("range_margin"))
+     << "; segments of " << format_number(o.at("segment_seconds")) << " s; envelope over "
+     << format_number(o.at("envelope_seconds")) << " s.\n\n";
+  md << "| | in range | worst segment | mean speed | speed ratio | speed Hellinger | best-lag energy-speed r (lag s) | "
+        "envelope r with truth |\n|---|---|---|---|---|---|---|---|\n";
+  for (const char* who : {"truth", "model", "zero_velocity", "mean_pose"}) {
+    const json& x = r.at("overall").at(who);
+    md << "| " << who << " | " << percent(x.at("in_range_rate")) << " | " << worst_segment_text(x) << " | "
+       << format_number(x.at("mean_speed")) << " | " << format_number(x.at("speed_ratio"), 3) << " | "
+       << format_number(x.at("speed_hellinger"), 3) << " | " << format_number(x.at("best_lag_correlation"), 3) << " ("
+       << format_number(x.at("best_lag_seconds"), 3) << ") | " << format_number(x.at("envelope_correlation"), 3)
+       << " |\n";
+  }
+  md << "\n| take | model in range | model worst segment | model speed ratio | truth in range |\n|---|---|---|---|---|\n";
+  for (const auto& t : r.at("takes")) {
+    md << "| " << t.at("name").get<std::string>() << " | " << percent(t.at("model").at("in_range_rate")) << " | "
+       << worst_segment_text(t.at("model")) << " | " << format_number(t.at("model").at("speed_ratio"), 3) << " | "
+       << percent(t.at("truth").at("in_range_rate")) << " |\n";
+  }
+  const json& d = r.at("speech_dependence");
+  if (!d.at("skipped").is_null()) {
+    md << "\nSpeech dependence skipped: " << d.at("skipped").get<std::string>() << "\n";
+    return md.str();
+  }
+  md << "\n## Speech dependence\n\nEach take predicted from its own audio, from another take's audio ("
+     << d.at("pairing").get<std::string>() << ") and from silence; correlations with the take's own speech "
+     << "energy and with the truth's speed envelope.\n\n"
+        "| audio | best-lag energy-speed r | envelope r with truth | r with the energy heard | in range | speed ratio |\n"
+        "|---|---|---|---|---|---|\n";
+  for (const char* who : {"own", "other", "silence"}) {
+    const json& x = d.at("overall").at(who);
+    if (!x.is_object()) {
+      md << "| " << who << " | – | – | – | – | – |\n";
+      continue;
+    }
+    // The pooled block has no heard correlation: the frame-weighted mean of the takes' values.
+    double sum = 0, weight = 0;
+    for (const auto& t : d.at("takes")) {
+      const json& v = at_path(t, {who, "heard_best_lag_correlation"});
+      if (v.is_number()) {
+        const double w = t.at("own").at("frames").get<double>();
+        sum += v.get<double>() * w;
+        weight += w;
+      }
+    }
+    md << "| " << who << " | " << format_number(x.at("best_lag_correlation"), 3) << " | "
+       << format_number(x.at("envelope_correlation"), 3) << " | "
+       << (weight > 0 ? format_number(json(sum / weight), 3) : std::string("–")) << " | "
+       << percent(x.at("in_range_rate")) << " | " << format_number(x.at("speed_ratio"), 3) << " |\n";
+  }
+  md << "\n| take | other audio | envelope r own | envelope r other | envelope r silence | own better |\n"
+        "|---|---|---|---|---|---|\n";
+  for (const auto& t : d.at("takes")) {
+    const json& better = t.at("own_follows_truth_better");
+    md << "| " << t.at("name").get<std::string>() << " | "
+       << (t.at("other_audio").is_string() ? t.at("other_audio").get<std::string>() : std::string("–")) << " | "
+       << format_number(at_path(t, {"own", "envelope_correlation"}), 3) << " | "
+       << format_number(at_path(t, {"other", "envelope_correlation"}), 3) << " | "
+       << format_number(at_path(t, {"silence", "envelope_correlation"}), 3) << " | "
+       << (better.is_boolean() ? (better.get<bool>() ? "yes" : "no") : "–") << " |\n";
+  }
+  return md.str();
 }
 
 }  // namespace
@@ -328,7 +555,8 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   if (options.windows <= 0) {
     throw ConfigError("evaluate --windows: expected a positive window count, got " + std::to_string(options.windows));
   }
-  if (options.histogram_bins <= 0 || !(options.histogram_quantile > 0 && options.histogram_quantile <= 1)) {
+  if (options.realism.histogram_bins <= 0 ||
+      !(options.realism.histogram_quantile > 0 && options.realism.histogram_quantile <= 1)) {
     throw ConfigError("evaluate: histogram needs bins > 0 and a quantile in (0, 1]");
   }
   nn::set_num_threads(options.threads);
@@ -543,8 +771,10 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   else if (!options.whole_takes) skipped = "disabled (--no-whole-takes)";
   if (!skipped.empty()) {
     report["whole_takes"] = {{"skipped", skipped}};
+    report["realism"] = {{"skipped", skipped}};
     return report;
   }
+  const std::optional<PoseRange> pose_range = model.pose_range;
   log << "evaluate: predicting " << takes.size() << " whole take(s)\n";
   const std::shared_ptr<const motion::MotionRepresentation> representation = model.representation;
   Predictor predictor(std::move(model), PredictOptions{});
@@ -555,7 +785,7 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
     take_names.push_back(t->name);
   }
   const std::vector<motion::FrameMatrix> predicted = predictor.predict(features, take_names);
-  const int max_lag = static_cast<int>(std::lround(options.max_lag_seconds * fps));
+  const int max_lag = static_cast<int>(std::lround(options.realism.max_lag_seconds * fps));
   MotionSummary truth_sum, pred_sum;
   json per_take = json::array();
   std::vector<KinematicSeries> pred_series, truth_series;
@@ -564,7 +794,7 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
     const Eigen::MatrixXd truth_pos = motion::world_joint_positions(expmap->decode(take.motion, fps));
     const Eigen::MatrixXd pred_pos = motion::world_joint_positions(expmap->decode(predicted[i], fps));
     const KinematicSeries tk = kinematic_series(truth_pos, fps), pk = kinematic_series(pred_pos, fps);
-    const Eigen::VectorXd energy = take.audio.cast<double>().rowwise().mean();
+    const Eigen::VectorXd energy = speech_energy(take.audio);
     const LagCorrelation tc = lag_correlation(energy, mean_speed_per_frame(tk), max_lag);
     const LagCorrelation pc = lag_correlation(energy, mean_speed_per_frame(pk), max_lag);
     const double w = static_cast<double>(take.num_frames());
@@ -586,10 +816,9 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
     per_take.push_back({{"name", take.name}, {"frames", take.num_frames()}, {"truth", tj}, {"prediction", pj}});
   }
   // Bins from the true speeds so that every model is binned alike on the same takes.
-  const double top = quantile(truth_sum.speeds, options.histogram_quantile);
-  const double upper = top > 0 ? top : 1.0;
-  std::vector<double> edges;
-  for (int b = 0; b <= options.histogram_bins; ++b) edges.push_back(upper * b / options.histogram_bins);
+  const std::vector<double> edges =
+      histogram_edges(truth_sum.speeds, options.realism.histogram_bins, options.realism.histogram_quantile);
+  const double upper = edges.back();
   const Eigen::Map<const Eigen::VectorXd> true_speeds(truth_sum.speeds.data(), static_cast<Eigen::Index>(truth_sum.speeds.size()));
   const Eigen::Map<const Eigen::VectorXd> pred_speeds(pred_sum.speeds.data(), static_cast<Eigen::Index>(pred_sum.speeds.size()));
   const std::vector<double> true_hist = histogram_with_overflow(true_speeds, edges);
@@ -627,10 +856,11 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
       {"prediction", summary(pred_sum, ps, pa, pj)},
       {"hellinger_distance", number(hellinger_distance(true_hist, pred_hist))},
       {"histogram",
-       {{"edges", edges}, {"overflow_from", upper}, {"quantile", options.histogram_quantile},
+       {{"edges", edges}, {"overflow_from", upper}, {"quantile", options.realism.histogram_quantile},
         {"truth", true_hist}, {"prediction", pred_hist}}},
       {"joints", joints},
       {"takes", per_take}};
+  report["realism"] = realism_report(takes, predicted, predictor, pose_range ? &*pose_range : nullptr, options, log);
   return report;
 }
 
@@ -696,6 +926,7 @@ std::string report_markdown(const json& report) {
   } else {
     md << "Whole-take metrics skipped: " << wt.at("skipped").get<std::string>() << "\n";
   }
+  md << realism_markdown(report);
   return md.str();
 }
 
@@ -760,6 +991,26 @@ std::string summary_markdown(const std::vector<json>& reports, const std::vector
        << " / " << format_number(t.at("energy_speed_correlation"), 3) << " | "
        << format_number(p.at("best_lag_correlation"), 3) << " / " << format_number(t.at("best_lag_correlation"), 3)
        << " |\n";
+  }
+  md << "\n### Whole-take realism (model; root-relative joint positions)\n\n"
+        "| model | in range | worst segment | speed ratio | speed Hellinger | best-lag r (truth) | "
+        "envelope r own / other / silence | own better on every take |\n|---|---|---|---|---|---|---|---|\n";
+  for (std::size_t i = 0; i < reports.size(); ++i) {
+    const json& r = at_path(reports[i], {"realism"});
+    md << "| " << label(i) << " | ";
+    if (!r.is_object() || !r.at("skipped").is_null()) {
+      md << "skipped" << (r.is_object() ? ": " + r.at("skipped").get<std::string>() : std::string()) << " | | | | | | |\n";
+      continue;
+    }
+    const json& m = r.at("overall").at("model");
+    const json& d = r.at("speech_dependence");
+    auto env = [&](const char* who) { return format_number(at_path(d, {"overall", who, "envelope_correlation"}), 3); };
+    const json& every = at_path(d, {"own_follows_truth_better_on_every_take"});
+    md << percent(m.at("in_range_rate")) << " | " << worst_segment_text(m) << " | " << format_number(m.at("speed_ratio"), 3)
+       << " | " << format_number(m.at("speed_hellinger"), 3) << " | " << format_number(m.at("best_lag_correlation"), 3)
+       << " (" << format_number(at_path(r, {"overall", "truth", "best_lag_correlation"}), 3) << ") | " << env("own")
+       << " / " << env("other") << " / " << env("silence") << " | "
+       << (every.is_boolean() ? (every.get<bool>() ? "yes" : "no") : "–") << " |\n";
   }
   return md.str();
 }

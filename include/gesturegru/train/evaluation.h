@@ -8,7 +8,12 @@
 //     80/160/320/400 ms and at every frame;
 //   * on whole takes predicted as predict does (Predictor): per-joint speed, acceleration and jerk
 //     of world joint positions, the Hellinger distance between predicted and true speed
-//     histograms, and the correlation of audio energy with motion speed.
+//     histograms, and the correlation of audio energy with motion speed;
+//   * whole-take realism (realism.h) of the model, the truth and the zero-velocity and mean-pose
+//     baselines: in-range rate against the checkpoint's pose range (overall and worst segment),
+//     root-relative speed, speed ratio and Hellinger distance, energy-speed and envelope
+//     correlations; and speech dependence: each take predicted from its own audio, another
+//     validation take's audio and silence.
 // Every time quantity follows the model's frame rate (corpus.fps of its run).
 #pragma once
 
@@ -23,6 +28,7 @@
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/representation.h"
 #include "gesturegru/motion/rotation.h"
+#include "gesturegru/train/options.h"
 
 namespace gesturegru::train {
 
@@ -41,13 +47,11 @@ struct EvaluationOptions {
   std::vector<double> horizons_ms = {80, 160, 320, 400};
   // Whole-take metrics (speech models only: they need audio); off makes evaluation quick.
   bool whole_takes = true;
-  // Speed histogram: this many equal bins over [0, quantile of the true speeds) plus one
-  // overflow bin, so that a few fast outliers do not stretch the bins.
-  int histogram_bins = 20;
-  double histogram_quantile = 0.99;
-  // Audio-energy / speed correlation is also searched over motion lags in [0, this] seconds
-  // (gesture follows speech by a fraction of a second).
-  double max_lag_seconds = 0.5;
+  // Whole-take realism, speed histograms and the energy-speed lag search (config keys
+  // "evaluate.*"; realism.h).
+  RealismOptions realism;
+  // Speech dependence: each take also predicted from another take's audio and from silence.
+  bool speech_dependence = true;
   // Window written by dump_window (index into the window set; -1: the window whose true motion
   // moves most over the predicted frames) and channels dumped.
   int dump_window_index = 0;
