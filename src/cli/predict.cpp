@@ -39,6 +39,9 @@ int main(int argc, char** argv) {
     cli.add_key_flag("--batch", "predict.batch", "files predicted together as batch rows, 0 = 8 (predict.batch)");
     cli.add_key_flag("--encode-batch", "predict.encode_batch",
                      "windows whose encoders run together, 0 = 32 (predict.encode_batch)");
+    cli.add_key_flag("--report", "predict.report",
+                     "JSON file of each output's realism: in-range rate, worst segment, speed, energy-speed r "
+                     "(predict.report)");
     // One value per --set / --config, so that the inputs after them stay inputs.
     for (const char* name : {"--set", "--config"}) app.get_option(name)->allow_extra_args(false);
     if (auto code = cli.parse(argc, argv)) return *code;

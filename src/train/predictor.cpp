@@ -21,6 +21,7 @@
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/resample.h"
 #include "gesturegru/nn/tensor.h"
+#include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/npy.h"
 
@@ -82,8 +83,8 @@ std::vector<std::string> expand_inputs(const std::vector<std::string>& inputs, s
   return files;
 }
 
-Predictor::Predictor(TrainedModel model, const PredictOptions& options)
-    : model_(std::move(model)), options_(options) {
+Predictor::Predictor(TrainedModel model, const PredictOptions& options, const RealismOptions& realism)
+    : model_(std::move(model)), options_(options), realism_(realism) {
   const nn::Seq2SeqConfig& mc = model_.model_config;
   if (mc.arrangement == nn::Arrangement::kMotionPretrain) {
     throw DataError("model '" + model_.path +
@@ -493,15 +494,80 @@ PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::
              << std::setprecision(3) << seconds << " s for a batch of " << batch.size() << ")";
         log << line.str() << "\n";
       }
+      if (!options_.report.empty()) file_realism(entry, motion[r], *batch[r], log, quiet);
     }
   }
+  if (!options_.report.empty()) {
+    write_file_atomically(options_.report, predict_report_json(report, model_, realism_).dump(2) + "\n");
+    if (!quiet) log << "predict: realism report written to " << options_.report << "\n";
+  }
   return report;
+}
+
+void Predictor::file_realism(PredictedFile& entry, const motion::FrameMatrix& frames,
+                             const audio::FeatureMatrix& features, std::ostream& log, bool quiet) const {
+  try {
+    const PoseRange* range = model_.pose_range ? &*model_.pose_range : nullptr;
+    const MotionTrace trace = trace_motion(frames, *model_.representation, model_fps(), range, realism_);
+    const Eigen::VectorXd energy = speech_energy(features);
+    entry.realism = realism_json(measure_realism(trace, realism_, &energy), realism_);
+    for (const char* key : {"speed_ratio", "speed_hellinger", "envelope_correlation"}) entry.realism.erase(key);  // need the truth
+  } catch (const std::exception& e) {
+    entry.realism = nullptr;
+    entry.realism_error = e.what();
+    log << "warning: no realism numbers for '" << entry.input << "': " << entry.realism_error << "\n";
+    return;
+  }
+  if (quiet) return;
+  const nlohmann::json& r = entry.realism;
+  std::ostringstream line;
+  line << std::setprecision(3) << "predict: realism of " << entry.output << ": in range ";
+  if (r["in_range_rate"].is_number()) {
+    line << 100 * r["in_range_rate"].get<double>() << " % (worst " << realism_.segment_seconds << " s segment "
+         << 100 * r["worst_segment"]["in_range_rate"].get<double>() << " % from "
+         << r["worst_segment"]["start_seconds"].get<double>() << " s)";
+  } else {
+    line << "unavailable (the model holds no pose range)";
+  }
+  line << ", mean speed " << r["mean_speed"].get<double>() << " units/s, best-lag energy-speed r ";
+  if (r["best_lag_correlation"].is_number()) line << r["best_lag_correlation"].get<double>();
+  else line << "undefined";
+  log << line.str() << "\n";
+}
+
+nlohmann::json predict_report_json(const PredictReport& report, const TrainedModel& model,
+                                   const RealismOptions& realism) {
+  nlohmann::json files = nlohmann::json::array();
+  for (const PredictedFile& f : report.files) {
+    files.push_back({{"input", f.input},
+                     {"output", f.output},
+                     {"ok", f.ok},
+                     {"error", f.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(f.error)},
+                     {"realism", f.realism},
+                     {"realism_error", f.realism_error.empty() ? nlohmann::json(nullptr) : nlohmann::json(f.realism_error)}});
+  }
+  const bool ranged = model.pose_range.has_value();
+  return {{"format", "gesturegru-predict-report"},
+          {"version", 1},
+          {"model", model.path},
+          {"iteration", model.iteration},
+          {"fps", model.config.corpus.fps},
+          {"pose_range", ranged ? nlohmann::json{{"joints", model.pose_range->num_joints()}, {"frames", model.pose_range->frames}}
+                                : nlohmann::json(nullptr)},
+          {"note", ranged ? nlohmann::json(nullptr)
+                          : nlohmann::json("the checkpoint holds no pose range (written before pose ranges were stored, or "
+                                           "a model without a skeleton): in-range rates are unavailable")},
+          {"options",
+           {{"range_margin", realism.range_margin},
+            {"segment_seconds", realism.segment_seconds},
+            {"max_lag_seconds", realism.max_lag_seconds}}},
+          {"files", files}};
 }
 
 PredictReport predict_files(const Config& config, const std::string& model, const std::string& out_dir,
                             const std::vector<std::string>& inputs, std::ostream& log) {
   nn::set_num_threads(config.train.threads);
-  Predictor predictor(load_trained_model(model), config.predict);
+  Predictor predictor(load_trained_model(model), config.predict, config.evaluate);
   return predictor.run(inputs, out_dir, log, config.train.quiet);
 }
 

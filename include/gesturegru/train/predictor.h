@@ -34,6 +34,7 @@
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/motion/representation.h"
 #include "gesturegru/train/config.h"
+#include "gesturegru/train/realism.h"
 #include "gesturegru/train/trained_model.h"
 
 namespace gesturegru::train {
@@ -47,6 +48,11 @@ struct PredictedFile {
   int model_frames = 0;    // frames at the model rate (= log-mel frames of the audio)
   int output_frames = 0;   // frames written (after resampling to predict.fps)
   int windows = 0;         // model windows run
+  // With predict.report: realism_json of the motion at the model rate against the file's own
+  // speech energy (no truth: in-range rate, worst segment, mean speed, energy-speed correlation);
+  // null otherwise or when it could not be computed (realism_error says why).
+  nlohmann::json realism;
+  std::string realism_error;
 };
 
 struct PredictReport {
@@ -65,7 +71,8 @@ class Predictor {
   // DataError when the model is not a speech-to-motion model, its audio and motion frame rates
   // differ, or the seed pose file cannot be read; ConfigError when predict.format is not one the
   // representation writes or predict.hop exceeds the model's decoder_steps.
-  Predictor(TrainedModel model, const PredictOptions& options);
+  // `realism` (config keys "evaluate.*") shapes the realism numbers of predict.report.
+  Predictor(TrainedModel model, const PredictOptions& options, const RealismOptions& realism = {});
 
   // Log-mel features of a clip with the model's audio options (T x bands, not normalised).
   audio::FeatureMatrix features(const audio::AudioClip& clip) const;
@@ -84,7 +91,9 @@ class Predictor {
   // Reads, predicts and writes every input into out_dir/<stem>.<format>. A file that fails
   // (unreadable, too short, name clash, write error) is reported on `log` as
   // "warning: skipping '<file>': <why>" and skipped; the others are still written. Progress lines
-  // unless `quiet`. ConfigError when out_dir cannot be created.
+  // unless `quiet`. ConfigError when out_dir cannot be created. With predict.report the realism
+  // numbers of every output are logged and written (atomically) to that JSON file
+  // (predict_report_json).
   PredictReport run(const std::vector<std::string>& inputs, const std::string& out_dir, std::ostream& log,
                     bool quiet = false);
 
@@ -100,8 +109,13 @@ class Predictor {
   const std::string& format() const { return options_.format; }
 
  private:
+  // predict.report: the realism numbers of one output into `entry` (a failure is a warning).
+  void file_realism(PredictedFile& entry, const motion::FrameMatrix& frames, const audio::FeatureMatrix& features,
+                    std::ostream& log, bool quiet) const;
+
   TrainedModel model_;
   PredictOptions options_;
+  RealismOptions realism_;
   int hop_ = 0;
   int batch_ = 8;
   nn::Matrix<float> seed_pose_;         // 1 x Dm, normalised
@@ -116,6 +130,13 @@ class Predictor {
   nn::Matrix<float> decoder_state_;     // B x H        B = clips still running
   nn::Matrix<float> known_pose_;        // B x Dm
 };
+
+// The predict.report file: {"format": "gesturegru-predict-report", "version": 1, "model",
+// "iteration", "pose_range" ({"joints", "frames"} or null), "note" (why in-range rates are
+// missing, or null), "options", "files": [{"input", "output", "ok", "error", "realism",
+// "realism_error"}]} (docs/predict.md).
+nlohmann::json predict_report_json(const PredictReport& report, const TrainedModel& model,
+                                   const RealismOptions& realism);
 
 // The predict executable's work: loads the model, sets train.threads, predicts every input.
 // Errors loading the model or creating out_dir propagate (DataError / ConfigError).
