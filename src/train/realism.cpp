@@ -138,29 +138,47 @@ Eigen::MatrixXd root_relative_positions(const motion::FrameMatrix& frames,
   return positions;
 }
 
-PoseRange fit_pose_range(const std::vector<const Eigen::MatrixXd*>& positions, const std::vector<std::string>& joints) {
-  const auto J = static_cast<Eigen::Index>(joints.size());
+namespace {
+
+// The two passes of a fit: the mean needs every frame before any distance can be taken.
+void add_to_mean(const Eigen::MatrixXd& p, PoseRange& out) {
+  const auto J = static_cast<Eigen::Index>(out.joints.size());
+  if (p.cols() != 3 * J) {
+    throw DataError("pose range: positions have " + std::to_string(p.cols()) + " columns, expected 3 x " +
+                    std::to_string(J) + " joints");
+  }
+  for (Eigen::Index j = 0; j < J; ++j) out.mean.row(j) += p.middleCols(3 * j, 3).colwise().sum();
+  out.frames += p.rows();
+}
+
+void add_to_range(const Eigen::MatrixXd& p, PoseRange& out) {
+  if (p.rows() == 0) return;
+  for (Eigen::Index j = 0; j < out.range.size(); ++j) {
+    const double d = (p.middleCols(3 * j, 3).rowwise() - out.mean.row(j)).rowwise().norm().maxCoeff();
+    out.range[j] = std::max(out.range[j], d);
+  }
+}
+
+PoseRange empty_range(const std::vector<std::string>& joints) {
   PoseRange out;
   out.joints = joints;
-  out.mean = Eigen::MatrixXd::Zero(J, 3);
-  out.range = Eigen::VectorXd::Zero(J);
-  for (const Eigen::MatrixXd* p : positions) {
-    if (p->cols() != 3 * J) {
-      throw DataError("pose range: positions have " + std::to_string(p->cols()) + " columns, expected 3 x " +
-                      std::to_string(J) + " joints");
-    }
-    for (Eigen::Index j = 0; j < J; ++j) out.mean.row(j) += p->middleCols(3 * j, 3).colwise().sum();
-    out.frames += p->rows();
-  }
+  out.mean = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(joints.size()), 3);
+  out.range = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(joints.size()));
+  return out;
+}
+
+void finish_mean(PoseRange& out) {
   if (out.frames == 0) throw DataError("pose range: the training takes have no frames");
   out.mean /= static_cast<double>(out.frames);
-  for (const Eigen::MatrixXd* p : positions) {
-    for (Eigen::Index j = 0; j < J; ++j) {
-      if (p->rows() == 0) continue;
-      const double d = (p->middleCols(3 * j, 3).rowwise() - out.mean.row(j)).rowwise().norm().maxCoeff();
-      out.range[j] = std::max(out.range[j], d);
-    }
-  }
+}
+
+}  // namespace
+
+PoseRange fit_pose_range(const std::vector<const Eigen::MatrixXd*>& positions, const std::vector<std::string>& joints) {
+  PoseRange out = empty_range(joints);
+  for (const Eigen::MatrixXd* p : positions) add_to_mean(*p, out);
+  finish_mean(out);
+  for (const Eigen::MatrixXd* p : positions) add_to_range(*p, out);
   return out;
 }
 
@@ -168,14 +186,15 @@ std::optional<PoseRange> fit_pose_range(const std::vector<const motion::FrameMat
                                         const motion::MotionRepresentation& representation, double fps) {
   const auto* expmap = dynamic_cast<const motion::ExpmapRepresentation*>(&representation);
   if (!expmap) return std::nullopt;
-  std::vector<Eigen::MatrixXd> positions;
-  positions.reserve(takes.size());
-  for (const motion::FrameMatrix* t : takes) positions.push_back(root_relative_positions(*t, representation, fps));
-  std::vector<const Eigen::MatrixXd*> views;
-  for (const auto& p : positions) views.push_back(&p);
   std::vector<std::string> names;
   for (const auto& joint : expmap->skeleton().joints) names.push_back(joint.name);
-  return fit_pose_range(views, names);
+  // One take's positions at a time, computed again for the second pass: hours of motion would
+  // not fit in memory as positions at once.
+  PoseRange out = empty_range(names);
+  for (const motion::FrameMatrix* t : takes) add_to_mean(root_relative_positions(*t, representation, fps), out);
+  finish_mean(out);
+  for (const motion::FrameMatrix* t : takes) add_to_range(root_relative_positions(*t, representation, fps), out);
+  return out;
 }
 
 std::vector<unsigned char> in_range_frames(const Eigen::MatrixXd& positions, const PoseRange& range, double margin) {
