@@ -311,6 +311,18 @@ TEST_F(RealismModelTest, OldCheckpointWithoutPoseRangeLoadsAndSaysSo) {
   EXPECT_TRUE(realism.at("pose_range").is_null());
   EXPECT_TRUE(realism.at("overall").at("model").at("in_range_rate").is_null());
   EXPECT_TRUE(realism.at("overall").at("model").at("mean_speed").is_number());
+  // predict --report with it: the outputs are written, the in-range numbers are null with a note.
+  PredictOptions options;
+  options.report = tmp.file("report.json");
+  Predictor predictor(load_trained_model(old), options);
+  std::ostringstream log;
+  EXPECT_EQ(predictor.run({corpus() + "/take_003.wav"}, tmp.file("out"), log).succeeded(), 1);
+  std::ifstream in(options.report);
+  const json report = json::parse(in);
+  EXPECT_TRUE(report.at("note").is_string());
+  EXPECT_TRUE(report.at("files")[0].at("realism").at("in_range_rate").is_null());
+  EXPECT_TRUE(report.at("files")[0].at("realism").at("mean_speed").is_number());
+  EXPECT_NE(log.str().find("unavailable"), std::string::npos) << log.str();
   // A damaged range is bad data, not silently ignored.
   c.header["pose_range"] = {{"joints", {"Hips"}}, {"mean", {{0, 0, 0}}}, {"range", {1.0}}, {"frames", 1}};
   write_checkpoint(old, c);
