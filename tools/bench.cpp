@@ -397,7 +397,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   train::TrainedModel tm = make_paper_model(o);
   const std::int64_t parameters = tm.model->parameter_count();
   const train::PredictOptions predict_options = tm.config.predict;  // defaults: BVH at 50 fps, hop = To
-  train::Predictor predictor(std::move(tm), predict_options, nn::NumericsOptions{o.flush_denormals});
+  train::Predictor predictor(std::move(tm), predict_options, train::RealismOptions{}, nn::NumericsOptions{o.flush_denormals});
 
   // End to end, as the predict executable runs after loading the model: one run (a 10-minute file
   // is ~1500 windows, so first-call allocations do not matter and a warm-up would double the time).

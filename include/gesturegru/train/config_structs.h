@@ -23,6 +23,7 @@ struct Config {
   TrainOptions train;                    // "train.*"
   PredictOptions predict;                // "predict.*"
   nn::NumericsOptions numerics;          // "nn.*"
+  RealismOptions evaluate;               // "evaluate.*"
 };
 
 }  // namespace gesturegru::train
