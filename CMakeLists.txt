@@ -39,6 +39,8 @@ find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 pkg_check_modules(FFTW3F REQUIRED IMPORTED_TARGET fftw3f)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+pkg_check_modules(LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libswscale libswresample libavutil)
 if(GESTUREGRU_OPENMP)
   find_package(OpenMP REQUIRED)
 endif()
@@ -46,6 +48,7 @@ endif()
 # One library per folder of src/; dependencies point one way:
 #   util <- nn (knows no file format)
 #   util <- motion, audio (know no model) <- corpus
+#   motion, audio <- render (stick-figure videos; knows no model)
 #   nn, corpus <- train <- executables and tools
 function(gesturegru_module name)
   file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/${name}/*.cpp)
@@ -70,9 +73,10 @@ gesturegru_module(motion gesturegru_util Eigen3::Eigen)
 gesturegru_module(audio gesturegru_util Eigen3::Eigen PkgConfig::SNDFILE PkgConfig::FFTW3F)
 gesturegru_module(corpus gesturegru_motion gesturegru_audio)
 gesturegru_module(train gesturegru_nn gesturegru_corpus)
+gesturegru_module(render gesturegru_motion gesturegru_audio PkgConfig::CAIRO PkgConfig::LIBAV)
 
 add_library(gesturegru INTERFACE)
-target_link_libraries(gesturegru INTERFACE gesturegru_train CLI11::CLI11)
+target_link_libraries(gesturegru INTERFACE gesturegru_train gesturegru_render CLI11::CLI11)
 
 # Executables: src/cli/<name>.cpp and tools/<name>.cpp; underscores become dashes
 # (src/cli/pretrain_motion.cpp -> pretrain-motion).

@@ -14,6 +14,10 @@ packages=(
   gnuplot-nox                          # loss-curve and joint-angle plots (PNG)
   alsa-utils                           # tests: real recorded speech WAVs in /usr/share/sounds/alsa
   espeak-ng                            # tests: real WAV with a streaming header (espeak-ng --stdout)
+  libcairo2-dev                        # render-motion: antialiased stick figures and text
+  libavcodec-dev libavformat-dev       # render-motion: H.264 (libx264) / AAC / GIF encoding, MP4 muxing
+  libswscale-dev libswresample-dev libavutil-dev  # render-motion: yuv420p pictures, resampled sound
+  ffmpeg                               # tests: ffprobe checks the rendered MP4s
 )
 if [ "${GESTUREGRU_SETUP_EXTRA:-}" != "" ]; then
   # shellcheck disable=SC2206

@@ -1,0 +1,45 @@
+// render-motion's work: figures (figure_loader.h) side by side, time-aligned on one clock, to an
+// MP4 with the speech, an animated GIF or a PNG contact sheet. See docs/render.md.
+#pragma once
+
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "gesturegru/render/figure.h"
+#include "gesturegru/render/render_options.h"
+
+namespace gesturegru::render {
+
+struct RenderResult {
+  std::string path;
+  int frames = 0;           // pictures encoded (contact sheet: cells)
+  double fps = 0.0;
+  double seconds = 0.0;     // video duration
+  int width = 0;            // of the file (contact sheet: the whole grid)
+  int height = 0;
+  int audio_rate = 0;       // sound track's rate, 0 = none
+};
+
+// Frame count of the clip: round((to - from) * fps), at least 1. `fps` and `to` resolved as in
+// RenderOptions (0 fps = the first figure's rate, to < 0 = the longest figure's duration).
+// ConfigError when from is not before to.
+struct Timeline {
+  double fps = 0.0;
+  double from = 0.0;
+  int frames = 0;
+  double time(int frame) const { return from + frame / fps; }
+};
+Timeline make_timeline(const std::vector<Figure>& figures, const RenderOptions& options);
+
+// The sound of options.audio over [from, from + frames / fps): a longer file is cut, a shorter one
+// padded with silence; both with a warning on `log` giving the two durations.
+std::vector<float> clip_audio(const std::string& path, const Timeline& timeline, std::ostream& log, int* rate);
+
+// Renders to `out` (kind from its extension, see output_kind()); options.titles replace the
+// figures' titles. ConfigError for bad options, DataError for unusable inputs, RuntimeFailure when
+// writing fails; `out` is never left half-written.
+RenderResult render(std::vector<Figure> figures, const RenderOptions& options, const std::string& out,
+                    std::ostream& log);
+
+}  // namespace gesturegru::render
