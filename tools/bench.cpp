@@ -12,7 +12,9 @@
 //              random-initialised paper-size shallow model: end to end (read WAV, log-mel, model,
 //              BVH write) and its parts; real-time factor = audio seconds / wall seconds;
 //   "logmel":  read_audio and LogMelExtractor::compute on the same WAV;
-//   "bvh":     read_bvh and the expmap encoding of a long BVH on the synthetic skeleton.
+//   "bvh":     read_bvh and the expmap encoding of a long BVH on the synthetic skeleton;
+//   "render":  render-motion's work on a 60 s synthetic take at 50 fps with its 44.1 kHz speech:
+//              BVH to a 640x480 MP4 (H.264 + AAC), seconds and real-time factor.
 //
 // Every case runs in its own forked process, so that its "peak_rss_mb" (getrusage ru_maxrss of that
 // process) is its own and not the high-water mark of the cases before it. The parent does no
@@ -20,7 +22,7 @@
 //
 //   bench [--iterations N] [--threads N] [--only CASE,...] [--skip CASE,...] [--predict-minutes M]
 //         [--bvh-frames N] [--temp-dir DIR] [--out FILE]
-//   CASE: shallow, pretrain, deep, predict, logmel, bvh
+//   CASE: shallow, pretrain, deep, predict, logmel, bvh, render
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/corpus/normalizer.h"
@@ -31,12 +33,17 @@
 #include "gesturegru/nn/optimizer.h"
 #include "gesturegru/nn/rng.h"
 #include "gesturegru/nn/seq2seq.h"
+#include "gesturegru/render/figure_loader.h"
+#include "gesturegru/render/renderer.h"
 #include "gesturegru/train/predictor.h"
 #include "gesturegru/train/trained_model.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 
 #include <CLI/CLI.hpp>
+extern "C" {
+#include <libavutil/log.h>
+}
 #include <nlohmann/json.hpp>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -435,6 +442,40 @@ nlohmann::json run_bvh_case(const BenchOptions& o) {
   return j;
 }
 
+// render: a 60 s synthetic take at 50 fps and its speech WAV (written first, not timed) drawn as
+// render-motion does (read the BVH, forward kinematics, Cairo, libx264 + AAC, mux) at 640x480.
+nlohmann::json run_render_case(const BenchOptions& o) {
+  gesturegru::corpus::SyntheticCorpusOptions synthetic;
+  synthetic.out_dir = o.work_dir;
+  synthetic.takes = 1;
+  synthetic.validation_takes = 0;
+  synthetic.seconds = 60;
+  synthetic.motion_fps = 50;
+  const auto take = gesturegru::corpus::synthesize_take(synthetic, 0);
+  const std::string dir = o.work_dir, bvh = dir + "/render.bvh", wav = dir + "/render.wav", mp4 = dir + "/render.mp4";
+  gesturegru::motion::write_bvh(bvh, take.motion);
+  gesturegru::audio::write_wav(wav, take.audio, synthetic.sample_rate);
+  gesturegru::render::RenderOptions options;  // 640x480, the take's 50 fps
+  options.audio = wav;
+  av_log_set_level(AV_LOG_ERROR);  // this case's own process: no encoder statistics
+  std::ostringstream log;
+  gesturegru::render::RenderResult r;
+  const double seconds = time_once([&] {
+    r = gesturegru::render::render({gesturegru::render::load_figure(bvh)}, options, mp4, log);
+  });
+  nlohmann::json j;
+  j["frames"] = r.frames;
+  j["fps"] = r.fps;
+  j["size"] = std::to_string(r.width) + "x" + std::to_string(r.height);
+  j["video_s"] = r.seconds;
+  j["render_s"] = seconds;
+  j["real_time_factor"] = r.seconds / seconds;
+  j["mp4_mb"] = static_cast<double>(file_bytes(mp4)) / 1e6;
+  std::cerr << "render: " << r.seconds << " s of 50 fps motion + speech to a 640x480 MP4 in " << seconds << " s ("
+            << r.seconds / seconds << "x real time)\n";
+  return j;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Process per case
 
@@ -529,11 +570,11 @@ int main(int argc, char** argv) {
   int threads = 0;
   std::vector<std::string> only, skip;
   std::string out, temp_dir;
-  const std::vector<std::string> names = {"shallow", "pretrain", "deep", "predict", "logmel", "bvh"};
+  const std::vector<std::string> names = {"shallow", "pretrain", "deep", "predict", "logmel", "bvh", "render"};
   app.add_option("--iterations", o.iterations, "Timed iterations per measurement (after one warm-up)")
       ->check(CLI::PositiveNumber);
   app.add_option("--threads", threads, "Threads for the matrix products (0 = all cores)");
-  app.add_option("--only", only, "Run only these cases (comma-separated): shallow, pretrain, deep, predict, logmel, bvh")
+  app.add_option("--only", only, "Run only these cases (comma-separated): shallow, pretrain, deep, predict, logmel, bvh, render")
       ->delimiter(',')
       ->check(CLI::IsMember(names));
   app.add_option("--skip", skip, "Leave out these cases (comma-separated)")->delimiter(',')->check(CLI::IsMember(names));
@@ -569,7 +610,8 @@ int main(int argc, char** argv) {
     const std::vector<std::pair<std::string, std::function<nlohmann::json()>>> pipeline_cases = {
         {"predict", [&] { return run_predict_case(o); }},
         {"logmel", [&] { return run_logmel_case(o); }},
-        {"bvh", [&] { return run_bvh_case(o); }}};
+        {"bvh", [&] { return run_bvh_case(o); }},
+        {"render", [&] { return run_render_case(o); }}};
     if (selected("predict") || selected("logmel")) run_in_child("write WAV", [&] { return write_test_wav(o); });
     if (selected("bvh")) run_in_child("write BVH", [&] { return write_long_bvh(o); });
     for (const auto& [name, work_fn] : pipeline_cases) {

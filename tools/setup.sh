@@ -16,7 +16,7 @@ packages=(
   espeak-ng                            # tests: real WAV with a streaming header (espeak-ng --stdout)
   libcairo2-dev                        # render-motion: antialiased stick figures and text
   libavcodec-dev libavformat-dev       # render-motion: H.264 (libx264) / AAC / GIF encoding, MP4 muxing
-  libswscale-dev libswresample-dev libavutil-dev  # render-motion: yuv420p pictures, resampled sound
+  libswresample-dev libavutil-dev      # render-motion: sound resampled for the AAC encoder
   ffmpeg                               # tests: ffprobe checks the rendered MP4s
 )
 if [ "${GESTUREGRU_SETUP_EXTRA:-}" != "" ]; then

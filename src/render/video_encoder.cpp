@@ -17,7 +17,6 @@ extern "C" {
 #include <libavutil/channel_layout.h>
 #include <libavutil/opt.h>
 #include <libswresample/swresample.h>
-#include <libswscale/swscale.h>
 }
 
 namespace gesturegru::render {
@@ -59,6 +58,31 @@ std::uint8_t palette_index(int r, int g, int b) {
   return static_cast<std::uint8_t>((r * 5 + 127) / 255 * 36 + (g * 5 + 127) / 255 * 6 + (b * 5 + 127) / 255);
 }
 
+// B G R x rows to yuv420p, BT.601 limited range (what the stream is tagged with); chroma is the
+// mean of each 2 x 2 block. Width and height are even.
+void bgrx_to_yuv420p(const unsigned char* bgrx, int stride, int width, int height, AVFrame* out) {
+  for (int y = 0; y < height; y += 2) {
+    const unsigned char* r0 = bgrx + static_cast<std::ptrdiff_t>(y) * stride;
+    const unsigned char* r1 = r0 + stride;
+    std::uint8_t* y0 = out->data[0] + static_cast<std::ptrdiff_t>(y) * out->linesize[0];
+    std::uint8_t* y1 = y0 + out->linesize[0];
+    std::uint8_t* u = out->data[1] + static_cast<std::ptrdiff_t>(y / 2) * out->linesize[1];
+    std::uint8_t* v = out->data[2] + static_cast<std::ptrdiff_t>(y / 2) * out->linesize[2];
+    for (int x = 0; x < width; ++x) {
+      y0[x] = static_cast<std::uint8_t>(((66 * r0[4 * x + 2] + 129 * r0[4 * x + 1] + 25 * r0[4 * x] + 128) >> 8) + 16);
+      y1[x] = static_cast<std::uint8_t>(((66 * r1[4 * x + 2] + 129 * r1[4 * x + 1] + 25 * r1[4 * x] + 128) >> 8) + 16);
+    }
+    for (int x = 0; x < width / 2; ++x) {
+      const int i = 8 * x;
+      const int b = r0[i] + r0[i + 4] + r1[i] + r1[i + 4];
+      const int g = r0[i + 1] + r0[i + 5] + r1[i + 1] + r1[i + 5];
+      const int r = r0[i + 2] + r0[i + 6] + r1[i + 2] + r1[i + 6];
+      u[x] = static_cast<std::uint8_t>(((-38 * r - 74 * g + 112 * b + 512) >> 10) + 128);
+      v[x] = static_cast<std::uint8_t>(((112 * r - 94 * g - 18 * b + 512) >> 10) + 128);
+    }
+  }
+}
+
 }  // namespace
 
 struct VideoEncoder::State {
@@ -72,14 +96,12 @@ struct VideoEncoder::State {
   AVFrame* vframe = nullptr;
   AVFrame* aframe = nullptr;
   AVPacket* pkt = nullptr;
-  SwsContext* sws = nullptr;
   std::vector<float> audio;     // the sound at the encoder's rate, exactly frames / fps seconds
   std::int64_t audio_next = 0;  // next sample to encode
   std::int64_t video_next = 0;  // next picture's pts
   bool finished = false;
 
   ~State() {
-    sws_freeContext(sws);
     av_packet_free(&pkt);
     av_frame_free(&vframe);
     av_frame_free(&aframe);
@@ -141,7 +163,7 @@ struct VideoEncoder::State {
     venc->thread_count = s.threads;
     if (mp4) {
       venc->gop_size = std::max(1, static_cast<int>(std::lround(2 * s.fps)));  // a key frame every 2 s
-      venc->color_range = AVCOL_RANGE_MPEG;  // what swscale writes
+      venc->color_range = AVCOL_RANGE_MPEG;  // what bgrx_to_yuv420p writes
       venc->colorspace = AVCOL_SPC_SMPTE170M;
       venc->color_primaries = AVCOL_PRI_SMPTE170M;
       venc->color_trc = AVCOL_TRC_SMPTE170M;
@@ -165,11 +187,6 @@ struct VideoEncoder::State {
     vframe->width = s.width;
     vframe->height = s.height;
     if (av_frame_get_buffer(vframe, 0) < 0) fail("no memory for a picture", 0);
-    if (mp4) {
-      sws = sws_getContext(s.width, s.height, AV_PIX_FMT_BGR0, s.width, s.height, AV_PIX_FMT_YUV420P, SWS_BILINEAR,
-                           nullptr, nullptr, nullptr);
-      if (!sws) fail("swscale cannot convert BGR0 to yuv420p", 0);
-    }
   }
 
   void open_audio(int source_rate) {
@@ -259,9 +276,7 @@ void VideoEncoder::add_frame(const unsigned char* bgrx, int stride) {
   const int rc = av_frame_make_writable(st.vframe);
   if (rc < 0) st.fail("no memory for a picture", rc);
   if (st.s.kind == OutputKind::kMp4) {
-    const std::uint8_t* src[] = {bgrx};
-    const int strides[] = {stride};
-    sws_scale(st.sws, src, strides, 0, st.s.height, st.vframe->data, st.vframe->linesize);
+    bgrx_to_yuv420p(bgrx, stride, st.s.width, st.s.height, st.vframe);
   } else {
     auto* palette = reinterpret_cast<std::uint32_t*>(st.vframe->data[1]);
     for (int i = 0; i < 256; ++i) palette[i] = palette_entry(i);
