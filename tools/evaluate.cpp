@@ -4,13 +4,20 @@
 // as JSON and Markdown. With --summary it instead tabulates earlier JSON reports side by side.
 // Definitions: docs/evaluation.md.
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <sstream>
 
+#include "gesturegru/render/figure_loader.h"
+#include "gesturegru/render/renderer.h"
 #include "gesturegru/train/evaluation.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
+
+extern "C" {
+#include <libavutil/log.h>
+}
 
 namespace {
 
@@ -31,6 +38,30 @@ nlohmann::json read_report(const std::string& path) {
     return nlohmann::json::parse(in);
   } catch (const nlohmann::json::exception& e) {
     throw gesturegru::DataError("report '" + path + "': not JSON: " + e.what());
+  }
+}
+
+// --preview DIR: DIR/<take>.mp4 with truth | prediction | zero-velocity (the take's first true
+// pose held) and the take's speech. A take that cannot be drawn is a warning.
+void write_preview(const std::string& dir, const gesturegru::corpus::Take& take,
+                   const gesturegru::motion::BvhMotion& truth, const gesturegru::motion::BvhMotion& prediction,
+                   std::ostream& log) {
+  namespace render = gesturegru::render;
+  const std::string out = (std::filesystem::path(dir) / (take.name + ".mp4")).string();
+  try {
+    gesturegru::motion::BvhMotion still = truth;
+    for (int f = 1; f < still.num_frames(); ++f) still.frames.row(f) = truth.frames.row(0);
+    render::RenderOptions options;
+    options.width = 960;
+    options.titles = {"truth", "prediction", "zero-velocity"};
+    options.audio = take.audio_path;
+    render::render({render::figure_from_bvh(truth, take.name + " truth"),
+                    render::figure_from_bvh(prediction, take.name + " prediction"),
+                    render::figure_from_bvh(still, take.name + " zero-velocity")},
+                   options, out, log);
+    log << "evaluate: preview " << out << "\n";
+  } catch (const std::exception& e) {
+    log << "warning: preview of take '" << take.name << "' not written: " << e.what() << "\n";
   }
 }
 
@@ -65,6 +96,9 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet", quiet, "No progress lines");
   app.add_option("--summary", summary, "Instead of evaluating: tabulate these JSON reports (with --markdown)");
   app.add_option("--names", names, "Comma-separated row labels for --summary");
+  std::string preview;
+  app.add_option("--preview", preview,
+                 "Also write DIR/<take>.mp4: truth | prediction | zero-velocity with the speech (whole takes)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -83,6 +117,15 @@ int main(int argc, char** argv) {
     options.takes = split_commas(takes);
     options.whole_takes = !no_whole_takes;
     std::ostringstream discard;
+    if (!preview.empty()) {
+      if (no_whole_takes) throw ConfigError("--preview draws whole takes: leave out --no-whole-takes");
+      std::filesystem::create_directories(preview);
+      av_log_set_level(AV_LOG_ERROR);  // no encoder statistics
+      options.on_whole_take = [&](const corpus::Take& take, const motion::BvhMotion& truth,
+                                  const motion::BvhMotion& prediction) {
+        write_preview(preview, take, truth, prediction, std::cerr);
+      };
+    }
     const nlohmann::json report = train::evaluate_model(options, quiet ? discard : std::cerr);
     if (out_json.empty()) std::cout << report.dump(2) << "\n";
     else write_file_atomically(out_json, report.dump(2) + "\n");

@@ -19,7 +19,8 @@
 #                               that moves most (Figure 5)
 #   OUT/summary.md              every model's metrics and baselines, with the figures
 #   OUT/figures/*.png           fig2-pretraining, fig3-speech-pretrained, fig4-frozen-and-scratch,
-#                               fig-pretrained-vs-scratch, fig5-angles
+#                               fig-pretrained-vs-scratch, fig5-angles; sheet-<name>.png contact
+#                               sheets (render-motion) of the corpus's last take: truth | prediction
 set -euo pipefail
 
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -115,6 +116,26 @@ f="$out/figures"
 "$root/tools/plot_angles.sh" "$out/eval/speech-deep-pretrained-window.tsv" "$f/fig5-angles.png" \
   "Figure 5 style: deep speech-to-motion model (pretrained), true (solid) vs predicted (dashed)"
 
+# Contact sheets: the corpus's last take (a validation take of the mini split) drawn true beside
+# each speech model's prediction of it, 6 frames. Skipped with a message when a tool is missing.
+sheets=()
+wav=$(ls "$corpus"/*.wav 2>/dev/null | tail -n 1 || true)
+if [[ -n "$wav" && -f "${wav%.*}.bvh" && -x "$bin/predict" && -x "$bin/render-motion" ]]; then
+  stem=$(basename "${wav%.*}")
+  for name in "${names[@]:1}"; do
+    if "$bin/predict" --model "$out/runs/$name/checkpoint-latest.ckpt" --out-dir "$out/predicted/$name" \
+         --threads "$threads" --quiet "$wav" >> "$out/logs/sheets.log" 2>&1 &&
+       "$bin/render-motion" --out "$f/sheet-$name.png" --contact-sheet 6 --size 640x360 --title "truth,$name" \
+         "${wav%.*}.bvh" "$out/predicted/$name/$stem.bvh" >> "$out/logs/sheets.log" 2>&1; then
+      sheets+=("$name")
+    else
+      echo "reproduce-paper.sh: contact sheet of $name failed; see $out/logs/sheets.log" >&2
+    fi
+  done
+else
+  echo "== contact sheets skipped (no WAV + BVH take in $corpus, or predict / render-motion not built)"
+fi
+
 labels=$(IFS=,; echo "${names[*]}")
 table="$("$bin/evaluate" --summary "${reports[@]}" --names "$labels")"
 {
@@ -140,5 +161,13 @@ table="$("$bin/evaluate" --summary "${reports[@]}" --names "$labels")"
   echo "![Pretrained vs not](figures/fig-pretrained-vs-scratch.png)"
   echo
   echo "![Figure 5](figures/fig5-angles.png)"
+  if [[ ${#sheets[@]} -gt 0 ]]; then
+    echo
+    echo "## Contact sheets: take $stem, truth | prediction"
+    for name in "${sheets[@]}"; do
+      echo
+      echo "![$name](figures/sheet-$name.png)"
+    done
+  fi
 } > "$out/summary.md"
 echo "reproduce-paper.sh: report in $out/summary.md ($SECONDS s)"

@@ -2,13 +2,48 @@
 // every sound file of a folder) gives <out-dir>/<stem>.bvh (or .c3d / .npy) as long as the audio,
 // on the training skeleton. Windows, the first window's context, chaining, batching and exit codes:
 // docs/predict.md. Exit 0 when at least one file was written, 2 when none was.
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
 
+extern "C" {
+#include <libavutil/log.h>
+}
+
+#include "gesturegru/render/figure_loader.h"
+#include "gesturegru/render/renderer.h"
+
 #include "gesturegru/train/cli.h"
 #include "gesturegru/train/predictor.h"
 #include "gesturegru/util/error.h"
+
+namespace {
+
+// --preview: <out-dir>/<stem>.mp4 of each predicted file with its input speech; a file that cannot
+// be drawn is a warning (the prediction itself was written).
+void write_previews(const gesturegru::train::PredictReport& report, const std::string& out_dir, bool quiet) {
+  namespace render = gesturegru::render;
+  namespace fs = std::filesystem;
+  for (const auto& file : report.files) {
+    if (!file.ok) continue;
+    const std::string out = (fs::path(out_dir) / (fs::path(file.output).stem().string() + ".mp4")).string();
+    try {
+      if (fs::path(file.output).extension() == ".npy") {
+        throw gesturegru::ConfigError("an .npy prediction carries no skeleton; use --format bvh or c3d");
+      }
+      render::RenderOptions options;
+      options.audio = file.input;
+      options.titles = {fs::path(file.output).filename().string()};
+      render::render({render::load_figure(file.output)}, options, out, std::cerr);
+      if (!quiet) std::cerr << "predict: preview " << out << "\n";
+    } catch (const std::exception& e) {
+      std::cerr << "warning: preview of '" << file.output << "' not written: " << e.what() << "\n";
+    }
+  }
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace gesturegru;
@@ -28,6 +63,8 @@ int main(int argc, char** argv) {
     app.add_option("--out-dir", out_dir, "folder for the predicted files (created when missing)")->type_name("DIR");
     app.add_option("inputs", inputs, "sound files (WAV, FLAC, ...) or folders of them")->type_name("INPUT...");
     app.add_flag("--quiet", quiet, "no progress lines; warnings and errors are still printed (train.quiet)");
+    bool preview = false;
+    app.add_flag("--preview", preview, "also write <out-dir>/<stem>.mp4: the predicted motion with its speech");
     cli.add_key_flag("--threads", "train.threads", "worker threads, 0 = all (train.threads)");
     cli.add_key_flag("--fps", "predict.fps", "output frame rate, e.g. 60 or 59.94; 0 = the model's 50 (predict.fps)");
     cli.add_key_flag("--format", "predict.format", "bvh, c3d or npy, as the model's representation allows (predict.format)");
@@ -50,6 +87,10 @@ int main(int argc, char** argv) {
     config.train.quiet = config.train.quiet || quiet;
 
     const train::PredictReport report = train::predict_files(config, model, out_dir, inputs, std::cerr);
+    if (preview) {
+      av_log_set_level(AV_LOG_ERROR);  // no encoder statistics
+      write_previews(report, out_dir, config.train.quiet);
+    }
     const int ok = report.succeeded();
     if (!config.train.quiet || ok == 0) {
       std::cerr << "predict: " << ok << " of " << report.files.size() << " inputs written to " << out_dir;

@@ -561,8 +561,10 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   std::vector<KinematicSeries> pred_series, truth_series;
   for (std::size_t i = 0; i < takes.size(); ++i) {
     const corpus::Take& take = *takes[i];
-    const Eigen::MatrixXd truth_pos = motion::world_joint_positions(expmap->decode(take.motion, fps));
-    const Eigen::MatrixXd pred_pos = motion::world_joint_positions(expmap->decode(predicted[i], fps));
+    const motion::BvhMotion truth_bvh = expmap->decode(take.motion, fps), pred_bvh = expmap->decode(predicted[i], fps);
+    const Eigen::MatrixXd truth_pos = motion::world_joint_positions(truth_bvh);
+    const Eigen::MatrixXd pred_pos = motion::world_joint_positions(pred_bvh);
+    if (options.on_whole_take) options.on_whole_take(take, truth_bvh, pred_bvh);
     const KinematicSeries tk = kinematic_series(truth_pos, fps), pk = kinematic_series(pred_pos, fps);
     const Eigen::VectorXd energy = take.audio.cast<double>().rowwise().mean();
     const LagCorrelation tc = lag_correlation(energy, mean_speed_per_frame(tk), max_lag);

@@ -12,6 +12,7 @@
 // Every time quantity follows the model's frame rate (corpus.fps of its run).
 #pragma once
 
+#include <functional>
 #include <iosfwd>
 #include <string>
 #include <vector>
@@ -19,6 +20,7 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "gesturegru/corpus/corpus.h"
 #include "gesturegru/corpus/windows.h"
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/representation.h"
@@ -56,6 +58,10 @@ struct EvaluationOptions {
   std::string dump_window;
   // Worker threads (0: every core).
   int threads = 0;
+  // Called after each whole take is predicted, with the true and predicted takes decoded to BVH
+  // at the model's rate (evaluate --preview draws them); empty: nothing.
+  std::function<void(const corpus::Take& take, const motion::BvhMotion& truth, const motion::BvhMotion& prediction)>
+      on_whole_take;
 };
 
 // ---- building blocks (exposed for tests) ----------------------------------------------------
