@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/render/camera.h"
 #include "gesturegru/render/figure_loader.h"
 #include "gesturegru/render/frame_painter.h"
@@ -118,6 +119,53 @@ TEST(Figure, MarkersAreTurnedZUpToYUp) {
   EXPECT_TRUE(fig.bones.empty());
   Eigen::MatrixXd none = Eigen::MatrixXd::Constant(2, 3, std::nan(""));
   EXPECT_THROW(figure_from_markers({"A"}, none, 100.0, "z", "m.c3d"), DataError);
+}
+
+}  // namespace
+}  // namespace gesturegru::render
+
+namespace gesturegru::render {
+namespace {
+
+TEST(Figure, HeadCircleAndThinnerFingers) {
+  motion::BvhMotion m;
+  m.skeleton = corpus::synthetic_skeleton();
+  const int hand = m.skeleton.find("LeftHand");
+  ASSERT_GE(hand, 0);
+  // A two-joint finger below LeftHand (appended: parents stay before children).
+  int parent = hand;
+  for (const char* name : {"LeftHandIndex1", "LeftHandIndex2"}) {
+    motion::Joint j;
+    j.name = name;
+    j.parent = parent;
+    j.offset = {4, 0, 0};
+    j.first_channel = m.skeleton.num_channels();
+    m.skeleton.joints.push_back(j);
+    parent = static_cast<int>(m.skeleton.joints.size()) - 1;
+  }
+  m.frames = Eigen::MatrixXd::Zero(2, m.skeleton.num_channels());
+  const Figure fig = figure_from_bvh(m, "fingers.bvh");
+  // Head: the circle's centre halfway along the Head -> End Site bone (18 up), radius 9.
+  ASSERT_GE(fig.head, 0);
+  EXPECT_DOUBLE_EQ(fig.head_radius, 9.0);
+  const int head = m.skeleton.find("Head");
+  EXPECT_NEAR(fig.points(0, 3 * fig.head + 1) - fig.points(0, 3 * head + 1), 9.0, 1e-9);
+  // Fingers: the bone from LeftHandIndex1 to LeftHandIndex2 is fine, the hand's own bones are not.
+  const int i1 = m.skeleton.find("LeftHandIndex1"), i2 = m.skeleton.find("LeftHandIndex2");
+  int fine = 0, checked = 0;
+  for (const Bone& b : fig.bones) {
+    if (b.from == i1 && b.to == i2) {
+      fine += b.fine;
+      ++checked;
+    }
+    if (b.from == hand) {
+      EXPECT_FALSE(b.fine) << fig.point_names[b.to];
+    }
+  }
+  EXPECT_EQ(checked, 1);
+  EXPECT_EQ(fine, 1);
+  EXPECT_EQ(fig.sides[i2], Side::kLeft);
+  EXPECT_EQ(fig.sides[m.skeleton.find("RightArm")], Side::kRight);
 }
 
 }  // namespace
