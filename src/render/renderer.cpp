@@ -103,10 +103,12 @@ std::vector<float> clip_audio(const std::string& path, const Timeline& timeline,
   return out;
 }
 
-RenderResult render(std::vector<Figure> figures, const RenderOptions& options, const std::string& out,
+RenderResult render(std::vector<Figure> figures, const RenderOptions& requested, const std::string& out,
                     std::ostream& log) {
-  options.validate();
-  const OutputKind kind = output_kind(out, options);
+  requested.validate();
+  const OutputKind kind = output_kind(out, requested);
+  RenderOptions options = requested;
+  if (kind == OutputKind::kGif && options.fps == 0) options.fps = kGifFps;
   if (!options.titles.empty() && options.titles.size() != figures.size()) {
     throw ConfigError("--title: " + std::to_string(options.titles.size()) + " captions for " +
                       std::to_string(figures.size()) + " motions");

@@ -112,7 +112,7 @@ TEST(RenderMotion, GifAndContactSheet) {
   const nlohmann::json* g = stream_of(p, "video");
   ASSERT_TRUE(g);
   EXPECT_EQ(g->value("codec_name", ""), "gif");
-  EXPECT_EQ(g->value("nb_read_frames", ""), "40");
+  EXPECT_EQ(g->value("nb_read_frames", ""), "50") << "2 s at the GIF default of 25 fps";
   ASSERT_EQ(run(tool("render-motion") + " --out " + dir.file("t.png") + " --contact-sheet 5 --size 160x120 " + bvh,
                 &out),
             0)

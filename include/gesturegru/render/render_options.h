@@ -14,7 +14,7 @@ enum class View { kFront, kSide };
 struct RenderOptions {
   int width = 640;                  // pixels, even, 64 .. 7680 (yuv420p needs even sizes)
   int height = 480;                 // pixels, even, 64 .. 4320
-  double fps = 0.0;                 // output frames per second, 0 = the first motion's rate; 1 .. 240
+  double fps = 0.0;                 // output frames per second, 0 = the first motion's rate (GIF: 25); 1 .. 240
   double from = 0.0;                // seconds into the motions
   double to = -1.0;                 // seconds; < 0 = the end of the longest motion
   std::string view = "front";       // front, side or both (front | side per motion)

@@ -36,6 +36,10 @@ Timeline make_timeline(const std::vector<Figure>& figures, const RenderOptions& 
 // padded with silence; both with a warning on `log` giving the two durations.
 std::vector<float> clip_audio(const std::string& path, const Timeline& timeline, std::ostream& log, int* rate);
 
+// GIF frame delays are whole centiseconds and browsers slow delays under 2 cs down, so a GIF
+// without --fps is drawn at 25 fps (4 cs) rather than at the motion's rate (59.94 fps: 1.67 cs).
+constexpr double kGifFps = 25.0;
+
 // Renders to `out` (kind from its extension, see output_kind()); options.titles replace the
 // figures' titles. ConfigError for bad options, DataError for unusable inputs, RuntimeFailure when
 // writing fails; `out` is never left half-written.
