@@ -30,10 +30,10 @@ FramePainter::FramePainter(const std::vector<const Figure*>& figures, const Rend
   const int footer = static_cast<int>(std::lround(1.7 * font_));
   camera_ = std::make_unique<Camera>(figures_, options.views(), width_, height_, header, footer);
   surface_ = cairo_image_surface_create(CAIRO_FORMAT_RGB24, width_, height_);
-  if (cairo_surface_status(surface_) != CAIRO_STATUS_SUCCESS) {
+  if (const cairo_status_t status = cairo_surface_status(surface_); status != CAIRO_STATUS_SUCCESS) {
     cairo_surface_destroy(surface_);
     throw RuntimeFailure("cannot allocate a " + std::to_string(width_) + "x" + std::to_string(height_) + " picture: " +
-                         cairo_status_to_string(cairo_surface_status(surface_)));
+                         cairo_status_to_string(status));
   }
   cr_ = cairo_create(surface_);
   cairo_set_antialias(cr_, CAIRO_ANTIALIAS_GOOD);

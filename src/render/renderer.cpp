@@ -25,6 +25,11 @@ RenderResult write_contact_sheet(const std::vector<const Figure*>& figures, cons
   const int cols = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(n))));
   const int rows = (n + cols - 1) / cols;
   const int W = cols * options.width, H = rows * options.height;
+  if (W > 32767 || H > 32767) {  // Cairo's largest image surface
+    throw ConfigError("--contact-sheet " + std::to_string(n) + " of " + std::to_string(options.width) + "x" +
+                      std::to_string(options.height) + " cells makes a " + std::to_string(W) + "x" + std::to_string(H) +
+                      " sheet; at most 32767 pixels a side: fewer frames or a smaller --size");
+  }
   cairo_surface_t* sheet = cairo_image_surface_create(CAIRO_FORMAT_RGB24, W, H);
   cairo_t* cr = cairo_create(sheet);
   cairo_set_source_rgb(cr, 1, 1, 1);

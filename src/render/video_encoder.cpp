@@ -239,7 +239,6 @@ struct VideoEncoder::State {
     if (got < 0) fail("resampling the sound failed", got);
     const std::int64_t samples = std::llround(s.frames / s.fps * aenc->sample_rate);
     audio.resize(static_cast<std::size_t>(samples), 0.0f);  // pads with silence or cuts
-    (void)got;
   }
 };
 
