@@ -4,6 +4,10 @@
 
 #include <cmath>
 
+extern "C" {
+#include <libavutil/log.h>
+}
+
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/render/camera.h"
 #include "gesturegru/render/figure_loader.h"
@@ -89,6 +93,25 @@ TEST(Camera, KnownPoseEndPointsArePaintedAtTheProjectedPixels) {
   // The middle of the spine's bone is drawn, a point beside it is not.
   EXPECT_FALSE(is_white(at(0, {0, 25, 0})));
   EXPECT_TRUE(is_white(at(0, {8, 25, 0})));
+  cairo_surface_destroy(s);
+
+  // The same through H.264: the first frame of an MP4, decoded by ffmpeg (lossy: the colours
+  // within a margin).
+  av_log_set_level(AV_LOG_ERROR);  // no encoder statistics in the test log
+  const std::string mp4 = dir.file("known.mp4"), decoded = dir.file("decoded.png");
+  options.contact_sheet = 0;
+  render({figure_from_bvh(testing::known_pose(5), "known.bvh")}, options, mp4, log);
+  std::string out;
+  ASSERT_EQ(testing::run("ffmpeg -v error -i '" + mp4 + "' -frames:v 1 '" + decoded + "'", &out), 0) << out;
+  s = cairo_image_surface_create_from_png(decoded.c_str());
+  ASSERT_EQ(cairo_surface_status(s), CAIRO_STATUS_SUCCESS);
+  const auto blue = at(1, {30, 50, -25});
+  EXPECT_GT(blue[0], blue[2] + 40) << "B " << blue[0] << " R " << blue[2];
+  const auto dark = at(0, {0, 80, 0});
+  EXPECT_LT(dark[0] + dark[1] + dark[2], 3 * 120);
+  for (const auto& background : {at(1, {30, 50, 25}), at(0, {30, 30, 0}), at(0, {8, 25, 0})}) {
+    EXPECT_GT(background[0] + background[1] + background[2], 3 * 235);
+  }
   cairo_surface_destroy(s);
 }
 
