@@ -170,6 +170,12 @@ struct VideoEncoder::State {
     }
     if (oc->oformat->flags & AVFMT_GLOBALHEADER) venc->flags |= AV_CODEC_FLAG_GLOBAL_HEADER;
     AVDictionary* opts = nullptr;
+    if (!mp4) {
+      // Every frame whole: with FFmpeg 5.1's inter-frame optimisations (offsetting, transdiff)
+      // our PAL8 frames came out with a transparent background and stale pixels (in ImageMagick
+      // and in ffmpeg's own decoder alike); whole frames are 2.7x larger but right.
+      av_dict_set(&opts, "gifflags", "0", 0);
+    }
     if (mp4) {
       av_dict_set(&opts, "preset", s.preset.c_str(), 0);
       av_dict_set(&opts, "crf", std::to_string(s.crf).c_str(), 0);

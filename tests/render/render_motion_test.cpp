@@ -113,6 +113,20 @@ TEST(RenderMotion, GifAndContactSheet) {
   ASSERT_TRUE(g);
   EXPECT_EQ(g->value("codec_name", ""), "gif");
   EXPECT_EQ(g->value("nb_read_frames", ""), "50") << "2 s at the GIF default of 25 fps";
+  // A later frame decodes with its white background (no transparent or stale pixels).
+  ASSERT_EQ(run("ffmpeg -v error -i '" + dir.file("t.gif") + "' -vf 'select=eq(n\\,30)' -frames:v 1 '" +
+                    dir.file("f30.png") + "'",
+                &out),
+            0)
+      << out;
+  cairo_surface_t* f30 = cairo_image_surface_create_from_png(dir.file("f30.png").c_str());
+  ASSERT_EQ(cairo_surface_status(f30), CAIRO_STATUS_SUCCESS);
+  long white = 0, total = 0;
+  for (int y = 0; y < 120; y += 4) {
+    for (int x = 0; x < 160; x += 4, ++total) white += testing::is_white(testing::pixel(f30, x, y));
+  }
+  cairo_surface_destroy(f30);
+  EXPECT_GT(white, total * 8 / 10) << white << " of " << total << " sampled pixels white";
   ASSERT_EQ(run(tool("render-motion") + " --out " + dir.file("t.png") + " --contact-sheet 5 --size 160x120 " + bvh,
                 &out),
             0)
