@@ -26,6 +26,7 @@ if [ "$stage" != 0 ]; then
   cmake -S "$root" -B "$asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
     -DGESTUREGRU_SANITIZE=ON -DGESTUREGRU_REALDATA_DIR="${GESTUREGRU_REALDATA:-}" >/dev/null
   export ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+  export LSAN_OPTIONS=suppressions=$root/tools/lsan-suppressions.txt  # system-library leaks only
   if [ "$stage" = all ]; then
     cmake --build "$asan" -j"$(nproc)"
     (cd "$asan" && ctest --output-on-failure -j"$(nproc)")

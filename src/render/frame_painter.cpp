@@ -39,7 +39,8 @@ FramePainter::FramePainter(const std::vector<const Figure*>& figures, const Rend
   cairo_set_antialias(cr_, CAIRO_ANTIALIAS_GOOD);
   cairo_set_line_cap(cr_, CAIRO_LINE_CAP_ROUND);
   cairo_set_line_join(cr_, CAIRO_LINE_JOIN_ROUND);
-  cairo_select_font_face(cr_, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+  regular_ = cairo_toy_font_face_create("sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+  bold_ = cairo_toy_font_face_create("sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
   poses_.resize(figures_.size());
   std::size_t most = 0;
   for (const Figure* f : figures_) most = std::max(most, static_cast<std::size_t>(f->num_points()));
@@ -47,6 +48,8 @@ FramePainter::FramePainter(const std::vector<const Figure*>& figures, const Rend
 }
 
 FramePainter::~FramePainter() {
+  cairo_font_face_destroy(regular_);
+  cairo_font_face_destroy(bold_);
   cairo_destroy(cr_);
   cairo_surface_destroy(surface_);
 }
@@ -99,6 +102,7 @@ void FramePainter::paint(double t, int frame, int frames) {
   const double top = camera_->header(), bottom = top + camera_->area_height();
   for (std::size_t f = 0; f < figures_.size(); ++f) figures_[f]->sample(t, &poses_[f]);
   const bool both = panels.size() > figures_.size();
+  cairo_set_font_face(cr_, regular_);
   for (std::size_t i = 0; i < panels.size(); ++i) {
     const Panel& p = panels[i];
     // Ground line and, between figures, a separator.
@@ -121,7 +125,7 @@ void FramePainter::paint(double t, int frame, int frames) {
     }
   }
   // Captions centred over each figure's panels; the clock below.
-  cairo_select_font_face(cr_, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
+  cairo_set_font_face(cr_, bold_);
   cairo_set_source_rgb(cr_, 0.1, 0.1, 0.1);
   const int per_figure = static_cast<int>(panels.size() / figures_.size());
   for (std::size_t f = 0; f < figures_.size(); ++f) {
@@ -129,7 +133,7 @@ void FramePainter::paint(double t, int frame, int frames) {
     const double centre = first.x0 + 0.5 * first.width * per_figure;
     draw_text(figures_[f]->title, centre, 1.35 * font_, font_, true);
   }
-  cairo_select_font_face(cr_, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+  cairo_set_font_face(cr_, regular_);
   char clock[96];
   std::snprintf(clock, sizeof clock, "%.2f s   frame %d / %d", t, frame + 1, frames);
   cairo_set_source_rgb(cr_, 0.25, 0.25, 0.25);

@@ -49,6 +49,8 @@ class FramePainter {
   std::unique_ptr<Camera> camera_;
   cairo_surface_t* surface_ = nullptr;
   cairo_t* cr_ = nullptr;
+  cairo_font_face_t* regular_ = nullptr;  // cairo's toy font API: "sans-serif" through fontconfig
+  cairo_font_face_t* bold_ = nullptr;
   std::vector<Eigen::Matrix3Xd> poses_;  // per figure, 3 x P, reused
   std::vector<Eigen::Vector2d> pixels_;  // per point of the figure being drawn, reused
 };
