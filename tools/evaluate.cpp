@@ -42,10 +42,11 @@ nlohmann::json read_report(const std::string& path) {
 }
 
 // --preview DIR: DIR/<take>.mp4 with truth | prediction | zero-velocity (the take's first true
-// pose held) and the take's speech. A take that cannot be drawn is a warning.
+// pose held) and the take's speech. A take that cannot be drawn is a warning (warnings are printed
+// even when quiet).
 void write_preview(const std::string& dir, const gesturegru::corpus::Take& take,
                    const gesturegru::motion::BvhMotion& truth, const gesturegru::motion::BvhMotion& prediction,
-                   std::ostream& log) {
+                   bool quiet, std::ostream& log) {
   namespace render = gesturegru::render;
   const std::string out = (std::filesystem::path(dir) / (take.name + ".mp4")).string();
   try {
@@ -59,7 +60,7 @@ void write_preview(const std::string& dir, const gesturegru::corpus::Take& take,
                     render::figure_from_bvh(prediction, take.name + " prediction"),
                     render::figure_from_bvh(still, take.name + " zero-velocity")},
                    options, out, log);
-    log << "evaluate: preview " << out << "\n";
+    if (!quiet) log << "evaluate: preview " << out << "\n";
   } catch (const std::exception& e) {
     log << "warning: preview of take '" << take.name << "' not written: " << e.what() << "\n";
   }
@@ -123,7 +124,7 @@ int main(int argc, char** argv) {
       av_log_set_level(AV_LOG_ERROR);  // no encoder statistics
       options.on_whole_take = [&](const corpus::Take& take, const motion::BvhMotion& truth,
                                   const motion::BvhMotion& prediction) {
-        write_preview(preview, take, truth, prediction, std::cerr);
+        write_preview(preview, take, truth, prediction, quiet, std::cerr);
       };
     }
     const nlohmann::json report = train::evaluate_model(options, quiet ? discard : std::cerr);
