@@ -184,6 +184,9 @@ std::vector<KeySpec> register_keys() {
           "consecutive windows per training sequence, each after the first seeded by the model's own "
           "prediction as predict chains them (1: the paper, every window from the true pose)",
           between(1, 1000));
+  r.field("train.seed_noise", &Config::train, &T::seed_noise,
+          "std of Gaussian noise on each training window's known pose, normalised units (0: exact seed)",
+          between(0, 10));
 
   using P = PredictOptions;
   r.field("predict.hop", &Config::predict, &P::hop,

@@ -417,6 +417,11 @@ class Session {
       for (int k = 0; k < K; ++k) {
         fill_batch(windows, train_data_, enc_in_, known_, target_);
         if (k > 0) known_ = chain_seed_;  // the model's own last frame of the window before (detached)
+        if (config_.train.seed_noise > 0) {
+          for (Eigen::Index i = 0; i < known_.size(); ++i) {
+            known_.data()[i] += static_cast<float>(config_.train.seed_noise * train_rng_.normal());
+          }
+        }
         const Mat& prediction = model_->forward(enc_in_, known_);
         const double window_mse = nn::mse_loss(prediction, target_, &d_pred_);
         if (!std::isfinite(window_mse)) diverged(it, "training loss", window_mse);

@@ -221,3 +221,74 @@ TEST(GoldenCurves, MiniConfigsMatchTheCommittedCurvesAndBeatTheBaselines) {
 
 }  // namespace
 }  // namespace gesturegru
+
+namespace gesturegru {
+namespace {
+
+// The whole-take targets a speech model must meet on the synthetic validation takes
+// (docs/realism.md): every problem found in an `evaluate` report, "" when none.
+std::vector<std::string> realism_guard_failures(const json& report) {
+  std::vector<std::string> failures;
+  const json& realism = report.at("realism");
+  const json& model = realism.at("overall").at("model");
+  auto at_least = [&](const std::string& what, const json& value, double target) {
+    if (value.is_null() || value.get<double>() < target) {
+      failures.push_back(what + " is " + value.dump() + ", the target is >= " + std::to_string(target));
+    }
+  };
+  at_least("in-range rate", model.at("in_range_rate"), 0.99);
+  at_least("in-range rate of the worst 10 s segment", model.at("worst_segment").at("in_range_rate"), 0.97);
+  at_least("best-lag energy-speed correlation", model.at("best_lag_correlation"), 0.3);
+  if (!realism.at("speech_dependence").at("own_follows_truth_better_on_every_take").get<bool>()) {
+    failures.push_back("on some take the prediction from another take's audio follows the truth's speed envelope "
+                       "as well as the one from its own audio");
+  }
+  return failures;
+}
+
+// The recommended mini config keeps whole predicted takes human and speech-driven; the paper's
+// scheme (every training window seeded with the true pose) drifts out of range, so the guard
+// fails for it.
+TEST(RealismGuard, RecommendedMiniConfigMeetsTheWholeTakeTargetsAndThePaperSchemeDoesNot) {
+  const testing::TempDir dir;
+  const std::string root = dir.path().string(), bin = testing::bin_dir(), configs = testing::source_dir() + "/configs/mini/";
+  ASSERT_EQ(run_command(bin + "/make-synthetic-corpus --out " + root + "/corpus --takes " + std::to_string(kTakes) +
+                            " --seconds " + std::to_string(kSeconds) + " --seed " + std::to_string(kCorpusSeed),
+                        root + "/corpus.err"),
+            "");
+  const std::string corpus = " --set corpus.folder=" + root + "/corpus --quiet --threads 1";
+  // Both trainings at once, one thread each.
+  auto recommended = std::async(std::launch::async, [&] {
+    return run_command(bin + "/train-speech2motion --config " + configs + "recommended-speech-shallow.json" + corpus +
+                           " --out " + root + "/recommended",
+                       root + "/recommended.err");
+  });
+  auto paper = std::async(std::launch::async, [&] {
+    const std::string pre = run_command(bin + "/pretrain-motion --config " + configs + "pretrain-motion.json" + corpus +
+                                            " --out " + root + "/pretrain",
+                                        root + "/pretrain.err");
+    if (!pre.empty()) return pre;
+    return run_command(bin + "/train-speech2motion --config " + configs + "speech-shallow-pretrained.json" + corpus +
+                           " --init-decoder " + root + "/pretrain --out " + root + "/paper",
+                       root + "/paper.err");
+  });
+  ASSERT_EQ(recommended.get(), "");
+  ASSERT_EQ(paper.get(), "");
+  std::map<std::string, std::vector<std::string>> failures;
+  for (const std::string run : {"recommended", "paper"}) {
+    ASSERT_EQ(run_command(bin + "/evaluate --model " + root + "/" + run + " --quiet --threads 1 --out " + root + "/" +
+                              run + ".json",
+                          root + "/" + run + ".eval.err"),
+              "");
+    std::ifstream in(root + "/" + run + ".json");
+    failures[run] = realism_guard_failures(json::parse(in));
+  }
+  for (const std::string& f : failures["recommended"]) ADD_FAILURE() << "recommended mini config: " << f;
+  EXPECT_FALSE(failures["paper"].empty()) << "the guard did not notice the paper scheme's drift";
+  bool drift_noticed = false;
+  for (const std::string& f : failures["paper"]) drift_noticed |= f.find("in-range") != std::string::npos;
+  EXPECT_TRUE(drift_noticed) << "the paper scheme's failures do not include the in-range rate";
+}
+
+}  // namespace
+}  // namespace gesturegru

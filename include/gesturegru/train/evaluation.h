@@ -17,6 +17,7 @@
 // Every time quantity follows the model's frame rate (corpus.fps of its run).
 #pragma once
 
+#include <functional>
 #include <iosfwd>
 #include <string>
 #include <vector>
@@ -24,6 +25,7 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "gesturegru/corpus/corpus.h"
 #include "gesturegru/corpus/windows.h"
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/representation.h"
@@ -63,6 +65,10 @@ struct EvaluationOptions {
   int threads = 0;
   // Float mode of every thread of the evaluation (FTZ + DAZ by default, nn/float_mode.h).
   nn::NumericsOptions numerics;
+  // Called after each whole take is predicted, with the true and predicted takes decoded to BVH
+  // at the model's rate (evaluate --preview draws them); empty: nothing.
+  std::function<void(const corpus::Take& take, const motion::BvhMotion& truth, const motion::BvhMotion& prediction)>
+      on_whole_take;
 };
 
 // ---- building blocks (exposed for tests) ----------------------------------------------------

@@ -39,6 +39,10 @@ struct TrainOptions {
   // frame before it, as predict() chains them, with that seed pose detached (no gradient through
   // it). The loss is the mean over the windows; one optimiser step per sequence.
   int chain_windows = 1;
+  // Standard deviation of Gaussian noise added to every training window's known pose (in the
+  // normalised space, where each column has unit variance): teaches the decoder to recover from a
+  // seed that is off, as its own chained predictions are; 0 = the paper's exact seed.
+  double seed_noise = 0;
 };
 
 struct PredictOptions {
