@@ -29,7 +29,10 @@ if [ "$stage" != 0 ]; then
   export LSAN_OPTIONS=suppressions=$root/tools/lsan-suppressions.txt  # system-library leaks only
   if [ "$stage" = all ]; then
     cmake --build "$asan" -j"$(nproc)"
-    (cd "$asan" && ctest --output-on-failure -j"$(nproc)")
+    # RealismGuard trains two mini models for its whole-take targets (about 2 minutes in the
+    # Release build, 3-4x that under the sanitizers); every code path it runs is also run by the
+    # sanitized trainer, predictor and evaluation tests, so it runs in the Release stage only.
+    (cd "$asan" && ctest --output-on-failure -j"$(nproc)" -E '^RealismGuard\.')
   elif [ "$stage" = reliability ]; then
     cmake --build "$asan" -j"$(nproc)" --target test-reliability pretrain-motion train-speech2motion predict \
       make-synthetic-corpus gesture-data
