@@ -1,40 +1,66 @@
 #!/usr/bin/env bash
-# The main job end to end on a fresh machine, in a few minutes: installs packages, builds, generates
-# the synthetic mini-corpus, pretrains the motion model, trains speech-to-motion from the pretrained
-# decoder, predicts a BVH from a WAV and draws it (an MP4 with the speech, and a contact sheet of
-# truth against prediction). Everything goes to ${GESTUREGRU_DEMO_DIR:-runs/demo}.
-# The build folder is ${GESTUREGRU_BUILD_DIR:-build}; only the executables are built.
+# The main job end to end on a fresh machine, in a few minutes:
+#
+#   tools/demo.sh [CORPUS]
+#
+# installs packages, builds, trains speech-to-motion with the recommended mini config
+# (configs/mini/recommended-speech-shallow.json, docs/realism.md), predicts the held-out takes'
+# speech as whole BVH takes, draws them (an MP4 with the speech per take, and a contact sheet of
+# truth against prediction) and prints the whole-take realism numbers of what it predicted.
+# CORPUS: a folder of paired WAV + BVH takes (same file stem), the last two (by name) held out;
+# without it, the synthetic mini-corpus (8 takes of 60 s). Everything goes to
+# ${GESTUREGRU_DEMO_DIR:-runs/demo}; the build folder is ${GESTUREGRU_BUILD_DIR:-build} (only the
+# executables are built).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out=${GESTUREGRU_DEMO_DIR:-$root/runs/demo}
 build=${GESTUREGRU_BUILD_DIR:-$root/build}
+user_corpus=${1:-}
+if [ -n "$user_corpus" ]; then
+  [ -d "$user_corpus" ] || { echo "demo: corpus folder '$user_corpus' does not exist" >&2; exit 1; }
+  user_corpus=$(cd "$user_corpus" && pwd)
+fi
 bash "$root/tools/setup.sh"
 cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build "$build" -j"$(nproc)" --target make-synthetic-corpus pretrain-motion train-speech2motion predict render-motion
+cmake --build "$build" -j"$(nproc)" --target make-synthetic-corpus train-speech2motion predict evaluate render-motion
 bin=$build/bin
 rm -rf "$out" && mkdir -p "$out"
 
-echo "== synthetic mini-corpus -> $out/corpus"
-"$bin/make-synthetic-corpus" --out "$out/corpus" --takes 8 --seconds 60 --seed 1
+if [ -n "$user_corpus" ]; then
+  corpus=$user_corpus
+  echo "== corpus: $corpus"
+else
+  corpus=$out/corpus
+  echo "== synthetic mini-corpus -> $corpus"
+  "$bin/make-synthetic-corpus" --out "$corpus" --takes 8 --seconds 60 --seed 1
+fi
 
-echo "== pretrain-motion -> $out/pretrain"
-"$bin/pretrain-motion" --config "$root/configs/mini/pretrain-motion.json" \
-  --set corpus.folder="$out/corpus" --out "$out/pretrain"
+echo "== train-speech2motion (recommended mini config) -> $out/speech"
+"$bin/train-speech2motion" --config "$root/configs/mini/recommended-speech-shallow.json" \
+  --set corpus.folder="$corpus" --out "$out/speech"
 
-echo "== train-speech2motion (shallow, decoder from pretraining) -> $out/speech"
-"$bin/train-speech2motion" --config "$root/configs/mini/speech-shallow-pretrained.json" \
-  --set corpus.folder="$out/corpus" --init-decoder "$out/pretrain" --out "$out/speech"
+# The held-out takes: the last two WAVs by name (the corpus's default split).
+mapfile -t held_out < <(ls "$corpus"/*.wav | sort | tail -n 2)
+echo "== predict (the held-out takes' speech) -> $out/predicted"
+"$bin/predict" --model "$out/speech" --out-dir "$out/predicted" --preview --report "$out/predicted/report.json" \
+  "${held_out[@]}"
+for wav in "${held_out[@]}"; do
+  stem=$(basename "${wav%.*}")
+  if [ -f "$corpus/$stem.bvh" ]; then
+    echo "== render-motion: truth | prediction contact sheet -> $out/predicted/$stem-sheet.png"
+    "$bin/render-motion" --out "$out/predicted/$stem-sheet.png" --contact-sheet 6 --size 560x320 \
+      --title "truth ($stem),prediction" "$corpus/$stem.bvh" "$out/predicted/$stem.bvh"
+  fi
+done
 
-echo "== predict (a held-out take's speech) -> $out/predicted"
-val_wav=$(ls "$out"/corpus/*.wav | tail -n 1)
-"$bin/predict" --model "$out/speech" --out-dir "$out/predicted" --preview "$val_wav"
-stem=$(basename "${val_wav%.wav}")
-echo "== render-motion: truth | prediction contact sheet -> $out/predicted/$stem-sheet.png"
-"$bin/render-motion" --out "$out/predicted/$stem-sheet.png" --contact-sheet 6 --size 560x320 \
-  --title "truth ($stem),prediction" "$out/corpus/$stem.bvh" "$out/predicted/$stem.bvh"
+echo "== evaluate (held-out takes: window metrics, whole-take realism) -> $out/evaluation.md"
+"$bin/evaluate" --model "$out/speech" --corpus "$corpus" --quiet --out "$out/evaluation.json" \
+  --markdown "$out/evaluation.md"
+sed -n '/realism/,$p' "$out/evaluation.md" | head -n 40
 ls -l "$out/predicted"
 if command -v blender >/dev/null 2>&1; then
   echo "== optional: Blender re-imports the BVH"
   bash "$root/tools/check-blender.sh" "$out"/predicted/*.bvh || echo "demo: Blender check failed (see above)"
 fi
-echo "done: predicted gesture BVH, its MP4 and a contact sheet in $out/predicted (loss curves: $out/pretrain/train-log.jsonl, $out/speech/train-log.jsonl)"
+echo "done: predicted gesture BVH, MP4 and contact sheets in $out/predicted, report $out/evaluation.md" \
+  "(loss curve: $out/speech/train-log.jsonl)"
