@@ -83,18 +83,6 @@ Eigen::VectorXd mean_speed_per_frame(const KinematicSeries& k) {
   return k.speed.rowwise().mean();
 }
 
-// Frame-weighted accumulators over takes.
-struct WeightedMean {
-  double sum = 0, weight = 0;
-  void add(double x, double w) {
-    if (std::isfinite(x)) {
-      sum += x * w;
-      weight += w;
-    }
-  }
-  double value() const { return weight > 0 ? sum / weight : std::numeric_limits<double>::quiet_NaN(); }
-};
-
 struct MotionSummary {
   Eigen::VectorXd speed_sum, accel_sum, jerk_sum;  // per joint, summed over frames of every take
   double speed_n = 0, accel_n = 0, jerk_n = 0;

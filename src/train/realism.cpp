@@ -28,18 +28,6 @@ double tolerance(const PoseRange& range) {
   return kRelativeTolerance * (1.0 + scale);
 }
 
-// Frame-weighted mean of finite values.
-struct WeightedMean {
-  double sum = 0, weight = 0;
-  void add(double x, double w) {
-    if (std::isfinite(x)) {
-      sum += x * w;
-      weight += w;
-    }
-  }
-  double value() const { return weight > 0 ? sum / weight : kNaN; }
-};
-
 double all_speeds_mean(const std::vector<const MotionTrace*>& traces) {
   double sum = 0, n = 0;
   for (const MotionTrace* t : traces) {

@@ -18,6 +18,7 @@
 //   * with speech energy (mean log-mel band per frame): the best-lag energy-speed correlation.
 #pragma once
 
+#include <cmath>
 #include <limits>
 #include <optional>
 #include <string>
@@ -31,6 +32,18 @@
 #include "gesturegru/train/options.h"
 
 namespace gesturegru::train {
+
+// Frame-weighted mean of the finite values added (NaN when none): pools per-take numbers.
+struct WeightedMean {
+  double sum = 0, weight = 0;
+  void add(double x, double w) {
+    if (std::isfinite(x)) {
+      sum += x * w;
+      weight += w;
+    }
+  }
+  double value() const { return weight > 0 ? sum / weight : std::numeric_limits<double>::quiet_NaN(); }
+};
 
 // Per joint (J = skeleton joints, skeleton order): mean root-relative position and the largest
 // distance from it over the fitted frames. Stored in checkpoint headers as "pose_range".
