@@ -3,7 +3,7 @@
 # then builds everything again with AddressSanitizer + UndefinedBehaviorSanitizer (build-asan) and
 # runs the whole suite there too (see docs/reliability.md for what it found and the times).
 # GESTUREGRU_REALDATA=<folder> enables the tests on real files written by other software.
-# GESTUREGRU_SANITIZE_STAGE: "all" (default: every test, golden curves included), "reliability"
+# GESTUREGRU_SANITIZE_STAGE: "all" (default: every test but the two training-curve guards), "reliability"
 # (only the hostile-input, kill/resume and fuzz regression tests and the executables they run),
 # "0" (skip).
 set -euo pipefail
@@ -29,10 +29,12 @@ if [ "$stage" != 0 ]; then
   export LSAN_OPTIONS=suppressions=$root/tools/lsan-suppressions.txt  # system-library leaks only
   if [ "$stage" = all ]; then
     cmake --build "$asan" -j"$(nproc)"
-    # RealismGuard trains two mini models for its whole-take targets (about 2 minutes in the
-    # Release build, 3-4x that under the sanitizers); every code path it runs is also run by the
-    # sanitized trainer, predictor and evaluation tests, so it runs in the Release stage only.
-    (cd "$asan" && ctest --output-on-failure -j"$(nproc)" -E '^RealismGuard\.')
+    # GoldenCurves (21 s in Release, 227 s under the sanitizers: the longest test of the stage)
+    # and RealismGuard (41 s, 3-4x that) are numerical guards of whole training runs; every code
+    # path they run (each arrangement, pretrained and frozen decoders, chained prediction) is also
+    # run by the sanitized trainer, predictor and evaluation tests, so they run in the Release
+    # stage only.
+    (cd "$asan" && ctest --output-on-failure -j"$(nproc)" -E '^(RealismGuard|GoldenCurves)\.')
   elif [ "$stage" = reliability ]; then
     cmake --build "$asan" -j"$(nproc)" --target test-reliability pretrain-motion train-speech2motion predict \
       make-synthetic-corpus gesture-data
