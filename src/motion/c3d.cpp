@@ -1,7 +1,7 @@
 #include "gesturegru/motion/c3d.h"
 
 #include <cmath>
-#include <iostream>
+#include <ostream>
 #include <limits>
 
 #include "gesturegru/util/atomic_file.h"
@@ -162,8 +162,8 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
     const int declared = count_value(in, *used, "POINT");
     if (declared != num_points) {
       // The header's count sets the frame layout, so it wins.
-      std::cerr << "warning: '" << path << "': POINT:USED = " << declared << " but the header has " << num_points
-                << " points; using the header\n";
+      file.warnings.push_back("'" + path + "': POINT:USED = " + std::to_string(declared) + " but the header has " +
+                              std::to_string(num_points) + " points; using the header");
     }
   }
   file.point_scale = h.scale;
@@ -274,9 +274,11 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
     if (frames > available) {
       // Optotrak (NDI) files claim more frames in the header and POINT:FRAMES than they store
       // (Optotrak.c3d: 1149 announced, 29 present); ezc3d and this reader keep the frames present.
-      std::cerr << "warning: '" << path << "': header announces " << frames << " frames (" << h.first_frame << ".."
-                << h.last_frame << ") but the data section from byte " << data_start << " holds only " << available
-                << " frames of " << frame_bytes << " bytes; reading " << available << "\n";
+      file.warnings.push_back("'" + path + "': header announces " + std::to_string(frames) + " frames (" +
+                              std::to_string(h.first_frame) + ".." + std::to_string(h.last_frame) +
+                              ") but the data section from byte " + std::to_string(data_start) + " holds only " +
+                              std::to_string(available) + " frames of " + std::to_string(frame_bytes) +
+                              " bytes; reading " + std::to_string(available));
       frames = available;
     }
   } else if (frames > 0) {
@@ -299,6 +301,17 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
 File read_c3d(const std::string& path) {
   const std::string bytes = read_file(path);
   return parse_c3d(bytes, path);
+}
+
+File parse_c3d(std::string_view bytes, const std::string& path, std::ostream& log) {
+  File file = parse_c3d(bytes, path);
+  for (const std::string& w : file.warnings) log << "warning: " << w << "\n";
+  return file;
+}
+
+File read_c3d(const std::string& path, std::ostream& log) {
+  const std::string bytes = read_file(path);
+  return parse_c3d(bytes, path, log);
 }
 
 namespace {

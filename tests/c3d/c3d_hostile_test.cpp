@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <sstream>
 
 #include "common/test_util.h"
 #include "gesturegru/motion/c3d.h"
@@ -116,11 +117,14 @@ TEST(C3dHostile, TruncatedDataSection) {
   EXPECT_NE(message.find("byte " + std::to_string(start) + ":"), std::string::npos) << message;
   EXPECT_NE(message.find("before the first frame"), std::string::npos) << message;
   // Five and a half frames: the five complete ones are read, with a warning.
-  ::testing::internal::CaptureStderr();
-  const File f = parse_c3d(bytes.substr(0, start + 5 * frame_bytes + frame_bytes / 2), "cut.c3d");
-  const std::string warning = ::testing::internal::GetCapturedStderr();
+  std::ostringstream log;
+  const File f = parse_c3d(bytes.substr(0, start + 5 * frame_bytes + frame_bytes / 2), "cut.c3d", log);
+  const std::string warning = log.str();
   EXPECT_EQ(f.num_frames(), 5);
+  EXPECT_NE(warning.find("warning: 'cut.c3d'"), std::string::npos) << warning;
   EXPECT_NE(warning.find("holds only 5 frames"), std::string::npos) << warning;
+  ASSERT_EQ(f.warnings.size(), 1u);
+  EXPECT_NE(f.warnings[0].find("holds only 5 frames"), std::string::npos) << f.warnings[0];
   EXPECT_DOUBLE_EQ(f.points.position(4, 2).z(), 10.0 * 8 + 0.5 * 4);
 }
 
@@ -163,9 +167,9 @@ TEST(C3dHostile, AbsurdFrameRange) {
 TEST(C3dHostile, AbsurdFrameCountIsBoundedByTheFile) {
   std::string bytes = synthetic_bytes();
   set_u16(bytes, 8, 65535);  // announces 65535 frames; the file holds 10 and block padding
-  ::testing::internal::CaptureStderr();
-  const File f = parse_c3d(bytes, "long.c3d");
-  const std::string warning = ::testing::internal::GetCapturedStderr();
+  std::ostringstream log;
+  const File f = parse_c3d(bytes, "long.c3d", log);
+  const std::string warning = log.str();
   // The zero padding of the last block is indistinguishable from frames at the origin, so the
   // reader keeps every whole frame the bytes hold, and not one more.
   const std::size_t frame_bytes = (4 * kPoints + 4) * 4;

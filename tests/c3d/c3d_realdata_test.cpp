@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <sstream>
 #include <cmath>
 #include <set>
 
@@ -176,9 +177,9 @@ TEST(C3dRealData, Sample01VariantsHoldTheSameData) {
 
 TEST(C3dRealData, OptotrakFrameCountIsCappedToTheFramesPresent) {
   GESTUREGRU_REALDATA_FILE(path, "c3d/Optotrak.c3d");
-  ::testing::internal::CaptureStderr();
-  const File f = read_c3d(path);
-  const std::string warning = ::testing::internal::GetCapturedStderr();
+  std::ostringstream log;
+  const File f = read_c3d(path, log);
+  const std::string warning = log.str();
   EXPECT_NE(warning.find("1149"), std::string::npos) << warning;
   EXPECT_NE(warning.find("holds only 29"), std::string::npos) << warning;
 

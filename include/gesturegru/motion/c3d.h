@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <iosfwd>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -26,6 +27,9 @@ struct Event {
 class File {
  public:
   std::string source;                // path the file was read from (messages)
+  // What the reader repaired, one message each, naming the file (e.g. a header that announces
+  // more frames than the data section holds); empty for a consistent file.
+  std::vector<std::string> warnings;
   Processor processor = Processor::kIntel;
   Header header;                     // as stored (frame count not capped)
   Parameters parameters;             // as stored (POINT:FRAMES not rewritten)
@@ -57,9 +61,12 @@ class File {
 
 // Parses a whole file held in memory; `path` names it in DataError messages, which also give the
 // byte offset and what was expected. A frame count larger than the data section holds is reduced
-// to the frames present, with a warning on stderr.
+// to the frames present, with a message in File::warnings; the overloads with `log` also write
+// each as a "warning: ..." line to it.
 File parse_c3d(std::string_view bytes, const std::string& path);
 File read_c3d(const std::string& path);
+File parse_c3d(std::string_view bytes, const std::string& path, std::ostream& log);
+File read_c3d(const std::string& path, std::ostream& log);
 
 // Intel processor, float storage. Header, parameters (all groups of `file.parameters`, with
 // POINT and ANALOG rewritten from the typed fields) and data; the file is written atomically.
