@@ -42,7 +42,7 @@
 #include "gesturegru/nn/gru.h"
 #include "gesturegru/nn/loss.h"
 #include "gesturegru/nn/optimizer.h"
-#include "gesturegru/nn/rng.h"
+#include "gesturegru/util/rng.h"
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/render/figure_loader.h"
 #include "gesturegru/render/renderer.h"
@@ -75,6 +75,7 @@ extern "C" {
 
 namespace nn = gesturegru::nn;
 namespace fs = std::filesystem;
+using gesturegru::Rng;
 using gesturegru::RuntimeFailure;
 using Mat = nn::Matrix<float>;
 
@@ -100,7 +101,7 @@ double peak_rss_mb() {
   return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
 }
 
-Mat random_matrix(nn::Rng& rng, Eigen::Index rows, Eigen::Index cols) {
+Mat random_matrix(Rng& rng, Eigen::Index rows, Eigen::Index cols) {
   Mat m(rows, cols);
   for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = static_cast<float>(rng.uniform(-1, 1));
   return m;
@@ -108,7 +109,7 @@ Mat random_matrix(nn::Rng& rng, Eigen::Index rows, Eigen::Index cols) {
 
 // Best-of-3 rate of a square single-precision product with Eigen (the machine's practical peak).
 double sgemm_gflops(int n) {
-  nn::Rng rng(7);
+  Rng rng(7);
   const Mat a = random_matrix(rng, n, n), b = random_matrix(rng, n, n);
   Mat c(n, n);
   c.noalias() = a * b;  // warm-up
@@ -184,7 +185,7 @@ nlohmann::json run_model_case(const std::string& name, nn::Arrangement arrangeme
   const nn::ScopedFloatMode float_mode(flush);
   const nn::Seq2SeqConfig config = nn::Seq2SeqConfig::paper(arrangement);
   nn::Seq2Seq<float> model(config);
-  nn::Rng rng(1);
+  Rng rng(1);
   model.initialize(rng);
   const int B = 16;
   const Mat input = random_matrix(rng, B * config.encoder_steps, config.input_dim);
@@ -235,7 +236,7 @@ bool is_subnormal(float x) { return std::fpclassify(x) == FP_SUBNORMAL; }
 
 nlohmann::json run_subnormal_case(int iterations) {
   nlohmann::json j;
-  nn::Rng rng(3);
+  Rng rng(3);
   // A product whose left operand is subnormal: every multiply reads a subnormal (DAZ's case).
   const int n = 512;
   Mat a = random_matrix(rng, n, n) * 1e-39f;  // subnormal: |x| < 1.18e-38
@@ -392,7 +393,7 @@ gesturegru::train::TrainedModel make_paper_model(const BenchOptions& o) {
   }
   tm.config.model = tm.model_config;
   tm.model = std::make_unique<nn::Seq2Seq<float>>(tm.model_config);
-  nn::Rng rng(1);
+  Rng rng(1);
   tm.model->initialize(rng);
   return tm;
 }

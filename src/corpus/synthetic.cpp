@@ -20,6 +20,8 @@ constexpr double kPi = 3.14159265358979323846;
 
 // splitmix64: tiny, fast and fully specified, so the corpus is the same on every platform and
 // standard library (std::uniform_real_distribution is not).
+// The toolkit's Rng (util/rng.h, mt19937_64) is not used here: another engine would change every
+// synthetic corpus (and so the golden curves trained on them).
 class Rng {
  public:
   explicit Rng(std::uint64_t seed) : state_(seed) {}

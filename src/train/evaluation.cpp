@@ -14,7 +14,7 @@
 #include "gesturegru/motion/kinematics.h"
 #include "gesturegru/motion/rotation.h"
 #include "gesturegru/nn/loss.h"
-#include "gesturegru/nn/rng.h"
+#include "gesturegru/util/rng.h"
 #include "gesturegru/nn/tensor.h"
 #include "gesturegru/train/predictor.h"
 #include "gesturegru/train/realism.h"

@@ -20,7 +20,7 @@
 #include "gesturegru/nn/float_mode.h"
 #include "gesturegru/nn/loss.h"
 #include "gesturegru/nn/optimizer.h"
-#include "gesturegru/nn/rng.h"
+#include "gesturegru/util/rng.h"
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/train/checkpoint.h"
 #include "gesturegru/train/realism.h"

@@ -6,7 +6,7 @@
 #include "gesturegru/nn/gru.h"
 #include "gesturegru/nn/linear.h"
 #include "gesturegru/nn/loss.h"
-#include "gesturegru/nn/rng.h"
+#include "gesturegru/util/rng.h"
 #include "gesturegru/nn/seq2seq.h"
 
 #include "gesturegru/util/error.h"

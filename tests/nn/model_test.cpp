@@ -2,7 +2,7 @@
 // determinism, copying a pretrained decoder, float vs double agreement, workspace reuse, and the
 // RNG's determinism and state round trip.
 #include "gesturegru/nn/loss.h"
-#include "gesturegru/nn/rng.h"
+#include "gesturegru/util/rng.h"
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/util/error.h"
 

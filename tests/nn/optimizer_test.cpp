@@ -1,6 +1,6 @@
 // Optimisers: exact update rules, global-norm clipping, staircase decay, freezing, state round trip.
 #include "gesturegru/nn/optimizer.h"
-#include "gesturegru/nn/rng.h"
+#include "gesturegru/util/rng.h"
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/util/error.h"
 

@@ -5,7 +5,7 @@
 // steps (Martinez's plain SGD with clipping at 5, lr 0.1 instead of 0.005 for this tiny model).
 #include "gesturegru/nn/loss.h"
 #include "gesturegru/nn/optimizer.h"
-#include "gesturegru/nn/rng.h"
+#include "gesturegru/util/rng.h"
 #include "gesturegru/nn/seq2seq.h"
 
 #include <gtest/gtest.h>

@@ -53,7 +53,7 @@ class WindowSampler {
 
   // One window: take uniform over the usable takes, start uniform over [0, length - total].
   // Rng needs `uint64_t uniform_int(uint64_t n)` returning a uniform value in [0, n)
-  // (gesturegru::nn::Rng has it).
+  // (gesturegru::Rng, util/rng.h, has it).
   template <class Rng>
   Window draw(Rng& rng) const {
     const int k = usable_[static_cast<std::size_t>(rng.uniform_int(static_cast<std::uint64_t>(usable_.size())))];

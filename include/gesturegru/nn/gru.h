@@ -26,7 +26,7 @@
 // valid and unchanged until the backward of that forward has finished (dW_ih reads it).
 #pragma once
 
-#include "gesturegru/nn/rng.h"
+#include "gesturegru/util/rng.h"
 #include "gesturegru/nn/tensor.h"
 
 #include <memory>

@@ -5,7 +5,7 @@
 #pragma once
 
 #include "gesturegru/nn/gru.h"
-#include "gesturegru/nn/rng.h"
+#include "gesturegru/util/rng.h"
 #include "gesturegru/nn/tensor.h"
 
 #include <memory>

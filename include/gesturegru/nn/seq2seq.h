@@ -15,7 +15,7 @@
 
 #include "gesturegru/nn/gru.h"
 #include "gesturegru/nn/linear.h"
-#include "gesturegru/nn/rng.h"
+#include "gesturegru/util/rng.h"
 #include "gesturegru/nn/tensor.h"
 
 #include <cstdint>

@@ -3,12 +3,18 @@
 // internals), and the thread count used by the matrix products.
 #pragma once
 
+#include "gesturegru/util/rng.h"
+
 #include <Eigen/Core>
 
 #include <string>
 #include <vector>
 
 namespace gesturegru::nn {
+
+// The layers draw their initial weights from the toolkit's Rng (util/rng.h); nn::Rng is the same
+// class.
+using gesturegru::Rng;
 
 // Row-major so that one time step of a sequence batch (B rows) is one contiguous block and so that
 // the tensors have the same memory order as PyTorch's.

@@ -1,4 +1,4 @@
-#include "gesturegru/nn/rng.h"
+#include "gesturegru/util/rng.h"
 
 #include "gesturegru/util/error.h"
 
@@ -6,7 +6,7 @@
 #include <limits>
 #include <sstream>
 
-namespace gesturegru::nn {
+namespace gesturegru {
 
 Rng::Rng(std::uint64_t seed) : engine_(seed) {}
 
@@ -52,4 +52,4 @@ void Rng::set_state(const std::string& text) {
   engine_ = engine;
 }
 
-}  // namespace gesturegru::nn
+}  // namespace gesturegru

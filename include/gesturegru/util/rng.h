@@ -1,4 +1,5 @@
-// Deterministic random numbers for initialisation, batch sampling and noise. Built on
+// Deterministic random numbers for initialisation, batch sampling and noise (the model's
+// initial weights, training windows, seed noise). Built on
 // std::mt19937_64 (whose output sequence the C++ standard fixes) with our own conversions to
 // uniform / normal / integer values, so that a seed gives the same numbers with every standard
 // library. The full state serialises to a string for checkpoints.
@@ -8,7 +9,7 @@
 #include <random>
 #include <string>
 
-namespace gesturegru::nn {
+namespace gesturegru {
 
 class Rng {
  public:
@@ -34,4 +35,4 @@ class Rng {
   std::mt19937_64 engine_;
 };
 
-}  // namespace gesturegru::nn
+}  // namespace gesturegru
