@@ -34,6 +34,13 @@ if(GESTUREGRU_FUZZ)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+# src/nn/gemm.h calls Eigen 3.4's internal GEMM kernels (gebp_kernel, gemm_pack_lhs/rhs,
+# general_matrix_matrix_product), which are not a stable interface: accept only 3.4.x.
+if(NOT Eigen3_VERSION VERSION_GREATER_EQUAL 3.4 OR Eigen3_VERSION VERSION_GREATER_EQUAL 3.5)
+  message(FATAL_ERROR "Eigen ${Eigen3_VERSION} found, but src/nn/gemm.h uses the internal GEMM interface of "
+                      "Eigen 3.4.x; install Eigen 3.4 (Debian 12: libeigen3-dev) or adapt src/nn/gemm.h")
+endif()
+message(STATUS "Eigen ${Eigen3_VERSION} (3.4.x, as src/nn/gemm.h needs)")
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)

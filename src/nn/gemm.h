@@ -6,7 +6,15 @@
 // (B = 16 rows), split across threads by us, and run once per step. This wrapper calls Eigen 3.4's
 // GEMM kernel (internal::general_matrix_matrix_product) directly with a blocking object whose
 // buffers are allocated by reserve(), so run() never allocates and never forks.
+//
+// Eigen version: this file uses Eigen 3.4's internal (undocumented) GEMM interface:
+// general_matrix_matrix_product, gemm_blocking_space, gebp_traits, gebp_kernel, gemm_pack_lhs /
+// gemm_pack_rhs and the blas_data_mapper types. They change between Eigen versions, so the build
+// accepts only Eigen 3.4.x: CMakeLists.txt stops at configure time with any other version, and the
+// static_assert below repeats the check for a build that bypasses it.
 #pragma once
+
+#include "common.h"
 
 #include <Eigen/Core>
 
@@ -14,9 +22,8 @@
 #include <memory>
 #include <vector>
 
-#ifdef _OPENMP
-#include <omp.h>
-#endif
+static_assert(EIGEN_WORLD_VERSION == 3 && EIGEN_MAJOR_VERSION == 4,
+              "src/nn/gemm.h uses Eigen 3.4's internal GEMM interface; adapt it to this Eigen version");
 
 namespace gesturegru::nn::detail {
 
@@ -125,13 +132,7 @@ void parallel_gemm(std::vector<ThreadGemms<T>>& plans, int team, Eigen::Index m,
     return;
   }
 #pragma omp parallel num_threads(team)
-  {
-#ifdef _OPENMP
-    work(omp_get_thread_num(), omp_get_num_threads());
-#else
-    work(0, 1);
-#endif
-  }
+  work(thread_index(), team_count());
 }
 
 // A fixed left operand packed once for many products (the recurrent weights during one forward or

@@ -4,70 +4,34 @@
 // gradients, so that the weight gradients of all steps are single large products in
 // finish_backward() without a separate gradient buffer.
 //
-// Speed: W_hh (forward) and W_hh^T (backward) are packed once per pass into GEBP panels, one set
-// per chunk of hidden units (detail::PackedLhs), so a step only packs its small h / dGh block.
-// Threading (see team_size): batches with >= 2 rows per thread are split by rows, each thread
-// running the whole time loop for its rows over all chunks' panels with no synchronisation in the
-// loop; step() with several threads splits the hidden units (one chunk per thread: its columns of
-// the product, then their gate arithmetic). Eigen's own GEMM threading is not used here.
+// The gate arithmetic is in gru_gates.h, the division among threads in gru_schedule.h; this file
+// holds the products around them and the four ways to run the time loop: whole rows on one thread
+// (batch 1: matrix-vector products on W_hh itself), hidden units split per thread
+// (recurrent_step / recurrent_backward), batch rows split per thread (forward_rows /
+// backward_rows for whole sequences, step_rows / backward_step_rows for the decoder).
+// W_hh (forward) and W_hh^T (backward) are packed once per pass into GEBP panels, one set per chunk
+// of hidden units (detail::PackedLhs), so a step only packs its small h / dGh block. Eigen's own
+// GEMM threading is not used here.
 #include "gesturegru/nn/gru.h"
 
+#include "common.h"
 #include "gemm.h"
+#include "gru_gates.h"
+#include "gru_schedule.h"
 #include "gesturegru/util/error.h"
 
 #include <algorithm>
 #include <cmath>
 #include <string>
 
-#ifdef _OPENMP
-#include <omp.h>
-#endif
-
 namespace gesturegru::nn {
 
+using detail::chunk_of;
+using detail::shape;
+using detail::team_count;
+using detail::thread_index;
+
 namespace {
-
-// Units per thread are multiples of this (a cache line of floats), except the last chunk.
-constexpr int kChunkAlign = 16;
-// Below this many hidden units the fork/join costs more than it saves.
-constexpr int kMinParallelHidden = 256;
-
-// Threads of the time loop. Only batches with >= 2 rows per thread are split (by rows, with no
-// synchronisation inside the loop). Splitting a step's hidden units instead (recurrent_step's
-// chunks) needs a fork/join or barrier per step: measured ~1.7x faster for batch 1 on an idle
-// machine but up to 10x slower when the two cores are shared with other processes, so smaller
-// batches run on one thread.
-int team_size(int hidden, int batch) {
-  const int n = num_threads();
-  return hidden >= kMinParallelHidden && batch >= 2 * n ? n : 1;
-}
-
-int thread_index() {
-#ifdef _OPENMP
-  return omp_get_thread_num();
-#else
-  return 0;
-#endif
-}
-int team_count() {
-#ifdef _OPENMP
-  return omp_get_num_threads();
-#else
-  return 1;
-#endif
-}
-
-// Chunk [begin, end) of [0, n) for thread i of `parts`.
-void chunk_of(int n, int parts, int i, int* begin, int* end) {
-  int per = (n + parts - 1) / parts;
-  per = (per + kChunkAlign - 1) / kChunkAlign * kChunkAlign;
-  *begin = std::min(n, i * per);
-  *end = std::min(n, *begin + per);
-}
-
-std::string shape(Eigen::Index r, Eigen::Index c) {
-  return std::to_string(r) + " x " + std::to_string(c);
-}
 
 // out += sum of the rows of `m`, row by row (contiguous, vectorised; a column-wise reduction of a
 // row-major matrix would stride through memory).
@@ -196,7 +160,7 @@ void Gru<T>::ensure_workspace(int batch, int max_steps) {
 template <class T>
 void Gru<T>::prepare_forward() {
   const int H = hidden();
-  team_ = team_size(H, batch_);
+  team_ = detail::gru_team_size(H, batch_, threads());
   kernels_->reserve(team_, batch_, input_dim(), H);
   backward_packed_ = false;
   gates_consumed_ = false;
@@ -232,63 +196,23 @@ void Gru<T>::prepare_backward() {
 template <class T>
 void Gru<T>::gates_forward(int t, int b0, int nb, int j0, int c) {
   const int B = batch_, H = hidden();
-  const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
-  const auto h_prev = h_.middleRows(row0, nb);       // nb x H   (rows b0.. of step t's input state)
-  auto h_next = h_.middleRows(row0 + B, nb);         // nb x H
-  auto gates = gates_.middleRows(row0, nb);          // nb x 4H: [gi_r, gi_z, gi_n, -] -> [r, z, n, ghn]
-  const auto gi = gates.leftCols(3 * H);             // nb x 3H  (each gate overwrites its own gi)
-  const auto gh = gh_.middleRows(b0, nb);            // nb x 3H
-  auto r = gates.middleCols(j0, c).array();
-  auto z = gates.middleCols(H + j0, c).array();
-  auto n = gates.middleCols(2 * H + j0, c).array();
-  auto ghn = gates.middleCols(3 * H + j0, c).array();
-  // r = sigmoid(W_ir x + b_ir + W_hr h + b_hr), z likewise (b_hr, b_hz folded into gi).
-  r = (gi.middleCols(j0, c).array() + gh.middleCols(j0, c).array()).logistic();
-  z = (gi.middleCols(H + j0, c).array() + gh.middleCols(H + j0, c).array()).logistic();
-  // n = tanh(W_in x + b_in + r * (W_hn h + b_hn))
-  ghn = gh.middleCols(2 * H + j0, c).array().rowwise() + params_.b_hh.segment(2 * H + j0, c).array();
-  n = (gi.middleCols(2 * H + j0, c).array() + r * ghn).tanh();
-  // h' = (1 - z) * n + z * h
-  h_next.middleCols(j0, c).array() = n + z * (h_prev.middleCols(j0, c).array() - n);
+  const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;  // rows b0.. of step t
+  detail::gru_gates_forward(gates_.data() + row0 * 4 * H + j0, h_.data() + (row0 + B) * H + j0,
+                            h_.data() + row0 * H + j0, gh_.data() + static_cast<Eigen::Index>(b0) * 3 * H + j0,
+                            params_.b_hh.data() + 2 * H + j0, nb, c, H);
 }
 
 template <class T>
 void Gru<T>::gates_backward(int t, Matrix<T>& d_h, int b0, int nb, int j0, int c) {
   const int B = batch_, H = hidden();
   const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
-  const auto h_prev = h_.middleRows(row0, nb);  // nb x H
-  // nb x 4H: in [r, z, n, ghn] (ghn = W_hn h + b_hn), out [dn~, dr~, dz~, dn~ * r]. The order of
-  // the lines below lets each value be overwritten once it is no longer read; only dn~ needs the
-  // scratch dn_ (it is read after r and ghn, whose places it must not take earlier).
-  auto slots = gates_.middleRows(row0, nb);
-  auto slot0 = slots.middleCols(j0, c).array();          // r    -> dn~
-  auto slot1 = slots.middleCols(H + j0, c).array();      // z    -> dr~
-  auto slot2 = slots.middleCols(2 * H + j0, c).array();  // n    -> dz~
-  auto slot3 = slots.middleCols(3 * H + j0, c).array();  // ghn  -> dn~ * r
-  const auto& r = slot0;
-  const auto& z = slot1;
-  const auto& n = slot2;
-  const auto& ghn = slot3;
-  auto d_an = dn_.middleRows(b0, nb).middleCols(j0, c).array();
-  auto dh = d_h.middleRows(b0, nb).middleCols(j0, c).array();
-  // h' = (1 - z) n + z h:  dn = dh (1 - z),  dz = dh (h - n)
-  // n = tanh(a_n):  da_n = dn (1 - n^2)
-  d_an = dh * (T(1) - z) * (T(1) - n * n);
-  // z = sigmoid(a_z):  da_z = dz z (1 - z)   (over n: n is not read after this line)
-  slot2 = dh * (h_prev.middleCols(j0, c).array() - n) * z * (T(1) - z);
-  // h' = ... + z h:  the direct part of dh_prev = dh z (the caller adds dGh W_hh; z is dead after)
-  dh *= z;
-  // a_n = gi_n + r * ghn:  dr = da_n ghn, d ghn = da_n r;  r = sigmoid(a_r): da_r = dr r (1 - r)
-  slot1 = d_an * ghn * r * (T(1) - r);
-  slot3 = d_an * r;
-  slot0 = d_an;
+  detail::gru_gates_backward(gates_.data() + row0 * 4 * H + j0, d_h.data() + static_cast<Eigen::Index>(b0) * H + j0,
+                             dn_.data() + static_cast<Eigen::Index>(b0) * H + j0, h_.data() + row0 * H + j0, nb, c, H);
 }
 
 template <class T>
 bool Gru<T>::batch_split() const {
-  // Whole sequences split by batch rows need no synchronisation inside the time loop, which keeps
-  // the threads efficient when the cores are shared; it needs a few rows per thread.
-  return team_ > 1 && batch_ >= 2 * team_;  // (team_size() only gives team_ > 1 for such batches)
+  return detail::gru_split_rows(team_, batch_);
 }
 
 template <class T>
@@ -296,9 +220,8 @@ void Gru<T>::recurrent_step(int t) {
   const int B = batch_, H = hidden();
   const auto h_prev = h_.middleRows(static_cast<Eigen::Index>(t) * B, B);  // B x H
   if (single_row()) {
-    // gh = h W_hh^T as one matrix-vector product (row-major W_hh: a dot product per output). A
-    // one-column GEBP over packed panels measured 2x slower, and packing W_hh per forward cost
-    // as much as 3 of the decoder's 20 steps.
+    // gh = h W_hh^T as one matrix-vector product (row-major W_hh: a dot product per output; faster
+    // than a one-column GEBP over packed panels, and nothing is packed per forward: docs/nn.md).
     gh_.noalias() = h_prev * params_.W_hh.transpose();
     gates_forward(t, 0, 1, 0, H);
     return;
@@ -358,29 +281,21 @@ void Gru<T>::backward_rows(const T* d_states, const T* d_final, int b0, int nb, 
 
 template <class T>
 void Gru<T>::forward_sequence(const Matrix<T>& x, const Eigen::Ref<const Matrix<T>>& h0, int batch) {
-  if (x.cols() != input_dim()) {
-    throw ConfigError("GRU forward_sequence: input is " + shape(x.rows(), x.cols()) + ", expected (steps*" +
-                      std::to_string(batch) + ") x " + std::to_string(input_dim()));
-  }
-  forward_sequence_impl(x.data(), x.rows(), h0, batch);
+  forward_sequence_impl(x.data(), x.rows(), x.cols(), h0, batch);
 }
 
 template <class T>
 void Gru<T>::forward_sequence(const Eigen::Map<const Matrix<T>>& x, const Eigen::Ref<const Matrix<T>>& h0,
                               int batch) {
-  if (x.cols() != input_dim()) {
-    throw ConfigError("GRU forward_sequence: input is " + shape(x.rows(), x.cols()) + ", expected (steps*" +
-                      std::to_string(batch) + ") x " + std::to_string(input_dim()));
-  }
-  forward_sequence_impl(x.data(), x.rows(), h0, batch);
+  forward_sequence_impl(x.data(), x.rows(), x.cols(), h0, batch);
 }
 
 template <class T>
-void Gru<T>::forward_sequence_impl(const T* x, Eigen::Index rows, const Eigen::Ref<const Matrix<T>>& h0,
-                                   int batch) {
+void Gru<T>::forward_sequence_impl(const T* x, Eigen::Index rows, Eigen::Index cols,
+                                   const Eigen::Ref<const Matrix<T>>& h0, int batch) {
   const int H = hidden();
-  if (batch <= 0 || rows % batch != 0 || rows == 0) {
-    throw ConfigError("GRU forward_sequence: input is " + shape(rows, input_dim()) + ", expected (steps*" +
+  if (cols != input_dim() || batch <= 0 || rows % batch != 0 || rows == 0) {
+    throw ConfigError("GRU forward_sequence: input is " + shape(rows, cols) + ", expected (steps*" +
                       std::to_string(batch) + ") x " + std::to_string(input_dim()));
   }
   if (h0.rows() != batch || h0.cols() != H) {
@@ -404,13 +319,14 @@ void Gru<T>::run_sequence() {
   // Input projection of all steps at once: gi (T*B x 3H, the left columns of gates_) = x W_ih^T + b
   // (W_ih row-major is W_ih^T column-major).
   gates_.topRows(rows).leftCols(3 * H).rowwise() = gi_bias_;
-  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::ColMajor>(kernels_->sequence, num_threads(), rows, 3 * H,
+  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::ColMajor>(kernels_->sequence, threads(), rows, 3 * H,
                                                              input_dim(), input_, input_dim(), params_.W_ih.data(),
                                                              input_dim(), gates_.data(), 4 * H, T(1), true);
   if (batch_split()) {
 #pragma omp parallel num_threads(team_)
     for (int i = thread_index(); i < team_; i += team_count()) {
-      const int b0 = batch * i / team_, b1 = batch * (i + 1) / team_;
+      int b0, b1;
+      detail::rows_of(batch, team_, i, &b0, &b1);
       if (b1 > b0) forward_rows(b0, b1 - b0, kernels_->row_buffers[i].data());
     }
   } else {
@@ -596,7 +512,7 @@ template <class T>
 void Gru<T>::finish_backward() {
   const int H = hidden();
   const Eigen::Index rows = static_cast<Eigen::Index>(steps_) * batch_;
-  const int D = input_dim(), team = num_threads();
+  const int D = input_dim(), team = threads();
   const auto dg = gates_.topRows(rows);  // T*B x 4H: [dn~, dr~, dz~, dn~ * r] per step
   const T* dgh = gates_.data() + H;      // dGh = columns H..4H (dGi: H..3H and 0..H), leading dim. 4H
   auto& plans = kernels_->sequence;
@@ -620,7 +536,7 @@ template <class T>
 void Gru<T>::input_gradient(Matrix<T>* d_x) {
   const int H = hidden();
   const Eigen::Index rows = static_cast<Eigen::Index>(steps_) * batch_;
-  const int D = input_dim(), team = num_threads();
+  const int D = input_dim(), team = threads();
   d_x->resize(rows, D);
   auto& plans = kernels_->sequence;
   // gi = x W_ih^T of all steps:  dX = dGi W_ih as one product (two column groups of gates_:
@@ -641,7 +557,8 @@ void Gru<T>::backward_impl(const T* d_states, const T* d_final, Matrix<T>* d_x, 
   if (batch_split()) {
 #pragma omp parallel num_threads(team_)
     for (int i = thread_index(); i < team_; i += team_count()) {
-      const int b0 = B * i / team_, b1 = B * (i + 1) / team_;
+      int b0, b1;
+      detail::rows_of(B, team_, i, &b0, &b1);
       if (b1 > b0) backward_rows(d_states, d_final, b0, b1 - b0, kernels_->row_buffers[i].data());
     }
   } else {

@@ -3,6 +3,7 @@
 // time-major (row t*B + b), converted here once per call.
 #include "gesturegru/nn/seq2seq.h"
 
+#include "common.h"
 #include "gesturegru/util/error.h"
 
 #include <algorithm>
@@ -10,11 +11,9 @@
 
 namespace gesturegru::nn {
 
-namespace {
+using detail::shape;
 
-std::string shape(Eigen::Index r, Eigen::Index c) {
-  return std::to_string(r) + " x " + std::to_string(c);
-}
+namespace {
 
 // Batch-major (row b*T + t) -> time-major (row t*B + b).
 template <class T>
@@ -105,6 +104,13 @@ void Seq2Seq<T>::initialize(Rng& rng) {
   encoder_.initialize(rng);
   if (middle_) middle_->initialize(rng);
   decoder_.initialize(rng);
+}
+
+template <class T>
+void Seq2Seq<T>::set_threads(int n) {
+  encoder_.set_threads(n);
+  if (middle_) middle_->set_threads(n);
+  decoder_.set_threads(n);
 }
 
 template <class T>

@@ -4,7 +4,7 @@
 #include "grad_check.h"
 
 #include "gesturegru/nn/gru.h"
-#include "gesturegru/nn/linear.h"
+#include "gesturegru/nn/residual_decoder.h"
 #include "gesturegru/nn/loss.h"
 #include "gesturegru/util/rng.h"
 #include "gesturegru/nn/seq2seq.h"

@@ -77,6 +77,11 @@ class Gru {
   void initialize(Rng& rng);
   void zero_grad() { grads_.set_zero(); }
 
+  // Threads this layer's products and time loop may use (n > 0), or 0: nn::num_threads(), the
+  // process's default. Read when a forward starts; one object's setting changes no other object.
+  void set_threads(int n) { threads_ = n > 0 ? n : 0; }
+  int threads() const { return threads_ > 0 ? threads_ : num_threads(); }
+
   // ---- whole known input sequence ----
   // x: T*B x D time-major, h0: B x H. Afterwards states() holds h_1..h_T (T*B x H, time-major).
   // x is NOT copied: its storage must stay valid and unchanged until the backward of this forward has
@@ -147,8 +152,10 @@ class Gru {
   void backward_rows(const T* d_states, const T* d_final, int b0, int nb, T* buffer);
   // Gate gradients of step t over its gates in gates_, d_h <- gradient w.r.t. the state before step t.
   void recurrent_backward(int t, Matrix<T>& d_h);
-  // Common part of the two forward_sequence overloads (x: T*B x D contiguous, kept by the caller).
-  void forward_sequence_impl(const T* x, Eigen::Index rows, const Eigen::Ref<const Matrix<T>>& h0, int batch);
+  // Common part of the two forward_sequence overloads (x: rows x cols contiguous, kept by the
+  // caller; checked to be T*B x D).
+  void forward_sequence_impl(const T* x, Eigen::Index rows, Eigen::Index cols, const Eigen::Ref<const Matrix<T>>& h0,
+                             int batch);
   // forward_sequence's loop over the stored input and h_0 (forward, and replay before a 2nd backward).
   void run_sequence();
   // Called when a backward pass starts: replays the forward if an earlier backward consumed the
@@ -164,6 +171,7 @@ class Gru {
   int steps_ = 0;      // steps run since begin()
   int capacity_ = 0;   // steps the workspace holds
   int max_steps_ = 0;  // steps allowed since begin()
+  int threads_ = 0;    // set_threads(); 0: nn::num_threads()
   int team_ = 1;       // threads (= chunks of hidden units) of the time loop, fixed per forward
   bool backward_packed_ = false;
   bool gates_consumed_ = false;  // a backward pass has started since the last forward

@@ -14,8 +14,7 @@
 #pragma once
 
 #include "gesturegru/nn/gru.h"
-#include "gesturegru/nn/linear.h"
-#include "gesturegru/util/rng.h"
+#include "gesturegru/nn/residual_decoder.h"
 #include "gesturegru/nn/tensor.h"
 
 #include <cstdint>
@@ -54,6 +53,10 @@ class Seq2Seq {
   const Seq2SeqConfig& config() const { return config_; }
   // Encoder, middle (deep), decoder in that order, each as its layer's initialize().
   void initialize(Rng& rng);
+  // Threads of every layer (Gru::set_threads; 0: nn::num_threads(), the process's default). A
+  // model used from one thread while another model runs on another (predict's helper encoder)
+  // gets 1 here, so the two do not start thread teams over the same cores.
+  void set_threads(int n);
 
   // encoder_input: B*Te x Din batch-major (Te = config().encoder_steps), known_pose: B x D (the pose
   // before the predicted window: step-0 decoder input). B = known_pose.rows(). Returns the prediction

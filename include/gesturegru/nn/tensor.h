@@ -44,8 +44,10 @@ template <class T>
 const NamedTensor<T>& find_tensor(const std::vector<NamedTensor<T>>& tensors, const std::string& name,
                                   const std::string& what);
 
-// Threads used by the matrix products and the split recurrent kernels (Eigen::setNbThreads and the
-// OpenMP team size of the nn kernels). n <= 0 means "all cores". Process-wide.
+// The process's default thread count of the matrix products and the split recurrent kernels
+// (Eigen::setNbThreads and the OpenMP team size of the nn kernels), used by every layer whose own
+// count is not set (Gru / ResidualDecoder / Seq2Seq::set_threads). n <= 0 means "all cores".
+// Executables set it once from their options; the library itself never changes it.
 void set_num_threads(int n);
 int num_threads();
 
