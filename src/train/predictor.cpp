@@ -257,24 +257,25 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     batch_done.notify_all();
   };
   std::thread helper;
-  struct Restore {  // joins the helper and restores the thread count on every way out
+  struct JoinHelper {  // stops and joins the helper on every way out
     std::thread& helper;
     std::atomic<int>& next_batch;
-    int batches, threads;
-    ~Restore() {
+    int batches;
+    ~JoinHelper() {
       next_batch.store(batches);
       if (helper.joinable()) helper.join();
-      nn::set_num_threads(threads);
     }
-  } restore{helper, next_batch, batches, threads};
+  } join_helper{helper, next_batch, batches};
+  // Sharing, each of the two models runs its products on one thread.
+  model_.model->set_threads(share ? 1 : threads);
   if (share) {
     if (!helper_model_) {
       helper_model_ = std::make_unique<nn::Seq2Seq<float>>(mc);
+      helper_model_->set_threads(1);
       for (const std::string& module : model_.model->modules()) {
         if (module != "decoder") nn::copy_module(*model_.model, *helper_model_, module);
       }
     }
-    nn::set_num_threads(1);
     thread_modes_.emplace_back();
     helper = std::thread([&, flush = numerics_.flush_denormals, mode = &thread_modes_.back()] {
       try {
