@@ -3,12 +3,18 @@
 // internals), and the thread count used by the matrix products.
 #pragma once
 
+#include "gesturegru/util/rng.h"
+
 #include <Eigen/Core>
 
 #include <string>
 #include <vector>
 
 namespace gesturegru::nn {
+
+// The layers draw their initial weights from the toolkit's Rng (util/rng.h); nn::Rng is the same
+// class.
+using gesturegru::Rng;
 
 // Row-major so that one time step of a sequence batch (B rows) is one contiguous block and so that
 // the tensors have the same memory order as PyTorch's.
@@ -38,8 +44,10 @@ template <class T>
 const NamedTensor<T>& find_tensor(const std::vector<NamedTensor<T>>& tensors, const std::string& name,
                                   const std::string& what);
 
-// Threads used by the matrix products and the split recurrent kernels (Eigen::setNbThreads and the
-// OpenMP team size of the nn kernels). n <= 0 means "all cores". Process-wide.
+// The process's default thread count of the matrix products and the split recurrent kernels
+// (Eigen::setNbThreads and the OpenMP team size of the nn kernels), used by every layer whose own
+// count is not set (Gru / ResidualDecoder / Seq2Seq::set_threads). n <= 0 means "all cores".
+// Executables set it once from their options; the library itself never changes it.
 void set_num_threads(int n);
 int num_threads();
 
