@@ -49,7 +49,8 @@ endif()
 #   util <- nn (knows no file format)
 #   util <- motion, audio (know no model) <- corpus
 #   motion, audio <- render (stick-figure videos; knows no model)
-#   nn, corpus <- train <- executables and tools
+#   nn, corpus <- metrics (window losses, kinematics, realism, report rendering; knows no checkpoint)
+#   metrics <- train <- executables and tools
 function(gesturegru_module name)
   file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/${name}/*.cpp)
   if(sources)
@@ -72,7 +73,8 @@ gesturegru_module(nn gesturegru_util Eigen3::Eigen ${GESTUREGRU_OMP_TARGET})
 gesturegru_module(motion gesturegru_util Eigen3::Eigen)
 gesturegru_module(audio gesturegru_util Eigen3::Eigen PkgConfig::SNDFILE PkgConfig::FFTW3F)
 gesturegru_module(corpus gesturegru_motion gesturegru_audio)
-gesturegru_module(train gesturegru_nn gesturegru_corpus)
+gesturegru_module(metrics gesturegru_nn gesturegru_corpus)
+gesturegru_module(train gesturegru_metrics)
 gesturegru_module(render gesturegru_motion gesturegru_audio PkgConfig::CAIRO PkgConfig::LIBAV)
 
 add_library(gesturegru INTERFACE)

@@ -9,9 +9,10 @@
 #include <iostream>
 #include <sstream>
 
-#include "gesturegru/train/cli.h"
+#include "gesturegru/metrics/report.h"
 #include "gesturegru/render/figure_loader.h"
 #include "gesturegru/render/renderer.h"
+#include "gesturegru/train/cli.h"
 #include "gesturegru/train/evaluation.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -117,7 +118,7 @@ int main(int argc, char** argv) {
     if (!summary.empty()) {
       std::vector<nlohmann::json> reports;
       for (const auto& path : summary) reports.push_back(read_report(path));
-      const std::string md = train::summary_markdown(reports, split_commas(names));
+      const std::string md = metrics::summary_markdown(reports, split_commas(names));
       if (out_markdown.empty()) std::cout << md;
       else write_file_atomically(out_markdown, md);
       return 0;
@@ -141,7 +142,7 @@ int main(int argc, char** argv) {
     const nlohmann::json report = train::evaluate_model(options, quiet ? discard : std::cerr);
     if (out_json.empty()) std::cout << report.dump(2) << "\n";
     else write_file_atomically(out_json, report.dump(2) + "\n");
-    if (!out_markdown.empty()) write_file_atomically(out_markdown, train::report_markdown(report));
+    if (!out_markdown.empty()) write_file_atomically(out_markdown, metrics::report_markdown(report));
     if (!quiet && !out_json.empty()) std::cerr << "evaluate: wrote " << out_json << "\n";
     return 0;
   } catch (const std::exception& e) {

@@ -208,7 +208,7 @@ std::vector<KeySpec> register_keys() {
   r.field("predict.report", &Config::predict, &P::report,
           "JSON file of the realism numbers of every output (empty: none)");
 
-  using R = RealismOptions;
+  using R = metrics::RealismOptions;
   r.field("evaluate.range_margin", &Config::evaluate, &R::range_margin,
           "in range: every joint within its training range widened by this share", between(0, 100));
   r.field("evaluate.segment_seconds", &Config::evaluate, &R::segment_seconds,

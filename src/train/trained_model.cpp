@@ -88,7 +88,7 @@ void read_header(TrainedModel& out) {
   }
   out.iteration = require_integer(header, "iteration", path, 0, INT64_MAX);
   if (header.contains("pose_range") && !header["pose_range"].is_null()) {
-    out.pose_range = PoseRange::from_json(header["pose_range"], "checkpoint '" + path + "'");
+    out.pose_range = metrics::PoseRange::from_json(header["pose_range"], "checkpoint '" + path + "'");
     if (const auto* expmap = dynamic_cast<const motion::ExpmapRepresentation*>(out.representation.get());
         !expmap || static_cast<int>(expmap->skeleton().joints.size()) != out.pose_range->num_joints()) {
       throw DataError("checkpoint '" + path + "': pose range has " + std::to_string(out.pose_range->num_joints()) +

@@ -2,7 +2,6 @@
 
 #include <unistd.h>
 
-#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -23,7 +22,8 @@
 #include "gesturegru/nn/rng.h"
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/train/checkpoint.h"
-#include "gesturegru/train/realism.h"
+#include "gesturegru/metrics/realism.h"
+#include "gesturegru/metrics/window_metrics.h"
 #include "gesturegru/train/trained_model.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -56,26 +56,6 @@ std::uint64_t stream_seed(int seed, std::uint64_t stream) {
 }
 constexpr std::uint64_t kInitStream = 0, kTrainStream = 1, kValidationStream = 2;
 
-std::string lowercase(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
-// Model columns (indices into the normalised vector) whose errors make the "angle loss": every
-// rotation column of an exponential-map representation, i.e. all but the root translation (whose
-// unit is the file's length unit). For marker positions every column counts.
-std::vector<int> angle_columns(const motion::MotionRepresentation& representation, const corpus::Normalizer& norm) {
-  std::vector<int> columns;
-  const auto& names = representation.column_names();
-  for (int m = 0; m < norm.model_dim(); ++m) {
-    const int full = norm.kept()[static_cast<std::size_t>(m)];
-    const std::string name = lowercase(names[static_cast<std::size_t>(full)]);
-    if (representation.kind() == "expmap" && name.find("position") != std::string::npos) continue;
-    columns.push_back(m);
-  }
-  return columns;
-}
-
 std::string format_duration(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "?";
   const long long s = static_cast<long long>(seconds + 0.5);
@@ -85,13 +65,6 @@ std::string format_duration(double seconds) {
   else std::snprintf(text, sizeof text, "%llds", s);
   return text;
 }
-
-// A take as the model sees it: normalised model-dim rows.
-struct TakeData {
-  std::string name;
-  Mat motion;  // T x Dm
-  Mat audio;   // T x Da (speech), empty for motion pretraining
-};
 
 // Sums over one evaluation period (saved in checkpoints so a resumed period matches).
 struct Period {
@@ -234,17 +207,17 @@ class Session {
     normalisation_json_ = normalisation;
     std::vector<const motion::FrameMatrix*> training_motion;
     for (const auto* take : training) training_motion.push_back(&take->motion);
-    pose_range_ = fit_pose_range(training_motion, corpus_->representation(), config_.corpus.fps);
+    pose_range_ = metrics::fit_pose_range(training_motion, corpus_->representation(), config_.corpus.fps);
     write_file_atomically(path("normalisation.json"), normalisation.dump(2) + "\n");
 
     shape_ = task_ == Task::kMotion
                  ? corpus::motion_window(config_.model.encoder_steps, config_.model.decoder_steps)
                  : corpus::speech_window(config_.model.encoder_steps, config_.model.decoder_steps);
     shape_.validate("model");
-    auto prepare = [&](const std::vector<const corpus::Take*>& takes, std::vector<TakeData>& out,
+    auto prepare = [&](const std::vector<const corpus::Take*>& takes, std::vector<metrics::NormalisedTake>& out,
                        std::vector<int>& lengths, std::vector<std::string>& names) {
       for (const auto* take : takes) {
-        TakeData data;
+        metrics::NormalisedTake data;
         data.name = take->name;
         data.motion = motion_norm_.normalize(take->motion);
         if (task_ == Task::kSpeech) data.audio = audio_norm_.normalize(take->audio);
@@ -263,11 +236,7 @@ class Session {
     train_sampler_ =
         std::make_unique<corpus::WindowSampler>(train_lengths, train_names, chain_shape, log_, "training takes");
     val_sampler_ = std::make_unique<corpus::WindowSampler>(val_lengths, val_names, shape_, log_, "validation takes");
-    angle_columns_ = angle_columns(corpus_->representation(), motion_norm_);
-    angle_scale_.resize(angle_columns_.size());
-    for (std::size_t i = 0; i < angle_columns_.size(); ++i) {
-      angle_scale_[i] = motion_norm_.std()[motion_norm_.kept()[static_cast<std::size_t>(angle_columns_[i])]];
-    }
+    angle_loss_ = metrics::AngleLoss(corpus_->representation(), motion_norm_);
   }
 
   // The pretrained decoder only makes sense on the same motion vectors: same representation
@@ -415,7 +384,7 @@ class Session {
       double mse = 0, angle = 0;
       model_->zero_grad();
       for (int k = 0; k < K; ++k) {
-        fill_batch(windows, train_data_, enc_in_, known_, target_);
+        metrics::fill_batch(windows, train_data_, shape_, task_ == Task::kSpeech, enc_in_, known_, target_);
         if (k > 0) known_ = chain_seed_;  // the model's own last frame of the window before (detached)
         if (config_.train.seed_noise > 0) {
           for (Eigen::Index i = 0; i < known_.size(); ++i) {
@@ -426,7 +395,7 @@ class Session {
         const double window_mse = nn::mse_loss(prediction, target_, &d_pred_);
         if (!std::isfinite(window_mse)) diverged(it, "training loss", window_mse);
         mse += window_mse / K;
-        angle += angle_loss(prediction, target_) / K;
+        angle += angle_loss_(prediction, target_) / K;
         if (k + 1 < K) {
           for (Eigen::Index b = 0; b < known_.rows(); ++b) chain_seed_.row(b) = prediction.row(b * To + To - 1);
           for (corpus::Window& w : windows) w.start += To;
@@ -462,55 +431,13 @@ class Session {
     return result;
   }
 
-  // Copies the windows' frames into the batch buffers (batch-major, as Seq2Seq expects).
-  void fill_batch(const std::vector<corpus::Window>& windows, const std::vector<TakeData>& data, Mat& enc_in,
-                  Mat& known, Mat& target) const {
-    const int Te = model_config_.encoder_steps, To = model_config_.decoder_steps;
-    for (std::size_t b = 0; b < windows.size(); ++b) {
-      const corpus::Window& w = windows[b];
-      const TakeData& take = data[static_cast<std::size_t>(w.take)];
-      const Mat& source = task_ == Task::kMotion ? take.motion : take.audio;
-      const auto row = static_cast<Eigen::Index>(b);
-      enc_in.middleRows(row * Te, Te) = source.middleRows(w.context_begin(), Te);
-      known.row(row) = take.motion.row(w.known_pose(shape_));
-      target.middleRows(row * To, To) = take.motion.middleRows(w.predicted_begin(shape_), To);
-    }
-  }
-
-  // Mean over frames of the Euclidean norm of the error in the representation's own units
-  // (radians for exponential maps), over the angle columns.
-  double angle_loss(const Mat& prediction, const Mat& target) const {
-    double total = 0;
-    for (Eigen::Index r = 0; r < prediction.rows(); ++r) {
-      double sum = 0;
-      for (std::size_t i = 0; i < angle_columns_.size(); ++i) {
-        const int c = angle_columns_[i];
-        const double e = (static_cast<double>(prediction(r, c)) - target(r, c)) * angle_scale_[i];
-        sum += e * e;
-      }
-      total += std::sqrt(sum);
-    }
-    return prediction.rows() > 0 ? total / static_cast<double>(prediction.rows()) : 0.0;
-  }
-
   void evaluate_and_record(long long it) {
     const auto windows = val_sampler_->draw(val_rng_, config_.train.eval_windows);
-    fill_batch(windows, val_data_, val_enc_in_, val_known_, val_target_);
+    metrics::fill_batch(windows, val_data_, shape_, task_ == Task::kSpeech, val_enc_in_, val_known_, val_target_);
     const Mat& prediction = model_->forward(val_enc_in_, val_known_);
-    const double val_mse = nn::mse_loss<float>(prediction, val_target_, nullptr);
-    const double val_angle = angle_loss(prediction, val_target_);
-    // Zero-velocity baseline: every predicted frame repeats the known pose.
-    const int To = model_config_.decoder_steps;
-    for (Eigen::Index b = 0; b < val_known_.rows(); ++b) {
-      baseline_.middleRows(b * To, To).rowwise() = val_known_.row(b);
-    }
-    const double zero_mse = nn::mse_loss<float>(baseline_, val_target_, nullptr);
-    const double zero_angle = angle_loss(baseline_, val_target_);
-    // Mean-pose baseline: the training mean, 0 in normalised space.
-    baseline_.setZero();
-    const double mean_mse = nn::mse_loss<float>(baseline_, val_target_, nullptr);
-    const double mean_angle = angle_loss(baseline_, val_target_);
-
+    const metrics::WindowLosses losses = metrics::window_losses(prediction, val_known_, val_target_,
+                                                                model_config_.decoder_steps, angle_loss_, baseline_);
+    const double val_mse = losses.model.mse;
     const auto now = Clock::now();
     const double period_seconds = std::chrono::duration<double>(now - period_start_).count();
     period_start_ = now;
@@ -524,11 +451,11 @@ class Session {
         {"train_grad_norm", period_.sum_grad_norm / steps},
         {"period_steps", period_.steps},
         {"validation_mse", val_mse},
-        {"validation_angle_loss", val_angle},
-        {"zero_velocity_mse", zero_mse},
-        {"zero_velocity_angle_loss", zero_angle},
-        {"mean_pose_mse", mean_mse},
-        {"mean_pose_angle_loss", mean_angle},
+        {"validation_angle_loss", losses.model.angle},
+        {"zero_velocity_mse", losses.zero_velocity.mse},
+        {"zero_velocity_angle_loss", losses.zero_velocity.angle},
+        {"mean_pose_mse", losses.mean_pose.mse},
+        {"mean_pose_angle_loss", losses.mean_pose.angle},
         {"best", best},
         {"seconds", elapsed_seconds()},
         {"sequences_per_second",
@@ -672,12 +599,11 @@ class Session {
   std::unique_ptr<corpus::Corpus> corpus_;
   corpus::Normalizer motion_norm_, audio_norm_;
   json normalisation_json_;
-  std::optional<PoseRange> pose_range_;  // of the training takes, for realism (checkpoint header)
+  std::optional<metrics::PoseRange> pose_range_;  // of the training takes, for realism (checkpoint header)
   corpus::WindowShape shape_;
-  std::vector<TakeData> train_data_, val_data_;
+  std::vector<metrics::NormalisedTake> train_data_, val_data_;
   std::unique_ptr<corpus::WindowSampler> train_sampler_, val_sampler_;
-  std::vector<int> angle_columns_;
-  std::vector<double> angle_scale_;  // std of each angle column: normalised error -> radians
+  metrics::AngleLoss angle_loss_;  // in the representation's units (radians for exponential maps)
 
   nn::Seq2SeqConfig model_config_;
   std::unique_ptr<nn::Seq2Seq<float>> model_;

@@ -12,6 +12,9 @@
 
 #include "common/test_util.h"
 #include "gesturegru/corpus/synthetic.h"
+#include "gesturegru/metrics/report.h"
+#include "gesturegru/metrics/statistics.h"
+#include "gesturegru/metrics/window_metrics.h"
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/motion/kinematics.h"
 #include "gesturegru/motion/rotation.h"
@@ -21,6 +24,8 @@
 
 namespace gesturegru::train {
 namespace {
+
+using namespace gesturegru::metrics;
 
 using nlohmann::json;
 namespace fs = std::filesystem;
@@ -335,8 +340,15 @@ TEST_F(EvaluateModelTest, SpeechReportHasEveryField) {
   EXPECT_EQ(r.at("corpus").at("takes")[0].at("name"), "take_003");
   EXPECT_EQ(r.at("windows").at("list").size(), 6u);
   for (const char* who : {"model", "zero_velocity", "mean_pose"}) {
-    EXPECT_TRUE(r.at("losses").at(who).at("mse").is_number()) << who;
-    EXPECT_GE(r.at("losses").at(who).at("angle_loss").get<double>(), 0.0) << who;
+    for (const char* loss : {"mse", "angle_loss"}) {
+      ASSERT_TRUE(r.at("losses").at(who).at(loss).is_number()) << who << " " << loss;
+      EXPECT_GT(r.at("losses").at(who).at(loss).get<double>(), 0.0) << who << " " << loss;
+    }
+  }
+  // 20 frames after the known pose the motion is still nearer that pose than the mean pose.
+  for (const char* loss : {"mse", "angle_loss"}) {
+    EXPECT_LT(r.at("losses").at("zero_velocity").at(loss).get<double>(),
+              r.at("losses").at("mean_pose").at(loss).get<double>()) << loss;
   }
   const json& e = r.at("euler_error");
   ASSERT_TRUE(e.is_object());

@@ -1,4 +1,4 @@
-#include "gesturegru/train/realism.h"
+#include "gesturegru/metrics/realism.h"
 
 #include <gtest/gtest.h>
 
@@ -12,6 +12,8 @@
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/train/checkpoint.h"
 #include "gesturegru/train/config.h"
+#include "gesturegru/metrics/report.h"
+#include "gesturegru/metrics/statistics.h"
 #include "gesturegru/train/evaluation.h"
 #include "gesturegru/train/predictor.h"
 #include "gesturegru/train/trained_model.h"
@@ -20,6 +22,8 @@
 
 namespace gesturegru::train {
 namespace {
+
+using namespace gesturegru::metrics;
 
 using nlohmann::json;
 namespace fs = std::filesystem;

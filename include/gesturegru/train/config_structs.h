@@ -8,6 +8,7 @@
 #include "gesturegru/nn/float_mode.h"
 #include "gesturegru/nn/optimizer.h"
 #include "gesturegru/nn/seq2seq.h"
+#include "gesturegru/metrics/realism.h"
 #include "gesturegru/train/options.h"
 
 namespace gesturegru::train {
@@ -23,7 +24,7 @@ struct Config {
   TrainOptions train;                    // "train.*"
   PredictOptions predict;                // "predict.*"
   nn::NumericsOptions numerics;          // "nn.*"
-  RealismOptions evaluate;               // "evaluate.*"
+  metrics::RealismOptions evaluate;      // "evaluate.*"
 };
 
 }  // namespace gesturegru::train

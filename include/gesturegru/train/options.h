@@ -1,5 +1,5 @@
-// Options of the training loop (config keys "train.*"), of prediction ("predict.*") and of the
-// whole-take realism metrics of evaluate and predict --report ("evaluate.*"). The
+// Options of the training loop (config keys "train.*") and of prediction ("predict.*"); the
+// whole-take realism options ("evaluate.*") are metrics::RealismOptions (metrics/realism.h). The
 // defaults reproduce Martinez et al.'s training schedule used by the paper; the learning rate, its
 // decay and gradient clipping are the optimiser's ("optim.*", nn/optimizer.h).
 #pragma once
@@ -64,26 +64,9 @@ struct PredictOptions {
   // 0 = 32. Larger batches make the matrix products a little more efficient; each window costs
   // ~4 MB of encoder workspace at the paper size (twice with the helper thread of predict()).
   int encode_batch = 0;
-  // JSON file with the realism numbers of every output (realism.h; empty: none). Written
+  // JSON file with the realism numbers of every output (metrics/realism.h; empty: none). Written
   // atomically after the outputs.
   std::string report;
-};
-
-// Whole-take realism (train/realism.h, docs/evaluation.md): used by evaluate and predict --report.
-struct RealismOptions {
-  // A frame is in range when every joint lies within its training range widened by this share.
-  double range_margin = 0.25;
-  // In-range rate per segment of this length (slow drift shows in the last segments).
-  double segment_seconds = 10.0;
-  // Speed envelope: joint-mean speed per frame, moving average over this many seconds.
-  double envelope_seconds = 0.5;
-  // Energy-speed correlation is searched over motion lags in [0, this] seconds (gesture follows
-  // speech by a fraction of a second).
-  double max_lag_seconds = 0.5;
-  // Speed histograms: this many equal bins over [0, this quantile of the true speeds) plus one
-  // overflow bin, so that a few fast outliers do not stretch the bins.
-  int histogram_bins = 20;
-  double histogram_quantile = 0.99;
 };
 
 }  // namespace gesturegru::train

@@ -10,7 +10,7 @@
 //   "normalisation": {"motion": Normalizer::to_json(), "audio": ... or null},
 //   "iteration", "optimizer": {"kind", "step_count", "learning_rate"},
 //   "rng": {"train", "validation"} (engine states), "progress": {...} (trainer bookkeeping),
-//   "pose_range": PoseRange::to_json() of the training takes (realism.h), or null for a
+//   "pose_range": PoseRange::to_json() of the training takes (metrics/realism.h), or null for a
 //   representation without a skeleton; absent in checkpoints written before it existed
 // Tensors: "param/<parameter name>" (nn::Seq2Seq::parameters()) and "optim/<state name>"
 // (nn::Optimizer::state()).
@@ -23,11 +23,11 @@
 #include <nlohmann/json.hpp>
 
 #include "gesturegru/corpus/normalizer.h"
+#include "gesturegru/metrics/realism.h"
 #include "gesturegru/motion/representation.h"
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/train/checkpoint.h"
 #include "gesturegru/train/config.h"
-#include "gesturegru/train/realism.h"
 
 namespace gesturegru::train {
 
@@ -43,9 +43,9 @@ struct TrainedModel {
   corpus::Normalizer audio_normalizer;  // full_dim() == 0 for motion pretraining
   std::unique_ptr<nn::Seq2Seq<float>> model;  // parameters loaded from the checkpoint
   long long iteration = 0;
-  // The training takes' pose range (realism.h); empty when the checkpoint has none (older
+  // The training takes' pose range (metrics/realism.h); empty when the checkpoint has none (older
   // checkpoints, C3D marker models): realism then reports in-range rates as unavailable.
-  std::optional<PoseRange> pose_range;
+  std::optional<metrics::PoseRange> pose_range;
 };
 
 // Reads a checkpoint (a run folder means its checkpoint-best.ckpt) and rebuilds everything.

@@ -1,23 +1,20 @@
-#include "gesturegru/train/realism.h"
+#include "gesturegru/metrics/realism.h"
 
 #include <algorithm>
 #include <cmath>
 
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/kinematics.h"
-#include "gesturegru/train/evaluation.h"
+#include "gesturegru/metrics/statistics.h"
 #include "gesturegru/util/error.h"
 
-namespace gesturegru::train {
+namespace gesturegru::metrics {
 
 using nlohmann::json;
 
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-// JSON has no NaN: non-finite numbers become null.
-json number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 
 // Distances compare after rounding: a frame of the fitted takes is in range exactly, and a joint
 // whose range is 0 (the root) stays in range up to this fraction of the skeleton's size.
@@ -382,28 +379,28 @@ json realism_json(const RealismNumbers& n, const RealismOptions& options, const 
     worst = {{"index", n.worst_segment},
              {"start_seconds", n.worst_segment_start_seconds},
              {"seconds", options.segment_seconds},
-             {"in_range_rate", number(n.worst_segment_rate)}};
+             {"in_range_rate", json_number(n.worst_segment_rate)}};
     if (!take_names.empty() && n.worst_segment_take >= 0 &&
         static_cast<std::size_t>(n.worst_segment_take) < take_names.size()) {
       worst["take"] = take_names[static_cast<std::size_t>(n.worst_segment_take)];
     }
   }
   json out = {{"frames", n.frames},
-              {"in_range_rate", number(n.in_range_rate)},
+              {"in_range_rate", json_number(n.in_range_rate)},
               {"worst_segment", worst},
-              {"mean_speed", number(n.mean_speed)},
-              {"speed_ratio", number(n.speed_ratio)},
-              {"speed_hellinger", number(n.speed_hellinger)},
-              {"energy_speed_correlation", number(n.energy_speed_correlation)},
-              {"best_lag_correlation", number(n.best_lag_correlation)},
-              {"best_lag_seconds", number(n.best_lag_seconds)},
-              {"envelope_correlation", number(n.envelope_correlation)}};
+              {"mean_speed", json_number(n.mean_speed)},
+              {"speed_ratio", json_number(n.speed_ratio)},
+              {"speed_hellinger", json_number(n.speed_hellinger)},
+              {"energy_speed_correlation", json_number(n.energy_speed_correlation)},
+              {"best_lag_correlation", json_number(n.best_lag_correlation)},
+              {"best_lag_seconds", json_number(n.best_lag_seconds)},
+              {"envelope_correlation", json_number(n.envelope_correlation)}};
   if (take_names.empty()) {
     json segments = json::array();
-    for (double r : n.segment_rates) segments.push_back(number(r));
+    for (double r : n.segment_rates) segments.push_back(json_number(r));
     out["segments"] = segments;
   }
   return out;
 }
 
-}  // namespace gesturegru::train
+}  // namespace gesturegru::metrics
