@@ -434,12 +434,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   j["audio_seconds"] = audio_s;
   j["sample_rate"] = clip.sample_rate;
   j["wav_mb"] = static_cast<double>(file_bytes(wav)) / 1e6;
-  j["arrangement"] = nn::to_string(model_config.arrangement);
-  j["hidden"] = model_config.hidden;
-  j["encoder_steps"] = model_config.encoder_steps;
-  j["decoder_steps"] = model_config.decoder_steps;
-  j["input_dim"] = model_config.input_dim;
-  j["motion_dim"] = model_config.motion_dim;
+  j.update(gesturegru::train::model_section_json(model_config));
   j["parameters"] = parameters;
   j["hop"] = predictor.hop();
   j["model_frames"] = done.model_frames;

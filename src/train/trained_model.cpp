@@ -49,22 +49,7 @@ void read_header(TrainedModel& out) {
     // A config this build does not understand (e.g. from a newer version) is bad data here.
     throw DataError(e.what());
   }
-  const json& model = require(header, "model", path);
-  try {
-    out.model_config.arrangement = nn::parse_arrangement(require(model, "arrangement", path).get<std::string>());
-  } catch (const std::exception& e) {
-    throw DataError("checkpoint '" + path + "': model arrangement: " + e.what());
-  }
-  out.model_config.input_dim = require_int(model, "input_dim", path);
-  out.model_config.motion_dim = require_int(model, "motion_dim", path);
-  out.model_config.hidden = require_int(model, "hidden", path);
-  out.model_config.encoder_steps = require_int(model, "encoder_steps", path);
-  out.model_config.decoder_steps = require_int(model, "decoder_steps", path);
-  try {
-    out.model_config.validate();
-  } catch (const ConfigError& e) {
-    throw DataError("checkpoint '" + path + "': model: " + e.what());
-  }
+  out.model_config = model_section_from_json(require(header, "model", path), path);
   out.representation = motion::representation_from_json(require(header, "representation", path));
   const json& normalisation = require(header, "normalisation", path);
   out.motion_normalizer =
@@ -98,6 +83,36 @@ void read_header(TrainedModel& out) {
 }
 
 }  // namespace
+
+json model_section_json(const nn::Seq2SeqConfig& c) {
+  return {{"arrangement", nn::to_string(c.arrangement)}, {"input_dim", c.input_dim},
+          {"motion_dim", c.motion_dim},                  {"hidden", c.hidden},
+          {"encoder_steps", c.encoder_steps},            {"decoder_steps", c.decoder_steps}};
+}
+
+nn::Seq2SeqConfig model_section_from_json(const json& model, const std::string& path) {
+  nn::Seq2SeqConfig c;
+  try {
+    c.arrangement = nn::parse_arrangement(require(model, "arrangement", path).get<std::string>());
+  } catch (const std::exception& e) {
+    throw DataError("checkpoint '" + path + "': model arrangement: " + e.what());
+  }
+  c.input_dim = require_int(model, "input_dim", path);
+  c.motion_dim = require_int(model, "motion_dim", path);
+  c.hidden = require_int(model, "hidden", path);
+  c.encoder_steps = require_int(model, "encoder_steps", path);
+  c.decoder_steps = require_int(model, "decoder_steps", path);
+  try {
+    c.validate();
+  } catch (const ConfigError& e) {
+    throw DataError("checkpoint '" + path + "': model: " + e.what());
+  }
+  return c;
+}
+
+bool same_model(const nn::Seq2SeqConfig& a, const nn::Seq2SeqConfig& b) {
+  return model_section_json(a) == model_section_json(b);
+}
 
 TrainedModel load_trained_model(const std::string& run_or_checkpoint, const char* preferred) {
   TrainedModel out;

@@ -2,14 +2,14 @@
 // representation (reference skeleton or marker set), normalisation statistics and the run's
 // config (log-mel options, frame rate, window sizes). What predict and --init-decoder need.
 //
-// Checkpoint header fields written by the trainer (besides "tensors"):
+// Checkpoint header fields written by the trainer (training_checkpoint, run_state.h; besides "tensors"):
 //   "format": "gesturegru-checkpoint", "task": "motion" | "speech",
 //   "config": the run's resolved config (nested, every key),
-//   "model": {"arrangement", "input_dim", "motion_dim", "hidden", "encoder_steps", "decoder_steps"},
+//   "model": model_section_json() (+ "parameter_count"),
 //   "representation": MotionRepresentation::to_json(),
 //   "normalisation": {"motion": Normalizer::to_json(), "audio": ... or null},
 //   "iteration", "optimizer": {"kind", "step_count", "learning_rate"},
-//   "rng": {"train", "validation"} (engine states), "progress": {...} (trainer bookkeeping),
+//   "rng": {"train", "validation"} (engine states), "progress": {...} (RunState),
 //   "pose_range": PoseRange::to_json() of the training takes (metrics/realism.h), or null for a
 //   representation without a skeleton; absent in checkpoints written before it existed
 // Tensors: "param/<parameter name>" (nn::Seq2Seq::parameters()) and "optim/<state name>"
@@ -32,6 +32,14 @@
 namespace gesturegru::train {
 
 inline constexpr const char* kCheckpointFormatName = "gesturegru-checkpoint";
+
+// The checkpoint's "model" section: {"arrangement", "input_dim", "motion_dim", "hidden",
+// "encoder_steps", "decoder_steps"} (bench reports the same fields).
+nlohmann::json model_section_json(const nn::Seq2SeqConfig& config);
+// Read back and validated; DataError naming the checkpoint `path` and the field.
+nn::Seq2SeqConfig model_section_from_json(const nlohmann::json& model, const std::string& path);
+// Every field of the model section equal: the same network shape, so weights carry over.
+bool same_model(const nn::Seq2SeqConfig& a, const nn::Seq2SeqConfig& b);
 
 struct TrainedModel {
   std::string path;                 // the checkpoint file read

@@ -1,0 +1,51 @@
+// Checkpoint I/O of a training run: what the trainer writes at every evaluation, at the end and
+// on interruption, and what --resume reads back (header fields: trained_model.h).
+#pragma once
+
+#include <limits>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "gesturegru/nn/optimizer.h"
+#include "gesturegru/nn/rng.h"
+#include "gesturegru/nn/seq2seq.h"
+#include "gesturegru/train/checkpoint.h"
+#include "gesturegru/train/config.h"
+#include "gesturegru/train/trained_model.h"
+#include "gesturegru/train/trainer.h"
+#include "gesturegru/train/training_data.h"
+
+namespace gesturegru::train {
+
+// Sums over one evaluation period (saved in checkpoints so a resumed period matches).
+struct Period {
+  double sum_mse = 0, sum_angle = 0, sum_grad_norm = 0;
+  long long steps = 0;
+  nlohmann::json to_json() const;
+  static Period from_json(const nlohmann::json& j);
+};
+
+// What a run continues from besides the weights and the optimiser state (header "rng" and
+// "progress"): the batch and validation streams, the current period and the best score so far.
+struct RunState {
+  nn::Rng train_rng, validation_rng;
+  Period period;
+  double best_mse = std::numeric_limits<double>::infinity();  // normalised validation MSE
+  long long best_iteration = 0;                                // 0: no evaluation yet
+  double previous_seconds = 0;                                 // elapsed before this process
+};
+
+// The checkpoint at `iteration` after `elapsed_seconds` of training.
+Checkpoint training_checkpoint(const Config& config, Task task, const TrainingData& data,
+                               const nn::Seq2SeqConfig& model_config, nn::Seq2Seq<float>& model,
+                               nn::Optimizer<float>& optimizer, const RunState& state, long long iteration,
+                               double elapsed_seconds);
+
+// Weights, optimiser state and run state from the run's latest checkpoint. DataError naming it
+// when its task, model or optimiser differ from the config, or a field is missing or mistyped.
+void restore_training(const TrainedModel& latest, Task task, const Config& config,
+                      const nn::Seq2SeqConfig& model_config, nn::Seq2Seq<float>& model,
+                      nn::Optimizer<float>& optimizer, RunState& state);
+
+}  // namespace gesturegru::train

@@ -1,0 +1,45 @@
+// The data of a training run, prepared once before the first step: the corpus, the normalisation
+// (fitted on the training takes, or taken over from the checkpoint that is resumed or whose
+// decoder is pretrained), the normalised takes, the window samplers and the angle loss.
+#pragma once
+
+#include <iosfwd>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "gesturegru/corpus/corpus.h"
+#include "gesturegru/corpus/normalizer.h"
+#include "gesturegru/corpus/windows.h"
+#include "gesturegru/metrics/realism.h"
+#include "gesturegru/metrics/window_metrics.h"
+#include "gesturegru/train/config.h"
+#include "gesturegru/train/trained_model.h"
+#include "gesturegru/train/trainer.h"
+
+namespace gesturegru::train {
+
+struct TrainingData {
+  std::unique_ptr<TrainedModel> source_model;  // resume checkpoint or pretrained decoder; may be null
+  std::unique_ptr<corpus::Corpus> corpus;
+  corpus::Normalizer motion_norm, audio_norm;  // audio_norm empty for motion pretraining
+  nlohmann::json normalisation;                // {"motion": ..., "audio": ... or null}
+  std::optional<metrics::PoseRange> pose_range;  // of the training takes (checkpoint header)
+  corpus::WindowShape shape;                   // one window: Te context, To predicted frames
+  std::vector<metrics::NormalisedTake> train, validation;
+  // Training samples chains of train.chain_windows windows; validation single windows.
+  std::unique_ptr<corpus::WindowSampler> train_sampler, validation_sampler;
+  metrics::AngleLoss angle_loss;  // in the representation's units (radians for exponential maps)
+};
+
+// Loads the corpus (the motion side from <resume_dir>/checkpoint-latest when resuming, from the
+// train.init_decoder checkpoint when pretrained, so that columns and statistics match the
+// weights) and writes the statistics to `normalisation_file`. ConfigError for a corpus without
+// validation takes or a pretrained decoder of other motion vectors; DataError as the loaders.
+TrainingData prepare_training_data(const Config& config, Task task, const std::string& resume_dir,
+                                   const std::string& normalisation_file, std::ostream& log);
+
+}  // namespace gesturegru::train

@@ -1,0 +1,115 @@
+#include "gesturegru/train/training_data.h"
+
+#include "gesturegru/train/checkpoint.h"
+#include "gesturegru/util/atomic_file.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::train {
+
+using nlohmann::json;
+
+namespace {
+
+// The pretrained decoder only makes sense on the same motion vectors: same representation
+// options and frame rate (the representation and statistics themselves are taken over).
+void check_pretrained_compatible(const Config& config, const TrainedModel& pretrained) {
+  const std::string& from = pretrained.path;
+  const json mine = config_to_json(config), theirs = config_to_json(pretrained.config);
+  for (const char* section : {"motion"}) {
+    for (auto it = mine[section].begin(); it != mine[section].end(); ++it) {
+      if (theirs[section][it.key()] != it.value()) {
+        throw ConfigError(std::string("config key '") + section + "." + it.key() + "' is " + it.value().dump() +
+                          " but the pretrained decoder '" + from + "' was trained with " +
+                          theirs[section][it.key()].dump() + " (the motion vectors would differ)");
+      }
+    }
+  }
+  if (pretrained.config.corpus.fps != config.corpus.fps) {
+    throw ConfigError("config key 'corpus.fps' is " + std::to_string(config.corpus.fps) +
+                      " but the pretrained decoder '" + from + "' was trained at " +
+                      std::to_string(pretrained.config.corpus.fps) + " fps");
+  }
+  if (pretrained.model_config.hidden != config.model.hidden) {
+    throw DataError("checkpoint '" + from + "': its decoder has " + std::to_string(pretrained.model_config.hidden) +
+                    " GRU units, config key 'model.hidden' asks for " + std::to_string(config.model.hidden));
+  }
+}
+
+corpus::Normalizer fit_normalizer(const std::vector<const corpus::Take*>& takes, bool audio) {
+  std::vector<const corpus::Normalizer::Matrix*> parts;
+  for (const auto* take : takes) parts.push_back(audio ? &take->audio : &take->motion);
+  return corpus::Normalizer::fit(parts);
+}
+
+}  // namespace
+
+TrainingData prepare_training_data(const Config& config, Task task, const std::string& resume_dir,
+                                   const std::string& normalisation_file, std::ostream& log) {
+  TrainingData d;
+  std::string motion_source;
+  if (!resume_dir.empty()) {
+    motion_source = resolve_checkpoint(resume_dir, kLatestCheckpoint);
+  } else if (!config.train.init_decoder.empty()) {
+    motion_source = resolve_checkpoint(config.train.init_decoder, kBestCheckpoint);
+  }
+  if (!motion_source.empty()) {
+    d.source_model = std::make_unique<TrainedModel>(load_trained_model(motion_source, kBestCheckpoint));
+    if (resume_dir.empty()) check_pretrained_compatible(config, *d.source_model);
+    d.corpus = std::make_unique<corpus::Corpus>(
+        corpus::Corpus::load(config.corpus, config.audio, d.source_model->representation, log));
+  } else {
+    d.corpus = std::make_unique<corpus::Corpus>(corpus::Corpus::load(config.corpus, config.audio, config.motion, log));
+  }
+
+  const auto training = d.corpus->training_takes();
+  const auto validation = d.corpus->validation_takes();
+  if (training.empty()) throw DataError("corpus '" + config.corpus.folder + "': no training takes");
+  if (validation.empty()) {
+    throw ConfigError("config key 'corpus.num_validation_takes' / 'corpus.validation_takes': the corpus '" +
+                      config.corpus.folder + "' has no validation take to evaluate on");
+  }
+  const bool speech = task == Task::kSpeech;
+  if (d.source_model) {
+    d.motion_norm = d.source_model->motion_normalizer;
+    if (!resume_dir.empty()) d.audio_norm = d.source_model->audio_normalizer;
+  } else {
+    d.motion_norm = fit_normalizer(training, false);
+  }
+  if (speech && d.audio_norm.full_dim() == 0) d.audio_norm = fit_normalizer(training, true);
+  d.normalisation = {{"motion", d.motion_norm.to_json()}, {"audio", speech ? d.audio_norm.to_json() : json(nullptr)}};
+  std::vector<const motion::FrameMatrix*> training_motion;
+  for (const auto* take : training) training_motion.push_back(&take->motion);
+  d.pose_range = metrics::fit_pose_range(training_motion, d.corpus->representation(), config.corpus.fps);
+  write_file_atomically(normalisation_file, d.normalisation.dump(2) + "\n");
+
+  d.shape = speech ? corpus::speech_window(config.model.encoder_steps, config.model.decoder_steps)
+                   : corpus::motion_window(config.model.encoder_steps, config.model.decoder_steps);
+  d.shape.validate("model");
+  auto prepare = [&](const std::vector<const corpus::Take*>& takes, std::vector<metrics::NormalisedTake>& out,
+                     std::vector<int>& lengths, std::vector<std::string>& names) {
+    for (const auto* take : takes) {
+      metrics::NormalisedTake data;
+      data.name = take->name;
+      data.motion = d.motion_norm.normalize(take->motion);
+      if (speech) data.audio = d.audio_norm.normalize(take->audio);
+      lengths.push_back(take->num_frames());
+      names.push_back(take->name);
+      out.push_back(std::move(data));
+    }
+  };
+  std::vector<int> train_lengths, val_lengths;
+  std::vector<std::string> train_names, val_names;
+  prepare(training, d.train, train_lengths, train_names);
+  prepare(validation, d.validation, val_lengths, val_names);
+  // A chain of K windows, each To frames after the one before, needs Te + (K-1) To frames.
+  corpus::WindowShape chain_shape = d.shape;
+  chain_shape.context_frames += (config.train.chain_windows - 1) * d.shape.predicted_frames;
+  d.train_sampler =
+      std::make_unique<corpus::WindowSampler>(train_lengths, train_names, chain_shape, log, "training takes");
+  d.validation_sampler =
+      std::make_unique<corpus::WindowSampler>(val_lengths, val_names, d.shape, log, "validation takes");
+  d.angle_loss = metrics::AngleLoss(d.corpus->representation(), d.motion_norm);
+  return d;
+}
+
+}  // namespace gesturegru::train
