@@ -15,6 +15,7 @@
 #include "gesturegru/motion/c3d.h"
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/resample.h"
+#include "gesturegru/train/cli.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/npy.h"
 
@@ -225,68 +226,69 @@ int cmd_resample(const std::string& in, double fps, const std::string& out) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Show and convert what gesturegru's loaders see (WAV, BVH, C3D <-> .npy + JSON sidecar)"};
-  app.require_subcommand(1);
-  std::string in, out, skeleton;
-  double fps = 0;
-
-  auto* info = app.add_subcommand("info", "JSON summary of a sound file, BVH or C3D");
-  info->add_option("FILE", in, "Input file")->required();
-
-  audio::LogMelOptions mel;
-  auto* logmel = app.add_subcommand("logmel", "Log-mel features of a sound file -> OUT.npy (frames x bands)");
-  logmel->add_option("IN", in, "Sound file (WAV, FLAC, ...)")->required();
-  logmel->add_option("OUT", out, "Output .npy")->required();
-  logmel->add_option("--bands", mel.num_bands, "Mel bands (audio.num_bands)")->capture_default_str();
-  logmel->add_option("--fps", mel.fps, "Frames per second (audio.fps)")->capture_default_str();
-  logmel->add_option("--frame-ms", mel.frame_ms, "Window length in ms (audio.frame_ms)")->capture_default_str();
-  logmel->add_option("--window", mel.window, "hamming or hann (audio.window)")->capture_default_str();
-  logmel->add_option("--power", mel.power, "Exponent on |FFT| (audio.power)")->capture_default_str();
-  logmel->add_option("--padding", mel.padding, "zero or reflect (audio.padding)")->capture_default_str();
-
-  motion::RepresentationOptions rep;
-  auto add_rep_options = [&](CLI::App* c) {
-    c->add_option("--root-position", rep.root_position, "absolute, velocity or none (motion.root_position)")
-        ->capture_default_str();
-    c->add_option("--joints", rep.joints, "Joints with exp maps (motion.joints; default all)")->delimiter(',');
-  };
-  auto* bvh2npy = app.add_subcommand("bvh2npy", "BVH -> OUT.npy: root position and exp map of every joint");
-  bvh2npy->add_option("IN", in, "BVH file")->required();
-  bvh2npy->add_option("OUT", out, "Output .npy")->required();
-  bvh2npy->add_option("--fps", fps, "Resample to this rate first (default: the file's rate)");
-  add_rep_options(bvh2npy);
-
-  auto* npy2bvh = app.add_subcommand("npy2bvh", "OUT.npy of bvh2npy's layout -> BVH on a reference skeleton");
-  npy2bvh->add_option("IN", in, "Input .npy (frames x columns)")->required();
-  npy2bvh->add_option("--skeleton", skeleton, "Reference BVH (skeleton and rest pose)")->required();
-  npy2bvh->add_option("OUT", out, "Output BVH")->required();
-  npy2bvh->add_option("--fps", fps, "Frame rate of IN (default: the sidecar's)");
-  add_rep_options(npy2bvh);
-
-  auto* c3d2npy = app.add_subcommand("c3d2npy", "C3D -> OUT.npy (frames x points x 3, NaN where invalid)");
-  c3d2npy->add_option("IN", in, "C3D file")->required();
-  c3d2npy->add_option("OUT", out, "Output .npy")->required();
-
-  auto* resample = app.add_subcommand("resample", "BVH at another frame rate (rotations by slerp)");
-  resample->add_option("IN", in, "BVH file")->required();
-  resample->add_option("--fps", fps, "Output frame rate")->required();
-  resample->add_option("OUT", out, "Output BVH")->required();
-
   try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : static_cast<int>(ExitCode::kUsage);
-  }
-  try {
+    train::CommandLine cli("gesture-data",
+                           "Show and convert what gesturegru's loaders see (WAV, BVH, C3D <-> .npy + JSON sidecar); "
+                           "the audio.* and motion.* keys (--config, --set or the flags) shape logmel and bvh2npy",
+                           json::object(), /*training_flags=*/false);
+    CLI::App& app = cli.app();
+    app.require_subcommand(0, 1);
+    app.fallthrough();  // --config, --set and --dump-config also after the subcommand
+    std::string in, out, skeleton;
+    double fps = 0;
+
+    auto* info = app.add_subcommand("info", "JSON summary of a sound file, BVH or C3D");
+    info->add_option("FILE", in, "Input file")->required();
+
+    auto* logmel = app.add_subcommand("logmel", "Log-mel features of a sound file -> OUT.npy (frames x bands)");
+    logmel->add_option("IN", in, "Sound file (WAV, FLAC, ...)")->required();
+    logmel->add_option("OUT", out, "Output .npy")->required();
+    cli.add_key_flag("--bands", "audio.num_bands", "Mel bands (audio.num_bands)", nullptr, logmel);
+    cli.add_key_flag("--fps", "audio.fps", "Frames per second (audio.fps)", nullptr, logmel);
+    cli.add_key_flag("--frame-ms", "audio.frame_ms", "Window length in ms (audio.frame_ms)", nullptr, logmel);
+    cli.add_key_flag("--window", "audio.window", "hamming or hann (audio.window)", nullptr, logmel);
+    cli.add_key_flag("--power", "audio.power", "Exponent on |FFT| (audio.power)", nullptr, logmel);
+    cli.add_key_flag("--padding", "audio.padding", "zero or reflect (audio.padding)", nullptr, logmel);
+
+    auto add_rep_options = [&](CLI::App* c) {
+      cli.add_key_flag("--root-position", "motion.root_position", "absolute, velocity or none (motion.root_position)",
+                       nullptr, c);
+      cli.add_key_flag("--joints", "motion.joints", "Joints with exp maps (motion.joints; default all)", nullptr, c);
+    };
+    auto* bvh2npy = app.add_subcommand("bvh2npy", "BVH -> OUT.npy: root position and exp map of every joint");
+    bvh2npy->add_option("IN", in, "BVH file")->required();
+    bvh2npy->add_option("OUT", out, "Output .npy")->required();
+    bvh2npy->add_option("--fps", fps, "Resample to this rate first (default: the file's rate)");
+    add_rep_options(bvh2npy);
+
+    auto* npy2bvh = app.add_subcommand("npy2bvh", "OUT.npy of bvh2npy's layout -> BVH on a reference skeleton");
+    npy2bvh->add_option("IN", in, "Input .npy (frames x columns)")->required();
+    npy2bvh->add_option("--skeleton", skeleton, "Reference BVH (skeleton and rest pose)")->required();
+    npy2bvh->add_option("OUT", out, "Output BVH")->required();
+    npy2bvh->add_option("--fps", fps, "Frame rate of IN (default: the sidecar's)");
+    add_rep_options(npy2bvh);
+
+    auto* c3d2npy = app.add_subcommand("c3d2npy", "C3D -> OUT.npy (frames x points x 3, NaN where invalid)");
+    c3d2npy->add_option("IN", in, "C3D file")->required();
+    c3d2npy->add_option("OUT", out, "Output .npy")->required();
+
+    auto* resample = app.add_subcommand("resample", "BVH at another frame rate (rotations by slerp)");
+    resample->add_option("IN", in, "BVH file")->required();
+    resample->add_option("--fps", fps, "Output frame rate")->required();
+    resample->add_option("OUT", out, "Output BVH")->required();
+
+    if (auto code = cli.parse(argc, argv)) return *code;
+    const train::Config& config = cli.config();
     if (*info) return cmd_info(in);
-    if (*logmel) return cmd_logmel(in, out, mel);
-    if (*bvh2npy) return cmd_bvh2npy(in, out, fps, rep);
+    if (*logmel) return cmd_logmel(in, out, config.audio);
+    if (*bvh2npy) return cmd_bvh2npy(in, out, fps, config.motion);
     if (*npy2bvh) {
       const bool given = npy2bvh->count("--root-position") > 0 || npy2bvh->count("--joints") > 0;
-      return cmd_npy2bvh(in, skeleton, out, fps, rep, given);
+      return cmd_npy2bvh(in, skeleton, out, fps, config.motion, given);
     }
     if (*c3d2npy) return cmd_c3d2npy(in, out);
     if (*resample) return cmd_resample(in, fps, out);
+    std::cerr << app.help() << "gesture-data: a subcommand is required\n";
     return static_cast<int>(ExitCode::kUsage);
   } catch (const std::exception& e) {
     std::cerr << "gesture-data: " << e.what() << "\n";

@@ -3,12 +3,9 @@
 // --arch deep adds the residual middle GRU. --init-decoder copies a pretrained motion decoder
 // (pretrain-motion run); without it the decoder starts from random weights (the paper's
 // no-pretraining baseline). --freeze decoder keeps the copied decoder fixed.
-#include <unistd.h>
-
 #include <iostream>
 
 #include "gesturegru/train/cli.h"
-#include "gesturegru/train/trainer.h"
 #include "gesturegru/util/error.h"
 
 int main(int argc, char** argv) {
@@ -29,19 +26,7 @@ int main(int argc, char** argv) {
     cli.add_key_flag("--init-decoder", "train.init_decoder",
                      "pretrain-motion run folder or checkpoint whose decoder starts this model (train.init_decoder)");
     cli.add_key_flag("--freeze", "train.freeze", "modules kept fixed, e.g. decoder (train.freeze)");
-    if (auto code = cli.parse(argc, argv)) return *code;
-
-    train::install_interrupt_handlers();
-    train::TrainHooks hooks;
-    hooks.log = &std::cerr;
-    hooks.terminal = ::isatty(STDERR_FILENO) != 0;
-    const train::TrainResult result = train::run_training(cli.config(), train::Task::kSpeech, cli.resume(), hooks);
-    if (!cli.config().train.quiet) {
-      std::cerr << "train-speech2motion: " << result.iterations << " iterations in " << result.run_dir
-                << "; best validation MSE " << result.best_validation_mse << " at iteration "
-                << result.best_iteration << "\n";
-    }
-    return 0;
+    return train::run_training_main(train::Task::kSpeech, cli, argc, argv);
   } catch (const std::exception& e) {
     std::cerr << "train-speech2motion: error: " << e.what() << "\n";
     return exit_code(e);

@@ -1,5 +1,7 @@
 #include "gesturegru/train/cli.h"
 
+#include <unistd.h>
+
 #include <filesystem>
 #include <iostream>
 
@@ -38,15 +40,16 @@ CommandLine::CommandLine(const std::string& name, const std::string& description
 }
 
 void CommandLine::add_key_flag(const std::string& flag, const std::string& key, const std::string& help,
-                               std::function<json(const std::string&)> convert) {
+                               std::function<json(const std::string&)> convert, CLI::App* on) {
   const KeySpec* spec = find_key(key);
   if (!spec) throw RuntimeFailure("flag " + flag + " bound to unregistered config key " + key);
   key_flags_.push_back({nullptr, key, "", std::move(convert)});
   // std::vector reallocation would move `text`: bind through an index instead of a pointer.
   const std::size_t index = key_flags_.size() - 1;
   key_flags_[index].option =
-      app_.add_option_function<std::string>(flag, [this, index](const std::string& v) { key_flags_[index].text = v; },
-                                             help)
+      (on ? *on : app_)
+          .add_option_function<std::string>(flag, [this, index](const std::string& v) { key_flags_[index].text = v; },
+                                            help)
           ->type_name(key_type_name(spec->type));
 }
 
@@ -82,6 +85,27 @@ std::optional<int> CommandLine::parse(int argc, const char* const* argv) {
     return 0;
   }
   return std::nullopt;
+}
+
+int run_training_main(Task task, CommandLine& cli, int argc, const char* const* argv) {
+  const std::string name = cli.app().get_name();
+  try {
+    if (auto code = cli.parse(argc, argv)) return *code;
+    install_interrupt_handlers();
+    TrainHooks hooks;
+    hooks.log = &std::cerr;
+    hooks.terminal = ::isatty(STDERR_FILENO) != 0;
+    const TrainResult result = run_training(cli.config(), task, cli.resume(), hooks);
+    if (!cli.config().train.quiet) {
+      std::cerr << name << ": " << result.iterations << " iterations in " << result.run_dir
+                << "; best validation MSE " << result.best_validation_mse << " at iteration " << result.best_iteration
+                << "\n";
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << name << ": error: " << e.what() << "\n";
+    return exit_code(e);
+  }
 }
 
 json read_run_config(const std::string& run_dir) {

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "gesturegru/train/config.h"
+#include "gesturegru/train/trainer.h"
 
 namespace gesturegru::train {
 
@@ -30,9 +31,10 @@ class CommandLine {
   CLI::App& app() { return app_; }
 
   // A typed flag that sets config `key` (highest precedence). The text is parsed by the key's
-  // type unless `convert` maps it to a JSON value (e.g. --arch deep -> "speech_deep").
+  // type unless `convert` maps it to a JSON value (e.g. --arch deep -> "speech_deep"). The flag
+  // belongs to `on` (a subcommand of app()) when given.
   void add_key_flag(const std::string& flag, const std::string& key, const std::string& help,
-                    std::function<nlohmann::json(const std::string&)> convert = nullptr);
+                    std::function<nlohmann::json(const std::string&)> convert = nullptr, CLI::App* on = nullptr);
 
   // Parses argv and resolves the config. Returns an exit code when the program should stop now
   // (--help or --dump-config: 0 after printing; a malformed command line: 1 after printing the
@@ -67,6 +69,12 @@ class CommandLine {
   std::vector<KeyFlag> key_flags_;
   Config config_;
 };
+
+// What pretrain-motion and train-speech2motion do once their flags are added: parses argv, trains
+// `task` (SIGINT/SIGTERM stop it after a checkpoint), prints the summary unless quiet. Returns the
+// exit code: 0, that of --help / --dump-config / a bad command line, or exit_code() of an error,
+// printed as "<name>: error: ..." on stderr.
+int run_training_main(Task task, CommandLine& cli, int argc, const char* const* argv);
 
 // Reads a run folder's resolved config.json (as written by the trainer); DataError naming it.
 nlohmann::json read_run_config(const std::string& run_dir);
