@@ -74,11 +74,11 @@ gesturegru_module(motion gesturegru_util Eigen3::Eigen)
 gesturegru_module(audio gesturegru_util Eigen3::Eigen PkgConfig::SNDFILE PkgConfig::FFTW3F)
 gesturegru_module(corpus gesturegru_motion gesturegru_audio)
 gesturegru_module(metrics gesturegru_nn gesturegru_corpus)
-gesturegru_module(train gesturegru_metrics)
+gesturegru_module(train gesturegru_metrics CLI11::CLI11)
 gesturegru_module(render gesturegru_motion gesturegru_audio PkgConfig::CAIRO PkgConfig::LIBAV)
 
 add_library(gesturegru INTERFACE)
-target_link_libraries(gesturegru INTERFACE gesturegru_train gesturegru_render CLI11::CLI11)
+target_link_libraries(gesturegru INTERFACE gesturegru_train gesturegru_render)
 
 # Executables: src/cli/<name>.cpp and tools/<name>.cpp; underscores become dashes
 # (src/cli/pretrain_motion.cpp -> pretrain-motion).

@@ -1,10 +1,6 @@
 // The `bench` executable still runs: a tiny run of the pipeline cases (a 3 s WAV, a 500-frame BVH)
 // must exit 0 and print JSON with the keys compare.sh reads. No timing is checked (speed is the
 // bench's own business, measured on a quiet machine).
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -15,40 +11,14 @@
 #include <string>
 #include <vector>
 
+#include "common/process.h"
 #include "common/test_util.h"
-
-extern char** environ;
 
 namespace gesturegru {
 namespace {
 
 namespace fs = std::filesystem;
-
-// Runs `args` (args[0] a path) with stdout and stderr going to files; returns the exit code
-// (128 + signal when killed).
-int run(const std::vector<std::string>& args, const std::string& out, const std::string& err) {
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_addopen(&actions, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  std::vector<char*> argv;
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  pid_t pid = -1;
-  const int rc = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  if (rc != 0) return -1;
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using testing::slurp;
 
 // Every key present and a finite number > 0.
 void expect_positive(const nlohmann::json& j, const std::string& where, const std::vector<std::string>& keys) {
@@ -65,10 +35,11 @@ TEST(Bench, TinyPipelineRunPrintsTheExpectedJson) {
   ASSERT_TRUE(fs::exists(bench)) << bench << " is not built (cmake --build <build> --target bench)";
   testing::TempDir dir;
   const std::string out = dir.file("stdout"), err = dir.file("stderr");
-  const int code = run({bench, "--iterations", "1", "--threads", "1", "--only", "predict,logmel,bvh",
-                        "--predict-minutes", "0.05", "--bvh-frames", "500", "--temp-dir", dir.path().string(),
-                        "--out", dir.file("bench.json")},
-                       out, err);
+  const int code = testing::run_process({bench, "--iterations", "1", "--threads", "1", "--only", "predict,logmel,bvh",
+                                        "--predict-minutes", "0.05", "--bvh-frames", "500", "--temp-dir",
+                                        dir.path().string(), "--out", dir.file("bench.json")},
+                                       out, err)
+                       .exit_code;
   ASSERT_EQ(code, 0) << slurp(err);
   const nlohmann::json j = nlohmann::json::parse(slurp(out), nullptr, false);
   ASSERT_FALSE(j.is_discarded()) << "stdout is not JSON:\n" << slurp(out);
@@ -120,7 +91,7 @@ TEST(Bench, UnknownCaseIsAUsageError) {
   const std::string bench = testing::bin_dir() + "/bench";
   ASSERT_TRUE(fs::exists(bench)) << bench << " is not built (cmake --build <build> --target bench)";
   testing::TempDir dir;
-  EXPECT_NE(run({bench, "--only", "shallow,nonsense"}, dir.file("stdout"), dir.file("stderr")), 0);
+  EXPECT_NE(testing::run_process({bench, "--only", "shallow,nonsense"}, dir.file("stdout"), dir.file("stderr")).exit_code, 0);
   EXPECT_EQ(slurp(dir.file("stdout")).find('{'), std::string::npos) << "no JSON for a rejected command line";
 }
 

@@ -6,6 +6,9 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <stdexcept>
 #include <string>
 
 namespace gesturegru::testing {
@@ -51,6 +54,13 @@ inline std::string realdata_dir() {
 // Source tree (for committed fixtures under tests/fixtures).
 inline std::string source_dir() { return GESTUREGRU_SOURCE_DIR; }
 inline std::string fixture_path(const std::string& rel) { return source_dir() + "/tests/fixtures/" + rel; }
+
+// The bytes of a file; std::runtime_error naming it when it cannot be read.
+inline std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("test: cannot read " + path);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
 
 // Folder with the built executables.
 inline std::string bin_dir() {

@@ -64,10 +64,7 @@ std::string golden_path(const std::string& config) {
 std::string run_command(const std::string& command, const std::string& err_file) {
   const int status = std::system((command + " >/dev/null 2>" + err_file).c_str());
   if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
-  std::ifstream in(err_file);
-  std::stringstream text;
-  text << in.rdbuf();
-  return "'" + command + "' failed (status " + std::to_string(status) + "):\n" + text.str();
+  return "'" + command + "' failed (status " + std::to_string(status) + "):\n" + testing::slurp(err_file);
 }
 
 // The corpus and the runs, in a folder removed at the end. ctest runs each test in its own process,

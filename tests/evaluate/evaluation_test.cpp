@@ -472,10 +472,8 @@ TEST_F(EvaluateModelTest, ExecutableWritesJsonMarkdownAndSummary) {
   EXPECT_EQ(r.at("losses"), evaluate("speech-a").at("losses"));
   EXPECT_TRUE(fs::exists(tmp.file("r.md")));
   ASSERT_EQ(run_command(exe + " --summary " + tmp.file("r.json") + " --names A --markdown " + tmp.file("s.md")), 0);
-  std::ifstream s(tmp.file("s.md"));
-  std::stringstream text;
-  text << s.rdbuf();
-  EXPECT_NE(text.str().find("| A |"), std::string::npos) << text.str();
+  const std::string text = testing::slurp(tmp.file("s.md"));
+  EXPECT_NE(text.find("| A |"), std::string::npos) << text;
   // A model path that does not exist: a data error, exit code 2.
   EXPECT_EQ(WEXITSTATUS(std::system((exe + " --model " + tmp.file("none") + " --quiet 2> /dev/null").c_str())), 2);
 }

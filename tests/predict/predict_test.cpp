@@ -95,12 +95,7 @@ class PredictTest : public ::testing::Test {
     const std::string err_file = *root_ + "/stderr-" + std::to_string(counter_++);
     const std::string command = testing::bin_dir() + "/" + name + " " + args + " >/dev/null 2>" + err_file;
     const int status = std::system(command.c_str());
-    if (err) {
-      std::ifstream in(err_file);
-      std::stringstream text;
-      text << in.rdbuf();
-      *err = text.str();
-    }
+    if (err) *err = testing::slurp(err_file);
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
 

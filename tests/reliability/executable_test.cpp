@@ -10,7 +10,7 @@
 #include "common/test_util.h"
 #include "gesturegru/train/checkpoint.h"
 #include "hostile_files.h"
-#include "process.h"
+#include "common/process.h"
 #include "run_fixture.h"
 
 namespace gesturegru {
@@ -35,7 +35,7 @@ TEST(BadDataExit, PretrainMotionOnCorpusWithTruncatedBvh) {
   TempDir dir;
   testing::MiniRun run(dir.path());
   const std::string broken = run.corpus + "/take_001.bvh";
-  const std::string text = hostile::read_bytes(broken);
+  const std::string text = testing::slurp(broken);
   hostile::write_bytes(broken, text.substr(0, text.size() / 2));
   const ProcessResult r = run.pretrain({"--out", run.out});
   EXPECT_EQ(r.exit_code, 2) << r.output;
@@ -48,7 +48,7 @@ TEST(BadDataExit, PretrainMotionOnCorpusWithNanInBvh) {
   TempDir dir;
   testing::MiniRun run(dir.path());
   const std::string broken = run.corpus + "/take_000.bvh";
-  std::string text = hostile::read_bytes(broken);
+  std::string text = testing::slurp(broken);
   // The first value of the tenth frame line becomes "nan".
   std::size_t at = text.find("Frame Time:");
   for (int line = 0; line < 10; ++line) at = text.find('\n', at) + 1;
@@ -150,17 +150,17 @@ TEST(TrainingSurvives, DivergenceAfterACheckpointKeepsIt) {
   ProcessResult r = run.pretrain({"--out", run.out, "--iterations", "10"});
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const std::string latest = run.out + "/" + train::kLatestCheckpoint;
-  const std::string before = hostile::read_bytes(latest);
-  const std::string log_before = hostile::read_bytes(run.out + "/train-log.jsonl");
+  const std::string before = testing::slurp(latest);
+  const std::string log_before = testing::slurp(run.out + "/train-log.jsonl");
   r = run.pretrain({"--resume", run.out, "--iterations", "30", "--learning-rate", "1e30", "--set",
                     "optim.clip_global_norm=0"});
   EXPECT_EQ(r.exit_code, 3) << r.output;
   EXPECT_NE(r.output.find("iteration 1"), std::string::npos) << r.output;  // 11 or later
   EXPECT_NE(r.output.find("last good checkpoint"), std::string::npos) << r.output;
   // The checkpoint from before the divergence is still the latest, and loads.
-  EXPECT_EQ(hostile::read_bytes(latest), before);
+  EXPECT_EQ(testing::slurp(latest), before);
   EXPECT_EQ(train::read_checkpoint(latest).header.at("iteration").get<long long>(), 10);
-  EXPECT_EQ(hostile::read_bytes(run.out + "/train-log.jsonl"), log_before);
+  EXPECT_EQ(testing::slurp(run.out + "/train-log.jsonl"), log_before);
 }
 
 TEST(TrainingSurvives, OutputFolderUnderARegularFileIsRefusedBeforeTraining) {

@@ -40,7 +40,7 @@ TEST(FailedWrite, WriterThatThrowsHalfWayLeavesTheOldCheckpoint) {
   TempDir dir;
   const std::string path = dir.file("checkpoint-latest.ckpt");
   train::write_checkpoint(path, checkpoint_of(100, 1.0f));
-  const std::string before = hostile::read_bytes(path);
+  const std::string before = testing::slurp(path);
   const std::string replacement = train::encode_checkpoint(checkpoint_of(1000, 2.0f));
   EXPECT_THROW(write_file_atomically(path,
                                      [&](std::ostream& out) {
@@ -48,7 +48,7 @@ TEST(FailedWrite, WriterThatThrowsHalfWayLeavesTheOldCheckpoint) {
                                        throw RuntimeFailure("simulated failure while writing");
                                      }),
                RuntimeFailure);
-  EXPECT_EQ(hostile::read_bytes(path), before);
+  EXPECT_EQ(testing::slurp(path), before);
   EXPECT_EQ(train::read_checkpoint(path).tensors.at(0).values.size(), 100u);
   EXPECT_TRUE(leftovers(dir.path()).empty());
 }
@@ -60,7 +60,7 @@ TEST(FailedWrite, FullDiskLeavesTheOldCheckpoint) {
   TempDir dir;
   const std::string path = dir.file("checkpoint-latest.ckpt");
   train::write_checkpoint(path, checkpoint_of(100, 1.0f));
-  const std::string before = hostile::read_bytes(path);
+  const std::string before = testing::slurp(path);
   auto child = [&] {
     ::signal(SIGXFSZ, SIG_IGN);
     const rlimit limit{64 * 1024, 64 * 1024};
@@ -76,7 +76,7 @@ TEST(FailedWrite, FullDiskLeavesTheOldCheckpoint) {
     ::_exit(6);  // the write "succeeded" past the limit
   };
   EXPECT_EXIT(child(), ::testing::ExitedWithCode(0), "");
-  EXPECT_EQ(hostile::read_bytes(path), before);
+  EXPECT_EQ(testing::slurp(path), before);
   EXPECT_EQ(train::read_checkpoint(path).tensors.at(0).values.size(), 100u);
   EXPECT_TRUE(leftovers(dir.path()).empty());
 }

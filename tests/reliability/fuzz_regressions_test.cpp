@@ -37,7 +37,7 @@ int replay(const std::string& root, const std::string& target) {
   for (const auto& entry : fs::directory_iterator(dir)) {
     if (!entry.is_regular_file()) continue;
     ++count;
-    const std::string bytes = testing::hostile::read_bytes(entry.path().string());
+    const std::string bytes = testing::slurp(entry.path().string());
     try {
       targets().at(target)(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size());
     } catch (const fuzz::FuzzFinding& e) {
@@ -61,8 +61,26 @@ TEST_P(FuzzInputs, SeedsPass) {
 }
 
 TEST_P(FuzzInputs, SavedCrashesStayFixed) {
-  const int n = replay(testing::source_dir() + "/tools/fuzz/regressions", GetParam());
+  const std::string root = testing::source_dir() + "/tools/fuzz/regressions";
+  if (!fs::is_directory(fs::path(root) / GetParam())) {
+    GTEST_SKIP() << "no saved crash input for " << GetParam() << " (tools/fuzz/regressions/" << GetParam() << "/)";
+  }
+  const int n = replay(root, GetParam());
+  EXPECT_GE(n, 1) << "tools/fuzz/regressions/" << GetParam() << "/ holds no input";
   RecordProperty("inputs", n);
+}
+
+// Every folder of saved crashes belongs to a target (so none is silently left out), and there are some.
+TEST(FuzzRegressions, EveryFolderIsATarget) {
+  const fs::path root = fs::path(testing::source_dir()) / "tools/fuzz/regressions";
+  ASSERT_TRUE(fs::is_directory(root)) << root;
+  int folders = 0;
+  for (const auto& entry : fs::directory_iterator(root)) {
+    if (!entry.is_directory()) continue;
+    ++folders;
+    EXPECT_EQ(targets().count(entry.path().filename().string()), 1u) << entry.path() << " names no fuzz target";
+  }
+  EXPECT_GE(folders, 1);
 }
 
 INSTANTIATE_TEST_SUITE_P(Targets, FuzzInputs,

@@ -414,10 +414,5 @@ void write_bytes(const std::string& path, const std::string& bytes) {
   if (!f) throw std::runtime_error("test setup: cannot write " + path);
 }
 
-std::string read_bytes(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw std::runtime_error("test setup: cannot read " + path);
-  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
-}
 
 }  // namespace gesturegru::testing::hostile

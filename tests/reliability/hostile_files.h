@@ -58,6 +58,5 @@ std::string bit_flipped(const std::string& bytes, std::uint64_t seed, int flips)
 // Replaces line `line` (1-based) of a text file.
 std::string with_line(const std::string& text, int line, const std::string& replacement);
 void write_bytes(const std::string& path, const std::string& bytes);
-std::string read_bytes(const std::string& path);
 
 }  // namespace gesturegru::testing::hostile

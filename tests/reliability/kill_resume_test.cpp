@@ -14,7 +14,7 @@
 
 #include "common/test_util.h"
 #include "gesturegru/train/checkpoint.h"
-#include "process.h"
+#include "common/process.h"
 #include "run_fixture.h"
 
 namespace gesturegru {

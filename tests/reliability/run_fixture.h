@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "hostile_files.h"
-#include "process.h"
+#include "common/process.h"
 
 namespace gesturegru::testing {
 

@@ -201,11 +201,8 @@ TEST(Config, ShippedConfigsResolve) {
 
 // docs/training.md lists every key.
 TEST(Config, DocumentationListsEveryKey) {
-  std::ifstream in(testing::source_dir() + "/docs/training.md");
-  ASSERT_TRUE(in) << "docs/training.md missing";
-  std::stringstream text;
-  text << in.rdbuf();
-  for (const auto& spec : config_keys()) EXPECT_NE(text.str().find("`" + spec.key + "`"), std::string::npos) << spec.key;
+  const std::string text = testing::slurp(testing::source_dir() + "/docs/training.md");
+  for (const auto& spec : config_keys()) EXPECT_NE(text.find("`" + spec.key + "`"), std::string::npos) << spec.key;
 }
 
 }  // namespace

@@ -1,9 +1,5 @@
 // The training executables as a user runs them: exit codes, --dump-config, SIGTERM and --resume.
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <gtest/gtest.h>
 
@@ -13,47 +9,16 @@
 #include <sstream>
 #include <thread>
 
+#include "common/process.h"
 #include "common/test_util.h"
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/train/trained_model.h"
-
-extern char** environ;
 
 namespace gesturegru::train {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string executable(const std::string& name) { return testing::bin_dir() + "/" + name; }
-
-// Starts `args` with stdout and stderr redirected to files; returns the pid.
-pid_t start(const std::vector<std::string>& args, const std::string& out, const std::string& err) {
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_addopen(&actions, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  std::vector<char*> argv;
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  pid_t pid = -1;
-  const int rc = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  if (rc != 0) throw std::runtime_error("cannot start " + args[0]);
-  return pid;
-}
-
-int wait_exit(pid_t pid) {
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using testing::executable;
 
 struct Outcome {
   int code;
@@ -62,8 +27,8 @@ struct Outcome {
 
 Outcome run(const testing::TempDir& dir, std::vector<std::string> args) {
   const std::string out = dir.file("stdout.txt"), err = dir.file("stderr.txt");
-  const int code = wait_exit(start(args, out, err));
-  return {code, slurp(out), slurp(err)};
+  const int code = testing::run_process(args, out, err).exit_code;
+  return {code, testing::slurp(out), testing::slurp(err)};
 }
 
 class ExecutablesTest : public ::testing::Test {
@@ -116,15 +81,16 @@ TEST_F(ExecutablesTest, SigtermSavesAndResumeFinishes) {
                                          "--set", "model.hidden=8", "--set", "model.encoder_steps=20",
                                          "--set", "model.decoder_steps=5", "--set", "train.eval_every=5",
                                          "--iterations", "1000000", "--threads", "1", "--batch-size", "2"};
-  const pid_t pid = start(args, dir.file("o.txt"), dir.file("e.txt"));
+  testing::Process process(args, dir.file("o.txt"), dir.file("e.txt"));
   // Wait until training runs (the first evaluation has been logged), then ask it to stop.
   for (int i = 0; i < 600 && !fs::exists(out + "/train-log.jsonl"); ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  kill(pid, SIGTERM);
-  EXPECT_EQ(wait_exit(pid), 130) << slurp(dir.file("e.txt"));
-  EXPECT_NE(slurp(dir.file("e.txt")).find("--resume"), std::string::npos) << slurp(dir.file("e.txt"));
+  process.kill(SIGTERM);
+  EXPECT_EQ(process.wait().exit_code, 130) << testing::slurp(dir.file("e.txt"));
+  const std::string err = testing::slurp(dir.file("e.txt"));
+  EXPECT_NE(err.find("--resume"), std::string::npos) << err;
   const long long stopped = load_trained_model(out, kLatestCheckpoint).iteration;
   EXPECT_GT(stopped, 0);
 
