@@ -127,6 +127,19 @@ int sndfile_format(AudioEncoding encoding) {
 
 }  // namespace
 
+float mix_to_mono(const float* frame, int channels) {
+  float sum = 0.0f;
+  for (int c = 0; c < channels; ++c) sum += frame[c];
+  if (!std::isfinite(sum)) {
+    // Finite samples near the float limit (e.g. 3e38 in both channels) overflow the float sum;
+    // their mean is finite and is taken in double.
+    double wide = 0.0;
+    for (int c = 0; c < channels; ++c) wide += frame[c];
+    return static_cast<float>(wide / channels);
+  }
+  return channels == 1 ? sum : sum * (1.0f / static_cast<float>(channels));
+}
+
 AudioInfo probe_audio(const std::string& path) {
   SF_INFO info;
   SndfileHandle file = open_for_reading(path, info);
@@ -155,7 +168,6 @@ AudioClip read_audio(const std::string& path) {
 
   constexpr sf_count_t kBlockFrames = 16384;
   std::vector<float> block(static_cast<size_t>(kBlockFrames * channels));  // [frame][channel]
-  const float inv_channels = 1.0f / static_cast<float>(channels);
   sf_count_t done = 0;
   while (done < expected) {
     const sf_count_t want = std::min(kBlockFrames, expected - done);
@@ -163,7 +175,6 @@ AudioClip read_audio(const std::string& path) {
     if (got <= 0) break;
     for (sf_count_t f = 0; f < got; ++f) {
       const float* frame = block.data() + f * channels;
-      float sum = 0.0f;
       for (int c = 0; c < channels; ++c) {
         if (!std::isfinite(frame[c])) {
           const long long index = static_cast<long long>(done + f);
@@ -173,17 +184,8 @@ AudioClip read_audio(const std::string& path) {
                           " s) is " + (std::isnan(frame[c]) ? "NaN" : "infinite") +
                           ", expected a finite value");
         }
-        sum += frame[c];
       }
-      if (!std::isfinite(sum)) {
-        // Finite samples near the float limit (e.g. 3e38 in both channels) overflow the float
-        // sum; their mean is finite and is taken in double.
-        double wide = 0.0;
-        for (int c = 0; c < channels; ++c) wide += frame[c];
-        clip.samples.push_back(static_cast<float>(wide / channels));
-        continue;
-      }
-      clip.samples.push_back(channels == 1 ? sum : sum * inv_channels);
+      clip.samples.push_back(mix_to_mono(frame, channels));
     }
     done += got;
   }

@@ -296,6 +296,21 @@ LogMelExtractor::LogMelExtractor(const LogMelOptions& options, int sample_rate)
   }
 }
 
+struct LogMelWorkspace::Impl {
+  explicit Impl(const LogMelExtractor& extractor)
+      : in(static_cast<size_t>(extractor.fft_size())),
+        spectrum(static_cast<size_t>(extractor.num_bins())),
+        magnitude(static_cast<size_t>(extractor.num_bins())) {
+    std::fill(in.data, in.data + extractor.fft_size(), 0.0f);  // in[W, N) stays zero
+  }
+  FftwBuffer<float> in;               // N: windowed frame, zeros after W
+  FftwBuffer<fftwf_complex> spectrum;  // N/2+1
+  std::vector<float> magnitude;        // N/2+1: |X|^power
+};
+
+LogMelWorkspace::LogMelWorkspace(const LogMelExtractor& extractor) : impl_(std::make_unique<Impl>(extractor)) {}
+LogMelWorkspace::~LogMelWorkspace() = default;
+
 LogMelExtractor::~LogMelExtractor() = default;
 LogMelExtractor::LogMelExtractor(LogMelExtractor&&) noexcept = default;
 LogMelExtractor& LogMelExtractor::operator=(LogMelExtractor&&) noexcept = default;
@@ -375,60 +390,80 @@ void LogMelExtractor::compute_into(const float* samples, std::size_t num_samples
     x = emphasised.data();
   }
 
-  FftwBuffer<float> in(m.fft_size);            // N: windowed frame, zeros after W
-  FftwBuffer<fftwf_complex> spectrum(m.num_bins);  // N/2+1
-  std::vector<float> magnitude(m.num_bins);     // |X|^power
-  std::fill(in.data, in.data + m.fft_size, 0.0f);
+  LogMelWorkspace workspace(*this);
+  compute_frames(x, 0, length, length, 0, frames, out.data(), workspace, samples, num_samples);
+}
 
+void LogMelExtractor::compute_frames(const float* x, long long offset, long long available, long long length,
+                                     std::size_t first, std::size_t count, float* out, LogMelWorkspace& workspace,
+                                     const float* raw, std::size_t raw_count) const {
+  const Impl& m = *impl_;
+  const int bands = m.options.num_bands;
+  const int w_len = m.window_length;
+  const bool reflect = m.options.padding == "reflect";
+  auto throw_outside = [&](std::size_t frame) {
+    throw ConfigError("log-mel frame " + std::to_string(frame) + " needs samples outside the " +
+                      std::to_string(available) + " given from sample " + std::to_string(offset));
+  };
+  float* in = workspace.impl_->in.data;                 // N: windowed frame, zeros after W
+  fftwf_complex* spectrum_data = workspace.impl_->spectrum.data;  // N/2+1
+  float* magnitude = workspace.impl_->magnitude.data();  // |X|^power
   const float* window = m.window.data();
   const float floor_value = static_cast<float>(m.options.log_floor);
   const double power = m.options.power;
-  for (std::size_t i = 0; i < frames; ++i) {
+  for (std::size_t i = first; i < first + count; ++i) {
     const long long start = frame_start_sample(i);
     if (start >= 0 && start + w_len <= length) {
-      const float* src = x + start;
-      for (int n = 0; n < w_len; ++n) in.data[n] = src[n] * window[n];
+      if (start + w_len > offset + available || start < offset) throw_outside(i);
+      const float* src = x + (start - offset);
+      for (int n = 0; n < w_len; ++n) in[n] = src[n] * window[n];
     } else {
       for (int n = 0; n < w_len; ++n) {
         long long j = start + n;
         float v = 0.0f;
         if (j >= 0 && j < length) {
-          v = x[j];
+          if (j < offset || j >= offset + available) throw_outside(i);
+          v = x[j - offset];
         } else if (reflect) {
           j = j < 0 ? -j : 2 * (length - 1) - j;  // mirror without repeating the edge sample
-          v = x[j];
+          if (j < offset || j >= offset + available) throw_outside(i);
+          v = x[j - offset];
         }
-        in.data[n] = v * window[n];
+        in[n] = v * window[n];
       }
     }
-    fftwf_execute_dft_r2c(m.plan, in.data, spectrum.data);
+    fftwf_execute_dft_r2c(m.plan, in, spectrum_data);
     if (power == 1.0) {
       for (int k = 0; k < m.num_bins; ++k) {
-        magnitude[k] = std::sqrt(spectrum.data[k][0] * spectrum.data[k][0] +
-                                 spectrum.data[k][1] * spectrum.data[k][1]);
+        magnitude[k] = std::sqrt(spectrum_data[k][0] * spectrum_data[k][0] +
+                                 spectrum_data[k][1] * spectrum_data[k][1]);
       }
     } else if (power == 2.0) {
       for (int k = 0; k < m.num_bins; ++k) {
-        magnitude[k] = spectrum.data[k][0] * spectrum.data[k][0] +
-                       spectrum.data[k][1] * spectrum.data[k][1];
+        magnitude[k] = spectrum_data[k][0] * spectrum_data[k][0] +
+                       spectrum_data[k][1] * spectrum_data[k][1];
       }
     } else {
       const float half_power = static_cast<float>(power / 2.0);
       for (int k = 0; k < m.num_bins; ++k) {
-        magnitude[k] = std::pow(spectrum.data[k][0] * spectrum.data[k][0] +
-                                    spectrum.data[k][1] * spectrum.data[k][1],
+        magnitude[k] = std::pow(spectrum_data[k][0] * spectrum_data[k][0] +
+                                    spectrum_data[k][1] * spectrum_data[k][1],
                                 half_power);
       }
     }
-    float* row = out.data() + i * bands;
+    float* row = out + (i - first) * bands;
     for (int b = 0; b < bands; ++b) {
       const float* wts = m.weights.data() + m.weight_offset[b];
-      const float* mag = magnitude.data() + m.first_bin[b];
-      const int count = m.weight_offset[b + 1] - m.weight_offset[b];
+      const float* mag = magnitude + m.first_bin[b];
+      const int used = m.weight_offset[b + 1] - m.weight_offset[b];
       float sum = 0.0f;
-      for (int k = 0; k < count; ++k) sum += wts[k] * mag[k];
+      for (int k = 0; k < used; ++k) sum += wts[k] * mag[k];
       // NaN or inf: a non-finite sample in the window, or a spectrum beyond float (|x| ~ 1e17).
-      if (!(sum <= std::numeric_limits<float>::max())) reject_frame(samples, num_samples, i);
+      if (!(sum <= std::numeric_limits<float>::max())) {
+        if (raw) reject_frame(raw, raw_count, i);
+        throw DataError("log-mel frame " + std::to_string(i) + " (t = " + number(i / m.options.fps) +
+                        " s): the spectrum is not finite (a NaN, infinite or huge sample in its window)");
+      }
       row[b] = std::log(std::max(sum, floor_value));
     }
   }

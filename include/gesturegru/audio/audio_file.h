@@ -30,6 +30,11 @@ struct AudioClip {
 // `espeak-ng --stdout`: RIFF 0x7FFFF024, data 0x7FFFF000) are read up to the end of the file.
 AudioClip read_audio(const std::string& path);
 
+// The mono sample of one frame of `channels` finite values: the mean of the channels (the value
+// itself for one channel), taken in double when the float sum overflows. read_audio and the
+// stream reader (pcm_stream.h) mix down with it.
+float mix_to_mono(const float* frame, int channels);
+
 // Sample rate, channels and frame count without decoding the samples (DataError as above, except
 // that NaN samples are not detected).
 struct AudioInfo {

@@ -71,6 +71,23 @@ struct LogMelOptions {
   static LogMelOptions from_json(const nlohmann::json& j, const std::string& prefix = "audio");
 };
 
+class LogMelExtractor;
+
+// The buffers of one thread's frame computations (FFT input and spectrum, magnitudes), made for
+// one extractor; reused by LogMelExtractor::compute_frames so that a stream allocates them once.
+class LogMelWorkspace {
+ public:
+  explicit LogMelWorkspace(const LogMelExtractor& extractor);
+  ~LogMelWorkspace();
+  LogMelWorkspace(const LogMelWorkspace&) = delete;
+  LogMelWorkspace& operator=(const LogMelWorkspace&) = delete;
+
+ private:
+  friend class LogMelExtractor;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
 // Extracts log-mel frames from signals at one sample rate. Build it once per (options,
 // sample_rate): the window, the filterbank and the FFTW plan are made in the constructor (plan
 // creation is serialised by a process-wide mutex, as FFTW's planner is not thread-safe).
@@ -101,6 +118,17 @@ class LogMelExtractor {
   // Same, writing into `out` (resized to num_frames x num_bands; no allocation when it already
   // has that shape) — for callers that extract many clips of similar length.
   void compute_into(const float* samples, std::size_t num_samples, FeatureMatrix& out) const;
+
+  // Frames [first, first + count) into `out` (count x bands, row-major), with the arithmetic of
+  // compute_into, from a part of a signal: `x` holds samples [offset, offset + available) after
+  // pre-emphasis (y[n] = x[n] - k x[n-1], y[0] = x[0], in float as compute_into does), and the whole
+  // signal has `length` samples (pass a length beyond every window while the end is not known).
+  // ConfigError when a frame's window reaches outside the samples given; DataError for a frame
+  // whose spectrum is not finite (naming the sample when `raw` holds the whole raw signal).
+  // (The stream extractor of audio/logmel_stream.h feeds it.)
+  void compute_frames(const float* x, long long offset, long long available, long long length, std::size_t first,
+                      std::size_t count, float* out, LogMelWorkspace& workspace, const float* raw = nullptr,
+                      std::size_t raw_count = 0) const;
 
   // ceil(num_samples * fps / sample_rate): one frame per centre time i / fps in [0, duration).
   std::size_t num_frames(std::size_t num_samples) const;
