@@ -567,22 +567,23 @@ void check_writable(const BvhMotion& motion) {
 
 }  // namespace
 
-std::string format_bvh(const BvhMotion& motion) {
-  check_writable(motion);
-  const Skeleton& skel = motion.skeleton;
-  std::string out;
-  const Eigen::Index F = motion.frames.rows(), C = motion.frames.cols();
-  out += "HIERARCHY\n";
-  write_joint(out, skel, children_lists(skel), 0, 0);
-  out += "MOTION\nFrames: " + std::to_string(F) + "\nFrame Time: ";
-  append_number(out, motion.frame_time);
+std::string format_bvh_header(const Skeleton& skeleton, double frame_time, const std::string& frames_text) {
+  std::string out = "HIERARCHY\n";
+  write_joint(out, skeleton, children_lists(skeleton), 0, 0);
+  out += "MOTION\nFrames: " + frames_text + "\nFrame Time: ";
+  append_number(out, frame_time);
   out += '\n';
+  return out;
+}
+
+void append_bvh_frames(std::string& out, const Eigen::MatrixXd& frames) {
+  const Eigen::Index F = frames.rows(), C = frames.cols();
   // Frame lines go straight into the string; 32 bytes bound any double and its separator. The
   // string grows geometrically from an estimate, so pages are touched only as they are written.
   const size_t row_bound = static_cast<size_t>(C) * 32 + 1;
   size_t used = out.size();
   out.resize(used + std::min<size_t>(static_cast<size_t>(F) * (static_cast<size_t>(C) * 10 + 1), 1u << 26) + row_bound);
-  const double* data = motion.frames.data();  // column-major: (f, c) at c * F + f
+  const double* data = frames.data();  // column-major: (f, c) at c * F + f
   for (Eigen::Index f = 0; f < F; ++f) {
     if (out.size() - used < row_bound) out.resize(2 * out.size() + row_bound);
     char* const row_start = out.data() + used;
@@ -595,6 +596,12 @@ std::string format_bvh(const BvhMotion& motion) {
     used += static_cast<size_t>(w - row_start);
   }
   out.resize(used);
+}
+
+std::string format_bvh(const BvhMotion& motion) {
+  check_writable(motion);
+  std::string out = format_bvh_header(motion.skeleton, motion.frame_time, std::to_string(motion.frames.rows()));
+  append_bvh_frames(out, motion.frames);
   return out;
 }
 

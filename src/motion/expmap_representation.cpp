@@ -1,6 +1,7 @@
 #include "gesturegru/motion/expmap_representation.h"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <cmath>
 #include <set>
@@ -173,8 +174,34 @@ FrameMatrix ExpmapRepresentation::encode(const BvhMotion& motion, double fps, co
   return out;
 }
 
+ExpmapRepresentation::DecodeState ExpmapRepresentation::initial_decode_state() const {
+  DecodeState state;
+  for (int c : root_position_channels_) state.root.push_back(reference_pose_[c]);
+  for (int j : selected_) {
+    const Joint& joint = skeleton_.joints[j];
+    const JointChannelLayout l = JointChannelLayout::of_joint(joint);
+    std::array<double, 3> prev = {0, 0, 0};  // continuity starts from the reference pose's angles
+    for (int i = 0; i < l.order.size; ++i) prev[i] = deg2rad(reference_pose_[joint.first_channel + l.rotation_column[i]]);
+    state.angles.push_back(prev);
+  }
+  return state;
+}
+
 BvhMotion ExpmapRepresentation::decode(const FrameMatrix& frames, double fps) const {
+  DecodeState state = initial_decode_state();
+  return decode(frames, fps, state);
+}
+
+BvhMotion ExpmapRepresentation::decode(const FrameMatrix& frames, double fps, DecodeState& state) const {
   if (!(fps > 0) || !std::isfinite(fps)) throw ConfigError("expmap output: frame rate must be positive and finite");
+  BvhMotion out;
+  out.skeleton = skeleton_;
+  out.frame_time = 1.0 / fps;
+  decode_channels(frames, state, out.frames);
+  return out;
+}
+
+void ExpmapRepresentation::decode_channels(const FrameMatrix& frames, DecodeState& state, Eigen::MatrixXd& channels) const {
   if (frames.cols() != dim()) {
     throw DataError("expmap output: frames have " + std::to_string(frames.cols()) + " columns, the representation " +
                     std::to_string(dim()));
@@ -188,40 +215,36 @@ BvhMotion ExpmapRepresentation::decode(const FrameMatrix& frames, double fps) co
       }
     }
   }
-  BvhMotion out;
-  out.skeleton = skeleton_;
-  out.frame_time = 1.0 / fps;
-  out.frames = reference_pose_.transpose().replicate(N, 1);
+  if (channels.rows() != N || channels.cols() != reference_pose_.size()) channels.resize(N, reference_pose_.size());
+  channels.rowwise() = reference_pose_.transpose();
   int col = 0;
   for (size_t k = 0; k < root_position_channels_.size(); ++k, ++col) {
     const int c = root_position_channels_[k];
-    double p = reference_pose_[c];
+    double& p = state.root[k];
     for (Eigen::Index n = 0; n < N; ++n) {
       if (root_mode_ == RootPosition::kVelocity) {
         p += frames(n, col);  // integrate displacements from the reference position
-        out.frames(n, c) = p;
+        channels(n, c) = p;
       } else {
-        out.frames(n, c) = frames(n, col);
+        channels(n, c) = frames(n, col);
       }
     }
   }
-  for (int j : selected_) {
-    const Joint& joint = skeleton_.joints[j];
+  for (size_t s = 0; s < selected_.size(); ++s) {
+    const Joint& joint = skeleton_.joints[selected_[s]];
     const JointChannelLayout l = JointChannelLayout::of_joint(joint);
-    double prev[3] = {0, 0, 0};  // continuity starts from the reference pose's angles
-    for (int i = 0; i < l.order.size; ++i) prev[i] = deg2rad(reference_pose_[joint.first_channel + l.rotation_column[i]]);
+    double* prev = state.angles[s].data();  // continuity from the frame before
     for (Eigen::Index n = 0; n < N; ++n) {
       const Vector3<double> r(frames(n, col), frames(n, col + 1), frames(n, col + 2));
       double a[3];
       matrix_to_euler_unwrapped(l.order, expmap_to_matrix(r), prev, a);
       for (int i = 0; i < l.order.size; ++i) {
-        out.frames(n, joint.first_channel + l.rotation_column[i]) = rad2deg(a[i]);
+        channels(n, joint.first_channel + l.rotation_column[i]) = rad2deg(a[i]);
         prev[i] = a[i];
       }
     }
     col += 3;
   }
-  return out;
 }
 
 FrameMatrix ExpmapRepresentation::load(const std::string& path, double fps) const {

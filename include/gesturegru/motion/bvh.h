@@ -48,5 +48,10 @@ BvhMotion read_bvh(const std::string& path);
 // Writes with enough digits for an exact read -> write -> read round trip; atomically.
 std::string format_bvh(const BvhMotion& motion);
 void write_bvh(const std::string& path, const BvhMotion& motion);
+// The two parts of format_bvh, for a file written as its frames become known: everything up to
+// and including the "Frame Time:" line (with `frames_text` after "Frames: "), then frame lines
+// (F x C channel values, file order) appended to `out`.
+std::string format_bvh_header(const Skeleton& skeleton, double frame_time, const std::string& frames_text);
+void append_bvh_frames(std::string& out, const Eigen::MatrixXd& frames);
 
 }  // namespace gesturegru::motion

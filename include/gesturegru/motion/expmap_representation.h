@@ -10,6 +10,7 @@
 // the reference pose's root position (the first frame's displacement is 0 on input).
 #pragma once
 
+#include <array>
 #include <memory>
 #include <string>
 #include <vector>
@@ -45,6 +46,19 @@ class ExpmapRepresentation : public MotionRepresentation {
   FrameMatrix encode(const BvhMotion& motion, double fps, const std::string& source) const;
   // Frames at `fps` back to a complete BVH take on the reference skeleton.
   BvhMotion decode(const FrameMatrix& frames, double fps) const;
+  // What decoding carries from one frame to the next: the integrated root position ("velocity")
+  // and each selected joint's previous Euler angles (radians; the unwrapping's continuity).
+  struct DecodeState {
+    std::vector<double> root;                  // root position channels, file order
+    std::vector<std::array<double, 3>> angles;  // selected joints, skeleton order
+  };
+  DecodeState initial_decode_state() const;  // as before the first frame: the reference pose
+  // decode() of a take in pieces: each piece continues from `state` and leaves it after its last
+  // frame, so the pieces' frames are those of decode() of the whole take, bit for bit.
+  BvhMotion decode(const FrameMatrix& frames, double fps, DecodeState& state) const;
+  // The same into `channels` (frames x BVH channels, file order; resized only when its shape
+  // differs), for a stream that decodes piece after piece into one buffer.
+  void decode_channels(const FrameMatrix& frames, DecodeState& state, Eigen::MatrixXd& channels) const;
   // DataError naming `source` when `skeleton` differs from the reference (names, parents, channels).
   void check_skeleton(const Skeleton& skeleton, const std::string& source) const;
 
