@@ -191,8 +191,9 @@ std::vector<KeySpec> register_keys() {
   using P = PredictOptions;
   r.field("predict.hop", &Config::predict, &P::hop,
           "motion frames between successive prediction windows (0: the model's decoder_steps)", at_least(0));
-  r.field("predict.format", &Config::predict, &P::format, "output motion file format",
-          one_of({"bvh", "c3d", "npy"}));
+  r.field("predict.format", &Config::predict, &P::format,
+          "output motion format: bvh, c3d, npy files; bvh, jsonl, raw-f32 streams (--stream)",
+          one_of({"bvh", "c3d", "npy", "jsonl", "raw-f32"}));
   r.field("predict.fps", &Config::predict, &P::fps, "output frame rate (0: the model's rate)", between(0, 1000));
   r.field("predict.seed_pose", &Config::predict, &P::seed_pose,
           "first window's known pose: mean, or a BVH/C3D file whose last frame is used");

@@ -104,7 +104,9 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const Re
   batch_ = options_.batch > 0 ? options_.batch : kDefaultBatch;
   encode_batch_ = options_.encode_batch > 0 ? options_.encode_batch : kDefaultEncodeBatch;
   const auto formats = model_.representation->formats();
-  if (options_.format != "npy" && std::find(formats.begin(), formats.end(), options_.format) == formats.end()) {
+  const bool stream_only = options_.format == "jsonl" || options_.format == "raw-f32";  // checked by run()
+  if (options_.format != "npy" && !stream_only &&
+      std::find(formats.begin(), formats.end(), options_.format) == formats.end()) {
     std::string allowed = "npy";
     for (const auto& f : formats) allowed += ", " + f;
     throw ConfigError("config key 'predict.format' is '" + options_.format + "' but the model's " +
@@ -140,6 +142,16 @@ int Predictor::window_count(int frames) const {
   return (frames - To + hop_ - 1) / hop_ + 1;
 }
 
+float Predictor::window_weight(int j, bool has_previous, bool has_next) const {
+  // Linear ramps over the overlaps (none for the first window's start and the last window's end),
+  // 1 elsewhere.
+  const int To = model_.model_config.decoder_steps, L = To - hop_;
+  float w = 1.0f;
+  if (has_previous && j < L) w *= static_cast<float>(j + 1) / static_cast<float>(L + 1);
+  if (has_next && j >= To - L) w *= static_cast<float>(To - j) / static_cast<float>(L + 1);
+  return w;
+}
+
 int Predictor::output_frame_count(int frames) const {
   if (frames <= 0) return 0;
   return motion::make_resample_grid(frames, model_fps(), output_fps()).frames_out;
@@ -149,7 +161,6 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
                                                     const std::vector<std::string>& names) {
   const nn::Seq2SeqConfig& mc = model_.model_config;
   const int Te = mc.encoder_steps, To = mc.decoder_steps, Din = mc.input_dim, Dm = mc.motion_dim;
-  const int L = To - hop_;  // overlap of successive windows
   const std::size_t n = features.size();
   const int bands = model_.audio_normalizer.full_dim();
   // FTZ + DAZ on this thread and the OpenMP workers until predict() returns; the helper thread
@@ -191,13 +202,6 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     sum[i] = Mat::Zero(covered, Dm);
     weight[i] = Eigen::VectorXf::Zero(covered);
     known[i] = seed_pose_;
-  }
-  // Window weight at offset j: linear ramps over the overlaps (none for the first window's start
-  // and the last window's end), 1 elsewhere.
-  Eigen::VectorXf ramp_in(To), ramp_out(To);
-  for (int j = 0; j < To; ++j) {
-    ramp_in[j] = j < L ? static_cast<float>(j + 1) / static_cast<float>(L + 1) : 1.0f;
-    ramp_out[j] = j >= To - L ? static_cast<float>(To - j) / static_cast<float>(L + 1) : 1.0f;
   }
 
   // Window k runs for the clips order[0 .. active[k]) (sorted by window count, so the running
@@ -335,9 +339,7 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
       const std::size_t i = order[static_cast<std::size_t>(b)];
       const auto y = prediction.middleRows(static_cast<Eigen::Index>(b) * To, To);
       for (int j = 0; j < To; ++j) {
-        float w = 1.0f;
-        if (k > 0) w *= ramp_in[j];
-        if (k + 1 < windows[i]) w *= ramp_out[j];
+        const float w = window_weight(j, k > 0, k + 1 < windows[i]);
         sum[i].row(k * hop_ + j) += w * y.row(j);
         weight[i][k * hop_ + j] += w;
       }
@@ -402,6 +404,10 @@ int Predictor::write(const motion::FrameMatrix& frames, const std::string& path,
 PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::string& out_dir, std::ostream& log,
                              bool quiet) {
   using Clock = std::chrono::steady_clock;
+  if (options_.format == "jsonl" || options_.format == "raw-f32") {
+    throw ConfigError("config key 'predict.format' is '" + options_.format +
+                      "': a format for a motion stream (predict --stream); files are bvh, c3d or npy");
+  }
   PredictReport report;
   std::vector<std::string> problems;
   const std::vector<std::string> files = expand_inputs(inputs, problems);

@@ -50,7 +50,8 @@ struct PredictOptions {
   // predicts 20 per 4 s context, windows chained without overlap). Smaller values overlap the
   // windows, cross-faded linearly over the overlap (docs/predict.md).
   int hop = 0;
-  // Output file format: "bvh", "c3d" (as the representation allows) or "npy" (+ JSON sidecar).
+  // Output file format: "bvh", "c3d" (as the representation allows) or "npy" (+ JSON sidecar);
+  // a stream (predict --stream, motion_stream_writer.h): "bvh", "jsonl" or "raw-f32".
   std::string format = "bvh";
   // Output frame rate; 0 = the model's rate (50). 59.94 / 60 suit animation tools.
   double fps = 0;

@@ -115,6 +115,17 @@ class Predictor {
   // helper encoder thread.
   const std::vector<nn::FloatMode>& arithmetic_thread_modes() const { return thread_modes_; }
 
+  // What a streaming predictor (stream_predictor.h) shares with predict(), so that both chain the
+  // same windows: the first window's known pose (1 x Dm, normalised), the normalised silence
+  // frame (1 x Din) that pads the audio, the float mode options, and the weight of offset j of a
+  // window in the overlap-add (the ramps over the overlaps with the previous and the next window).
+  const nn::Matrix<float>& seed_pose() const { return seed_pose_; }
+  const nn::Matrix<float>& silence_frame() const { return silence_; }
+  const nn::NumericsOptions& numerics() const { return numerics_; }
+  float window_weight(int j, bool has_previous, bool has_next) const;
+  // The network, whose encode() / decode() keep workspaces (not thread-safe).
+  nn::Seq2Seq<float>& network() { return *model_.model; }
+
  private:
   // predict.report: the realism numbers of one output into `entry` (a failure is a warning).
   void file_realism(PredictedFile& entry, const motion::FrameMatrix& frames, const audio::FeatureMatrix& features,

@@ -1,0 +1,216 @@
+#include "gesturegru/train/stream_predictor.h"
+
+#include <algorithm>
+
+#include <memory>
+#include <ostream>
+
+#include "gesturegru/audio/pcm_stream.h"
+#include "gesturegru/nn/float_mode.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::train {
+
+namespace {
+// Products on one thread for the duration of a call (as every thread of predict() runs them when a
+// helper thread shares the encoders), the previous count restored on every way out.
+struct OneThread {
+  int previous = nn::num_threads();
+  OneThread() { nn::set_num_threads(1); }
+  ~OneThread() { nn::set_num_threads(previous); }
+};
+}  // namespace
+
+StreamPredictor::StreamPredictor(Predictor& predictor, int sample_rate)
+    : predictor_(predictor), logmel_(predictor.model().config.audio, sample_rate) {
+  const nn::Seq2SeqConfig& mc = predictor_.model().model_config;
+  Te_ = mc.encoder_steps;
+  To_ = mc.decoder_steps;
+  hop_ = predictor_.hop();
+  Din_ = mc.input_dim;
+  Dm_ = mc.motion_dim;
+  const int bands = predictor_.model().audio_normalizer.full_dim();
+  if (logmel_.extractor().num_bands() != bands) {
+    throw DataError("model '" + predictor_.model().path + "': " + std::to_string(bands) + " audio bands, the extractor gives " +
+                    std::to_string(logmel_.extractor().num_bands()));
+  }
+  history_.resize(2 * Te_ + hop_, Din_);
+  feature_row_.resize(1, bands);
+  normalised_row_.resize(1, Din_);
+  encoder_input_.resize(Te_, Din_);
+  known_pose_ = predictor_.seed_pose();
+  recent_.assign(static_cast<std::size_t>((To_ + hop_ - 1) / hop_), Mat::Zero(To_, Dm_));
+  // Audio before the start is silence (predict()'s padding): padded rows [0, Te - To).
+  for (int p = 0; p < Te_ - To_; ++p) append_row(predictor_.silence_frame());
+}
+
+void StreamPredictor::append_row(const Mat& row) {
+  const long long R = history_.rows();
+  if (next_row_ - history_base_ == R) {
+    // Keep the rows from the next window's first one on (it reads rows [k h, k h + Te)).
+    const long long keep_from = static_cast<long long>(next_window_) * hop_;
+    const long long kept = next_row_ - keep_from;
+    if (kept >= R) throw RuntimeFailure("stream predictor: audio history overflow");
+    // Rows move towards the front, so a forward copy never overwrites a row still to be moved.
+    for (long long r = 0; r < kept; ++r) history_.row(r) = history_.row(keep_from - history_base_ + r);
+    history_base_ = keep_from;
+  }
+  history_.row(next_row_ - history_base_) = row.row(0);
+  ++next_row_;
+}
+
+void StreamPredictor::push(const float* samples, std::size_t count, MotionSink& sink) {
+  if (finished_) throw ConfigError("StreamPredictor::push after finish()");
+  const nn::ScopedFloatMode float_mode(predictor_.numerics().flush_denormals, 1);
+  const OneThread one_thread;
+  logmel_.push(samples, count);
+  const corpus::Normalizer& normalizer = predictor_.model().audio_normalizer;
+  while (logmel_.available() > 0) {
+    logmel_.next(feature_row_.data());
+    normalizer.normalize_into(feature_row_, normalised_row_);
+    append_row(normalised_row_);
+    // Window k needs padded rows up to k h + Te - 1.
+    while (next_row_ >= static_cast<long long>(next_window_) * hop_ + Te_) run_window(sink, false, 0);
+  }
+}
+
+void StreamPredictor::finish(MotionSink& sink) {
+  if (finished_) return;
+  const nn::ScopedFloatMode float_mode(predictor_.numerics().flush_denormals, 1);
+  const OneThread one_thread;
+  logmel_.finish();
+  const corpus::Normalizer& normalizer = predictor_.model().audio_normalizer;
+  // The frames of the end (zero padding after the last sample). A window whose audio completes
+  // here runs as a middle window: if it is the last, its tail frames are written below.
+  while (logmel_.available() > 0) {
+    logmel_.next(feature_row_.data());
+    normalizer.normalize_into(feature_row_, normalised_row_);
+    append_row(normalised_row_);
+    while (next_row_ >= static_cast<long long>(next_window_) * hop_ + Te_) run_window(sink, false, 0);
+  }
+  finished_ = true;
+  const long long T = static_cast<long long>(logmel_.frames_taken());
+  if (T == 0) throw DataError("the stream held no audio frame (shorter than one log-mel frame)");
+  const int windows = predictor_.window_count(static_cast<int>(T));
+  // The windows still to run read silence after the end.
+  while (next_window_ < windows) {
+    while (next_row_ < static_cast<long long>(next_window_) * hop_ + Te_) append_row(predictor_.silence_frame());
+    const bool last = next_window_ + 1 == windows;
+    run_window(sink, last, T);
+  }
+  // The last window ran before the end was known: its tail frames, without a ramp out.
+  if (frames_written_ < T) write_frames(sink, T, true);
+}
+
+void StreamPredictor::run_window(MotionSink& sink, bool last, long long end) {
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  const int k = next_window_;
+  const long long first_row = static_cast<long long>(k) * hop_;
+  encoder_input_ = history_.middleRows(first_row - history_base_, Te_);  // Te x Din
+  nn::Seq2Seq<float>& network = predictor_.network();
+  decoder_state_ = network.encode(encoder_input_);                       // 1 x H
+  const Mat& prediction = network.decode(decoder_state_, known_pose_);   // To x Dm
+  Mat& slot = recent_[static_cast<std::size_t>(k) % recent_.size()];
+  slot = prediction;
+  newest_ = k;
+  // The next window starts from this window's own pose just before it.
+  known_pose_.row(0) = prediction.row(hop_ - 1);
+  ++next_window_;
+  const long long before = frames_written_;
+  write_frames(sink, last ? end : first_row + hop_, last);
+  if (on_window) {
+    StreamWindow w;
+    w.index = k;
+    w.samples_seen = logmel_.samples_received();
+    w.first_frame = before;
+    w.frames = static_cast<int>(frames_written_ - before);
+    w.written = Clock::now();
+    w.compute_seconds = std::chrono::duration<double>(w.written - start).count();
+    on_window(w);
+  }
+}
+
+void StreamPredictor::write_frames(MotionSink& sink, long long until, bool last_is_final) {
+  const long long from = frames_written_;
+  if (until <= from) return;
+  const int F = static_cast<int>(until - from);
+  if (blended_.rows() != F) blended_.resize(F, Dm_);
+  // Each frame as predict() sums it: the windows covering it in increasing order, then / weight.
+  const int slots = static_cast<int>(recent_.size());
+  for (int r = 0; r < F; ++r) {
+    const long long f = from + r;
+    const int newest_covering = static_cast<int>(std::min<long long>(newest_, f / hop_));
+    int oldest = newest_covering;
+    while (oldest > 0 && static_cast<long long>(oldest - 1) * hop_ + To_ > f && newest_ - (oldest - 1) < slots) --oldest;
+    blended_.row(r).setZero();
+    float weight = 0.0f;
+    for (int j = oldest; j <= newest_covering; ++j) {
+      const int offset = static_cast<int>(f - static_cast<long long>(j) * hop_);
+      const bool has_next = j < newest_ || !last_is_final;
+      const float w = predictor_.window_weight(offset, j > 0, has_next);
+      blended_.row(r) += w * recent_[static_cast<std::size_t>(j % slots)].row(offset);
+      weight += w;
+    }
+    blended_.row(r) /= weight;
+  }
+  predictor_.model().motion_normalizer.denormalize_into(blended_, out_);
+  sink.write(out_, from);
+  frames_written_ = until;
+}
+
+}  // namespace gesturegru::train
+
+namespace gesturegru::train {
+
+StreamSummary predict_stream(Predictor& predictor, audio::PcmStreamReader& reader, MotionSink& sink,
+                             const volatile bool* stop, std::ostream& log, bool quiet) {
+  StreamSummary summary;
+  std::vector<float> block;
+  block.reserve(4096);
+  std::unique_ptr<StreamPredictor> stream;
+  auto account = [&] {
+    if (!stream) return;
+    summary.audio_frames = stream->audio_frames();
+    summary.frames = stream->frames_written();
+    summary.windows = stream->windows_run();
+  };
+  try {
+    while (!(stop && *stop)) {
+      block.clear();
+      bool more = true;
+      try {
+        more = reader.read(block, 4096);
+      } catch (const DataError&) {
+        // A fault inside this block: its samples before the fault still make their frames.
+        if (stream && !block.empty()) stream->push(block.data(), block.size(), sink);
+        throw;
+      }
+      if (reader.header_read() && !stream) {
+        summary.sample_rate = reader.format().sample_rate;
+        summary.channels = reader.format().channels;
+        stream = std::make_unique<StreamPredictor>(predictor, summary.sample_rate);
+      }
+      if (!block.empty()) stream->push(block.data(), block.size(), sink);
+      summary.samples += static_cast<long long>(block.size());
+      if (!more) break;
+    }
+    if (stop && *stop) {
+      summary.interrupted = true;
+    } else if (stream) {
+      stream->finish(sink);
+    }
+  } catch (...) {
+    account();
+    throw;
+  }
+  account();
+  if (!quiet) {
+    log << "predict: stream of " << summary.samples << " samples at " << summary.sample_rate << " Hz ("
+        << summary.channels << " channels): " << summary.frames << " frames from " << summary.windows << " windows"
+        << (summary.interrupted ? ", interrupted" : "") << "\n";
+  }
+  return summary;
+}
+
+}  // namespace gesturegru::train
