@@ -2,8 +2,14 @@
 // every sound file of a folder) gives <out-dir>/<stem>.bvh (or .c3d / .npy) as long as the audio,
 // on the training skeleton. Windows, the first window's context, chaining, batching and exit codes:
 // docs/predict.md. Exit 0 when at least one file was written, 2 when none was.
+#include <signal.h>
+#include <unistd.h>
+
+#include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,8 +20,11 @@ extern "C" {
 #include "gesturegru/render/figure_loader.h"
 #include "gesturegru/render/renderer.h"
 
+#include "gesturegru/audio/pcm_stream.h"
 #include "gesturegru/train/cli.h"
+#include "gesturegru/train/motion_stream_writer.h"
 #include "gesturegru/train/predictor.h"
+#include "gesturegru/train/stream_predictor.h"
 #include "gesturegru/util/error.h"
 
 namespace {
@@ -41,6 +50,69 @@ void write_previews(const gesturegru::train::PredictReport& report, const std::s
       std::cerr << "warning: preview of '" << file.output << "' not written: " << e.what() << "\n";
     }
   }
+}
+
+volatile bool stop_requested = false;
+extern "C" void request_stop(int) { stop_requested = true; }
+
+// SIGINT / SIGTERM end the stream after the window in progress: no SA_RESTART, so a read waiting
+// for audio returns. SIGPIPE is ignored: a closed reader is a write error (exit 3), not a kill.
+void install_stream_signals() {
+  struct sigaction action {};
+  action.sa_handler = request_stop;
+  sigemptyset(&action.sa_mask);
+  action.sa_flags = 0;
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+}
+
+struct StreamFlags {
+  std::string raw;  // "" = WAV
+  int rate = 0;
+  int channels = 0;
+  std::string out = "-";
+  bool frames_unknown_ok = false;
+};
+
+// predict --stream: speech from standard input, motion to `out` as it is predicted.
+int run_stream(const gesturegru::train::Config& config, const std::string& model, const StreamFlags& flags) {
+  using namespace gesturegru;
+  const std::string& format = config.predict.format;
+  if (format != "bvh" && format != "jsonl" && format != "raw-f32") {
+    throw ConfigError("--stream --format '" + format + "': a stream is written as bvh, jsonl or raw-f32");
+  }
+  if (format == "bvh" && !flags.frames_unknown_ok) {
+    throw ConfigError(std::string("--stream --format bvh: the header's 'Frames:' count cannot be known while the "
+                                  "speech arrives; it is written as ") +
+                      train::kBvhUnknownFrames + ". Add --frames-unknown-ok to accept that, or use --format jsonl");
+  }
+  std::optional<audio::PcmFormat> raw;
+  if (!flags.raw.empty()) {
+    raw = audio::PcmFormat{audio::parse_raw_encoding(flags.raw), flags.rate, flags.channels};
+    if (flags.rate < 1) throw ConfigError("--raw needs --rate R (Hz, >= 1)");
+    if (flags.channels < 1) throw ConfigError("--raw needs --channels C (>= 1)");
+  } else if (flags.rate != 0 || flags.channels != 0) {
+    throw ConfigError("--rate and --channels describe headerless input: give them with --raw s16le|f32le");
+  }
+  train::Predictor predictor(train::load_trained_model(model), config.predict, config.evaluate, config.numerics);
+  if (config.predict.fps != 0 && std::abs(config.predict.fps - predictor.model_fps()) > 1e-9) {
+    throw ConfigError("--stream writes frames at the model's rate (" + std::to_string(predictor.model_fps()) +
+                      " fps); --fps / predict.fps is not supported for streams");
+  }
+  std::ofstream file;
+  std::ostream* out = &std::cout;
+  if (flags.out != "-") {
+    file.open(flags.out, std::ios::binary);  // a named pipe: waits for its reader
+    if (!file) throw ConfigError("--out '" + flags.out + "': cannot open for writing");
+    out = &file;
+  }
+  train::MotionStreamWriter writer(*out, flags.out == "-" ? "standard output" : flags.out, format, predictor.model());
+  audio::PcmStreamReader reader = raw ? audio::PcmStreamReader(STDIN_FILENO, "standard input", *raw)
+                                      : audio::PcmStreamReader(STDIN_FILENO, "standard input");
+  const train::StreamSummary summary =
+      train::predict_stream(predictor, reader, writer, &stop_requested, std::cerr, config.train.quiet);
+  return summary.interrupted ? static_cast<int>(ExitCode::kInterrupted) : 0;
 }
 
 }  // namespace
@@ -79,11 +151,37 @@ int main(int argc, char** argv) {
     cli.add_key_flag("--report", "predict.report",
                      "JSON file of each output's realism: in-range rate, worst segment, speed, energy-speed r "
                      "(predict.report)");
+    bool stream = false;
+    StreamFlags stream_flags;
+    app.add_flag("--stream", stream,
+                 "read speech from standard input (WAV of unknown length, or --raw PCM) and write motion as it "
+                 "is predicted to --out (docs/predict.md#streaming)");
+    app.add_option("--raw", stream_flags.raw, "headerless input samples: s16le or f32le (with --rate, --channels)")
+        ->type_name("ENCODING");
+    app.add_option("--rate", stream_flags.rate, "sample rate of --raw input, Hz")->type_name("R");
+    app.add_option("--channels", stream_flags.channels, "channels of --raw input (interleaved)")->type_name("C");
+    app.add_option("--out", stream_flags.out, "stream output: - (standard output, default), a file or a named pipe")
+        ->type_name("PATH");
+    app.add_flag("--frames-unknown-ok", stream_flags.frames_unknown_ok,
+                 "accept a streamed BVH whose 'Frames:' line is the placeholder 2147483647");
     // One value per --set / --config, so that the inputs after them stay inputs.
     for (const char* name : {"--set", "--config"}) app.get_option(name)->allow_extra_args(false);
     if (auto code = cli.parse(argc, argv)) return *code;
 
     if (model.empty()) throw ConfigError("--model: the speech-to-motion run folder or checkpoint is required");
+    if (stream) {
+      if (!out_dir.empty() || !inputs.empty() || preview) {
+        throw ConfigError("--stream reads standard input and writes --out: no --out-dir, INPUT or --preview");
+      }
+      train::Config config = cli.config();
+      config.train.quiet = config.train.quiet || quiet;
+      install_stream_signals();
+      return run_stream(config, model, stream_flags);
+    }
+    if (!stream_flags.raw.empty() || stream_flags.rate || stream_flags.channels || stream_flags.out != "-" ||
+        stream_flags.frames_unknown_ok) {
+      throw ConfigError("--raw, --rate, --channels, --out and --frames-unknown-ok go with --stream");
+    }
     if (out_dir.empty()) throw ConfigError("--out-dir: the output folder is required");
     if (inputs.empty()) throw ConfigError("no INPUT given: name sound files or folders of them");
     train::Config config = cli.config();
