@@ -13,6 +13,13 @@
 //              BVH write) and its parts; real-time factor = audio seconds / wall seconds;
 //   "logmel":  read_audio and LogMelExtractor::compute on the same WAV;
 //   "bvh":     read_bvh and the expmap encoding of a long BVH on the synthetic skeleton;
+//   "stream":  predict --stream's library path (StreamPredictor + BVH stream writer) with the same
+//              model: per-window compute latency (p50/p99/max) over the predict WAV's signal fed as
+//              fast as the model takes it, hop 20; then, per hop 20, 10 and 5, a shorter stream fed
+//              at real-time pace by this process (10 ms pieces on a steady clock): the delay from
+//              the first sample to the first frame written, and the lag from each frame's time in
+//              the audio (when a live source delivered that sample) to its frame being written;
+//              the machine's load average before and after;
 //   "render":  render-motion's work on a 60 s synthetic take at 50 fps with its 44.1 kHz speech:
 //              BVH to a 640x480 MP4 (H.264 + AAC), seconds and real-time factor.
 //
@@ -29,9 +36,9 @@
 // numerical work (no OpenMP thread pool exists when it forks: GNU libgomp does not survive a fork).
 //
 //   bench [--iterations N] [--threads N] [--only CASE,...] [--skip CASE,...] [--predict-minutes M]
-//         [--bvh-frames N] [--temp-dir DIR] [--out FILE]
+//         [--bvh-frames N] [--stream-seconds S] [--temp-dir DIR] [--out FILE]
 //         [--no-flush-denormals]
-//   CASE: shallow, pretrain, deep, predict, logmel, bvh, subnormal, render
+//   CASE: shallow, pretrain, deep, predict, logmel, bvh, subnormal, render, stream
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/corpus/normalizer.h"
@@ -46,7 +53,9 @@
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/render/figure_loader.h"
 #include "gesturegru/render/renderer.h"
+#include "gesturegru/train/motion_stream_writer.h"
 #include "gesturegru/train/predictor.h"
+#include "gesturegru/train/stream_predictor.h"
 #include "gesturegru/train/trained_model.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -71,6 +80,7 @@ extern "C" {
 #include <iostream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace nn = gesturegru::nn;
@@ -88,6 +98,7 @@ struct BenchOptions {
   int bvh_frames = 100000;       // frames of the long BVH (~28 min at 59.94 fps)
   std::string work_dir;          // temporary files of this run
   bool flush_denormals = true;   // FTZ + DAZ in the model and predict cases, as the library does
+  double stream_seconds = 60;    // length of each real-time-paced stream of the stream case
 };
 
 double now() {
@@ -459,6 +470,124 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   return j;
 }
 
+// Discards what is written (the stream case formats BVH lines as predict --stream does).
+struct NullBuffer : std::streambuf {
+  int overflow(int c) override { return c; }
+  std::streamsize xsputn(const char*, std::streamsize n) override { return n; }
+};
+
+std::string load_average() {
+  std::ifstream in("/proc/loadavg");
+  std::string a, b, c;
+  in >> a >> b >> c;
+  return a + " " + b + " " + c;
+}
+
+double quantile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5));
+  return v[i];
+}
+
+nlohmann::json run_stream_case(const BenchOptions& o) {
+  namespace train = gesturegru::train;
+  using Clock = std::chrono::steady_clock;
+  nlohmann::json j;
+  j["load_average_before"] = load_average();
+  train::TrainedModel tm = make_paper_model(o);
+  train::PredictOptions options = tm.config.predict;
+  train::Predictor predictor(std::move(tm), options, train::RealismOptions{}, nn::NumericsOptions{o.flush_denormals});
+  NullBuffer null_buffer;
+  std::ostream null_out(&null_buffer);
+  const double fps = predictor.model_fps();
+
+  // 1. Compute per window over the long signal, fed as fast as the model takes it (hop 20).
+  {
+    const std::vector<float> signal = gesturegru::audio::make_test_signal(o.predict_minutes * 60.0, kSampleRate);
+    train::StreamPredictor stream(predictor, kSampleRate);
+    train::MotionStreamWriter writer(null_out, "bench", "bvh", predictor.model());
+    std::vector<double> compute;
+    compute.reserve(static_cast<std::size_t>(o.predict_minutes * 60 * fps / predictor.hop()) + 2);
+    stream.on_window = [&](const train::StreamWindow& w) { compute.push_back(w.compute_seconds); };
+    const auto start = Clock::now();
+    constexpr std::size_t kPiece = 441;  // 10 ms
+    for (std::size_t done = 0; done < signal.size(); done += kPiece) {
+      stream.push(signal.data() + done, std::min(kPiece, signal.size() - done), writer);
+    }
+    stream.finish(writer);
+    const double total = std::chrono::duration<double>(Clock::now() - start).count();
+    const double hop_s = predictor.hop() / fps;
+    j["latency_stream_seconds"] = static_cast<double>(signal.size()) / kSampleRate;
+    j["hop"] = predictor.hop();
+    j["windows"] = stream.windows_run();
+    j["frames"] = stream.frames_written();
+    j["total_s"] = total;
+    j["rtf"] = static_cast<double>(signal.size()) / kSampleRate / total;
+    j["compute_ms_p50"] = 1e3 * quantile(compute, 0.5);
+    j["compute_ms_p99"] = 1e3 * quantile(compute, 0.99);
+    j["compute_ms_max"] = 1e3 * quantile(compute, 1.0);
+    j["compute_share_of_hop_p50"] = quantile(compute, 0.5) / hop_s;
+    j["compute_share_of_hop_p99"] = quantile(compute, 0.99) / hop_s;
+    std::cerr << "stream: " << stream.windows_run() << " windows, compute per window p50 "
+              << j["compute_ms_p50"].get<double>() << " ms, p99 " << j["compute_ms_p99"].get<double>() << " ms\n";
+  }
+
+  // 2. Real-time pace, per hop: lag from a frame's time in the audio to the frame being written.
+  const std::vector<float> signal = gesturegru::audio::make_test_signal(o.stream_seconds, kSampleRate, 3);
+  j["paced_stream_seconds"] = o.stream_seconds;
+  j["sample_rate"] = kSampleRate;
+  nlohmann::json hops = nlohmann::json::array();
+  for (int hop : {20, 10, 5}) {
+    train::PredictOptions hop_options = options;
+    hop_options.hop = hop;
+    train::TrainedModel hop_model = make_paper_model(o);
+    train::Predictor hop_predictor(std::move(hop_model), hop_options, train::RealismOptions{},
+                                   nn::NumericsOptions{o.flush_denormals});
+    train::StreamPredictor stream(hop_predictor, kSampleRate);
+    train::MotionStreamWriter writer(null_out, "bench", "bvh", hop_predictor.model());
+    std::vector<double> lag, compute;
+    const std::size_t windows = static_cast<std::size_t>(o.stream_seconds * fps / hop) + 2;
+    lag.reserve(static_cast<std::size_t>(o.stream_seconds * fps) + 2);
+    compute.reserve(windows);
+    Clock::time_point t0;
+    double first_frame = -1;
+    stream.on_window = [&](const train::StreamWindow& w) {
+      compute.push_back(w.compute_seconds);
+      const double written = std::chrono::duration<double>(w.written - t0).count();
+      if (w.frames > 0 && w.first_frame == 0) first_frame = written;
+      // A live source delivers the sample at time t at t0 + t.
+      for (long long f = w.first_frame; f < w.first_frame + w.frames; ++f) lag.push_back(written - f / fps);
+    };
+    constexpr std::size_t kPiece = 441;  // 10 ms pieces
+    t0 = Clock::now();
+    for (std::size_t done = 0, piece = 0; done < signal.size(); done += kPiece, ++piece) {
+      // Piece p holds samples up to (p + 1) 10 ms: it is delivered then.
+      std::this_thread::sleep_until(t0 + std::chrono::microseconds(static_cast<long long>(10000 * (piece + 1))));
+      stream.push(signal.data() + done, std::min(kPiece, signal.size() - done), writer);
+    }
+    stream.finish(writer);
+    nlohmann::json h;
+    h["hop"] = hop;
+    h["windows"] = stream.windows_run();
+    h["first_frame_delay_ms"] = 1e3 * first_frame;
+    h["lag_ms_min"] = 1e3 * quantile(lag, 0.0);
+    h["lag_ms_p50"] = 1e3 * quantile(lag, 0.5);
+    h["lag_ms_p99"] = 1e3 * quantile(lag, 0.99);
+    h["lag_ms_max"] = 1e3 * quantile(lag, 1.0);
+    h["compute_ms_p50"] = 1e3 * quantile(compute, 0.5);
+    h["compute_ms_p99"] = 1e3 * quantile(compute, 0.99);
+    std::cerr << "stream: hop " << hop << ": first frame after " << h["first_frame_delay_ms"].get<double>()
+              << " ms, lag p50 " << h["lag_ms_p50"].get<double>() << " ms, max " << h["lag_ms_max"].get<double>()
+              << " ms, compute p50 " << h["compute_ms_p50"].get<double>() << " ms\n";
+    hops.push_back(h);
+  }
+  j["paced"] = hops;
+  j["load_average_after"] = load_average();
+  j["peak_rss_mb"] = peak_rss_mb();
+  return j;
+}
+
 nlohmann::json run_logmel_case(const BenchOptions& o) {
   const std::string wav = wav_path(o);
   gesturegru::audio::AudioClip clip;
@@ -658,18 +787,21 @@ int main(int argc, char** argv) {
   int threads = 0;
   std::vector<std::string> only, skip;
   std::string out, temp_dir;
-  const std::vector<std::string> names = {"shallow", "pretrain", "deep", "predict", "logmel", "bvh", "subnormal", "render"};
+  const std::vector<std::string> names = {"shallow", "pretrain", "deep", "predict", "logmel", "bvh", "subnormal", "render", "stream"};
   app.add_option("--iterations", o.iterations, "Timed iterations per measurement (after one warm-up)")
       ->check(CLI::PositiveNumber);
   app.add_option("--threads", threads, "Threads for the matrix products (0 = all cores)");
   app.add_option("--only", only,
-                 "Run only these cases (comma-separated): shallow, pretrain, deep, predict, logmel, bvh, subnormal, render")
+                 "Run only these cases (comma-separated): shallow, pretrain, deep, predict, logmel, bvh, subnormal, render, "
+                 "stream")
       ->delimiter(',')
       ->check(CLI::IsMember(names));
   app.add_option("--skip", skip, "Leave out these cases (comma-separated)")->delimiter(',')->check(CLI::IsMember(names));
   app.add_option("--predict-minutes", o.predict_minutes, "Length of the predict / logmel WAV in minutes")
       ->check(CLI::Range(0.01, 600.0));
   app.add_option("--bvh-frames", o.bvh_frames, "Frames of the long BVH of the bvh case")->check(CLI::Range(1, 10000000));
+  app.add_option("--stream-seconds", o.stream_seconds, "Length of each real-time-paced stream of the stream case")
+      ->check(CLI::Range(1.0, 3600.0));
   app.add_option("--temp-dir", temp_dir, "Folder for the temporary WAV / BVH files (default: the system's)");
   app.add_option("--out", out, "Also write the JSON to this file");
   bool no_flush = false;
@@ -706,7 +838,8 @@ int main(int argc, char** argv) {
         {"predict", [&] { return run_predict_case(o); }},
         {"logmel", [&] { return run_logmel_case(o); }},
         {"bvh", [&] { return run_bvh_case(o); }},
-        {"render", [&] { return run_render_case(o); }}};
+        {"render", [&] { return run_render_case(o); }},
+        {"stream", [&] { return run_stream_case(o); }}};
     if (selected("predict") || selected("logmel")) run_in_child("write WAV", [&] { return write_test_wav(o); });
     if (selected("bvh")) run_in_child("write BVH", [&] { return write_long_bvh(o); });
     for (const auto& [name, work_fn] : pipeline_cases) {
