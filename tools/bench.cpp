@@ -78,6 +78,7 @@ extern "C" {
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <numeric>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -527,6 +528,7 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
     j["compute_ms_p50"] = 1e3 * quantile(compute, 0.5);
     j["compute_ms_p99"] = 1e3 * quantile(compute, 0.99);
     j["compute_ms_max"] = 1e3 * quantile(compute, 1.0);
+    j["compute_ms_mean"] = compute.empty() ? 0.0 : 1e3 * std::accumulate(compute.begin(), compute.end(), 0.0) / compute.size();
     j["compute_share_of_hop_p50"] = quantile(compute, 0.5) / hop_s;
     j["compute_share_of_hop_p99"] = quantile(compute, 0.99) / hop_s;
     std::cerr << "stream: " << stream.windows_run() << " windows, compute per window p50 "
@@ -577,6 +579,8 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
     h["lag_ms_max"] = 1e3 * quantile(lag, 1.0);
     h["compute_ms_p50"] = 1e3 * quantile(compute, 0.5);
     h["compute_ms_p99"] = 1e3 * quantile(compute, 0.99);
+    h["compute_ms_mean"] = compute.empty() ? 0.0 : 1e3 * std::accumulate(compute.begin(), compute.end(), 0.0) / compute.size();
+    h["wall_s"] = std::chrono::duration<double>(Clock::now() - t0).count();
     std::cerr << "stream: hop " << hop << ": first frame after " << h["first_frame_delay_ms"].get<double>()
               << " ms, lag p50 " << h["lag_ms_p50"].get<double>() << " ms, max " << h["lag_ms_max"].get<double>()
               << " ms, compute p50 " << h["compute_ms_p50"].get<double>() << " ms\n";

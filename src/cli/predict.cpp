@@ -139,7 +139,9 @@ int main(int argc, char** argv) {
     app.add_flag("--preview", preview, "also write <out-dir>/<stem>.mp4: the predicted motion with its speech");
     cli.add_key_flag("--threads", "train.threads", "worker threads, 0 = all (train.threads)");
     cli.add_key_flag("--fps", "predict.fps", "output frame rate, e.g. 60 or 59.94; 0 = the model's 50 (predict.fps)");
-    cli.add_key_flag("--format", "predict.format", "bvh, c3d or npy, as the model's representation allows (predict.format)");
+    cli.add_key_flag("--format", "predict.format",
+                     "bvh, c3d or npy, as the model's representation allows; with --stream bvh, jsonl or raw-f32 "
+                     "(predict.format)");
     cli.add_key_flag("--hop", "predict.hop",
                      "frames between windows; below the model's 20 the windows overlap and are cross-faded "
                      "(predict.hop)");

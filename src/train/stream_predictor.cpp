@@ -19,6 +19,16 @@ struct OneThread {
   OneThread() { nn::set_num_threads(1); }
   ~OneThread() { nn::set_num_threads(previous); }
 };
+
+// FTZ + DAZ on the calling thread alone (the only one that runs the arithmetic here), restored on
+// every way out. Not nn::ScopedFloatMode: that sets the mode on a whole OpenMP team, a parallel
+// region per call, which stalled every 10 ms piece on a loaded machine until the other worker
+// was scheduled (measured: mean 0.62 s per window against a median of 0.22 s).
+struct ThisThreadFloatMode {
+  nn::FloatMode previous = nn::float_mode();
+  explicit ThisThreadFloatMode(bool flush) { nn::set_float_mode({flush, flush}); }
+  ~ThisThreadFloatMode() { nn::set_float_mode(previous); }
+};
 }  // namespace
 
 StreamPredictor::StreamPredictor(Predictor& predictor, int sample_rate)
@@ -61,7 +71,7 @@ void StreamPredictor::append_row(const Mat& row) {
 
 void StreamPredictor::push(const float* samples, std::size_t count, MotionSink& sink) {
   if (finished_) throw ConfigError("StreamPredictor::push after finish()");
-  const nn::ScopedFloatMode float_mode(predictor_.numerics().flush_denormals, 1);
+  const ThisThreadFloatMode float_mode(predictor_.numerics().flush_denormals);
   const OneThread one_thread;
   logmel_.push(samples, count);
   const corpus::Normalizer& normalizer = predictor_.model().audio_normalizer;
@@ -76,7 +86,7 @@ void StreamPredictor::push(const float* samples, std::size_t count, MotionSink& 
 
 void StreamPredictor::finish(MotionSink& sink) {
   if (finished_) return;
-  const nn::ScopedFloatMode float_mode(predictor_.numerics().flush_denormals, 1);
+  const ThisThreadFloatMode float_mode(predictor_.numerics().flush_denormals);
   const OneThread one_thread;
   logmel_.finish();
   const corpus::Normalizer& normalizer = predictor_.model().audio_normalizer;

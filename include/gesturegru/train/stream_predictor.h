@@ -14,7 +14,7 @@
 // chained decoders carry that forward (docs/predict.md gives the size).
 //
 // The model's arithmetic runs on the calling thread alone (products on one thread, FTZ + DAZ as
-// nn.flush_denormals says), as each of predict()'s threads does; workspaces are allocated in the
+// nn.flush_denormals says, set on this thread only), as each of predict()'s threads does; workspaces are allocated in the
 // constructor and by the first window.
 #pragma once
 
