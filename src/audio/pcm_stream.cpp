@@ -14,7 +14,7 @@ namespace gesturegru::audio {
 namespace {
 
 // WAV data sizes from here on are taken as "unknown length" placeholders (espeak-ng writes
-// 0x7FFFF000, as does sox 14.4; other writers 0xFFFFFFFF); a real speech WAV of 2 GB is not streamed.
+// 0x7FFFF000, as does sox 14.4; 0xFFFFFFFF is treated alike); a 2 GB speech WAV is not streamed.
 constexpr std::uint32_t kPlaceholderSize = 0x7FFF0000u;
 // A header longer than this (fmt + LIST/INFO chunks before "data") is refused rather than buffered.
 constexpr std::size_t kMaxHeaderBytes = 1 << 20;
