@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "common/test_util.h"
+#include "common/tiny_model.h"
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/motion/bvh.h"
@@ -26,7 +27,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using Mat = nn::Matrix<float>;
 
-constexpr int kRate = 16000;
+constexpr int kRate = testing::kTinyCorpusRate;
 
 // One synthetic corpus and two tiny trained models (speech, motion) shared by the suite.
 class PredictTest : public ::testing::Test {
@@ -34,21 +35,9 @@ class PredictTest : public ::testing::Test {
   static void SetUpTestSuite() {
     root_ = new std::string(
         (fs::temp_directory_path() / ("gesturegru-predict-suite-" + std::to_string(::getpid()))).string());
-    corpus::SyntheticCorpusOptions options;
-    options.out_dir = *root_ + "/corpus";
-    options.takes = 4;
-    options.seconds = 12;
-    options.sample_rate = kRate;
-    options.validation_takes = 1;
-    options.seed = 5;
-    corpus::write_synthetic_corpus(options);
-    std::ostringstream log;
-    std::atomic<bool> never{false};
-    TrainHooks hooks;
-    hooks.log = &log;
-    hooks.interrupt = &never;
-    run_training(tiny_config(Task::kSpeech, speech_run(), 120), Task::kSpeech, "", hooks);
-    run_training(tiny_config(Task::kMotion, motion_run(), 10), Task::kMotion, "", hooks);
+    testing::write_tiny_corpus(*root_ + "/corpus");
+    testing::train_tiny_model(Task::kSpeech, *root_ + "/corpus", speech_run(), 120);
+    testing::train_tiny_model(Task::kMotion, *root_ + "/corpus", motion_run(), 10);
   }
   static void TearDownTestSuite() {
     std::error_code ec;
@@ -56,24 +45,6 @@ class PredictTest : public ::testing::Test {
     delete root_;
   }
 
-  // 16 GRU units, 30 audio frames -> last 6 motion frames.
-  static Config tiny_config(Task task, const std::string& out, int iterations) {
-    ConfigLayers layers(task_defaults(task));
-    layers.set("corpus.folder", *root_ + "/corpus", "test");
-    layers.set("train.out", out, "test");
-    layers.set("model.hidden", 16, "test");
-    layers.set("model.encoder_steps", 30, "test");
-    layers.set("model.decoder_steps", 6, "test");
-    layers.set("train.iterations", iterations, "test");
-    layers.set("train.batch_size", 8, "test");
-    layers.set("train.eval_every", 40, "test");
-    layers.set("train.eval_windows", 4, "test");
-    layers.set("train.checkpoint_every", 0, "test");
-    layers.set("train.threads", 1, "test");
-    layers.set("train.quiet", true, "test");
-    layers.set("optim.learning_rate", 0.05, "test");
-    return layers.resolve();
-  }
   static std::string speech_run() { return *root_ + "/speech"; }
   static std::string motion_run() { return *root_ + "/motion"; }
 

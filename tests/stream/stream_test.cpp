@@ -19,6 +19,7 @@
 #include <thread>
 
 #include "common/test_util.h"
+#include "common/tiny_model.h"
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/audio/logmel_stream.h"
@@ -39,7 +40,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-constexpr int kRate = 16000;
+constexpr int kRate = testing::kTinyCorpusRate;
 
 std::string read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -185,40 +186,14 @@ TEST(LogMelStream, PiecesGiveTheFramesOfTheWholeSignalBitForBit) {
   }
 }
 
-// One synthetic corpus and a tiny trained speech model shared by the suite.
+// The tiny corpus and speech model of tests/common/tiny_model.h (the predict suite's), shared by the suite.
 class StreamTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     root_ = new std::string(
         (fs::temp_directory_path() / ("gesturegru-stream-suite-" + std::to_string(::getpid()))).string());
-    corpus::SyntheticCorpusOptions options;
-    options.out_dir = *root_ + "/corpus";
-    options.takes = 4;
-    options.seconds = 12;
-    options.sample_rate = kRate;
-    options.validation_takes = 1;
-    options.seed = 5;
-    corpus::write_synthetic_corpus(options);
-    std::ostringstream log;
-    std::atomic<bool> never{false};
-    TrainHooks hooks;
-    hooks.log = &log;
-    hooks.interrupt = &never;
-    ConfigLayers layers(task_defaults(Task::kSpeech));
-    layers.set("corpus.folder", *root_ + "/corpus", "test");
-    layers.set("train.out", model(), "test");
-    layers.set("model.hidden", 16, "test");
-    layers.set("model.encoder_steps", 30, "test");
-    layers.set("model.decoder_steps", 6, "test");
-    layers.set("train.iterations", 120, "test");
-    layers.set("train.batch_size", 8, "test");
-    layers.set("train.eval_every", 40, "test");
-    layers.set("train.eval_windows", 4, "test");
-    layers.set("train.checkpoint_every", 0, "test");
-    layers.set("train.threads", 1, "test");
-    layers.set("train.quiet", true, "test");
-    layers.set("optim.learning_rate", 0.05, "test");
-    run_training(layers.resolve(), Task::kSpeech, "", hooks);
+    testing::write_tiny_corpus(*root_ + "/corpus");
+    testing::train_tiny_model(Task::kSpeech, *root_ + "/corpus", model(), 120);
   }
   static void TearDownTestSuite() {
     std::error_code ec;
