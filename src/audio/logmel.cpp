@@ -33,7 +33,7 @@ std::string number(double v) {
 
 [[noreturn]] void bad_value(const std::string& key, const std::string& value,
                             const std::string& expected) {
-  throw ConfigError("config key " + key + " = " + value + ": expected " + expected);
+  throw ConfigError("config key '" + key + "': expected " + expected + ", got " + value);
 }
 
 bool is_power_of_two(long long n) { return n > 0 && (n & (n - 1)) == 0; }
@@ -65,42 +65,34 @@ struct FftwBuffer {
 // ---------------------------------------------------------------------------------------------
 // Options
 
-void LogMelOptions::validate() const {
-  if (num_bands < 1 || num_bands > 1024) {
-    bad_value("audio.num_bands", std::to_string(num_bands), "an integer in [1, 1024]");
-  }
-  if (!std::isfinite(fps) || fps <= 0.0 || fps > 10000.0) {
-    bad_value("audio.fps", number(fps), "frames per second in (0, 10000]");
-  }
-  if (!std::isfinite(frame_ms) || frame_ms <= 0.0 || frame_ms > 1000.0) {
-    bad_value("audio.frame_ms", number(frame_ms), "a window length in milliseconds in (0, 1000]");
-  }
-  if (window != "hamming" && window != "hann") {
-    bad_value("audio.window", "\"" + window + "\"", "\"hamming\" or \"hann\"");
-  }
-  if (fft_size != 0 && (!is_power_of_two(fft_size) || fft_size < 2 || fft_size > (1 << 22))) {
-    bad_value("audio.fft_size", std::to_string(fft_size),
-              "0 (next power of two of the window) or a power of two in [2, 4194304]");
-  }
-  if (!std::isfinite(power) || power <= 0.0 || power > 4.0) {
-    bad_value("audio.power", number(power), "an exponent in (0, 4] (1 = magnitude, 2 = power)");
-  }
-  if (!std::isfinite(low_hz) || low_hz < 0.0) {
-    bad_value("audio.low_hz", number(low_hz), "a frequency >= 0 Hz");
-  }
-  if (!std::isfinite(high_hz) || high_hz <= low_hz) {
-    bad_value("audio.high_hz", number(high_hz),
-              "a frequency above audio.low_hz = " + number(low_hz) + " Hz");
-  }
+void LogMelOptions::register_options(util::OptionRegistry<LogMelOptions>& r) {
+  using util::at_least;
+  using util::between;
+  using util::from_below;
+  using util::one_of;
+  using O = LogMelOptions;
+  r.field("num_bands", &O::num_bands, "log-mel bands per frame (paper: 27)", between(1, 1024));
+  r.field("fps", &O::fps, "feature frames per second (= the model's motion fps)", between(1, 1000));
+  r.field("frame_ms", &O::frame_ms, "analysis window length in ms", between(1, 1000));
+  r.field("window", &O::window, "analysis window shape", one_of({"hamming", "hann"}));
+  r.field("fft_size", &O::fft_size, "FFT length (0: next power of two >= window)", between(0, 1 << 20));
+  r.field("power", &O::power, "exponent on |FFT| (1: magnitude, 2: power)", between(0.1, 4));
+  r.field("low_hz", &O::low_hz, "lowest mel filter edge in Hz", at_least(0));
+  r.field("high_hz", &O::high_hz, "highest mel filter edge in Hz (clipped to Nyquist)", at_least(1));
   // The floor is applied in float: it must be a normal float and below 1.
-  if (!std::isfinite(log_floor) || log_floor < 1e-30 || log_floor >= 1.0) {
-    bad_value("audio.log_floor", number(log_floor), "a value in [1e-30, 1)");
+  r.field("log_floor", &O::log_floor, "features are ln(max(mel, log_floor))", from_below(1e-30, 1));
+  r.field("pre_emphasis", &O::pre_emphasis, "k in y[n] = x[n] - k x[n-1] (0: none)", from_below(0, 1));
+  r.field("padding", &O::padding, "signal outside the file for edge windows", one_of({"zero", "reflect"}));
+}
+
+void LogMelOptions::validate() const {
+  util::check_options(*this);
+  if (fft_size != 0 && (!is_power_of_two(fft_size) || fft_size < 2)) {
+    bad_value("audio.fft_size", std::to_string(fft_size),
+              "0 (next power of two of the window) or a power of two in [2, 1048576]");
   }
-  if (!std::isfinite(pre_emphasis) || pre_emphasis < 0.0 || pre_emphasis >= 1.0) {
-    bad_value("audio.pre_emphasis", number(pre_emphasis), "a coefficient in [0, 1) (0 = none)");
-  }
-  if (padding != "zero" && padding != "reflect") {
-    bad_value("audio.padding", "\"" + padding + "\"", "\"zero\" or \"reflect\"");
+  if (high_hz <= low_hz) {
+    bad_value("audio.high_hz", number(high_hz), "a frequency above audio.low_hz = " + number(low_hz) + " Hz");
   }
 }
 
@@ -136,58 +128,6 @@ nlohmann::json LogMelOptions::to_json() const {
                         {"low_hz", low_hz},       {"high_hz", high_hz},
                         {"log_floor", log_floor}, {"pre_emphasis", pre_emphasis},
                         {"padding", padding}};
-}
-
-LogMelOptions LogMelOptions::from_json(const nlohmann::json& j, const std::string& prefix) {
-  if (!j.is_object()) {
-    throw ConfigError("config key " + prefix + ": expected an object of audio options, got " +
-                      std::string(j.type_name()));
-  }
-  LogMelOptions o;
-  auto get_int = [&](const std::string& key, const nlohmann::json& v, int& out) {
-    if (!v.is_number_integer()) {
-      bad_value(prefix + "." + key, v.dump(), "an integer");
-    }
-    const long long x = v.get<long long>();
-    if (x < std::numeric_limits<int>::min() || x > std::numeric_limits<int>::max()) {
-      bad_value(prefix + "." + key, v.dump(), "an integer in the int range");
-    }
-    out = static_cast<int>(x);
-  };
-  auto get_double = [&](const std::string& key, const nlohmann::json& v, double& out) {
-    if (!v.is_number()) bad_value(prefix + "." + key, v.dump(), "a number");
-    out = v.get<double>();
-  };
-  auto get_string = [&](const std::string& key, const nlohmann::json& v, std::string& out) {
-    if (!v.is_string()) bad_value(prefix + "." + key, v.dump(), "a string");
-    out = v.get<std::string>();
-  };
-  for (const auto& [key, value] : j.items()) {
-    if (key == "num_bands") get_int(key, value, o.num_bands);
-    else if (key == "fps") get_double(key, value, o.fps);
-    else if (key == "frame_ms") get_double(key, value, o.frame_ms);
-    else if (key == "window") get_string(key, value, o.window);
-    else if (key == "fft_size") get_int(key, value, o.fft_size);
-    else if (key == "power") get_double(key, value, o.power);
-    else if (key == "low_hz") get_double(key, value, o.low_hz);
-    else if (key == "high_hz") get_double(key, value, o.high_hz);
-    else if (key == "log_floor") get_double(key, value, o.log_floor);
-    else if (key == "pre_emphasis") get_double(key, value, o.pre_emphasis);
-    else if (key == "padding") get_string(key, value, o.padding);
-    else {
-      throw ConfigError("unknown config key " + prefix + "." + key +
-                        " (known: num_bands, fps, frame_ms, window, fft_size, power, low_hz, "
-                        "high_hz, log_floor, pre_emphasis, padding)");
-    }
-  }
-  // Error messages of validate() name "audio.<key>"; say so when the section has another name.
-  try {
-    o.validate();
-  } catch (const ConfigError& e) {
-    if (prefix == "audio") throw;
-    throw ConfigError(std::string(e.what()) + " (in section " + prefix + ")");
-  }
-  return o;
 }
 
 // ---------------------------------------------------------------------------------------------

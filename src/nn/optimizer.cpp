@@ -23,19 +23,26 @@ OptimizerKind parse_optimizer_kind(const std::string& name) {
   throw ConfigError("optimizer '" + name + "': expected sgd, momentum or adam");
 }
 
-void OptimizerOptions::validate() const {
-  auto fail = [](const std::string& field, double v, const char* want) {
-    throw ConfigError("optimizer." + field + " = " + std::to_string(v) + ": expected " + want);
-  };
-  if (!(learning_rate > 0) || !std::isfinite(learning_rate)) fail("learning_rate", learning_rate, "> 0");
-  if (!(lr_decay > 0 && lr_decay <= 1)) fail("lr_decay", lr_decay, "in (0, 1]");
-  if (lr_decay_every < 0) fail("lr_decay_every", static_cast<double>(lr_decay_every), ">= 0");
-  if (!std::isfinite(clip_global_norm)) fail("clip_global_norm", clip_global_norm, "finite (<= 0 disables)");
-  if (!(momentum >= 0 && momentum < 1)) fail("momentum", momentum, "in [0, 1)");
-  if (!(beta1 >= 0 && beta1 < 1)) fail("beta1", beta1, "in [0, 1)");
-  if (!(beta2 >= 0 && beta2 < 1)) fail("beta2", beta2, "in [0, 1)");
-  if (!(epsilon > 0)) fail("epsilon", epsilon, "> 0");
+void OptimizerOptions::register_options(util::OptionRegistry<OptimizerOptions>& r) {
+  using util::above;
+  using util::above_to;
+  using util::at_least;
+  using util::from_below;
+  using O = OptimizerOptions;
+  r.named_field(
+      "kind", &O::kind, "optimiser (Martinez: plain SGD)", {"sgd", "momentum", "adam"},
+      [](OptimizerKind k) { return to_string(k); }, [](const std::string& s) { return parse_optimizer_kind(s); });
+  r.field("learning_rate", &O::learning_rate, "initial learning rate (Martinez: 0.005)", above(0));
+  r.field("lr_decay", &O::lr_decay, "learning-rate factor every lr_decay_every steps", above_to(0, 1));
+  r.field("lr_decay_every", &O::lr_decay_every, "steps between learning-rate decays (0: no decay)", at_least(0));
+  r.field("clip_global_norm", &O::clip_global_norm, "global gradient-norm clipping threshold (0: off)", at_least(0));
+  r.field("momentum", &O::momentum, "momentum factor (optim.kind momentum)", from_below(0, 1));
+  r.field("beta1", &O::beta1, "Adam first-moment decay", from_below(0, 1));
+  r.field("beta2", &O::beta2, "Adam second-moment decay", from_below(0, 1));
+  r.field("epsilon", &O::epsilon, "Adam denominator epsilon", above_to(0, 1));
 }
+
+void OptimizerOptions::validate() const { util::check_options(*this); }
 
 template <class T>
 Optimizer<T>::Optimizer(const OptimizerOptions& options, std::vector<NamedTensor<T>> parameters,

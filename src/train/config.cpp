@@ -14,17 +14,6 @@ namespace gesturegru::train {
 
 using nlohmann::json;
 
-const char* key_type_name(KeyType type) {
-  switch (type) {
-    case KeyType::kBool: return "bool";
-    case KeyType::kInt: return "int";
-    case KeyType::kNumber: return "number";
-    case KeyType::kString: return "string";
-    case KeyType::kStringList: return "string list";
-  }
-  return "?";
-}
-
 const KeySpec* find_key(const std::string& key) {
   const auto& keys = config_keys();
   auto it = std::lower_bound(keys.begin(), keys.end(), key,
@@ -66,57 +55,7 @@ std::size_t edit_distance(const std::string& a, const std::string& b) {
   throw ConfigError(message);
 }
 
-std::string format_number(double v) {
-  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
-  std::ostringstream out;
-  out << std::setprecision(12) << v;
-  return out.str();
-}
-
-std::string range_text(const KeySpec& spec) {
-  if (spec.type == KeyType::kInt || spec.type == KeyType::kNumber) {
-    const bool has_min = std::isfinite(spec.min) && spec.min > -2147483648.0;
-    const bool has_max = std::isfinite(spec.max) && spec.max < 2147483647.0;
-    if (has_min && has_max) return "[" + format_number(spec.min) + ", " + format_number(spec.max) + "]";
-    if (has_min) return ">= " + format_number(spec.min);
-    if (has_max) return "<= " + format_number(spec.max);
-    return "";
-  }
-  if (!spec.choices.empty()) {
-    std::string text;
-    for (const auto& c : spec.choices) text += (text.empty() ? "" : "|") + c;
-    return text;
-  }
-  return "";
-}
-
-std::string expectation(const KeySpec& spec) {
-  std::string text;
-  switch (spec.type) {
-    case KeyType::kBool: text = "true or false"; break;
-    case KeyType::kInt: text = "an integer"; break;
-    case KeyType::kNumber: text = "a finite number"; break;
-    case KeyType::kString: text = "a string"; break;
-    case KeyType::kStringList: text = "an array of strings"; break;
-  }
-  const std::string range = range_text(spec);
-  if (!range.empty()) {
-    text += spec.type == KeyType::kInt || spec.type == KeyType::kNumber ? " in " : " out of ";
-    text += range;
-  }
-  return text;
-}
-
-[[noreturn]] void bad_value(const KeySpec& spec, const json& value, const std::string& source) {
-  throw ConfigError(source + ": config key '" + spec.key + "': expected " + expectation(spec) + ", got " +
-                    value.dump());
-}
-
-void check_choice(const KeySpec& spec, const std::string& s, const json& value, const std::string& source) {
-  if (!spec.choices.empty() && std::find(spec.choices.begin(), spec.choices.end(), s) == spec.choices.end()) {
-    bad_value(spec, value, source);
-  }
-}
+std::string range_text(const KeySpec& spec) { return util::bounds_text(spec.type, spec.bounds); }
 
 std::string trim(const std::string& s) {
   const auto begin = s.find_first_not_of(" \t");
@@ -143,35 +82,7 @@ void flatten_into(const json& object, const std::string& prefix, const std::stri
 }  // namespace
 
 json check_value(const KeySpec& spec, const json& value, const std::string& source) {
-  switch (spec.type) {
-    case KeyType::kBool:
-      if (!value.is_boolean()) bad_value(spec, value, source);
-      return value;
-    case KeyType::kInt: {
-      if (!value.is_number()) bad_value(spec, value, source);
-      const double v = value.get<double>();
-      if (!std::isfinite(v) || std::floor(v) != v || v < spec.min || v > spec.max) bad_value(spec, value, source);
-      return json(static_cast<std::int64_t>(v));
-    }
-    case KeyType::kNumber: {
-      if (!value.is_number()) bad_value(spec, value, source);
-      const double v = value.get<double>();
-      if (!std::isfinite(v) || v < spec.min || v > spec.max) bad_value(spec, value, source);
-      return value;
-    }
-    case KeyType::kString:
-      if (!value.is_string()) bad_value(spec, value, source);
-      check_choice(spec, value.get<std::string>(), value, source);
-      return value;
-    case KeyType::kStringList:
-      if (!value.is_array()) bad_value(spec, value, source);
-      for (const auto& item : value) {
-        if (!item.is_string()) bad_value(spec, value, source);
-        check_choice(spec, item.get<std::string>(), value, source);
-      }
-      return value;
-  }
-  return value;
+  return util::check_option_value(spec.key, spec.type, spec.bounds, value, source);
 }
 
 json parse_value_text(const KeySpec& spec, const std::string& text, const std::string& source) {
@@ -180,12 +91,13 @@ json parse_value_text(const KeySpec& spec, const std::string& text, const std::s
     case KeyType::kBool:
       if (t == "true" || t == "1" || t == "yes" || t == "on") return json(true);
       if (t == "false" || t == "0" || t == "no" || t == "off") return json(false);
-      bad_value(spec, json(text), source);
+      check_value(spec, json(text), source);  // throws: not a bool
+      return json();
     case KeyType::kInt:
     case KeyType::kNumber: {
       // Strict: the whole text must be a number ("12abc" is an error, not 12).
       json parsed = json::parse(t, nullptr, /*allow_exceptions=*/false);
-      if (!parsed.is_number()) bad_value(spec, json(text), source);
+      if (!parsed.is_number()) return check_value(spec, json(text), source);  // throws: no number / list
       return check_value(spec, parsed, source);
     }
     case KeyType::kString:
@@ -193,7 +105,7 @@ json parse_value_text(const KeySpec& spec, const std::string& text, const std::s
     case KeyType::kStringList: {
       if (!t.empty() && t.front() == '[') {
         json parsed = json::parse(t, nullptr, false);
-        if (parsed.is_discarded()) bad_value(spec, json(text), source);
+        if (parsed.is_discarded()) return check_value(spec, json(text), source);  // throws: no number / list
         return check_value(spec, parsed, source);
       }
       json list = json::array();

@@ -2,7 +2,6 @@
 // and a one-line help. Defaults are the structs' own member initialisers.
 #include <algorithm>
 #include <climits>
-#include <type_traits>
 
 #include "gesturegru/train/config.h"
 #include "gesturegru/util/error.h"
@@ -13,65 +12,40 @@ namespace {
 
 using nlohmann::json;
 
-struct Constraint {
-  double min = -std::numeric_limits<double>::infinity();
-  double max = std::numeric_limits<double>::infinity();
-  std::vector<std::string> choices;
-};
-Constraint at_least(double min) { return {min, std::numeric_limits<double>::infinity(), {}}; }
-Constraint between(double min, double max) { return {min, max, {}}; }
-Constraint one_of(std::vector<std::string> choices) {
-  return {-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), std::move(choices)};
-}
-
-template <class F>
-constexpr KeyType type_of() {
-  if constexpr (std::is_same_v<F, bool>) return KeyType::kBool;
-  else if constexpr (std::is_integral_v<F>) return KeyType::kInt;
-  else if constexpr (std::is_floating_point_v<F>) return KeyType::kNumber;
-  else if constexpr (std::is_same_v<F, std::string>) return KeyType::kString;
-  else {
-    static_assert(std::is_same_v<F, std::vector<std::string>>, "unsupported config field type");
-    return KeyType::kStringList;
-  }
-}
+using util::above;
+using util::above_to;
+using util::at_least;
+using util::between;
+using util::from_below;
+using util::one_of;
+using Constraint = util::OptionBounds;
 
 class Registry {
  public:
-  // A plain field: section.member.
+  // Every key a module's options struct registers itself (S::register_options), under `section`.
+  template <class S>
+  void section(S Config::*section) {
+    lift(section, util::registered_options<S>());
+  }
+
+  // A plain field of a struct that does not register its own keys yet: section.member.
   template <class S, class F>
   void field(const std::string& key, S Config::*section, F S::*member, const std::string& help,
              Constraint constraint = {}) {
-    KeySpec spec;
-    spec.key = key;
-    spec.type = type_of<F>();
-    spec.help = help;
-    spec.min = constraint.min;
-    spec.max = constraint.max;
-    if constexpr (std::is_integral_v<F> && !std::is_same_v<F, bool>) {
-      spec.min = std::max(spec.min, static_cast<double>(std::numeric_limits<F>::min()));
-      spec.max = std::min(spec.max, static_cast<double>(std::numeric_limits<F>::max()));
-    }
-    spec.choices = std::move(constraint.choices);
-    spec.get = [section, member](const Config& c) { return json((c.*section).*member); };
-    spec.set = [section, member](Config& c, const json& v) { (c.*section).*member = v.get<F>(); };
-    keys_.push_back(std::move(spec));
+    const auto dot = key.find('.');
+    util::OptionRegistry<S> options(key.substr(0, dot));
+    options.field(key.substr(dot + 1), member, help, std::move(constraint));
+    lift(section, options);
   }
 
   // An enum stored by name: `names` lists the accepted strings, to_name/from_name convert.
   template <class S, class E, class ToName, class FromName>
   void named_field(const std::string& key, S Config::*section, E S::*member, const std::string& help,
                    std::vector<std::string> names, ToName to_name, FromName from_name) {
-    KeySpec spec;
-    spec.key = key;
-    spec.type = KeyType::kString;
-    spec.help = help;
-    spec.choices = std::move(names);
-    spec.get = [section, member, to_name](const Config& c) { return json(to_name((c.*section).*member)); };
-    spec.set = [section, member, from_name](Config& c, const json& v) {
-      (c.*section).*member = from_name(v.get<std::string>());
-    };
-    keys_.push_back(std::move(spec));
+    const auto dot = key.find('.');
+    util::OptionRegistry<S> options(key.substr(0, dot));
+    options.named_field(key.substr(dot + 1), member, help, std::move(names), to_name, from_name);
+    lift(section, options);
   }
 
   std::vector<KeySpec> take() {
@@ -83,29 +57,26 @@ class Registry {
   }
 
  private:
+  template <class S>
+  void lift(S Config::*section, const util::OptionRegistry<S>& options) {
+    for (const auto& option : options.specs()) {
+      KeySpec spec;
+      spec.key = option.key;
+      spec.type = option.type;
+      spec.help = option.help;
+      spec.bounds = option.bounds;
+      spec.get = [section, get = option.get](const Config& c) { return get(c.*section); };
+      spec.set = [section, set = option.set](Config& c, const json& v) { set(c.*section, v); };
+      keys_.push_back(std::move(spec));
+    }
+  }
+
   std::vector<KeySpec> keys_;
 };
 
 std::vector<KeySpec> register_keys() {
   Registry r;
-  using A = audio::LogMelOptions;
-  r.field("audio.num_bands", &Config::audio, &A::num_bands, "log-mel bands per frame (paper: 27)", between(1, 1024));
-  r.field("audio.fps", &Config::audio, &A::fps, "feature frames per second (= the model's motion fps)",
-          between(1, 1000));
-  r.field("audio.frame_ms", &Config::audio, &A::frame_ms, "analysis window length in ms", between(1, 1000));
-  r.field("audio.window", &Config::audio, &A::window, "analysis window shape", one_of({"hamming", "hann"}));
-  r.field("audio.fft_size", &Config::audio, &A::fft_size, "FFT length (0: next power of two >= window)",
-          between(0, 1 << 20));
-  r.field("audio.power", &Config::audio, &A::power, "exponent on |FFT| (1: magnitude, 2: power)", between(0.1, 4));
-  r.field("audio.low_hz", &Config::audio, &A::low_hz, "lowest mel filter edge in Hz", at_least(0));
-  r.field("audio.high_hz", &Config::audio, &A::high_hz, "highest mel filter edge in Hz (clipped to Nyquist)",
-          at_least(1));
-  r.field("audio.log_floor", &Config::audio, &A::log_floor, "features are ln(max(mel, log_floor))",
-          between(1e-30, 1));
-  r.field("audio.pre_emphasis", &Config::audio, &A::pre_emphasis, "k in y[n] = x[n] - k x[n-1] (0: none)",
-          between(0, 1));
-  r.field("audio.padding", &Config::audio, &A::padding, "signal outside the file for edge windows",
-          one_of({"zero", "reflect"}));
+  r.section(&Config::audio);
 
   using C = corpus::CorpusOptions;
   r.field("corpus.folder", &Config::corpus, &C::folder, "folder holding the takes (WAV + BVH/C3D per take)");
@@ -136,23 +107,7 @@ std::vector<KeySpec> register_keys() {
   r.field("model.decoder_steps", &Config::model, &S::decoder_steps,
           "motion frames predicted per window (paper: 15 pretraining, 20 speech)", between(1, 100000));
 
-  using O = nn::OptimizerOptions;
-  r.named_field(
-      "optim.kind", &Config::optim, &O::kind, "optimiser (Martinez: plain SGD)", {"sgd", "momentum", "adam"},
-      [](nn::OptimizerKind k) { return nn::to_string(k); },
-      [](const std::string& s) { return nn::parse_optimizer_kind(s); });
-  r.field("optim.learning_rate", &Config::optim, &O::learning_rate, "initial learning rate (Martinez: 0.005)",
-          at_least(0));
-  r.field("optim.lr_decay", &Config::optim, &O::lr_decay, "learning-rate factor every lr_decay_every steps",
-          between(0, 1));
-  r.field("optim.lr_decay_every", &Config::optim, &O::lr_decay_every,
-          "steps between learning-rate decays (0: no decay)", at_least(0));
-  r.field("optim.clip_global_norm", &Config::optim, &O::clip_global_norm,
-          "global gradient-norm clipping threshold (0: off)", at_least(0));
-  r.field("optim.momentum", &Config::optim, &O::momentum, "momentum factor (optim.kind momentum)", between(0, 1));
-  r.field("optim.beta1", &Config::optim, &O::beta1, "Adam first-moment decay", between(0, 1));
-  r.field("optim.beta2", &Config::optim, &O::beta2, "Adam second-moment decay", between(0, 1));
-  r.field("optim.epsilon", &Config::optim, &O::epsilon, "Adam denominator epsilon", between(0, 1));
+  r.section(&Config::optim);
 
   using M = motion::RepresentationOptions;
   r.field("motion.root_position", &Config::motion, &M::root_position,

@@ -49,7 +49,7 @@ TEST(LogMel, MatchesTorchaudioReferenceAtAllRatesMonoAndStereo) {
     if (clip.source_channels == 2) ++stereo_cases;
     rates.insert(clip.sample_rate);
 
-    const LogMelOptions options = LogMelOptions::from_json(c.at("options"));
+    const LogMelOptions options = util::options_from_json<LogMelOptions>(c.at("options"), "fixture");
     const LogMelExtractor extractor(options, clip.sample_rate);
     EXPECT_EQ(extractor.window_length(), c.at("window_length").get<int>());
     EXPECT_EQ(extractor.fft_size(), c.at("fft_size").get<int>());
@@ -386,6 +386,9 @@ TEST(LogMelOptions, BadValuesNameTheirKey) {
       {with([](LogMelOptions& o) { o.num_bands = 0; }), "audio.num_bands"},
       {with([](LogMelOptions& o) { o.num_bands = 5000; }), "audio.num_bands"},
       {with([](LogMelOptions& o) { o.fps = 0; }), "audio.fps"},
+      {with([](LogMelOptions& o) { o.fps = 1001; }), "audio.fps"},
+      {with([](LogMelOptions& o) { o.fft_size = 1 << 21; }), "audio.fft_size"},
+      {with([](LogMelOptions& o) { o.log_floor = 1; }), "audio.log_floor"},
       {with([](LogMelOptions& o) { o.fps = std::nan(""); }), "audio.fps"},
       {with([](LogMelOptions& o) { o.frame_ms = -25; }), "audio.frame_ms"},
       {with([](LogMelOptions& o) { o.window = "blackman"; }), "audio.window"},
@@ -424,17 +427,20 @@ TEST(LogMelOptions, JsonRoundTripAndErrors) {
   o.num_bands = 40;
   o.window = "hann";
   o.pre_emphasis = 0.97;
-  const LogMelOptions back = LogMelOptions::from_json(o.to_json());
+  const auto read = [](const nlohmann::json& j, const std::string& source = "test") {
+    return util::options_from_json<LogMelOptions>(j, source);
+  };
+  const LogMelOptions back = read(o.to_json());
   EXPECT_EQ(back.to_json(), o.to_json());
-  EXPECT_EQ(LogMelOptions::from_json(nlohmann::json::object()).to_json(), LogMelOptions{}.to_json());
-  expect_config_error([] { LogMelOptions::from_json({{"num_band", 27}}); }, "audio.num_band");
-  expect_config_error([] { LogMelOptions::from_json({{"num_bands", 27.5}}); }, "audio.num_bands");
-  expect_config_error([] { LogMelOptions::from_json({{"window", 3}}); }, "audio.window");
-  expect_config_error([] { LogMelOptions::from_json({{"fps", "fifty"}}); }, "audio.fps");
-  expect_config_error([] { LogMelOptions::from_json({{"num_bands", -2}}); }, "audio.num_bands");
-  expect_config_error([] { LogMelOptions::from_json({{"power", -1}}, "features"); }, "features");
-  EXPECT_NO_THROW(LogMelOptions::from_json({{"power", 2}}));  // integers are numbers
-  expect_config_error([] { LogMelOptions::from_json(nlohmann::json::array()); }, "audio");
+  EXPECT_EQ(read(nlohmann::json::object()).to_json(), LogMelOptions{}.to_json());
+  expect_config_error([&] { read({{"num_band", 27}}); }, "audio.num_band");
+  expect_config_error([&] { read({{"num_bands", 27.5}}); }, "audio.num_bands");
+  expect_config_error([&] { read({{"window", 3}}); }, "audio.window");
+  expect_config_error([&] { read({{"fps", "fifty"}}); }, "audio.fps");
+  expect_config_error([&] { read({{"num_bands", -2}}); }, "audio.num_bands");
+  expect_config_error([&] { read({{"power", -1}}, "features"); }, "features");
+  EXPECT_NO_THROW(read({{"power", 2}}));  // integers are numbers
+  expect_config_error([&] { read(nlohmann::json::array()); }, "audio");
 }
 
 TEST(TestSignal, DeterministicAndBounded) {

@@ -193,6 +193,15 @@ TEST(Optimizer, RejectsBadOptionsAndMismatchedTensors) {
   o = OptimizerOptions();
   o.beta2 = 1.0;
   EXPECT_THROW(o.validate(), ConfigError);
+  // A rate of 0 learns nothing; the error names the config key.
+  o = OptimizerOptions();
+  o.learning_rate = 0;
+  try {
+    o.validate();
+    ADD_FAILURE() << "learning_rate 0 accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("'optim.learning_rate'"), std::string::npos) << e.what();
+  }
   auto grads = toy.grads();
   grads[1].cols = 3;
   EXPECT_THROW(Optimizer<double>(OptimizerOptions(), toy.params(), grads), ConfigError);

@@ -18,6 +18,8 @@
 #include <string>
 #include <vector>
 
+#include "gesturegru/util/options.h"
+
 namespace gesturegru::audio {
 
 struct AudioClip;
@@ -58,17 +60,19 @@ struct LogMelOptions {
   // and torch's "reflect").
   std::string padding = "zero";
 
-  // ConfigError naming the key (e.g. "audio.num_bands") and the accepted range for a bad value.
+  static constexpr const char* kSection = "audio";
+  // Registers every field's key "audio.<field>" with its range and help (util/options.h).
+  static void register_options(util::OptionRegistry<LogMelOptions>& r);
+
+  // ConfigError naming the key (e.g. "audio.num_bands") and the accepted range for a bad value:
+  // the registered ranges, fft_size a power of two, high_hz above low_hz.
   void validate() const;
   // validate() plus the checks that depend on the sample rate: a window of at least 2 samples,
   // an explicit fft_size >= the window, low_hz below the (clipped) high_hz.
   void validate_for_rate(int sample_rate) const;
 
+  // {"num_bands": 27, ...}: the feature cache's and gesture-data's record of the options.
   nlohmann::json to_json() const;
-  // Reads the keys present in `j` (the "audio" section of a config) over the defaults;
-  // ConfigError naming "<prefix>.<key>" for an unknown key or a value of the wrong type, then
-  // validate().
-  static LogMelOptions from_json(const nlohmann::json& j, const std::string& prefix = "audio");
 };
 
 class LogMelExtractor;

@@ -5,6 +5,7 @@
 #pragma once
 
 #include "gesturegru/nn/tensor.h"
+#include "gesturegru/util/options.h"
 
 #include <cstdint>
 #include <string>
@@ -29,7 +30,11 @@ struct OptimizerOptions {
   double beta2 = 0.999;
   double epsilon = 1e-8;
 
-  // ConfigError naming the field (lr > 0, 0 < decay <= 1, momentum / betas in [0, 1), ...).
+  static constexpr const char* kSection = "optim";
+  // Registers every field's key "optim.<field>" with its range and help (util/options.h).
+  static void register_options(util::OptionRegistry<OptimizerOptions>& r);
+
+  // ConfigError naming the key ("optim.learning_rate") for a value outside its registered range.
   void validate() const;
 };
 

@@ -20,27 +20,19 @@
 #include <nlohmann/json.hpp>
 
 #include "gesturegru/train/config_structs.h"
+#include "gesturegru/util/options.h"
 
 namespace gesturegru::train {
 
-enum class KeyType { kBool, kInt, kNumber, kString, kStringList };
+using KeyType = util::OptionType;
 
 // "bool", "int", "number", "string", "string list".
-const char* key_type_name(KeyType type);
+inline const char* key_type_name(KeyType type) { return util::option_type_name(type); }
 
-struct KeySpec {
-  std::string key;  // "model.hidden"
-  KeyType type = KeyType::kString;
-  std::string help;
-  // Inclusive range for kInt and kNumber.
-  double min = -std::numeric_limits<double>::infinity();
-  double max = std::numeric_limits<double>::infinity();
-  // Allowed values for kString (and for each element of kStringList); empty: any string.
-  std::vector<std::string> choices;
-  // Reads the field from a Config / stores an already checked value into it.
-  std::function<nlohmann::json(const Config&)> get;
-  std::function<void(Config&, const nlohmann::json&)> set;
-};
+// One key ("model.hidden"): its type, help, bounds (util/options.h), and how to read the field
+// from a Config / store an already checked value into it. Each options struct registers its own
+// keys (register_options); config_keys.cpp lifts them to the Config's sections.
+using KeySpec = util::OptionSpec<Config>;
 
 // Every key, sorted by name.
 const std::vector<KeySpec>& config_keys();
