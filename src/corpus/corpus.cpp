@@ -209,18 +209,6 @@ void CorpusOptions::validate() const {
   }
 }
 
-nlohmann::json CorpusOptions::to_json() const {
-  return {{"folder", folder},
-          {"manifest", manifest},
-          {"validation_takes", validation_takes},
-          {"num_validation_takes", num_validation_takes},
-          {"fps", fps},
-          {"audio", audio},
-          {"cache", cache},
-          {"cache_dir", cache_dir},
-          {"max_length_difference", max_length_difference}};
-}
-
 CorpusListing list_corpus(const CorpusOptions& options, std::ostream& log) {
   options.validate();
   CorpusListing listing;

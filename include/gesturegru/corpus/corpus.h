@@ -44,7 +44,6 @@ struct CorpusOptions {
 
   // ConfigError naming the key "corpus.xxx" and what is accepted.
   void validate() const;
-  nlohmann::json to_json() const;
 };
 
 // One take's files, before decoding.
