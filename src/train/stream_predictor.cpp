@@ -74,6 +74,10 @@ void StreamPredictor::push(const float* samples, std::size_t count, MotionSink& 
   const ThisThreadFloatMode float_mode(predictor_.numerics().flush_denormals);
   const OneThread one_thread;
   logmel_.push(samples, count);
+  drain_features(sink);
+}
+
+void StreamPredictor::drain_features(MotionSink& sink) {
   const corpus::Normalizer& normalizer = predictor_.model().audio_normalizer;
   while (logmel_.available() > 0) {
     logmel_.next(feature_row_.data());
@@ -89,15 +93,9 @@ void StreamPredictor::finish(MotionSink& sink) {
   const ThisThreadFloatMode float_mode(predictor_.numerics().flush_denormals);
   const OneThread one_thread;
   logmel_.finish();
-  const corpus::Normalizer& normalizer = predictor_.model().audio_normalizer;
   // The frames of the end (zero padding after the last sample). A window whose audio completes
   // here runs as a middle window: if it is the last, its tail frames are written below.
-  while (logmel_.available() > 0) {
-    logmel_.next(feature_row_.data());
-    normalizer.normalize_into(feature_row_, normalised_row_);
-    append_row(normalised_row_);
-    while (next_row_ >= static_cast<long long>(next_window_) * hop_ + Te_) run_window(sink, false, 0);
-  }
+  drain_features(sink);
   finished_ = true;
   const long long T = static_cast<long long>(logmel_.frames_taken());
   if (T == 0) throw DataError("the stream held no audio frame (shorter than one log-mel frame)");

@@ -76,6 +76,8 @@ class StreamPredictor {
   using Mat = nn::Matrix<float>;
   // Appends the normalised row `row` as padded audio row next_row_ (moving the kept rows to the
   // front when the history is full).
+  // Normalises every log-mel frame ready and runs every window whose audio is complete.
+  void drain_features(MotionSink& sink);
   void append_row(const Mat& row);
   // Runs window next_window_ (its padded rows are all in history_) and writes the frames it
   // completes: up to (k + 1) h, or up to `end` when it is the last window.
