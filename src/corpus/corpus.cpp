@@ -190,17 +190,29 @@ std::string base_folder(const CorpusOptions& options, const std::string& manifes
 
 }  // namespace
 
+void CorpusOptions::register_options(util::OptionRegistry<CorpusOptions>& r) {
+  using util::at_least;
+  using util::between;
+  using C = CorpusOptions;
+  r.field("folder", &C::folder, "folder holding the takes (WAV + BVH/C3D per take)");
+  r.field("manifest", &C::manifest,
+          "JSON manifest of the takes (empty: <folder>/corpus.json if present, else pair by file stem)");
+  r.field("validation_takes", &C::validation_takes,
+          "held-out take names (empty: manifest split, else the last num_validation_takes)");
+  r.field("num_validation_takes", &C::num_validation_takes, "takes held out by the default split (paper: 2)",
+          at_least(0));
+  r.field("fps", &C::fps, "model frame rate; motion is resampled to it (paper: 50)", between(1, 1000));
+  r.field("audio", &C::audio, "load audio (false for motion pretraining)");
+  r.field("cache", &C::cache, "reuse features cached by earlier runs");
+  r.field("cache_dir", &C::cache_dir, "feature cache folder (empty: <folder>/.gesturegru-cache)");
+  r.field("max_length_difference", &C::max_length_difference, "seconds audio and motion may differ before a warning",
+          at_least(0));
+}
+
 void CorpusOptions::validate() const {
+  util::check_options(*this);
   if (folder.empty() && manifest.empty()) {
     throw ConfigError("corpus.folder: a corpus folder (or corpus.manifest) is required");
-  }
-  if (num_validation_takes < 0) {
-    throw ConfigError("corpus.num_validation_takes: expected 0 or more, got " + std::to_string(num_validation_takes));
-  }
-  if (!(fps > 0.0) || fps > 1000.0) throw ConfigError("corpus.fps: expected 0 < fps <= 1000, got " + std::to_string(fps));
-  if (!(max_length_difference >= 0.0)) {
-    throw ConfigError("corpus.max_length_difference: expected seconds >= 0, got " +
-                      std::to_string(max_length_difference));
   }
   std::set<std::string> names;
   for (const auto& n : validation_takes) {

@@ -16,6 +16,15 @@ std::string lower_extension(const std::string& path) {
 }
 }  // namespace
 
+void RepresentationOptions::register_options(util::OptionRegistry<RepresentationOptions>& r) {
+  using M = RepresentationOptions;
+  r.field("root_position", &M::root_position, "root translation as the model sees it",
+          util::one_of({"absolute", "velocity", "none"}));
+  r.field("joints", &M::joints, "BVH joints the model sees (empty: all rotating joints)");
+  r.field("markers", &M::markers, "C3D markers the model sees (empty: all)");
+  r.field("root_marker", &M::root_marker, "C3D marker positions are relative to (empty: centroid)");
+}
+
 std::unique_ptr<MotionRepresentation> create_representation(const std::string& reference_path,
                                                             const RepresentationOptions& options) {
   const std::string ext = lower_extension(reference_path);

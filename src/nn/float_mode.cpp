@@ -16,6 +16,12 @@
 
 namespace gesturegru::nn {
 
+void NumericsOptions::register_options(util::OptionRegistry<NumericsOptions>& r) {
+  r.field("flush_denormals", &NumericsOptions::flush_denormals,
+          "flush subnormal floats to zero (FTZ + DAZ) in every thread of training and prediction "
+          "(off: Intel cores slow down 12-40x in training)");
+}
+
 namespace {
 
 #ifdef GESTUREGRU_HAVE_MXCSR

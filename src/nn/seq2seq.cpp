@@ -44,22 +44,48 @@ std::string to_string(Arrangement arrangement) {
   return "unknown";
 }
 
+namespace {
+constexpr Arrangement kArrangements[] = {Arrangement::kMotionPretrain, Arrangement::kSpeechShallow,
+                                         Arrangement::kSpeechDeep};
+}  // namespace
+
+std::vector<std::string> arrangement_names() {
+  std::vector<std::string> names;
+  for (const Arrangement a : kArrangements) names.push_back(to_string(a));
+  return names;
+}
+
 Arrangement parse_arrangement(const std::string& name) {
-  if (name == "motion_pretrain") return Arrangement::kMotionPretrain;
-  if (name == "speech_shallow") return Arrangement::kSpeechShallow;
-  if (name == "speech_deep") return Arrangement::kSpeechDeep;
-  throw ConfigError("arrangement '" + name + "': expected motion_pretrain, speech_shallow or speech_deep");
+  std::string accepted;
+  for (const Arrangement a : kArrangements) {
+    if (name == to_string(a)) return a;
+    accepted += (accepted.empty() ? "" : ", ") + to_string(a);
+  }
+  throw ConfigError("arrangement '" + name + "': expected one of " + accepted);
+}
+
+void Seq2SeqConfig::register_options(util::OptionRegistry<Seq2SeqConfig>& r) {
+  using util::between;
+  using S = Seq2SeqConfig;
+  r.named_field(
+      "arrangement", &S::arrangement,
+      "network: motion pretraining, speech shallow or speech deep (set by the executable / --arch)",
+      arrangement_names(), [](Arrangement a) { return to_string(a); },
+      [](const std::string& s) { return parse_arrangement(s); });
+  r.field("hidden", &S::hidden, "GRU units of encoder, middle and decoder (paper: 1024)", between(1, 16384));
+  r.field("encoder_steps", &S::encoder_steps, "frames the encoder reads (paper: 200 audio or seed motion frames)",
+          between(1, 100000));
+  r.field("decoder_steps", &S::decoder_steps, "motion frames predicted per window (paper: 15 pretraining, 20 speech)",
+          between(1, 100000));
 }
 
 void Seq2SeqConfig::validate() const {
+  util::check_options(*this);
   auto positive = [](int v, const char* field) {
     if (v <= 0) throw ConfigError(std::string("model.") + field + " must be positive, got " + std::to_string(v));
   };
   positive(input_dim, "input_dim");
   positive(motion_dim, "motion_dim");
-  positive(hidden, "hidden");
-  positive(encoder_steps, "encoder_steps");
-  positive(decoder_steps, "decoder_steps");
   if (arrangement == Arrangement::kMotionPretrain && input_dim != motion_dim) {
     throw ConfigError("model.input_dim (" + std::to_string(input_dim) + ") must equal model.motion_dim (" +
                       std::to_string(motion_dim) + ") for motion_pretrain: the encoder reads motion");

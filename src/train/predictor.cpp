@@ -96,6 +96,7 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const Re
     throw DataError("model '" + model_.path + "': audio features at " + std::to_string(model_.config.audio.fps) +
                     " fps but motion at " + std::to_string(model_.config.corpus.fps) + " fps");
   }
+  options_.validate();
   hop_ = options_.hop > 0 ? options_.hop : mc.decoder_steps;
   if (hop_ > mc.decoder_steps) {
     throw ConfigError("config key 'predict.hop' is " + std::to_string(hop_) + " but the model predicts only " +
@@ -111,10 +112,6 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const Re
     for (const auto& f : formats) allowed += ", " + f;
     throw ConfigError("config key 'predict.format' is '" + options_.format + "' but the model's " +
                       model_.representation->kind() + " representation writes " + allowed);
-  }
-  if (options_.fps < 0 || !std::isfinite(options_.fps)) {
-    throw ConfigError("config key 'predict.fps': expected a positive frame rate or 0, got " +
-                      std::to_string(options_.fps));
   }
 
   // The seed pose in normalised space: the training mean is 0 there.

@@ -97,6 +97,52 @@ TEST(Config, CrossKeyChecks) {
   EXPECT_THROW(layers.resolve(), ConfigError);
 }
 
+// Each module checks its own struct against the ranges it registered: the same bound refuses a
+// value set in code (no config file involved) and names the config key.
+TEST(Config, ModulesCheckTheirRegisteredRanges) {
+  corpus::CorpusOptions corpus_options;
+  corpus_options.folder = "takes";
+  EXPECT_NO_THROW(corpus_options.validate());
+  corpus_options.fps = 0.5;  // registered [1, 1000]
+  EXPECT_NE(config_error([&] { corpus_options.validate(); }).find("'corpus.fps'"), std::string::npos);
+
+  nn::Seq2SeqConfig model = nn::Seq2SeqConfig::paper(nn::Arrangement::kSpeechShallow);
+  EXPECT_NO_THROW(model.validate());
+  model.hidden = 20000;  // registered [1, 16384]
+  EXPECT_NE(config_error([&] { model.validate(); }).find("'model.hidden'"), std::string::npos);
+
+  TrainOptions train;
+  EXPECT_NO_THROW(train.validate());
+  train.batch_size = 0;
+  EXPECT_NE(config_error([&] { train.validate(); }).find("'train.batch_size'"), std::string::npos);
+  train = TrainOptions{};
+  train.freeze = {"decoder", "decoder"};
+  EXPECT_NE(config_error([&] { train.validate(); }).find("listed twice"), std::string::npos);
+
+  PredictOptions predict;
+  EXPECT_NO_THROW(predict.validate());
+  predict.fps = -1;
+  EXPECT_NE(config_error([&] { predict.validate(); }).find("'predict.fps'"), std::string::npos);
+  predict = PredictOptions{};
+  predict.format = "fbx";
+  EXPECT_NE(config_error([&] { predict.validate(); }).find("'predict.format'"), std::string::npos);
+
+  motion::RepresentationOptions representation;
+  EXPECT_NO_THROW(util::check_options(representation));
+  representation.root_position = "up";
+  EXPECT_NE(config_error([&] { util::check_options(representation); }).find("'motion.root_position'"),
+            std::string::npos);
+}
+
+// The arrangement key offers exactly the enum's names, each of which parses back.
+TEST(Config, ArrangementChoicesAreTheEnumNames) {
+  const KeySpec* spec = find_key("model.arrangement");
+  ASSERT_NE(spec, nullptr);
+  EXPECT_EQ(spec->bounds.choices, nn::arrangement_names());
+  ASSERT_EQ(spec->bounds.choices.size(), 3u);
+  for (const auto& name : spec->bounds.choices) EXPECT_EQ(nn::to_string(nn::parse_arrangement(name)), name);
+}
+
 TEST(Config, UnknownKeyNamesKeyAndFile) {
   testing::TempDir dir;
   const std::string path = dir.file("bad.json");

@@ -15,6 +15,7 @@
 #include "gesturegru/corpus/normalizer.h"
 #include "gesturegru/corpus/windows.h"
 #include "gesturegru/motion/representation.h"
+#include "gesturegru/util/options.h"
 
 namespace gesturegru::corpus {
 
@@ -42,7 +43,11 @@ struct CorpusOptions {
   // a warning (both are trimmed to the shorter either way); a take's ends rarely match exactly.
   double max_length_difference = 1.0;
 
-  // ConfigError naming the key "corpus.xxx" and what is accepted.
+  static constexpr const char* kSection = "corpus";
+  // Registers every field's key "corpus.<field>" with its range and help (util/options.h).
+  static void register_options(util::OptionRegistry<CorpusOptions>& r);
+  // ConfigError naming the key "corpus.xxx" and what is accepted: the registered ranges, a folder
+  // or manifest given, validation take names non-empty and distinct.
   void validate() const;
 };
 

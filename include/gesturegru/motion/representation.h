@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "gesturegru/util/options.h"
+
 namespace gesturegru::motion {
 
 // Frames x dims, row f = frame f. Float: this is the model's input.
@@ -48,6 +50,11 @@ struct RepresentationOptions {
   std::vector<std::string> markers;
   // C3D: positions are taken relative to this marker (empty: relative to the centroid of all).
   std::string root_marker;
+
+  static constexpr const char* kSection = "motion";
+  // Registers every field's key "motion.<field>" with its choices and help (util/options.h).
+  // Joint and marker names are checked against the reference file by create_representation.
+  static void register_options(util::OptionRegistry<RepresentationOptions>& r);
 };
 
 // Builds the representation from a reference file (its skeleton or marker set): BVH -> "expmap",

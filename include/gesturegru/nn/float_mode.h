@@ -15,12 +15,18 @@
 
 #include <vector>
 
+#include "gesturegru/util/options.h"
+
 namespace gesturegru::nn {
 
 // Options of the model's floating-point environment (config keys "nn.*").
 struct NumericsOptions {
   // FTZ + DAZ in every thread doing the model's arithmetic (off only to study the slow path).
   bool flush_denormals = true;
+
+  static constexpr const char* kSection = "nn";
+  // Registers the key "nn.flush_denormals" (util/options.h).
+  static void register_options(util::OptionRegistry<NumericsOptions>& r);
 };
 
 // One thread's denormal handling.

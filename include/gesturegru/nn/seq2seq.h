@@ -16,6 +16,7 @@
 #include "gesturegru/nn/gru.h"
 #include "gesturegru/nn/residual_decoder.h"
 #include "gesturegru/nn/tensor.h"
+#include "gesturegru/util/options.h"
 
 #include <cstdint>
 #include <memory>
@@ -30,6 +31,8 @@ enum class Arrangement { kMotionPretrain, kSpeechShallow, kSpeechDeep };
 std::string to_string(Arrangement arrangement);
 // Inverse of to_string; ConfigError naming the value and the accepted names.
 Arrangement parse_arrangement(const std::string& name);
+// Every arrangement's name, in enum order.
+std::vector<std::string> arrangement_names();
 
 struct Seq2SeqConfig {
   Arrangement arrangement = Arrangement::kSpeechShallow;
@@ -39,7 +42,11 @@ struct Seq2SeqConfig {
   int encoder_steps = 200;  // frames the encoder reads (paper: 200 audio or seed motion frames)
   int decoder_steps = 20;   // frames predicted (paper: 20 speech-to-motion, 15 pretraining)
 
-  // ConfigError naming the field: positive sizes; kMotionPretrain needs input_dim == motion_dim.
+  static constexpr const char* kSection = "model";
+  // Registers the keys "model.<field>" a config sets (input_dim and motion_dim come from the data).
+  static void register_options(util::OptionRegistry<Seq2SeqConfig>& r);
+  // ConfigError naming the field: the registered ranges, positive input_dim and motion_dim;
+  // kMotionPretrain needs input_dim == motion_dim.
   void validate() const;
   // The paper's sizes for an arrangement (pretraining: input_dim = 54, 200 -> 15).
   static Seq2SeqConfig paper(Arrangement arrangement);

@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "gesturegru/util/options.h"
+
 namespace gesturegru::train {
 
 struct TrainOptions {
@@ -43,6 +45,13 @@ struct TrainOptions {
   // normalised space, where each column has unit variance): teaches the decoder to recover from a
   // seed that is off, as its own chained predictions are; 0 = the paper's exact seed.
   double seed_noise = 0;
+
+  static constexpr const char* kSection = "train";
+  // Registers every field's key "train.<field>" with its range and help (util/options.h).
+  static void register_options(util::OptionRegistry<TrainOptions>& r);
+  // ConfigError naming the key for a value outside its registered range or choices, or a
+  // parameter group frozen twice.
+  void validate() const;
 };
 
 struct PredictOptions {
@@ -68,6 +77,12 @@ struct PredictOptions {
   // JSON file with the realism numbers of every output (metrics/realism.h; empty: none). Written
   // atomically after the outputs.
   std::string report;
+
+  static constexpr const char* kSection = "predict";
+  // Registers every field's key "predict.<field>" with its range and help (util/options.h).
+  static void register_options(util::OptionRegistry<PredictOptions>& r);
+  // ConfigError naming the key for a value outside its registered range or choices.
+  void validate() const;
 };
 
 }  // namespace gesturegru::train

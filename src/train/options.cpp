@@ -1,0 +1,66 @@
+#include "gesturegru/train/options.h"
+
+#include <set>
+
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::train {
+
+void TrainOptions::register_options(util::OptionRegistry<TrainOptions>& r) {
+  using util::at_least;
+  using util::between;
+  using util::one_of;
+  using T = TrainOptions;
+  r.field("out", &T::out, "run folder (config, log, checkpoints)");
+  r.field("iterations", &T::iterations, "training steps", at_least(0));
+  r.field("batch_size", &T::batch_size, "windows per step", at_least(1));
+  r.field("eval_every", &T::eval_every, "steps between evaluations / log records", at_least(1));
+  r.field("eval_windows", &T::eval_windows, "validation windows per evaluation", at_least(1));
+  r.field("checkpoint_every", &T::checkpoint_every, "steps between kept checkpoint-<iteration> files (0: none)",
+          at_least(0));
+  r.field("seed", &T::seed, "seed of initialisation, batches and validation windows");
+  r.field("threads", &T::threads, "worker threads (0: all cores)", between(0, 1024));
+  r.field("freeze", &T::freeze, "parameter groups kept fixed", one_of({"encoder", "middle", "decoder"}));
+  r.field("init_decoder", &T::init_decoder, "run folder or checkpoint whose motion decoder initialises this model");
+  r.field("quiet", &T::quiet, "no progress line on stderr");
+  r.field("progress_seconds", &T::progress_seconds, "seconds between progress lines when stderr is not a terminal",
+          at_least(0));
+  r.field("chain_windows", &T::chain_windows,
+          "consecutive windows per training sequence, each after the first seeded by the model's own "
+          "prediction as predict chains them (1: the paper, every window from the true pose)",
+          between(1, 1000));
+  r.field("seed_noise", &T::seed_noise,
+          "std of Gaussian noise on each training window's known pose, normalised units (0: exact seed)",
+          between(0, 10));
+}
+
+void TrainOptions::validate() const {
+  util::check_options(*this);
+  std::set<std::string> groups;
+  for (const auto& group : freeze) {
+    if (!groups.insert(group).second) {
+      throw ConfigError("config key 'train.freeze': \"" + group + "\" listed twice");
+    }
+  }
+}
+
+void PredictOptions::register_options(util::OptionRegistry<PredictOptions>& r) {
+  using util::at_least;
+  using util::between;
+  using util::one_of;
+  using P = PredictOptions;
+  r.field("hop", &P::hop, "motion frames between successive prediction windows (0: the model's decoder_steps)",
+          at_least(0));
+  r.field("format", &P::format, "output motion format: bvh, c3d, npy files; bvh, jsonl, raw-f32 streams (--stream)",
+          one_of({"bvh", "c3d", "npy", "jsonl", "raw-f32"}));
+  r.field("fps", &P::fps, "output frame rate (0: the model's rate)", between(0, 1000));
+  r.field("seed_pose", &P::seed_pose, "first window's known pose: mean, or a BVH/C3D file whose last frame is used");
+  r.field("batch", &P::batch, "files predicted together as batch rows (0: 8)", between(0, 1024));
+  r.field("encode_batch", &P::encode_batch, "windows whose encoders run together as one batch (0: 32)",
+          between(0, 4096));
+  r.field("report", &P::report, "JSON file of the realism numbers of every output (empty: none)");
+}
+
+void PredictOptions::validate() const { util::check_options(*this); }
+
+}  // namespace gesturegru::train
