@@ -14,6 +14,7 @@
 #include "gesturegru/corpus/normalizer.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
+#include "gesturegru/util/text.h"
 
 namespace gesturegru::corpus {
 
@@ -27,8 +28,7 @@ const char* const kCacheFolderName = ".gesturegru-cache";
 std::string lower_extension(const fs::path& p) {
   std::string ext = p.extension().string();
   if (!ext.empty() && ext[0] == '.') ext.erase(0, 1);
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  return ext;
+  return lowercase(ext);
 }
 
 bool is_audio_extension(const std::string& ext) {

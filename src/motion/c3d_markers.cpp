@@ -9,6 +9,7 @@
 #include "gesturegru/motion/representation.h"
 #include "gesturegru/motion/resample.h"
 #include "gesturegru/util/error.h"
+#include "gesturegru/util/text.h"
 
 namespace gesturegru::motion {
 
@@ -98,7 +99,7 @@ const char* root_mode_name(RootMode m) {
 
 // Metres per unit for POINT:UNITS values seen in practice; 0 when unknown.
 double metres_per_unit(std::string units) {
-  std::transform(units.begin(), units.end(), units.begin(), [](unsigned char c) { return std::tolower(c); });
+  units = lowercase(units);
   if (units == "mm") return 1e-3;
   if (units == "cm") return 1e-2;
   if (units == "m") return 1.0;

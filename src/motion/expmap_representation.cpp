@@ -9,6 +9,7 @@
 #include "gesturegru/motion/resample.h"
 #include "gesturegru/motion/rotation.h"
 #include "gesturegru/util/error.h"
+#include "gesturegru/util/text.h"
 
 namespace gesturegru::motion {
 
@@ -253,9 +254,7 @@ FrameMatrix ExpmapRepresentation::load(const std::string& path, double fps) cons
 
 void ExpmapRepresentation::save(const FrameMatrix& frames, double fps, const std::string& path,
                                 const std::string& format) const {
-  std::string f = format;
-  std::transform(f.begin(), f.end(), f.begin(), [](unsigned char c) { return std::tolower(c); });
-  if (f != "bvh") {
+  if (lowercase(format) != "bvh") {
     throw ConfigError("the expmap representation writes only 'bvh', not '" + format + "' (output " + path + ")");
   }
   write_bvh(path, decode(frames, fps));

@@ -3,6 +3,7 @@
 
 #include "gesturegru/motion/representation.h"
 #include "gesturegru/util/error.h"
+#include "gesturegru/util/text.h"
 
 namespace gesturegru::motion {
 
@@ -11,8 +12,7 @@ std::string lower_extension(const std::string& path) {
   auto dot = path.find_last_of('.');
   if (dot == std::string::npos) return "";
   std::string ext = path.substr(dot + 1);
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  return ext;
+  return lowercase(ext);
 }
 }  // namespace
 

@@ -29,16 +29,7 @@ T mse_loss(const Matrix<T>& prediction, const Matrix<T>& target, Matrix<T>* d_pr
   return static_cast<T>(loss);
 }
 
-template <class T>
-T angle_loss(const Matrix<T>& prediction, const Matrix<T>& target) {
-  check_same_shape(prediction, target, "angle_loss");
-  const auto diff = (prediction - target).template cast<double>();
-  return static_cast<T>(diff.rowwise().norm().sum() / static_cast<double>(prediction.rows()));
-}
-
 template float mse_loss(const Matrix<float>&, const Matrix<float>&, Matrix<float>*);
 template double mse_loss(const Matrix<double>&, const Matrix<double>&, Matrix<double>*);
-template float angle_loss(const Matrix<float>&, const Matrix<float>&);
-template double angle_loss(const Matrix<double>&, const Matrix<double>&);
 
 }  // namespace gesturegru::nn

@@ -1,4 +1,5 @@
 #include "gesturegru/render/figure.h"
+#include "gesturegru/util/text.h"
 
 #include <algorithm>
 #include <cctype>
@@ -29,8 +30,7 @@ void Figure::sample(double t, Eigen::Matrix3Xd* out) const {
 }
 
 Side side_of(const std::string& name) {
-  std::string lower(name);
-  std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return std::tolower(c); });
+  const std::string lower = lowercase(name);
   if (lower.find("left") != std::string::npos) return Side::kLeft;
   if (lower.find("right") != std::string::npos) return Side::kRight;
   return Side::kCentre;

@@ -11,6 +11,7 @@
 #include "gesturegru/motion/kinematics.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/npy.h"
+#include "gesturegru/util/text.h"
 
 namespace gesturegru::render {
 
@@ -19,19 +20,14 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
-  return s;
-}
-
-std::string extension(const std::string& path) { return lower(fs::path(path).extension().string()); }
+std::string extension(const std::string& path) { return lowercase(fs::path(path).extension().string()); }
 
 int find_head(const motion::Skeleton& s) {
   for (std::size_t j = 0; j < s.joints.size(); ++j) {
-    if (lower(s.joints[j].name) == "head") return static_cast<int>(j);
+    if (lowercase(s.joints[j].name) == "head") return static_cast<int>(j);
   }
   for (std::size_t j = 0; j < s.joints.size(); ++j) {
-    if (lower(s.joints[j].name).find("head") != std::string::npos) return static_cast<int>(j);
+    if (lowercase(s.joints[j].name).find("head") != std::string::npos) return static_cast<int>(j);
   }
   return -1;
 }
@@ -39,7 +35,7 @@ int find_head(const motion::Skeleton& s) {
 // True when a strict ancestor of `joint` has "hand" in its name.
 bool below_hand(const motion::Skeleton& s, int joint) {
   for (int p = s.joints[joint].parent; p >= 0; p = s.joints[p].parent) {
-    if (lower(s.joints[p].name).find("hand") != std::string::npos) return true;
+    if (lowercase(s.joints[p].name).find("hand") != std::string::npos) return true;
   }
   return false;
 }

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "gesturegru/util/error.h"
+#include "gesturegru/util/text.h"
 
 namespace gesturegru::render {
 
@@ -14,9 +15,7 @@ std::string lower_extension(const std::string& path) {
   const auto slash = path.find_last_of('/');
   const auto dot = path.find_last_of('.');
   if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
-  std::string e = path.substr(dot);
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e;
+  return lowercase(path.substr(dot));
 }
 
 void check_size(const char* what, int value, int max) {

@@ -24,6 +24,7 @@
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/npy.h"
+#include "gesturegru/util/text.h"
 
 namespace gesturegru::train {
 
@@ -34,11 +35,6 @@ namespace {
 
 constexpr int kDefaultBatch = 8;
 constexpr int kDefaultEncodeBatch = 32;
-
-std::string lowercase(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
 
 bool is_sound_file(const fs::path& path) {
   static const std::set<std::string> extensions = {".wav", ".flac", ".ogg", ".oga", ".aif",

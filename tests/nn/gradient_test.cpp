@@ -320,8 +320,8 @@ TEST(GradientCheck, ReportsCorruptedGradientElement) {
   EXPECT_GT(worst_relative_error(checks), kTolerance);
 }
 
-// MSE gradient by finite differences and the angle loss by its definition.
-TEST(Loss, MseGradientAndAngleLoss) {
+// MSE gradient by finite differences (the angle loss is metrics::AngleLoss, tested in test-metrics).
+TEST(Loss, MseGradient) {
   Rng rng(51);
   M p = random_matrix(rng, 6, 4), t = random_matrix(rng, 6, 4);
   M d;
@@ -331,9 +331,6 @@ TEST(Loss, MseGradientAndAngleLoss) {
                                       [&] { return mse_loss<double>(p, t, nullptr); });
   EXPECT_LT(worst_relative_error(checks), kTolerance) << describe(checks);
   std::cout << describe(checks);
-  double expect = 0;
-  for (int r = 0; r < 6; ++r) expect += (p.row(r) - t.row(r)).norm();
-  EXPECT_NEAR(angle_loss(p, t), expect / 6.0, 1e-15);
   M wrong(5, 4);
   EXPECT_THROW(mse_loss<double>(p, wrong, nullptr), ConfigError);
 }

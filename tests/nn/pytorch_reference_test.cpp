@@ -92,7 +92,7 @@ TEST_P(PytorchReference, ForwardLossesAndGradients) {
   M d_pred;
   const double loss = mse_loss(pred, target, &d_pred);
   EXPECT_NEAR(loss, c.at("mse_loss").get<double>(), kTolerance);
-  EXPECT_NEAR(angle_loss(pred, target), c.at("angle_loss").get<double>(), kTolerance);
+  // The fixture's angle_loss is checked against metrics::AngleLoss in test-metrics.
   model.backward(d_pred);
   double worst = 0;
   for (const auto& g : model.gradients()) {

@@ -11,9 +11,7 @@ namespace gesturegru::nn {
 template <class T>
 T mse_loss(const Matrix<T>& prediction, const Matrix<T>& target, Matrix<T>* d_prediction);
 
-// The paper's "angle loss": mean over rows (batch x frames) of the L2 norm of the per-frame error
-// ||p_row - t_row||_2. Reported, not differentiated.
-template <class T>
-T angle_loss(const Matrix<T>& prediction, const Matrix<T>& target);
+// The paper's "angle loss" (reported, not trained on) is metrics::AngleLoss (metrics/window_metrics.h):
+// it needs the representation's angle columns, which this module does not know.
 
 }  // namespace gesturegru::nn
