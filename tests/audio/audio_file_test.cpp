@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "common/process.h"
 #include "common/test_util.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -371,15 +372,15 @@ uint32_t le32_at(const std::string& bytes, size_t offset) {
 // The real streaming header: `espeak-ng --stdout` (Debian package espeak-ng, listed in
 // tools/setup.sh) against `espeak-ng -w`, which seeks back and writes the true sizes.
 TEST(AudioFile, EspeakStdoutStreamingHeader) {
-  if (std::system("command -v espeak-ng >/dev/null 2>&1") != 0) {
+  if (!testing::have_program("espeak-ng")) {
     GTEST_SKIP() << "espeak-ng not installed (Debian package espeak-ng, see tools/setup.sh)";
   }
   testing::TempDir dir;
   const std::string text = "Speech drives the gestures. Four seconds of context.";
   const auto streamed = dir.file("stdout.wav");
   const auto seeked = dir.file("w.wav");
-  ASSERT_EQ(std::system(("espeak-ng --stdout \"" + text + "\" > " + streamed + " 2>/dev/null").c_str()), 0);
-  ASSERT_EQ(std::system(("espeak-ng -w " + seeked + " \"" + text + "\" 2>/dev/null").c_str()), 0);
+  ASSERT_EQ(testing::run_process({"/usr/bin/env", "espeak-ng", "--stdout", text}, streamed, "/dev/null").exit_code, 0);
+  ASSERT_EQ(testing::run_process({"/usr/bin/env", "espeak-ng", "-w", seeked, text}, "/dev/null").exit_code, 0);
   const std::string bytes = read_file(streamed);
   ASSERT_GT(bytes.size(), 44u);
   EXPECT_EQ(le32_at(bytes, 4), 0x7FFFF024u) << "RIFF size placeholder";

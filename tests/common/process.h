@@ -106,4 +106,17 @@ inline ProcessResult run_process(const std::vector<std::string>& argv, const std
   return p.wait();
 }
 
+// Runs a /bin/sh command line (for pipes such as `espeak-ng --stdout ... | predict --stream`) to
+// completion, stdout into `output_file` ("/dev/null" to discard) and stderr into `error_file`
+// (empty: the output file too).
+inline ProcessResult run_shell(const std::string& command, const std::string& output_file = "/dev/null",
+                               const std::string& error_file = "") {
+  return run_process({"/bin/sh", "-c", command}, output_file, error_file);
+}
+
+// True when `program` is on the PATH (optional tools such as espeak-ng or ffprobe).
+inline bool have_program(const std::string& program) {
+  return run_shell("command -v " + program).exit_code == 0;
+}
+
 }  // namespace gesturegru::testing

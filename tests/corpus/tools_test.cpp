@@ -2,10 +2,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstdlib>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "common/process.h"
 #include "common/test_util.h"
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/util/atomic_file.h"
@@ -20,9 +20,7 @@ std::string tool(const std::string& name) { return testing::bin_dir() + "/" + na
 
 // Runs `command`, its stdout into `stdout_path` (discarded when empty); returns the exit code.
 int run(const std::string& command, const std::string& stdout_path = "") {
-  const std::string out = stdout_path.empty() ? "/dev/null" : stdout_path;
-  const int status = std::system((command + " >" + out + " 2>/dev/null").c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return testing::run_shell(command, stdout_path.empty() ? "/dev/null" : stdout_path, "/dev/null").exit_code;
 }
 
 #define REQUIRE_TOOL(name)                                                         \

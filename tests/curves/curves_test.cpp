@@ -27,6 +27,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/process.h"
 #include "common/test_util.h"
 
 namespace gesturegru {
@@ -62,9 +63,10 @@ std::string golden_path(const std::string& config) {
 
 // Runs a command; "" when it exited 0, otherwise its status and stderr.
 std::string run_command(const std::string& command, const std::string& err_file) {
-  const int status = std::system((command + " >/dev/null 2>" + err_file).c_str());
-  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
-  return "'" + command + "' failed (status " + std::to_string(status) + "):\n" + testing::slurp(err_file);
+  const testing::ProcessResult r = testing::run_shell(command, "/dev/null", err_file);
+  if (r.exit_code == 0) return "";
+  return "'" + command + "' failed (exit " + std::to_string(r.exit_code) + ", signal " + std::to_string(r.signal) +
+         "):\n" + testing::slurp(err_file);
 }
 
 // The corpus and the runs, in a folder removed at the end. ctest runs each test in its own process,

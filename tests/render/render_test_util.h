@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "common/process.h"
 #include "common/test_util.h"
 #include "gesturegru/motion/bvh.h"
 
@@ -52,16 +53,13 @@ inline motion::BvhMotion known_pose(int frames = 1, double fps = 50.0) {
 
 inline std::string tool(const std::string& name) { return bin_dir() + "/" + name; }
 
-// Runs `command` with stdout and stderr into `output` (when given); returns the exit code.
+// Runs `command` (a /bin/sh line) with stdout and stderr into `output` (when given); returns the
+// exit code (-1 when a signal ended it).
 inline int run(const std::string& command, std::string* output = nullptr) {
-  std::string text;
-  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
-  if (!pipe) return -1;
-  std::array<char, 4096> buf;
-  while (std::fgets(buf.data(), buf.size(), pipe)) text += buf.data();
-  const int status = ::pclose(pipe);
-  if (output) *output = text;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  TempDir scratch;
+  const ProcessResult r = run_shell(command, scratch.file("output.txt"));
+  if (output) *output = r.output;
+  return r.exit_code;
 }
 
 // ffprobe's JSON of every stream (frames counted by decoding).
