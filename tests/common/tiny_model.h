@@ -1,6 +1,6 @@
-// The small synthetic corpus and the tiny trained models that the predict and stream suites train
-// once per suite, so both predict with the same model (16 GRU units, 30 audio frames -> the last
-// 6 motion frames).
+// The small synthetic corpus and the tiny models that the train, predict and stream suites train
+// (16 GRU units, 30 audio frames -> the last 6 motion frames unless a suite overrides them); the
+// predict and stream suites predict with the same model.
 #pragma once
 
 #include <atomic>
@@ -16,19 +16,20 @@ namespace gesturegru::testing {
 constexpr int kTinyCorpusRate = 16000;  // Hz, the corpus's speech
 
 // 4 takes of 12 s, the last one held out.
-inline void write_tiny_corpus(const std::string& folder) {
+inline void write_tiny_corpus(const std::string& folder, int seed = 5) {
   corpus::SyntheticCorpusOptions options;
   options.out_dir = folder;
   options.takes = 4;
   options.seconds = 12;
   options.sample_rate = kTinyCorpusRate;
   options.validation_takes = 1;
-  options.seed = 5;
+  options.seed = seed;
   corpus::write_synthetic_corpus(options);
 }
 
+// `overrides` ({"model.hidden": 12, ...}) replace the tiny defaults for a suite that needs others.
 inline train::Config tiny_model_config(train::Task task, const std::string& corpus_folder, const std::string& out,
-                                       int iterations) {
+                                       int iterations, const nlohmann::json& overrides = nlohmann::json::object()) {
   train::ConfigLayers layers(train::task_defaults(task));
   layers.set("corpus.folder", corpus_folder, "test");
   layers.set("train.out", out, "test");
@@ -43,6 +44,7 @@ inline train::Config tiny_model_config(train::Task task, const std::string& corp
   layers.set("train.threads", 1, "test");
   layers.set("train.quiet", true, "test");
   layers.set("optim.learning_rate", 0.05, "test");
+  for (auto it = overrides.begin(); it != overrides.end(); ++it) layers.set(it.key(), it.value(), "test");
   return layers.resolve();
 }
 

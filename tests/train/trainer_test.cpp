@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "common/test_util.h"
+#include "common/tiny_model.h"
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/nn/float_mode.h"
 #include "gesturegru/train/checkpoint.h"
@@ -28,14 +29,7 @@ class TrainerTest : public ::testing::Test {
     corpus_dir_ = new std::string((fs::temp_directory_path() / ("gesturegru-trainer-corpus-" +
                                                                 std::to_string(::getpid())))
                                       .string());
-    corpus::SyntheticCorpusOptions options;
-    options.out_dir = *corpus_dir_;
-    options.takes = 4;
-    options.seconds = 12;
-    options.sample_rate = 16000;
-    options.validation_takes = 1;
-    options.seed = 3;
-    corpus::write_synthetic_corpus(options);
+    testing::write_tiny_corpus(*corpus_dir_, /*seed=*/3);
   }
   static void TearDownTestSuite() {
     std::error_code ec;
@@ -43,23 +37,13 @@ class TrainerTest : public ::testing::Test {
     delete corpus_dir_;
   }
 
-  // A tiny model: 12 hidden units, 30 context frames, 6 predicted.
+  // A tiny model: 12 hidden units, 30 context frames, 6 predicted, checkpoints kept every 30 steps.
   static Config tiny_config(Task task, const std::string& out, int iterations = 60) {
-    ConfigLayers layers(task_defaults(task));
-    layers.set("corpus.folder", *corpus_dir_, "test");
-    layers.set("train.out", out, "test");
-    layers.set("model.hidden", 12, "test");
-    layers.set("model.encoder_steps", 30, "test");
-    layers.set("model.decoder_steps", 6, "test");
-    layers.set("train.iterations", iterations, "test");
-    layers.set("train.batch_size", 4, "test");
-    layers.set("train.eval_every", 10, "test");
-    layers.set("train.eval_windows", 4, "test");
-    layers.set("train.checkpoint_every", 30, "test");
-    layers.set("train.threads", 1, "test");
-    layers.set("train.quiet", true, "test");
-    layers.set("optim.learning_rate", 0.05, "test");
-    return layers.resolve();
+    return testing::tiny_model_config(task, *corpus_dir_, out, iterations,
+                                      {{"model.hidden", 12},
+                                       {"train.batch_size", 4},
+                                       {"train.eval_every", 10},
+                                       {"train.checkpoint_every", 30}});
   }
 
   static TrainResult run(const Config& config, Task task, const std::string& resume = "", TrainHooks hooks = {}) {
