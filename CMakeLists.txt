@@ -13,6 +13,7 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 option(GESTUREGRU_NATIVE "Compile for this machine's CPU (-march=native)" OFF)
 option(GESTUREGRU_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(GESTUREGRU_OPENMP "Use OpenMP threads in Eigen and batch loops" ON)
+option(GESTUREGRU_MPI "Data-parallel training and sharded prediction under mpirun (used when MPI is found)" ON)
 option(GESTUREGRU_TESTS "Build the unit tests" ON)
 option(GESTUREGRU_FUZZ "Build the libFuzzer targets of tools/fuzz (clang; adds ASan+UBSan), see docs/reliability.md" OFF)
 set(GESTUREGRU_REALDATA_DIR "" CACHE PATH
@@ -51,6 +52,18 @@ pkg_check_modules(LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libswres
 if(GESTUREGRU_OPENMP)
   find_package(OpenMP REQUIRED)
 endif()
+# MPI (Debian: libopenmpi-dev, openmpi-bin): optional; without it every executable runs as one process.
+set(GESTUREGRU_WITH_MPI OFF)
+if(GESTUREGRU_MPI)
+  set(MPI_CXX_SKIP_MPICXX TRUE)  # the C interface only (the C++ bindings are deprecated)
+  find_package(MPI COMPONENTS CXX)
+  if(MPI_CXX_FOUND)
+    set(GESTUREGRU_WITH_MPI ON)
+    message(STATUS "MPI ${MPI_CXX_VERSION}: data-parallel training under mpirun (docs/cluster.md)")
+  else()
+    message(STATUS "MPI not found: single-process build (install libopenmpi-dev for docs/cluster.md)")
+  endif()
+endif()
 
 # One library per folder of src/; dependencies point one way:
 #   util <- nn (knows no file format)
@@ -82,6 +95,10 @@ gesturegru_module(audio gesturegru_util Eigen3::Eigen PkgConfig::SNDFILE PkgConf
 gesturegru_module(corpus gesturegru_motion gesturegru_audio)
 gesturegru_module(metrics gesturegru_nn gesturegru_corpus)
 gesturegru_module(train gesturegru_metrics CLI11::CLI11)
+if(GESTUREGRU_WITH_MPI)
+  target_link_libraries(gesturegru_train PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(gesturegru_train PRIVATE GESTUREGRU_WITH_MPI=1)
+endif()
 gesturegru_module(render gesturegru_motion gesturegru_audio PkgConfig::CAIRO PkgConfig::LIBAV)
 
 add_library(gesturegru INTERFACE)

@@ -4,18 +4,21 @@
 #include <iostream>
 
 #include "gesturegru/train/cli.h"
+#include "gesturegru/train/distributed.h"
 #include "gesturegru/util/error.h"
 
 int main(int argc, char** argv) {
   using namespace gesturegru;
   try {
+    // MPI_Init under mpirun / srun (data-parallel training, docs/cluster.md); nothing otherwise.
+    train::MpiRuntime mpi(&argc, &argv);
     train::CommandLine cli("pretrain-motion",
                            "Pretrains the motion-continuation model (seed frames -> next frames) on a corpus's "
                            "motion. Example:\n  pretrain-motion --config configs/pretrain-motion.json "
                            "--set corpus.folder=data/trinity --out runs/pretrain",
                            train::task_defaults(train::Task::kMotion));
     cli.add_key_flag("--corpus", "corpus.folder", "corpus folder (corpus.folder)");
-    return train::run_training_main(train::Task::kMotion, cli, argc, argv);
+    return train::run_training_main(train::Task::kMotion, cli, argc, argv, &mpi.world());
   } catch (const std::exception& e) {
     std::cerr << "pretrain-motion: error: " << e.what() << "\n";
     return exit_code(e);

@@ -6,11 +6,14 @@
 #include <iostream>
 
 #include "gesturegru/train/cli.h"
+#include "gesturegru/train/distributed.h"
 #include "gesturegru/util/error.h"
 
 int main(int argc, char** argv) {
   using namespace gesturegru;
   try {
+    // MPI_Init under mpirun / srun (data-parallel training, docs/cluster.md); nothing otherwise.
+    train::MpiRuntime mpi(&argc, &argv);
     train::CommandLine cli("train-speech2motion",
                            "Trains speech-to-motion (log-mel audio -> gesture motion). Example:\n"
                            "  train-speech2motion --config configs/speech-deep-pretrained.json "
@@ -26,7 +29,7 @@ int main(int argc, char** argv) {
     cli.add_key_flag("--init-decoder", "train.init_decoder",
                      "pretrain-motion run folder or checkpoint whose decoder starts this model (train.init_decoder)");
     cli.add_key_flag("--freeze", "train.freeze", "modules kept fixed, e.g. decoder (train.freeze)");
-    return train::run_training_main(train::Task::kSpeech, cli, argc, argv);
+    return train::run_training_main(train::Task::kSpeech, cli, argc, argv, &mpi.world());
   } catch (const std::exception& e) {
     std::cerr << "train-speech2motion: error: " << e.what() << "\n";
     return exit_code(e);

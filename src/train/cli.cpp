@@ -87,24 +87,36 @@ std::optional<int> CommandLine::parse(int argc, const char* const* argv) {
   return std::nullopt;
 }
 
-int run_training_main(Task task, CommandLine& cli, int argc, const char* const* argv) {
+int run_training_main(Task task, CommandLine& cli, int argc, const char* const* argv, Communicator* ranks) {
   const std::string name = cli.app().get_name();
+  SingleProcess single;
+  Communicator& comm = ranks ? *ranks : single;
   try {
-    if (auto code = cli.parse(argc, argv)) return *code;
+    std::optional<int> code;
+    run_together(comm, [&] { code = cli.parse(argc, argv); });
+    if (code) return *code;
     install_interrupt_handlers();
     TrainHooks hooks;
     hooks.log = &std::cerr;
     hooks.terminal = ::isatty(STDERR_FILENO) != 0;
+    hooks.communicator = &comm;
     const TrainResult result = run_training(cli.config(), task, cli.resume(), hooks);
-    if (!cli.config().train.quiet) {
+    if (!cli.config().train.quiet && comm.rank() == 0) {
       std::cerr << name << ": " << result.iterations << " iterations in " << result.run_dir
                 << "; best validation MSE " << result.best_validation_mse << " at iteration " << result.best_iteration
-                << "\n";
+                << (comm.size() > 1 ? " (" + std::to_string(comm.size()) + " ranks)" : std::string()) << "\n";
     }
     return 0;
   } catch (const std::exception& e) {
-    std::cerr << name << ": error: " << e.what() << "\n";
-    return exit_code(e);
+    const int code = exit_code(e);
+    const bool everywhere = dynamic_cast<const AllRanks*>(&e) != nullptr;
+    if (!everywhere || comm.rank() == 0) {
+      std::cerr << name << ": error: " << (everywhere || comm.size() == 1 ? "" : comm.name() + ": ") << e.what()
+                << "\n";
+    }
+    // A rank alone in its error: the others would wait for it at the next sum.
+    if (comm.size() > 1 && !everywhere) comm.abort(code);
+    return code;
   }
 }
 

@@ -142,6 +142,12 @@ std::vector<KeySpec> register_keys() {
   r.field("train.seed_noise", &Config::train, &T::seed_noise,
           "std of Gaussian noise on each training window's known pose, normalised units (0: exact seed)",
           between(0, 10));
+  r.field("train.rank_batch_size", &Config::train, &T::rank_batch_size,
+          "windows per rank and step under mpirun (0: train.batch_size split across the ranks, same run for "
+          "any number of ranks)",
+          between(0, 1000000));
+  r.field("train.allreduce_bucket_mb", &Config::train, &T::allreduce_bucket_mb,
+          "MB of gradients summed across the ranks per message under mpirun", between(0.001, 4096));
 
   using P = PredictOptions;
   r.field("predict.hop", &Config::predict, &P::hop,

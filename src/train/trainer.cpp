@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -10,6 +11,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "gesturegru/corpus/cache.h"
 #include "gesturegru/metrics/window_metrics.h"
 #include "gesturegru/nn/float_mode.h"
 #include "gesturegru/nn/loss.h"
@@ -52,27 +54,166 @@ std::uint64_t stream_seed(int seed, std::uint64_t stream) {
 }
 constexpr std::uint64_t kInitStream = 0, kTrainStream = 1, kValidationStream = 2;
 
+// Keys ranks may set differently (their own machine's threads, their own progress line).
+bool rank_local_key(const std::string& key) {
+  return key == "train.threads" || key == "train.quiet" || key == "train.progress_seconds";
+}
+
+// The first key where `mine` differs from `theirs` (flattened "section.key"), "" when none.
+std::string first_difference(const json& mine, const json& theirs, const std::string& prefix = "") {
+  if (mine.is_object() && theirs.is_object()) {
+    for (auto it = mine.begin(); it != mine.end(); ++it) {
+      const std::string key = prefix.empty() ? it.key() : prefix + "." + it.key();
+      if (rank_local_key(key)) continue;
+      if (!theirs.contains(it.key())) return "key '" + key + "' is " + it.value().dump() + " here, absent on rank 0";
+      const std::string d = first_difference(it.value(), theirs[it.key()], key);
+      if (!d.empty()) return d;
+    }
+    for (auto it = theirs.begin(); it != theirs.end(); ++it) {
+      if (!mine.contains(it.key())) {
+        return "key '" + (prefix.empty() ? it.key() : prefix + "." + it.key()) + "' is absent here, " +
+               it.value().dump() + " on rank 0";
+      }
+    }
+    return "";
+  }
+  if (mine == theirs) return "";
+  return "key '" + prefix + "' is " + mine.dump() + " here, " + theirs.dump() + " on rank 0";
+}
+
+std::string hex(std::uint64_t h) {
+  static const char* digits = "0123456789abcdef";
+  std::string s(16, '0');
+  for (int i = 15; i >= 0; --i, h >>= 4) s[static_cast<std::size_t>(i)] = digits[h & 15];
+  return s;
+}
+
 class Session {
  public:
   Session(const Config& config, Task task, const std::string& resume_dir, const TrainHooks& hooks)
       : config_(config), task_(task), resume_dir_(resume_dir), hooks_(hooks),
-        log_(hooks.log ? *hooks.log : std::cerr),
+        comm_(hooks.communicator ? *hooks.communicator : single_process_),
+        // Ranks other than 0 write nothing: their corpus is rank 0's (checked), their losses too.
+        log_(comm_.rank() != 0 ? null_log_ : hooks.log ? *hooks.log : std::cerr),
         interrupt_(hooks.interrupt ? hooks.interrupt : &g_interrupt),
-        report_(log_, config.train.quiet, hooks.terminal, config.train.progress_seconds, config.train.iterations) {}
+        report_(log_, config.train.quiet || comm_.rank() != 0, hooks.terminal, config.train.progress_seconds,
+                config.train.iterations) {}
 
   TrainResult run() {
-    check_task();
-    prepare_run_folder();
+    together([&] { check_task(); });
+    if (distributed()) together([&] { check_same_config(); });
+    together([&] { if (root()) prepare_run_folder(); });
     nn::set_num_threads(config_.train.threads);
     // FTZ + DAZ on this thread and the OpenMP workers for the whole run (nn/float_mode.h).
     const nn::ScopedFloatMode float_mode(config_.numerics.flush_denormals);
-    data_ = prepare_training_data(config_, task_, resume_dir_, path("normalisation.json"), log_);
-    build_model();
-    if (!resume_dir_.empty()) restore();
+    together([&] {
+      data_ = prepare_training_data(config_, task_, resume_dir_, root() ? path("normalisation.json") : "", log_);
+    });
+    if (distributed()) together([&] { check_same_corpus(); });
+    together([&] {
+      build_model();
+      if (!resume_dir_.empty()) restore();
+    });
     return loop();
   }
 
  private:
+  // ---- ranks ---------------------------------------------------------------------------------
+
+  bool distributed() const { return comm_.size() > 1; }
+  bool root() const { return comm_.rank() == 0; }
+
+  template <class Phase>
+  void together(Phase&& phase) {
+    run_together(comm_, phase);
+  }
+
+  // Every rank must train the same run: rank 0's resolved config, key for key.
+  void check_same_config() {
+    std::string theirs = config_to_json(config_).dump();
+    comm_.broadcast(theirs);
+    const std::string difference = first_difference(config_to_json(config_), json::parse(theirs));
+    if (!difference.empty()) {
+      throw ConfigError("the config differs from rank 0's (every rank must train the same run): " + difference);
+    }
+  }
+
+  // ... on the same corpus: the same takes in the same split, with the same frames (hashes of the
+  // loaded motion and audio, so a different file of the same name is found).
+  void check_same_corpus() {
+    std::string lines;
+    auto describe = [&](const std::vector<const corpus::Take*>& takes, const char* split) {
+      for (const auto* take : takes) {
+        std::uint64_t h = corpus::fnv1a64(take->motion.data(), sizeof(float) * static_cast<std::size_t>(take->motion.size()));
+        if (take->audio.size() > 0) {
+          h = corpus::fnv1a64(take->audio.data(), sizeof(float) * static_cast<std::size_t>(take->audio.size()), h);
+        }
+        lines += std::string(split) + " take '" + take->name + "': " + std::to_string(take->num_frames()) +
+                 " frames, content hash " + hex(h) + "\n";
+      }
+    };
+    describe(data_.corpus->training_takes(), "training");
+    describe(data_.corpus->validation_takes(), "validation");
+    std::string theirs = lines;
+    comm_.broadcast(theirs);
+    if (theirs == lines) return;
+    std::istringstream a(lines), b(theirs);
+    std::string mine_line, their_line;
+    while (true) {
+      const bool more_a = static_cast<bool>(std::getline(a, mine_line));
+      const bool more_b = static_cast<bool>(std::getline(b, their_line));
+      if (!more_a && !more_b) break;
+      if (more_a && more_b && mine_line == their_line) continue;
+      throw DataError("the corpus '" + config_.corpus.folder + "' differs from rank 0's (every rank must read the "
+                      "same files): here " + (more_a ? mine_line : "no further take") + "; on rank 0 " +
+                      (more_b ? their_line : "no further take"));
+    }
+  }
+
+  // Rank-equal parameters (the same summed gradients, the same step): a hash per rank, compared
+  // at every evaluation. A difference (a rank that computes differently) stops the run.
+  void check_same_parameters(long long it) {
+    std::uint64_t h = corpus::kFnvOffset;
+    for (const auto& t : model_->parameters()) {
+      h = corpus::fnv1a64(t.data, sizeof(float) * static_cast<std::size_t>(t.size()), h);
+    }
+    const std::vector<std::string> all = comm_.allgather(hex(h));
+    for (int r = 1; r < comm_.size(); ++r) {
+      if (all[static_cast<std::size_t>(r)] != all[0]) {
+        throw AllRanksError<RuntimeFailure>("at iteration " + std::to_string(it) + " the parameters of rank " +
+                                            std::to_string(r) + " (hash " + all[static_cast<std::size_t>(r)] +
+                                            ") differ from rank 0's (" + all[0] +
+                                            "): the ranks no longer train the same model");
+      }
+    }
+  }
+
+  // Sums the gradients of this rank's share of the batch over the ranks, in buckets (each sent as
+  // soon as it is packed, while the next is packed), together with the losses and the stop flag.
+  void allreduce_step(double& mse, double& angle) {
+    for (Bucket& bucket : buckets_) {
+      float* p = bucket.buffer.data();
+      for (const auto& t : bucket.tensors) {
+        std::copy(t.data, t.data + t.size(), p);
+        p += t.size();
+      }
+      comm_.start_allreduce_sum(bucket.buffer.data(), bucket.buffer.size());
+    }
+    double scalars[3] = {mse, angle, interrupt_->load() ? 1.0 : 0.0};
+    comm_.allreduce_sum(scalars, 3);
+    comm_.wait_all();
+    for (Bucket& bucket : buckets_) {
+      const float* p = bucket.buffer.data();
+      for (const auto& t : bucket.tensors) {
+        std::copy(p, p + t.size(), t.data);
+        p += t.size();
+      }
+    }
+    mse = scalars[0];
+    angle = scalars[1];
+    stop_requested_ = scalars[2] > 0;
+  }
+
   // ---- setup ---------------------------------------------------------------------------------
 
   void check_task() {
@@ -157,7 +298,34 @@ class Session {
     state_.train_rng = nn::Rng(stream_seed(config_.train.seed, kTrainStream));
     state_.validation_rng = nn::Rng(stream_seed(config_.train.seed, kValidationStream));
 
-    const int B = config_.train.batch_size, Te = model_config_.encoder_steps, To = model_config_.decoder_steps;
+    const int N = comm_.size();
+    global_batch_ = config_.train.rank_batch_size > 0 ? config_.train.rank_batch_size * N : config_.train.batch_size;
+    if (global_batch_ < N) {
+      throw ConfigError("config key 'train.batch_size' (--batch-size): " + std::to_string(global_batch_) +
+                        " windows cannot be shared by " + std::to_string(N) +
+                        " ranks (each needs at least one; or set train.rank_batch_size)");
+    }
+    const Share share = share_of(static_cast<std::size_t>(global_batch_), comm_.rank(), N);
+    local_begin_ = static_cast<int>(share.begin);
+    const int B = static_cast<int>(share.end - share.begin);  // this rank's windows
+    if (distributed()) {
+      const double bucket_floats = config_.train.allreduce_bucket_mb * 1e6 / sizeof(float);
+      for (const auto& g : model_->gradients()) {
+        if (std::find(config_.train.freeze.begin(), config_.train.freeze.end(), g.module) != config_.train.freeze.end()) {
+          continue;  // not stepped: nothing to sum
+        }
+        if (buckets_.empty() || static_cast<double>(buckets_.back().buffer.size()) >= bucket_floats) buckets_.emplace_back();
+        buckets_.back().tensors.push_back(g);
+        buckets_.back().buffer.resize(buckets_.back().buffer.size() + static_cast<std::size_t>(g.size()));
+      }
+      std::size_t floats = 0;
+      for (const Bucket& b : buckets_) floats += b.buffer.size();
+      report_.info("data-parallel: " + std::to_string(N) + " ranks, " + std::to_string(B) + " of " +
+                   std::to_string(global_batch_) + " windows per step on rank 0; " + std::to_string(floats * 4) +
+                   " bytes of gradients summed per step in " + std::to_string(buckets_.size()) + " buckets");
+      if (config_.train.seed_noise > 0) noise_.resize(global_batch_, model_config_.motion_dim);  // G x D
+    }
+    const int Te = model_config_.encoder_steps, To = model_config_.decoder_steps;
     enc_in_.resize(static_cast<Eigen::Index>(B) * Te, model_config_.input_dim);    // B*Te x Din
     known_.resize(B, model_config_.motion_dim);                                     // B x D
     chain_seed_.resize(B, model_config_.motion_dim);                                // B x D
@@ -189,8 +357,10 @@ class Session {
       }
       if (record["iteration"].get<long long>() <= start_iteration_) records_.push_back(record);
     }
-    rewrite_log();
-    write_config();
+    if (root()) {
+      rewrite_log();
+      write_config();
+    }
     report_.info("resuming " + config_.train.out + " at iteration " + std::to_string(start_iteration_));
     data_.source_model.reset();
   }
@@ -200,40 +370,70 @@ class Session {
   TrainResult loop() {
     start_time_ = Clock::now();
     period_start_ = start_time_;
-    log_stream_.open(path("train-log.jsonl"), std::ios::app);
-    if (!log_stream_) throw RuntimeFailure("cannot append to '" + path("train-log.jsonl") + "'");
+    if (root()) {
+      log_stream_.open(path("train-log.jsonl"), std::ios::app);
+      if (!log_stream_) throw RuntimeFailure("cannot append to '" + path("train-log.jsonl") + "'");
+    }
     const long long iterations = config_.train.iterations;
     long long completed = start_iteration_;
     for (long long it = start_iteration_ + 1; it <= iterations; ++it) {
-      if (interrupt_->load()) {
+      // One process reads its flag; ranks the one they summed at the last step (a signal to any).
+      if (distributed() ? stop_requested_ : interrupt_->load()) {
         save(kLatestCheckpoint, completed);
+        comm_.barrier();  // no rank ends before rank 0 has saved
         report_.end_progress();
-        throw Interrupted("interrupted after iteration " + std::to_string(completed) + "; state saved to " +
-                          path(kLatestCheckpoint) + " (continue with --resume " + config_.train.out + ")");
+        const std::string message = "interrupted after iteration " + std::to_string(completed) + "; state saved to " +
+                                    path(kLatestCheckpoint) + " (continue with --resume " + config_.train.out + ")";
+        if (distributed()) throw AllRanksError<Interrupted>(message);
+        throw Interrupted(message);
       }
-      auto windows = data_.train_sampler->draw(state_.train_rng, config_.train.batch_size);
+      auto windows = data_.train_sampler->draw(state_.train_rng, global_batch_);
+      // This rank's share of the global batch (all of it for one process).
+      if (distributed()) {
+        windows.erase(windows.begin() + local_begin_ + known_.rows(), windows.end());
+        windows.erase(windows.begin(), windows.begin() + local_begin_);
+      }
       const int K = config_.train.chain_windows, To = model_config_.decoder_steps;
+      // The share's part of the batch-mean losses and their gradients.
+      const double share = static_cast<double>(known_.rows()) / global_batch_;
       double mse = 0, angle = 0;
       model_->zero_grad();
       for (int k = 0; k < K; ++k) {
         metrics::fill_batch(windows, data_.train, data_.shape, task_ == Task::kSpeech, enc_in_, known_, target_);
         if (k > 0) known_ = chain_seed_;  // the model's own last frame of the window before (detached)
-        if (config_.train.seed_noise > 0) {
+        if (config_.train.seed_noise > 0 && !distributed()) {
           for (Eigen::Index i = 0; i < known_.size(); ++i) {
             known_.data()[i] += static_cast<float>(config_.train.seed_noise * state_.train_rng.normal());
           }
+        } else if (config_.train.seed_noise > 0) {
+          // The whole batch's noise, in the same order, so that the stream stays rank-independent.
+          for (Eigen::Index i = 0; i < noise_.size(); ++i) {
+            noise_.data()[i] = static_cast<float>(config_.train.seed_noise * state_.train_rng.normal());
+          }
+          known_ += noise_.middleRows(local_begin_, known_.rows());
         }
         const Mat& prediction = model_->forward(enc_in_, known_);
         const double window_mse = nn::mse_loss(prediction, target_, &d_pred_);
-        if (!std::isfinite(window_mse)) diverged(it, "training loss", window_mse);
-        mse += window_mse / K;
-        angle += data_.angle_loss(prediction, target_) / K;
+        // Ranks check the summed loss below (all of them stop at the same step).
+        if (!distributed() && !std::isfinite(window_mse)) diverged(it, "training loss", window_mse);
+        if (!distributed()) {
+          mse += window_mse / K;
+          angle += data_.angle_loss(prediction, target_) / K;
+        } else {
+          mse += share * window_mse / K;
+          angle += share * data_.angle_loss(prediction, target_) / K;
+        }
         if (k + 1 < K) {
           for (Eigen::Index b = 0; b < known_.rows(); ++b) chain_seed_.row(b) = prediction.row(b * To + To - 1);
           for (corpus::Window& w : windows) w.start += To;
         }
         if (K > 1) d_pred_ *= 1.0f / static_cast<float>(K);  // the loss is the mean over the chain
+        if (distributed()) d_pred_ *= static_cast<float>(share);
         model_->backward(d_pred_);
+      }
+      if (distributed()) {
+        allreduce_step(mse, angle);
+        if (!std::isfinite(mse)) diverged(it, "training loss", mse);
       }
       const nn::OptimizerStepStats stats = optimizer_->step();
       if (!std::isfinite(stats.grad_norm)) diverged(it, "gradient norm", stats.grad_norm);
@@ -253,7 +453,8 @@ class Session {
     report_.end_progress();
     save(kLatestCheckpoint, completed);
     // A run shorter than one evaluation period still leaves a model to predict with.
-    if (!fs::exists(path(kBestCheckpoint))) save(kBestCheckpoint, completed);
+    if (root() && !fs::exists(path(kBestCheckpoint))) save(kBestCheckpoint, completed);
+    comm_.barrier();  // the run folder is complete when any rank returns
     TrainResult result;
     result.run_dir = config_.train.out;
     result.iterations = completed;
@@ -293,15 +494,18 @@ class Session {
         {"best", best},
         {"seconds", elapsed_seconds()},
         {"sequences_per_second",
-         period_seconds > 0 ? static_cast<double>(period.steps) * config_.train.batch_size / period_seconds : 0.0},
+         period_seconds > 0 ? static_cast<double>(period.steps) * global_batch_ / period_seconds : 0.0},
     };
+    // Every rank evaluates the same model on the same windows: all stop here together.
     if (!std::isfinite(val_mse)) diverged(it, "validation loss", val_mse);
+    if (distributed()) check_same_parameters(it);
     period = Period{};
     if (best) {
       state_.best_mse = val_mse;
       state_.best_iteration = it;
     }
     records_.push_back(record);
+    if (!root()) return;
     log_stream_ << record.dump() << "\n";
     log_stream_.flush();
     if (!log_stream_) throw RuntimeFailure("writing '" + path("train-log.jsonl") + "' failed (disk full?)");
@@ -320,12 +524,14 @@ class Session {
     std::ostringstream text;
     text << "training diverged at iteration " << it << ": " << what << " is " << value
          << " (try a lower optim.learning_rate or optim.clip_global_norm); " << kept;
+    if (distributed()) throw AllRanksError<RuntimeFailure>(text.str());
     throw RuntimeFailure(text.str());
   }
 
   // ---- checkpoints -----------------------------------------------------------------------------
 
   void save(const std::string& name, long long iteration) {
+    if (!root()) return;
     const Checkpoint c = training_checkpoint(config_, task_, data_, model_config_, *model_, *optimizer_, state_,
                                              iteration, elapsed_seconds());
     write_checkpoint(path(name), c);
@@ -348,6 +554,9 @@ class Session {
   Task task_;
   std::string resume_dir_;
   TrainHooks hooks_;
+  SingleProcess single_process_;
+  Communicator& comm_;
+  std::ostream null_log_{nullptr};
   std::ostream& log_;
   const std::atomic<bool>* interrupt_;
 
@@ -363,6 +572,17 @@ class Session {
   Mat enc_in_, known_, target_, d_pred_;                   // B*Te x Din, B x D, B*To x D, B*To x D
   Mat chain_seed_;                                         // B x D: next chained window's known pose
   Mat val_enc_in_, val_known_, val_target_, baseline_;     // same with V validation windows
+
+  // The job's batch: global_batch_ windows per step, this rank's from local_begin_ (B rows of the
+  // buffers above); the gradient buckets summed over the ranks (not frozen modules').
+  struct Bucket {
+    std::vector<nn::NamedTensor<float>> tensors;
+    std::vector<float> buffer;
+  };
+  int global_batch_ = 0, local_begin_ = 0;
+  std::vector<Bucket> buckets_;
+  Mat noise_;                                              // G x D seed noise of the whole batch
+  bool stop_requested_ = false;                            // a rank was signalled (summed flag)
 
   long long start_iteration_ = 0;
   long long last_saved_iteration_ = 0;

@@ -80,7 +80,7 @@ TrainingData prepare_training_data(const Config& config, Task task, const std::s
   std::vector<const motion::FrameMatrix*> training_motion;
   for (const auto* take : training) training_motion.push_back(&take->motion);
   d.pose_range = metrics::fit_pose_range(training_motion, d.corpus->representation(), config.corpus.fps);
-  write_file_atomically(normalisation_file, d.normalisation.dump(2) + "\n");
+  if (!normalisation_file.empty()) write_file_atomically(normalisation_file, d.normalisation.dump(2) + "\n");
 
   d.shape = speech ? corpus::speech_window(config.model.encoder_steps, config.model.decoder_steps)
                    : corpus::motion_window(config.model.encoder_steps, config.model.decoder_steps);

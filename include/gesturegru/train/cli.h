@@ -74,7 +74,11 @@ class CommandLine {
 // `task` (SIGINT/SIGTERM stop it after a checkpoint), prints the summary unless quiet. Returns the
 // exit code: 0, that of --help / --dump-config / a bad command line, or exit_code() of an error,
 // printed as "<name>: error: ..." on stderr.
-int run_training_main(Task task, CommandLine& cli, int argc, const char* const* argv);
+// Under mpirun (`ranks` of more than one: MpiRuntime::world() of main) every rank trains its share;
+// an error all ranks agree on is printed by rank 0 and ends every rank with its code, any other
+// is printed by its rank and aborts the job with its code.
+int run_training_main(Task task, CommandLine& cli, int argc, const char* const* argv,
+                      Communicator* ranks = nullptr);
 
 // Reads a run folder's resolved config.json (as written by the trainer); DataError naming it.
 nlohmann::json read_run_config(const std::string& run_dir);

@@ -43,6 +43,12 @@ struct TrainOptions {
   // normalised space, where each column has unit variance): teaches the decoder to recover from a
   // seed that is off, as its own chained predictions are; 0 = the paper's exact seed.
   double seed_noise = 0;
+  // Data-parallel runs (mpirun, docs/cluster.md). Windows each rank takes per step; 0 splits the
+  // global batch train.batch_size across the ranks, so the run does not depend on their number.
+  int rank_batch_size = 0;
+  // Gradients are summed across the ranks in buckets of about this many MB, each started as soon
+  // as it is packed; larger buckets send fewer messages.
+  double allreduce_bucket_mb = 4;
 };
 
 struct PredictOptions {

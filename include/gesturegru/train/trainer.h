@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 
 #include "gesturegru/train/config.h"
+#include "gesturegru/train/distributed.h"
 
 namespace gesturegru::train {
 
@@ -40,6 +41,12 @@ struct TrainHooks {
   const std::atomic<bool>* interrupt = nullptr;
   // Called after every completed step with its 1-based iteration (tests use it to interrupt).
   std::function<void(long long iteration)> after_step;
+  // The ranks of a data-parallel job (nullptr: one process). Every rank loads the same corpus and
+  // draws the same global batch of windows, computes the gradients of its share, and the summed
+  // gradients make the same step on every rank; rank 0 alone writes the run folder and the log.
+  // Errors every rank sees (a refused start, divergence, an interruption) are thrown on all as
+  // AllRanksError; any other error is thrown on its rank alone (the caller aborts the job).
+  Communicator* communicator = nullptr;
 };
 
 struct TrainResult {
@@ -53,6 +60,9 @@ struct TrainResult {
 // Trains per `config` (task must match config.model.arrangement). With `resume_dir` non-empty
 // the run continues from <resume_dir>/checkpoint-latest.ckpt and reproduces, step for step, the
 // run that was not interrupted (same config apart from train.iterations).
+// With hooks.communicator of N ranks the logged losses equal those of one process within float
+// summation order; --resume works for any N. A rank whose config (apart from train.threads,
+// train.quiet, train.progress_seconds) or corpus differs from rank 0's is refused at the start.
 // Errors: ConfigError (bad or inconsistent config, unwritable train.out before any training),
 // DataError (corpus, incompatible init-decoder / resume checkpoint), RuntimeFailure (non-finite
 // loss or gradient, naming the iteration; checkpoints from before it are kept), Interrupted.

@@ -37,7 +37,7 @@ struct TrainingData {
 
 // Loads the corpus (the motion side from <resume_dir>/checkpoint-latest when resuming, from the
 // train.init_decoder checkpoint when pretrained, so that columns and statistics match the
-// weights) and writes the statistics to `normalisation_file`. ConfigError for a corpus without
+// weights) and writes the statistics to `normalisation_file` (unless empty: ranks other than 0). ConfigError for a corpus without
 // validation takes or a pretrained decoder of other motion vectors; DataError as the loaders.
 TrainingData prepare_training_data(const Config& config, Task task, const std::string& resume_dir,
                                    const std::string& normalisation_file, std::ostream& log);

@@ -1,0 +1,116 @@
+// The ranks of a data-parallel job: a small communicator interface the trainer and predict are
+// given, so that the library keeps no MPI state of its own. SingleProcess is the job of one (every
+// call returns at once, nothing is exchanged); MpiRuntime, owned by an executable's main(), starts
+// MPI when the program was launched by mpirun / srun (and the build has GESTUREGRU_MPI) and offers
+// MPI_COMM_WORLD as a Communicator.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::train {
+
+class Communicator {
+ public:
+  virtual ~Communicator() = default;
+  virtual int rank() const = 0;
+  virtual int size() const = 0;
+
+  // Element-wise sum over the ranks, in place; every rank ends with the same values.
+  virtual void allreduce_sum(float* data, std::size_t count) = 0;
+  virtual void allreduce_sum(double* data, std::size_t count) = 0;
+  // The same without blocking: start any number of buckets, then wait_all() completes them. The
+  // buffers must stay untouched until then.
+  virtual void start_allreduce_sum(float* data, std::size_t count) = 0;
+  virtual void wait_all() = 0;
+  // Rank 0's `text` on every rank.
+  virtual void broadcast(std::string& text) = 0;
+  // Every rank's `text`, in rank order, on every rank.
+  virtual std::vector<std::string> allgather(const std::string& text) = 0;
+  virtual void barrier() = 0;
+  // Ends every rank of the job now with `code` (MPI_Abort). SingleProcess: returns, the caller
+  // exits with `code` itself.
+  virtual void abort(int code) = 0;
+  // "rank 1 of 4" (empty for a single process): the prefix of a rank's messages.
+  virtual std::string name() const = 0;
+};
+
+// The job of one process.
+class SingleProcess final : public Communicator {
+ public:
+  int rank() const override { return 0; }
+  int size() const override { return 1; }
+  void allreduce_sum(float*, std::size_t) override {}
+  void allreduce_sum(double*, std::size_t) override {}
+  void start_allreduce_sum(float*, std::size_t) override {}
+  void wait_all() override {}
+  void broadcast(std::string&) override {}
+  std::vector<std::string> allgather(const std::string& text) override { return {text}; }
+  void barrier() override {}
+  void abort(int) override {}
+  std::string name() const override { return ""; }
+};
+
+// An error every rank throws at the same point of the run (agreed through the communicator:
+// a refused start, divergence, an interruption). The executables then end normally with its
+// exit code on every rank; any other error on one rank aborts the job (Communicator::abort).
+class AllRanks {
+ public:
+  virtual ~AllRanks() = default;
+};
+template <class Error>
+class AllRanksError : public Error, public AllRanks {
+ public:
+  using Error::Error;
+};
+
+// Throws `message` as the error kind of exit `code` (util/error.h), marked AllRanks.
+[[noreturn]] void throw_on_all_ranks(int code, const std::string& message);
+
+// Runs `phase` on every rank. When it throws on any, every rank throws the first failing rank's
+// error as AllRanksError ("rank r of N: ..."), so that no rank waits for a peer that gave up.
+// One process: runs `phase` (its errors unchanged).
+void run_together(Communicator& comm, const std::function<void()>& phase);
+
+// Whether this process was started by an MPI launcher (mpirun / mpiexec / srun with PMI or PMIx:
+// OMPI_COMM_WORLD_SIZE, PMIX_RANK or PMI_RANK is set).
+bool launched_by_mpi();
+// Whether the build has GESTUREGRU_MPI.
+bool mpi_available();
+
+// MPI for the lifetime of an executable's main(): MPI_Init_thread when launched_by_mpi() and the
+// build has MPI, MPI_Finalize at destruction; otherwise world() is a SingleProcess. A process
+// started by a launcher in a build without MPI is refused (RuntimeFailure): it would train alone
+// and write the same run folder as its peers.
+class MpiRuntime {
+ public:
+  MpiRuntime(int* argc, char*** argv);
+  ~MpiRuntime();
+  MpiRuntime(const MpiRuntime&) = delete;
+  MpiRuntime& operator=(const MpiRuntime&) = delete;
+  Communicator& world() { return *world_; }
+
+ private:
+  bool initialised_ = false;
+  std::unique_ptr<Communicator> world_;
+};
+
+// The rank and size an MPI launcher gave this process, from its environment (OMPI_COMM_WORLD_RANK /
+// _SIZE, PMI_RANK / PMI_SIZE), without starting MPI; false when there is none. predict --shard
+// uses them.
+bool launcher_rank(int& rank, int& size);
+
+// The i-th of n equal shares of `count` items (predict --shard, the per-rank part of a batch):
+// items [begin, end), the first count % n shares one item larger.
+struct Share {
+  std::size_t begin = 0, end = 0;
+};
+Share share_of(std::size_t count, int index, int shares);
+
+}  // namespace gesturegru::train

@@ -1,0 +1,200 @@
+#include "gesturegru/train/distributed.h"
+
+#include <algorithm>
+#include <cstdlib>
+#include <limits>
+#include <utility>
+
+#ifdef GESTUREGRU_WITH_MPI
+#include <mpi.h>
+#endif
+
+namespace gesturegru::train {
+
+namespace {
+
+bool env_set(const char* name) {
+  const char* value = std::getenv(name);
+  return value && *value;
+}
+
+#ifdef GESTUREGRU_WITH_MPI
+
+// MPI_COMM_WORLD (a duplicate, so that no other user's messages mix with ours). MPI reports its
+// own errors fatally (MPI_ERRORS_ARE_FATAL): a dead peer ends the job instead of hanging it.
+class MpiCommunicator final : public Communicator {
+ public:
+  MpiCommunicator() {
+    MPI_Comm_dup(MPI_COMM_WORLD, &comm_);
+    MPI_Comm_rank(comm_, &rank_);
+    MPI_Comm_size(comm_, &size_);
+  }
+  ~MpiCommunicator() override { MPI_Comm_free(&comm_); }
+
+  int rank() const override { return rank_; }
+  int size() const override { return size_; }
+
+  void allreduce_sum(float* data, std::size_t count) override { reduce(data, count, MPI_FLOAT); }
+  void allreduce_sum(double* data, std::size_t count) override { reduce(data, count, MPI_DOUBLE); }
+
+  void start_allreduce_sum(float* data, std::size_t count) override {
+    // Buckets are far below 2^31 elements (train.allreduce_bucket_mb); larger ones are split.
+    while (count > 0) {
+      const int n = static_cast<int>(std::min<std::size_t>(count, kMaxCount));
+      requests_.emplace_back();
+      MPI_Iallreduce(MPI_IN_PLACE, data, n, MPI_FLOAT, MPI_SUM, comm_, &requests_.back());
+      data += n;
+      count -= static_cast<std::size_t>(n);
+    }
+  }
+  void wait_all() override {
+    if (requests_.empty()) return;
+    MPI_Waitall(static_cast<int>(requests_.size()), requests_.data(), MPI_STATUSES_IGNORE);
+    requests_.clear();
+  }
+
+  void broadcast(std::string& text) override {
+    unsigned long long length = text.size();
+    MPI_Bcast(&length, 1, MPI_UNSIGNED_LONG_LONG, 0, comm_);
+    text.resize(length);
+    bcast_bytes(text.data(), text.size());
+  }
+
+  std::vector<std::string> allgather(const std::string& text) override {
+    std::vector<unsigned long long> lengths(static_cast<std::size_t>(size_));
+    unsigned long long mine = text.size();
+    MPI_Allgather(&mine, 1, MPI_UNSIGNED_LONG_LONG, lengths.data(), 1, MPI_UNSIGNED_LONG_LONG, comm_);
+    std::vector<std::string> out(static_cast<std::size_t>(size_));
+    // One broadcast per rank keeps the counts within int for any text size.
+    for (int r = 0; r < size_; ++r) {
+      std::string& s = out[static_cast<std::size_t>(r)];
+      s = r == rank_ ? text : std::string(lengths[static_cast<std::size_t>(r)], '\0');
+      bcast_bytes(s.data(), s.size(), r);
+    }
+    return out;
+  }
+
+  void barrier() override { MPI_Barrier(comm_); }
+  void abort(int code) override { MPI_Abort(MPI_COMM_WORLD, code); }
+  std::string name() const override { return "rank " + std::to_string(rank_) + " of " + std::to_string(size_); }
+
+ private:
+  static constexpr std::size_t kMaxCount = 1u << 30;
+
+  void reduce(void* data, std::size_t count, MPI_Datatype type) {
+    const std::size_t bytes = type == MPI_FLOAT ? sizeof(float) : sizeof(double);
+    char* p = static_cast<char*>(data);
+    while (count > 0) {
+      const int n = static_cast<int>(std::min<std::size_t>(count, kMaxCount));
+      MPI_Allreduce(MPI_IN_PLACE, p, n, type, MPI_SUM, comm_);
+      p += static_cast<std::size_t>(n) * bytes;
+      count -= static_cast<std::size_t>(n);
+    }
+  }
+  void bcast_bytes(char* data, std::size_t size, int root = 0) {
+    while (size > 0) {
+      const int n = static_cast<int>(std::min<std::size_t>(size, kMaxCount));
+      MPI_Bcast(data, n, MPI_CHAR, root, comm_);
+      data += n;
+      size -= static_cast<std::size_t>(n);
+    }
+  }
+
+  MPI_Comm comm_ = MPI_COMM_NULL;
+  int rank_ = 0, size_ = 1;
+  std::vector<MPI_Request> requests_;
+};
+
+#endif
+
+}  // namespace
+
+void throw_on_all_ranks(int code, const std::string& message) {
+  switch (code) {
+    case static_cast<int>(ExitCode::kUsage): throw AllRanksError<ConfigError>(message);
+    case static_cast<int>(ExitCode::kBadData): throw AllRanksError<DataError>(message);
+    case static_cast<int>(ExitCode::kInterrupted): throw AllRanksError<Interrupted>(message);
+    default: throw AllRanksError<RuntimeFailure>(message);
+  }
+}
+
+void run_together(Communicator& comm, const std::function<void()>& phase) {
+  if (comm.size() == 1) {
+    phase();
+    return;
+  }
+  std::string mine;  // "<exit code> <message>" of this rank's error, "" when it succeeded
+  try {
+    phase();
+  } catch (const std::exception& e) {
+    mine = std::to_string(exit_code(e)) + " " + e.what();
+  }
+  const std::vector<std::string> all = comm.allgather(mine);
+  for (int r = 0; r < comm.size(); ++r) {
+    const std::string& text = all[static_cast<std::size_t>(r)];
+    if (text.empty()) continue;
+    const std::size_t space = text.find(' ');
+    throw_on_all_ranks(std::stoi(text.substr(0, space)),
+                       "rank " + std::to_string(r) + " of " + std::to_string(comm.size()) + ": " + text.substr(space + 1));
+  }
+}
+
+bool launched_by_mpi() { return env_set("OMPI_COMM_WORLD_SIZE") || env_set("PMIX_RANK") || env_set("PMI_RANK"); }
+
+bool mpi_available() {
+#ifdef GESTUREGRU_WITH_MPI
+  return true;
+#else
+  return false;
+#endif
+}
+
+MpiRuntime::MpiRuntime([[maybe_unused]] int* argc, [[maybe_unused]] char*** argv) {
+  if (!launched_by_mpi()) {
+    world_ = std::make_unique<SingleProcess>();
+    return;
+  }
+#ifdef GESTUREGRU_WITH_MPI
+  // Only the main thread calls MPI (the OpenMP workers compute between the calls).
+  int provided = 0;
+  MPI_Init_thread(argc, argv, MPI_THREAD_FUNNELED, &provided);
+  initialised_ = true;
+  world_ = std::make_unique<MpiCommunicator>();
+#else
+  world_ = std::make_unique<SingleProcess>();
+  throw RuntimeFailure(
+      "started by an MPI launcher (mpirun / srun), but this build has no MPI: every process would train alone "
+      "into the same run folder; rebuild with -DGESTUREGRU_MPI=ON (Debian: libopenmpi-dev) or run one process");
+#endif
+}
+
+MpiRuntime::~MpiRuntime() {
+#ifdef GESTUREGRU_WITH_MPI
+  if (initialised_) {
+    world_.reset();
+    MPI_Finalize();
+  }
+#endif
+}
+
+bool launcher_rank(int& rank, int& size) {
+  for (const auto& [r, n] : {std::pair{"OMPI_COMM_WORLD_RANK", "OMPI_COMM_WORLD_SIZE"}, std::pair{"PMI_RANK", "PMI_SIZE"}}) {
+    if (env_set(r) && env_set(n)) {
+      rank = std::atoi(std::getenv(r));
+      size = std::atoi(std::getenv(n));
+      if (size >= 1 && rank >= 0 && rank < size) return true;
+    }
+  }
+  return false;
+}
+
+Share share_of(std::size_t count, int index, int shares) {
+  const auto n = static_cast<std::size_t>(shares), i = static_cast<std::size_t>(index);
+  const std::size_t base = count / n, extra = count % n;
+  Share s;
+  s.begin = i * base + std::min(i, extra);
+  s.end = s.begin + base + (i < extra ? 1 : 0);
+  return s;
+}
+
+}  // namespace gesturegru::train
