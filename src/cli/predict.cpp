@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -22,6 +23,7 @@ extern "C" {
 
 #include "gesturegru/audio/pcm_stream.h"
 #include "gesturegru/train/cli.h"
+#include "gesturegru/train/distributed.h"
 #include "gesturegru/train/motion_stream_writer.h"
 #include "gesturegru/train/predictor.h"
 #include "gesturegru/train/stream_predictor.h"
@@ -115,6 +117,58 @@ int run_stream(const gesturegru::train::Config& config, const std::string& model
   return summary.interrupted ? static_cast<int>(ExitCode::kInterrupted) : 0;
 }
 
+// --shard i/n (else an MPI launcher's rank and size): the i-th of n equal shares of the expanded
+// inputs, so that n jobs together write what one process writes. An input whose output name an
+// earlier input of the whole list claims is skipped here too (one process skips it). Returns the
+// share; `label` becomes "shard i/n" ("" when not sharded).
+std::vector<std::string> shard_inputs(const std::vector<std::string>& inputs, const std::string& spec,
+                                      std::string& label, int& skipped) {
+  namespace fs = std::filesystem;
+  int index = 0, count = 1;
+  if (!spec.empty()) {
+    const std::size_t slash = spec.find('/');
+    std::size_t used_i = 0, used_n = 0;
+    try {
+      if (slash == std::string::npos) throw std::invalid_argument(spec);
+      index = std::stoi(spec.substr(0, slash), &used_i);
+      count = std::stoi(spec.substr(slash + 1), &used_n);
+    } catch (const std::exception&) {
+      used_i = 0;
+    }
+    if (slash == std::string::npos || used_i != slash || used_n != spec.size() - slash - 1 || count < 1 ||
+        index < 0 || index >= count) {
+      throw gesturegru::ConfigError("--shard '" + spec + "': expected i/n with 0 <= i < n (e.g. 0/4)");
+    }
+  } else if (!gesturegru::train::launcher_rank(index, count)) {
+    return inputs;
+  }
+  if (count == 1) return inputs;
+  label = "shard " + std::to_string(index) + "/" + std::to_string(count);
+  std::vector<std::string> problems;
+  const std::vector<std::string> files = gesturegru::train::expand_inputs(inputs, problems);
+  // Only the first shard reports the inputs that are missing (every shard sees them).
+  if (index == 0) {
+    for (const auto& p : problems) std::cerr << "warning: skipping " << p << "\n";
+    skipped += static_cast<int>(problems.size());
+  }
+  const gesturegru::train::Share share = gesturegru::train::share_of(files.size(), index, count);
+  std::map<std::string, std::string> first_of_stem;
+  std::vector<std::string> mine;
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    const std::string stem = fs::path(files[i]).stem().string();
+    auto [it, fresh] = first_of_stem.emplace(stem, files[i]);
+    if (i < share.begin || i >= share.end) continue;
+    if (fresh) {
+      mine.push_back(files[i]);
+    } else {
+      std::cerr << "warning: skipping '" << files[i] << "': its output (stem '" << stem << "') is already written for '"
+                << it->second << "'\n";
+      ++skipped;
+    }
+  }
+  return mine;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -150,6 +204,11 @@ int main(int argc, char** argv) {
     cli.add_key_flag("--batch", "predict.batch", "files predicted together as batch rows, 0 = 8 (predict.batch)");
     cli.add_key_flag("--encode-batch", "predict.encode_batch",
                      "windows whose encoders run together, 0 = 32 (predict.encode_batch)");
+    std::string shard;
+    app.add_option("--shard", shard,
+                   "predict only the i-th of n equal shares of the inputs (array jobs; under mpirun: the rank and "
+                   "size); --report R.json becomes R.shard-i-of-n.json")
+        ->type_name("i/n");
     cli.add_key_flag("--report", "predict.report",
                      "JSON file of each output's realism: in-range rate, worst segment, speed, energy-speed r "
                      "(predict.report)");
@@ -172,8 +231,8 @@ int main(int argc, char** argv) {
 
     if (model.empty()) throw ConfigError("--model: the speech-to-motion run folder or checkpoint is required");
     if (stream) {
-      if (!out_dir.empty() || !inputs.empty() || preview) {
-        throw ConfigError("--stream reads standard input and writes --out: no --out-dir, INPUT or --preview");
+      if (!out_dir.empty() || !inputs.empty() || preview || !shard.empty()) {
+        throw ConfigError("--stream reads standard input and writes --out: no --out-dir, INPUT, --preview or --shard");
       }
       train::Config config = cli.config();
       config.train.quiet = config.train.quiet || quiet;
@@ -188,6 +247,21 @@ int main(int argc, char** argv) {
     if (inputs.empty()) throw ConfigError("no INPUT given: name sound files or folders of them");
     train::Config config = cli.config();
     config.train.quiet = config.train.quiet || quiet;
+    std::string shard_label;
+    int shard_skipped = 0;
+    inputs = shard_inputs(inputs, shard, shard_label, shard_skipped);
+    if (!shard_label.empty()) {
+      if (!config.predict.report.empty()) {
+        const std::filesystem::path r(config.predict.report);
+        std::string tag = shard_label.substr(6);  // "i/n"
+        tag.replace(tag.find('/'), 1, "-of-");
+        config.predict.report = (r.parent_path() / (r.stem().string() + ".shard-" + tag + r.extension().string())).string();
+      }
+      if (inputs.empty()) {
+        if (!config.train.quiet) std::cerr << "predict: " << shard_label << ": no input in this share\n";
+        return shard_skipped > 0 ? static_cast<int>(ExitCode::kBadData) : 0;
+      }
+    }
 
     const train::PredictReport report = train::predict_files(config, model, out_dir, inputs, std::cerr);
     if (preview) {
@@ -196,8 +270,11 @@ int main(int argc, char** argv) {
     }
     const int ok = report.succeeded();
     if (!config.train.quiet || ok == 0) {
-      std::cerr << "predict: " << ok << " of " << report.files.size() << " inputs written to " << out_dir;
-      if (report.failed() > 0) std::cerr << " (" << report.failed() << " skipped, see the warnings above)";
+      std::cerr << "predict: " << (shard_label.empty() ? "" : shard_label + ": ") << ok << " of "
+                << report.files.size() + static_cast<std::size_t>(shard_skipped) << " inputs written to " << out_dir;
+      if (report.failed() + shard_skipped > 0) {
+        std::cerr << " (" << report.failed() + shard_skipped << " skipped, see the warnings above)";
+      }
       std::cerr << "\n";
     }
     return ok > 0 ? 0 : static_cast<int>(ExitCode::kBadData);
