@@ -5,6 +5,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -21,6 +22,7 @@ extern "C" {
 #include "gesturegru/render/figure_loader.h"
 #include "gesturegru/render/renderer.h"
 
+#include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/pcm_stream.h"
 #include "gesturegru/train/cli.h"
 #include "gesturegru/train/distributed.h"
@@ -117,12 +119,15 @@ int run_stream(const gesturegru::train::Config& config, const std::string& model
   return summary.interrupted ? static_cast<int>(ExitCode::kInterrupted) : 0;
 }
 
-// --shard i/n (else an MPI launcher's rank and size): the i-th of n equal shares of the expanded
-// inputs, so that n jobs together write what one process writes. An input whose output name an
-// earlier input of the whole list claims is skipped here too (one process skips it). Returns the
-// share; `label` becomes "shard i/n" ("" when not sharded).
+// --shard i/n (else an MPI launcher's rank and size): the i-th of n shares of the inputs, so that
+// n jobs together write what one process writes, byte for byte. One process predicts its files
+// in groups of predict.batch (0: 8) rows, longest first, and a file's numbers depend a little on
+// the rows beside it; so the shares are whole groups of that order (n at most the group count
+// for every share to get work). Inputs one process skips (missing, unreadable header, an output
+// name an earlier input claims) are reported by shard 0 and belong to no share. `label` becomes
+// "shard i/n" ("" when not sharded).
 std::vector<std::string> shard_inputs(const std::vector<std::string>& inputs, const std::string& spec,
-                                      std::string& label, int& skipped) {
+                                      int batch_rows, std::string& label, int& skipped) {
   namespace fs = std::filesystem;
   int index = 0, count = 1;
   if (!spec.empty()) {
@@ -146,25 +151,33 @@ std::vector<std::string> shard_inputs(const std::vector<std::string>& inputs, co
   label = "shard " + std::to_string(index) + "/" + std::to_string(count);
   std::vector<std::string> problems;
   const std::vector<std::string> files = gesturegru::train::expand_inputs(inputs, problems);
-  // Only the first shard reports the inputs that are missing (every shard sees them).
+  std::map<std::string, std::string> first_of_stem;
+  std::vector<std::pair<long long, std::string>> by_length;  // duration in ms, as the predictor groups
+  for (const std::string& file : files) {
+    const std::string stem = fs::path(file).stem().string();
+    auto [it, fresh] = first_of_stem.emplace(stem, file);
+    if (!fresh) {
+      problems.push_back("'" + file + "': its output (stem '" + stem + "') is already written for '" + it->second + "'");
+      continue;
+    }
+    try {
+      const gesturegru::audio::AudioInfo info = gesturegru::audio::probe_audio(file);
+      by_length.push_back({info.sample_rate > 0 ? info.frames * 1000 / info.sample_rate : 0, file});
+    } catch (const std::exception& e) {
+      problems.push_back("'" + file + "': " + e.what());
+    }
+  }
   if (index == 0) {
     for (const auto& p : problems) std::cerr << "warning: skipping " << p << "\n";
     skipped += static_cast<int>(problems.size());
   }
-  const gesturegru::train::Share share = gesturegru::train::share_of(files.size(), index, count);
-  std::map<std::string, std::string> first_of_stem;
+  std::stable_sort(by_length.begin(), by_length.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  const std::size_t rows = static_cast<std::size_t>(batch_rows);
+  const std::size_t groups = (by_length.size() + rows - 1) / rows;
+  const gesturegru::train::Share share = gesturegru::train::share_of(groups, index, count);
   std::vector<std::string> mine;
-  for (std::size_t i = 0; i < files.size(); ++i) {
-    const std::string stem = fs::path(files[i]).stem().string();
-    auto [it, fresh] = first_of_stem.emplace(stem, files[i]);
-    if (i < share.begin || i >= share.end) continue;
-    if (fresh) {
-      mine.push_back(files[i]);
-    } else {
-      std::cerr << "warning: skipping '" << files[i] << "': its output (stem '" << stem << "') is already written for '"
-                << it->second << "'\n";
-      ++skipped;
-    }
+  for (std::size_t i = share.begin * rows; i < std::min(by_length.size(), share.end * rows); ++i) {
+    mine.push_back(by_length[i].second);
   }
   return mine;
 }
@@ -206,8 +219,8 @@ int main(int argc, char** argv) {
                      "windows whose encoders run together, 0 = 32 (predict.encode_batch)");
     std::string shard;
     app.add_option("--shard", shard,
-                   "predict only the i-th of n equal shares of the inputs (array jobs; under mpirun: the rank and "
-                   "size); --report R.json becomes R.shard-i-of-n.json")
+                   "predict only the i-th of n shares of the inputs, whole groups of predict.batch files (array "
+                   "jobs; under mpirun: the rank and size); --report R.json becomes R.shard-i-of-n.json")
         ->type_name("i/n");
     cli.add_key_flag("--report", "predict.report",
                      "JSON file of each output's realism: in-range rate, worst segment, speed, energy-speed r "
@@ -249,7 +262,9 @@ int main(int argc, char** argv) {
     config.train.quiet = config.train.quiet || quiet;
     std::string shard_label;
     int shard_skipped = 0;
-    inputs = shard_inputs(inputs, shard, shard_label, shard_skipped);
+    // predict.batch 0 means the predictor's 8 rows (config key help).
+    inputs = shard_inputs(inputs, shard, config.predict.batch > 0 ? config.predict.batch : 8, shard_label,
+                          shard_skipped);
     if (!shard_label.empty()) {
       if (!config.predict.report.empty()) {
         const std::filesystem::path r(config.predict.report);
