@@ -18,6 +18,7 @@ packages=(
   libavcodec-dev libavformat-dev       # render-motion: H.264 (libx264) / AAC / GIF encoding, MP4 muxing
   libswresample-dev libavutil-dev      # render-motion: sound resampled for the AAC encoder
   ffmpeg                               # tests: ffprobe checks the rendered MP4s
+  libopenmpi-dev openmpi-bin           # data-parallel training and sharded prediction under mpirun (docs/cluster.md)
 )
 if [ "${GESTUREGRU_SETUP_EXTRA:-}" != "" ]; then
   # shellcheck disable=SC2206

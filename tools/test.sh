@@ -13,7 +13,12 @@ build=${GESTUREGRU_BUILD_DIR:-$root/build}
 cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release \
   -DGESTUREGRU_REALDATA_DIR="${GESTUREGRU_REALDATA:-}" >/dev/null
 cmake --build "$build" -j"$(nproc)"
-(cd "$build" && ctest --output-on-failure -j"$(nproc)")
+(cd "$build" && ctest --output-on-failure -j"$(nproc)" -E '^MpiTest\.')
+# MPI stage: test-mpi runs the training executables and predict under mpirun -np 2 --oversubscribe
+# over TCP loopback and compares every logged loss with the one-process run (docs/cluster.md);
+# here a build without MPI or a missing mpirun fails instead of skipping.
+echo "== MPI stage (test-mpi: mpirun -np 2 over loopback)" >&2
+(cd "$build" && GESTUREGRU_REQUIRE_MPI=1 ctest --output-on-failure -L '^mpi$')
 
 stage=${GESTUREGRU_SANITIZE_STAGE:-all}
 if [ "$stage" != 0 ]; then
@@ -34,7 +39,9 @@ if [ "$stage" != 0 ]; then
     # path they run (each arrangement, pretrained and frozen decoders, chained prediction) is also
     # run by the sanitized trainer, predictor and evaluation tests, so they run in the Release
     # stage only.
-    (cd "$asan" && ctest --output-on-failure -j"$(nproc)" -E '^(RealismGuard|GoldenCurves)\.')
+    # MpiTest starts mpirun and OpenMPI ranks, whose library allocations LeakSanitizer reports: the
+    # rank exchange is tested in the Release stage only (the one-process trainer paths are here).
+    (cd "$asan" && ctest --output-on-failure -j"$(nproc)" -E '^(RealismGuard|GoldenCurves|MpiTest)\.')
   elif [ "$stage" = reliability ]; then
     cmake --build "$asan" -j"$(nproc)" --target test-reliability pretrain-motion train-speech2motion predict \
       make-synthetic-corpus gesture-data
