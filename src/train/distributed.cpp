@@ -139,6 +139,38 @@ void run_together(Communicator& comm, const std::function<void()>& phase) {
   }
 }
 
+GradientSum::GradientSum(const std::vector<nn::NamedTensor<float>>& tensors, double bucket_mb) {
+  const double bucket_floats = bucket_mb * 1e6 / sizeof(float);
+  for (const auto& t : tensors) {
+    if (buckets_.empty() || static_cast<double>(buckets_.back().buffer.size()) >= bucket_floats) buckets_.emplace_back();
+    buckets_.back().tensors.push_back(t);
+    buckets_.back().buffer.resize(buckets_.back().buffer.size() + static_cast<std::size_t>(t.size()));
+  }
+}
+
+void GradientSum::run(Communicator& comm, double* scalars, std::size_t count) {
+  for (Bucket& bucket : buckets_) {
+    float* p = bucket.buffer.data();
+    for (const auto& t : bucket.tensors) p = std::copy(t.data, t.data + t.size(), p);
+    comm.start_allreduce_sum(bucket.buffer.data(), bucket.buffer.size());
+  }
+  comm.allreduce_sum(scalars, count);
+  comm.wait_all();
+  for (Bucket& bucket : buckets_) {
+    const float* p = bucket.buffer.data();
+    for (const auto& t : bucket.tensors) {
+      std::copy(p, p + t.size(), t.data);
+      p += t.size();
+    }
+  }
+}
+
+std::size_t GradientSum::bytes() const {
+  std::size_t floats = 0;
+  for (const Bucket& b : buckets_) floats += b.buffer.size();
+  return floats * sizeof(float);
+}
+
 bool launched_by_mpi() { return env_set("OMPI_COMM_WORLD_SIZE") || env_set("PMIX_RANK") || env_set("PMI_RANK"); }
 
 bool mpi_available() {

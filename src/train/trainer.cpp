@@ -188,27 +188,11 @@ class Session {
     }
   }
 
-  // Sums the gradients of this rank's share of the batch over the ranks, in buckets (each sent as
-  // soon as it is packed, while the next is packed), together with the losses and the stop flag.
+  // Sums the gradients of this rank's share of the batch over the ranks, with the losses and the
+  // stop flag (a signal to any rank stops every rank after this step).
   void allreduce_step(double& mse, double& angle) {
-    for (Bucket& bucket : buckets_) {
-      float* p = bucket.buffer.data();
-      for (const auto& t : bucket.tensors) {
-        std::copy(t.data, t.data + t.size(), p);
-        p += t.size();
-      }
-      comm_.start_allreduce_sum(bucket.buffer.data(), bucket.buffer.size());
-    }
     double scalars[3] = {mse, angle, interrupt_->load() ? 1.0 : 0.0};
-    comm_.allreduce_sum(scalars, 3);
-    comm_.wait_all();
-    for (Bucket& bucket : buckets_) {
-      const float* p = bucket.buffer.data();
-      for (const auto& t : bucket.tensors) {
-        std::copy(p, p + t.size(), t.data);
-        p += t.size();
-      }
-    }
+    gradient_sum_->run(comm_, scalars, 3);
     mse = scalars[0];
     angle = scalars[1];
     stop_requested_ = scalars[2] > 0;
@@ -309,20 +293,17 @@ class Session {
     local_begin_ = static_cast<int>(share.begin);
     const int B = static_cast<int>(share.end - share.begin);  // this rank's windows
     if (distributed()) {
-      const double bucket_floats = config_.train.allreduce_bucket_mb * 1e6 / sizeof(float);
+      std::vector<nn::NamedTensor<float>> stepped;  // frozen modules' gradients are not used
       for (const auto& g : model_->gradients()) {
-        if (std::find(config_.train.freeze.begin(), config_.train.freeze.end(), g.module) != config_.train.freeze.end()) {
-          continue;  // not stepped: nothing to sum
+        if (std::find(config_.train.freeze.begin(), config_.train.freeze.end(), g.module) == config_.train.freeze.end()) {
+          stepped.push_back(g);
         }
-        if (buckets_.empty() || static_cast<double>(buckets_.back().buffer.size()) >= bucket_floats) buckets_.emplace_back();
-        buckets_.back().tensors.push_back(g);
-        buckets_.back().buffer.resize(buckets_.back().buffer.size() + static_cast<std::size_t>(g.size()));
       }
-      std::size_t floats = 0;
-      for (const Bucket& b : buckets_) floats += b.buffer.size();
+      gradient_sum_ = std::make_unique<GradientSum>(stepped, config_.train.allreduce_bucket_mb);
       report_.info("data-parallel: " + std::to_string(N) + " ranks, " + std::to_string(B) + " of " +
-                   std::to_string(global_batch_) + " windows per step on rank 0; " + std::to_string(floats * 4) +
-                   " bytes of gradients summed per step in " + std::to_string(buckets_.size()) + " buckets");
+                   std::to_string(global_batch_) + " windows per step on rank 0; " +
+                   std::to_string(gradient_sum_->bytes()) + " bytes of gradients summed per step in " +
+                   std::to_string(gradient_sum_->buckets()) + " buckets");
       if (config_.train.seed_noise > 0) noise_.resize(global_batch_, model_config_.motion_dim);  // G x D
     }
     const int Te = model_config_.encoder_steps, To = model_config_.decoder_steps;
@@ -574,13 +555,9 @@ class Session {
   Mat val_enc_in_, val_known_, val_target_, baseline_;     // same with V validation windows
 
   // The job's batch: global_batch_ windows per step, this rank's from local_begin_ (B rows of the
-  // buffers above); the gradient buckets summed over the ranks (not frozen modules').
-  struct Bucket {
-    std::vector<nn::NamedTensor<float>> tensors;
-    std::vector<float> buffer;
-  };
+  // buffers above); the exchange of the gradients (not frozen modules').
   int global_batch_ = 0, local_begin_ = 0;
-  std::vector<Bucket> buckets_;
+  std::unique_ptr<GradientSum> gradient_sum_;
   Mat noise_;                                              // G x D seed noise of the whole batch
   bool stop_requested_ = false;                            // a rank was signalled (summed flag)
 

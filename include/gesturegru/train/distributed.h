@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "gesturegru/nn/tensor.h"
 #include "gesturegru/util/error.h"
 
 namespace gesturegru::train {
@@ -55,6 +56,26 @@ class SingleProcess final : public Communicator {
   void barrier() override {}
   void abort(int) override {}
   std::string name() const override { return ""; }
+};
+
+// The gradient exchange of a data-parallel step: `tensors` (views of the gradients) packed into
+// buckets of about `bucket_mb` MB, each bucket's sum started as soon as it is packed, a few
+// scalars summed while the buckets are in flight, then the sums unpacked into the tensors.
+// Workspaces are allocated once, here.
+class GradientSum {
+ public:
+  GradientSum(const std::vector<nn::NamedTensor<float>>& tensors, double bucket_mb);
+  // Sums the gradients and `scalars[0..count)` over the ranks of `comm`, in place.
+  void run(Communicator& comm, double* scalars, std::size_t count);
+  std::size_t bytes() const;  // gradient bytes each rank sends into the sum per step
+  std::size_t buckets() const { return buckets_.size(); }
+
+ private:
+  struct Bucket {
+    std::vector<nn::NamedTensor<float>> tensors;
+    std::vector<float> buffer;
+  };
+  std::vector<Bucket> buckets_;
 };
 
 // An error every rank throws at the same point of the run (agreed through the communicator:
