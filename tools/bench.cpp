@@ -23,6 +23,12 @@
 //   "render":  render-motion's work on a 60 s synthetic take at 50 fps with its 44.1 kHz speech:
 //              BVH to a 640x480 MP4 (H.264 + AAC), seconds and real-time factor.
 //
+//   "ranks":   data-parallel training as the trainer runs it under mpirun (docs/cluster.md): the
+//              paper-size shallow step at global batch 16 on 1 rank (this process's child) and on 2
+//              ranks (`mpirun -np 2` of this executable, --ranks-worker), 1 thread each unless
+//              --rank-threads: seconds per iteration and their ratio, the bytes of the gradient
+//              sum per step and its time inside the step (which includes waiting for the slower
+//              rank) and alone (the exchange with nothing to wait for);
 //   "subnormal": the slow path of subnormal floats, timed with FTZ + DAZ off and on: a matrix
 //              product whose left operand is subnormal, and the backward pass of the paper-size
 //              encoder GRU (200 steps) from a final-state gradient, with the share of subnormal
@@ -38,7 +44,7 @@
 //   bench [--iterations N] [--threads N] [--only CASE,...] [--skip CASE,...] [--predict-minutes M]
 //         [--bvh-frames N] [--stream-seconds S] [--temp-dir DIR] [--out FILE]
 //         [--no-flush-denormals]
-//   CASE: shallow, pretrain, deep, predict, logmel, bvh, subnormal, render, stream
+//   CASE: shallow, pretrain, deep, predict, logmel, bvh, subnormal, render, stream, ranks
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/corpus/normalizer.h"
@@ -53,6 +59,7 @@
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/render/figure_loader.h"
 #include "gesturegru/render/renderer.h"
+#include "gesturegru/train/distributed.h"
 #include "gesturegru/train/motion_stream_writer.h"
 #include "gesturegru/train/predictor.h"
 #include "gesturegru/train/stream_predictor.h"
@@ -238,6 +245,136 @@ nlohmann::json run_model_case(const std::string& name, nn::Arrangement arrangeme
   j["peak_rss_mb_so_far"] = peak_rss_mb();
   std::cerr << name << ": train " << train.mean << " s/iter (best " << train.best << "), infer B16 "
             << infer16.mean << " s, B1 " << infer1.mean << " s\n";
+  return j;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ranks case
+
+// One rank's part of the step: this rank's share of `global_batch` windows through the paper's
+// shallow model, the gradient sum over the ranks (train::GradientSum, 4 MB buckets as
+// train.allreduce_bucket_mb), the clipped SGD step. Rank 0's JSON has the means over the ranks.
+nlohmann::json run_rank_step(gesturegru::train::Communicator& comm, int global_batch, int iterations, bool flush) {
+  const nn::ScopedFloatMode float_mode(flush);
+  const nn::Seq2SeqConfig config = nn::Seq2SeqConfig::paper(nn::Arrangement::kSpeechShallow);
+  nn::Seq2Seq<float> model(config);
+  Rng init(1);
+  model.initialize(init);
+  const auto share = gesturegru::train::share_of(static_cast<std::size_t>(global_batch), comm.rank(), comm.size());
+  const int B = static_cast<int>(share.end - share.begin);
+  Rng rng(100 + static_cast<std::uint64_t>(comm.rank()));
+  const Mat input = random_matrix(rng, B * config.encoder_steps, config.input_dim);
+  const Mat pose = random_matrix(rng, B, config.motion_dim);
+  const Mat target = random_matrix(rng, B * config.decoder_steps, config.motion_dim);
+  nn::OptimizerOptions options;
+  nn::Optimizer<float> optimizer(options, model.parameters(), model.gradients());
+  gesturegru::train::GradientSum sum(model.gradients(), 4.0);
+  Mat d_pred;
+  double compute = 0, exchange = 0, total = 0;
+  for (int i = 0; i <= iterations; ++i) {  // i == 0: warm-up
+    comm.barrier();
+    const double t0 = now();
+    model.zero_grad();
+    double loss = nn::mse_loss(model.forward(input, pose), target, &d_pred);
+    d_pred *= static_cast<float>(static_cast<double>(B) / global_batch);
+    model.backward(d_pred);
+    const double t1 = now();
+    sum.run(comm, &loss, 1);
+    const double t2 = now();
+    optimizer.step();
+    const double t3 = now();
+    if (i == 0) continue;
+    compute += (t1 - t0) + (t3 - t2);
+    exchange += t2 - t1;
+    total += t3 - t0;
+  }
+  // The exchange alone: every rank starts it together (after a barrier), nothing to wait for.
+  double alone = 0;
+  for (int i = 0; i <= iterations; ++i) {
+    double dummy = 0;
+    comm.barrier();
+    const double t0 = now();
+    sum.run(comm, &dummy, 1);
+    if (i > 0) alone += now() - t0;
+  }
+  double means[4] = {total / iterations, compute / iterations, exchange / iterations, alone / iterations};
+  comm.allreduce_sum(means, 4);
+  for (double& m : means) m /= comm.size();
+  nlohmann::json j;
+  j["ranks"] = comm.size();
+  j["global_batch"] = global_batch;
+  j["rank0_batch"] = B;
+  j["threads_per_rank"] = nn::num_threads();
+  j["parameters"] = model.parameter_count();
+  j["allreduce_bytes"] = sum.bytes();
+  j["allreduce_buckets"] = sum.buckets();
+  j["s_per_iter"] = means[0];
+  j["compute_s_per_iter"] = means[1];
+  j["allreduce_in_step_s"] = means[2];
+  j["allreduce_alone_s"] = means[3];
+  j["allreduce_alone_gbit_per_s"] = means[3] > 0 ? 8.0 * static_cast<double>(sum.bytes()) / means[3] / 1e9 : 0.0;
+  return j;
+}
+
+// Time per iteration on N nodes, from the measured one-rank steps at batch 16 (t16) and 2 (t2)
+// and the gradient bytes: a node computes its share b = ceil(B / N) in alpha + beta b seconds
+// (the line through the two measurements, divided by `node_speed` for nodes faster than one
+// thread here), then the ring allreduce of S bytes takes 2 (N-1)/N S / bandwidth + 2 (N-1) lambda
+// (lambda = 20 us per TCP message step), not overlapped with the compute. Speedup is over one
+// node running the same global batch B alone.
+nlohmann::json scaling_model(double t16, double t2, double bytes) {
+  const double beta = (t16 - t2) / 14.0, alpha = t2 - 2 * beta, lambda = 20e-6;
+  nlohmann::json rows = nlohmann::json::array();
+  for (double node_speed : {1.0, 16.0}) {
+    for (double gbit : {10.0, 25.0, 100.0}) {
+      for (int nodes : {4, 8, 16, 32, 64}) {
+        for (int batch : {16, 32, 64, 128, 256, 512}) {
+          nlohmann::json r = {{"node_speed", node_speed}, {"gbit_per_s", gbit}, {"nodes", nodes}, {"batch", batch}};
+          if (batch < nodes) {
+            r["feasible"] = false;  // a node would have no window
+          } else {
+            const int b = (batch + nodes - 1) / nodes;
+            const double compute = (alpha + beta * b) / node_speed;
+            const double allreduce = 2.0 * (nodes - 1) / nodes * bytes * 8 / (gbit * 1e9) + 2.0 * (nodes - 1) * lambda;
+            const double one = (alpha + beta * batch) / node_speed;
+            r["feasible"] = true;
+            r["windows_per_node"] = b;
+            r["compute_s"] = compute;
+            r["allreduce_s"] = allreduce;
+            r["s_per_iter"] = compute + allreduce;
+            r["speedup"] = one / (compute + allreduce);
+            r["efficiency"] = one / (compute + allreduce) / nodes;
+          }
+          rows.push_back(r);
+        }
+      }
+    }
+  }
+  return {{"alpha_s", alpha}, {"beta_s_per_window", beta}, {"lambda_s", lambda}, {"allreduce_bytes", bytes},
+          {"rows", rows}};
+}
+
+// This executable under `mpirun -np ranks` (--ranks-worker); rank 0's JSON, or an error.
+nlohmann::json run_ranks_under_mpirun(int ranks, int global_batch, int iterations, int threads, bool flush) {
+  if (!gesturegru::train::mpi_available()) return {{"skipped", "the build has no MPI (GESTUREGRU_MPI)"}};
+  if (std::system("command -v mpirun >/dev/null 2>&1") != 0) return {{"skipped", "mpirun not on PATH (openmpi-bin)"}};
+  const std::string self = fs::read_symlink("/proc/self/exe").string();
+  std::string command = "mpirun --oversubscribe -np " + std::to_string(ranks);
+  if (::geteuid() == 0) command += " --allow-run-as-root";
+  command += " '" + self + "' --ranks-worker --iterations " + std::to_string(iterations) + " --rank-threads " +
+             std::to_string(threads) + " --rank-batch " + std::to_string(global_batch) +
+             (flush ? "" : " --no-flush-denormals");
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (!pipe) throw RuntimeFailure("cannot start: " + command);
+  std::string text;
+  char buffer[4096];
+  std::size_t n = 0;
+  while ((n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0) text.append(buffer, n);
+  const int status = ::pclose(pipe);
+  nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (status != 0 || j.is_discarded()) {
+    throw RuntimeFailure("'" + command + "' failed (status " + std::to_string(status) + "): " + text);
+  }
   return j;
 }
 
@@ -787,13 +924,13 @@ int main(int argc, char** argv) {
   int threads = 0;
   std::vector<std::string> only, skip;
   std::string out, temp_dir;
-  const std::vector<std::string> names = {"shallow", "pretrain", "deep", "predict", "logmel", "bvh", "subnormal", "render", "stream"};
+  const std::vector<std::string> names = {"shallow", "pretrain", "deep", "predict", "logmel", "bvh", "subnormal", "render", "stream", "ranks"};
   app.add_option("--iterations", o.iterations, "Timed iterations per measurement (after one warm-up)")
       ->check(CLI::PositiveNumber);
   app.add_option("--threads", threads, "Threads for the matrix products (0 = all cores)");
   app.add_option("--only", only,
                  "Run only these cases (comma-separated): shallow, pretrain, deep, predict, logmel, bvh, subnormal, render, "
-                 "stream")
+                 "stream, ranks")
       ->delimiter(',')
       ->check(CLI::IsMember(names));
   app.add_option("--skip", skip, "Leave out these cases (comma-separated)")->delimiter(',')->check(CLI::IsMember(names));
@@ -807,7 +944,24 @@ int main(int argc, char** argv) {
   bool no_flush = false;
   app.add_flag("--no-flush-denormals", no_flush,
                "Model and predict cases without FTZ + DAZ (nn.flush_denormals false; the subnormal case times both)");
+  int rank_threads = 1, rank_batch = 16;
+  app.add_option("--rank-threads", rank_threads, "Threads of each rank in the ranks case")->check(CLI::Range(1, 1024));
+  app.add_option("--rank-batch", rank_batch, "Global batch of the ranks case")->check(CLI::Range(1, 100000));
+  bool ranks_worker = false;
+  app.add_flag("--ranks-worker", ranks_worker, "(internal) one rank of the ranks case, started by mpirun")->group("");
   CLI11_PARSE(app, argc, argv);
+  if (ranks_worker) {
+    try {
+      gesturegru::train::MpiRuntime mpi(&argc, &argv);
+      nn::set_num_threads(rank_threads);
+      const nlohmann::json j = run_rank_step(mpi.world(), rank_batch, o.iterations, !no_flush);
+      if (mpi.world().rank() == 0) std::cout << j.dump() << "\n";
+      return 0;
+    } catch (const std::exception& e) {
+      std::cerr << "bench --ranks-worker: " << e.what() << "\n";
+      return gesturegru::exit_code(e);
+    }
+  }
   auto selected = [&](const std::string& name) {
     return (only.empty() || std::count(only.begin(), only.end(), name) > 0) &&
            std::count(skip.begin(), skip.end(), name) == 0;
@@ -849,6 +1003,36 @@ int main(int argc, char** argv) {
     }
     if (selected("subnormal")) {
       result["subnormal"] = run_in_child("subnormal", [&] { return run_subnormal_case(o.iterations); });
+    }
+    if (selected("ranks")) {
+      nlohmann::json ranks;
+      const std::string load_before = load_average();
+      ranks["one"] = run_in_child("ranks-1", [&] {
+        nn::set_num_threads(rank_threads);
+        gesturegru::train::SingleProcess single;
+        return run_rank_step(single, rank_batch, o.iterations, o.flush_denormals);
+      });
+      ranks["one_batch2"] = run_in_child("ranks-1-batch-2", [&] {
+        nn::set_num_threads(rank_threads);
+        gesturegru::train::SingleProcess single;
+        return run_rank_step(single, 2, o.iterations, o.flush_denormals);
+      });
+      ranks["two"] = run_ranks_under_mpirun(2, rank_batch, o.iterations, rank_threads, o.flush_denormals);
+      if (rank_batch == 16) {
+        ranks["scaling_model"] = scaling_model(ranks["one"]["compute_s_per_iter"].get<double>(),
+                                               ranks["one_batch2"]["compute_s_per_iter"].get<double>(),
+                                               ranks["one"]["allreduce_bytes"].get<double>());
+      }
+      if (ranks["two"].contains("s_per_iter")) {
+        ranks["speedup_two_over_one"] = ranks["one"]["s_per_iter"].get<double>() / ranks["two"]["s_per_iter"].get<double>();
+        std::cerr << "ranks: 1 rank " << ranks["one"]["s_per_iter"] << " s/iter, 2 ranks " << ranks["two"]["s_per_iter"]
+                  << " s/iter (allreduce of " << ranks["two"]["allreduce_bytes"] << " bytes: "
+                  << ranks["two"]["allreduce_in_step_s"] << " s in the step, " << ranks["two"]["allreduce_alone_s"]
+                  << " s alone)\n";
+      }
+      ranks["load_average_before"] = load_before;
+      ranks["load_average_after"] = load_average();
+      result["ranks"] = ranks;
     }
     // The largest case's own peak (each case runs in its own process).
     result["peak_rss_mb"] = peak;
