@@ -6,12 +6,18 @@
 #
 # Usage: tools/reproduce-paper.sh [CORPUS] [OUT] [--scale paper|mini] [--bin DIR] [--threads N]
 #                                 [--windows N] [--seed K]
+#                                 [--slurm [--nodes N] [--ranks-per-node R] [--time T] [--partition P]]
 #   CORPUS   corpus folder (takes + manifest). With --scale mini, when it is omitted or does not
 #            exist, make-synthetic-corpus writes one there (default OUT/synthetic-corpus).
 #   OUT      report folder (default: runs/reproduce-<scale>)
 #   --scale  paper: configs/*.json (1024 units, 100k steps each: days on a CPU);
 #            mini:  configs/mini/*.json (64 units, 300 steps: a few minutes in total)
 #   --bin    folder of the built executables (default: $GESTUREGRU_BIN_DIR or build/bin)
+#   --slurm  write the grid as Slurm jobs instead of running it (docs/cluster.md): OUT/slurm/<name>.sbatch
+#            per training run (data-parallel under mpirun on --nodes N (1) x --ranks-per-node R (1)
+#            ranks, --threads each, --time T (48:00:00), --partition P), report.sbatch (this script
+#            again: it keeps the trained runs and evaluates) and submit.sh, which submits them with
+#            the dependencies (speech runs after pretraining, the report after all). Nothing trains.
 # Runs whose folder already holds checkpoint-latest.ckpt are kept, not retrained (delete the
 # folder to retrain). Every model is evaluated in its final state (checkpoint-latest). Output:
 #   OUT/runs/<name>/            training runs (train-log.jsonl, checkpoints)
@@ -29,6 +35,11 @@ bin="${GESTUREGRU_BIN_DIR:-$root/build/bin}"
 threads=0
 windows=64
 seed=1
+slurm=0
+nodes=1
+ranks_per_node=1
+time_limit=48:00:00
+partition=""
 positional=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -37,7 +48,12 @@ while [[ $# -gt 0 ]]; do
     --threads) threads="$2"; shift 2 ;;
     --windows) windows="$2"; shift 2 ;;
     --seed) seed="$2"; shift 2 ;;
-    -h|--help) sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --slurm) slurm=1; shift ;;
+    --nodes) nodes="$2"; shift 2 ;;
+    --ranks-per-node) ranks_per_node="$2"; shift 2 ;;
+    --time) time_limit="$2"; shift 2 ;;
+    --partition) partition="$2"; shift 2 ;;
+    -h|--help) sed -n '2,28p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     -*) echo "reproduce-paper.sh: unknown option '$1'" >&2; exit 1 ;;
     *) positional+=("$1"); shift ;;
   esac
@@ -62,6 +78,82 @@ if [[ -z "$corpus" || ( $scale == mini && ! -e "$corpus" ) ]]; then
   "$bin/make-synthetic-corpus" --out "$corpus"
 fi
 [[ -d "$corpus" ]] || { echo "reproduce-paper.sh: corpus folder '$corpus' not found" >&2; exit 1; }
+
+if [[ $slurm == 1 ]]; then
+  # Absolute paths: the jobs run wherever Slurm starts them (a shared file system is assumed).
+  abs() { (cd "$(dirname "$1")" && echo "$(pwd)/$(basename "$1")"); }
+  corpus=$(abs "$corpus"); out=$(abs "$out"); bin=$(abs "$bin")
+  mkdir -p "$out/slurm"
+  ranks=$((nodes * ranks_per_node))
+  job() {  # job NAME EXECUTABLE [ARGS...]: OUT/slurm/NAME.sbatch
+    local name="$1" exe="$2"; shift 2
+    local run="$out/runs/$name"
+    {
+      echo "#!/usr/bin/env bash"
+      echo "#SBATCH --job-name=gg-$name"
+      echo "#SBATCH --nodes=$nodes"
+      echo "#SBATCH --ntasks-per-node=$ranks_per_node"
+      [[ $threads -gt 0 ]] && echo "#SBATCH --cpus-per-task=$threads"
+      echo "#SBATCH --time=$time_limit"
+      [[ -n "$partition" ]] && echo "#SBATCH --partition=$partition"
+      echo "#SBATCH --output=$out/logs/$name-%j.log"
+      echo "#SBATCH --signal=B:TERM@300"
+      echo "#SBATCH --requeue"
+      echo "# $ranks ranks share each global batch of train.batch_size windows (the same run as one process)."
+      echo "# Five minutes before the time limit, on scancel or on preemption the ranks checkpoint and end"
+      echo "# with 130; submitting this script again (or Slurm's requeue) continues the run with --resume."
+      echo "set -u"
+      echo "if [[ -f '$run/checkpoint-latest.ckpt' ]]; then"
+      echo "  args=(--resume '$run')"
+      echo "else"
+      printf '  args=(--config %q --set %q --out %q' "$configs/$name.json" "corpus.folder=$corpus" "$run"
+      for a in "$@"; do printf ' %q' "$a"; done
+      echo ")"
+      echo "fi"
+      echo "mpirun -np $ranks '$bin/$exe' "'"${args[@]}"'" --threads $threads --quiet &"
+      echo "pid=\$!"
+      echo "trap 'kill -TERM \$pid' TERM INT"
+      echo "wait \$pid; code=\$?"
+      echo "[[ \$code -gt 128 ]] && { wait \$pid; code=\$?; }"
+      echo "exit \$code"
+    } > "$out/slurm/$name.sbatch"
+  }
+  pretrained="$out/runs/pretrain-motion"
+  job pretrain-motion pretrain-motion
+  job speech-shallow-pretrained train-speech2motion --init-decoder "$pretrained"
+  job speech-deep-pretrained train-speech2motion --init-decoder "$pretrained"
+  job speech-deep-frozen train-speech2motion --init-decoder "$pretrained"
+  job speech-shallow-scratch train-speech2motion
+  job speech-deep-scratch train-speech2motion
+  {
+    echo "#!/usr/bin/env bash"
+    echo "#SBATCH --job-name=gg-report"
+    echo "#SBATCH --nodes=1"
+    echo "#SBATCH --time=04:00:00"
+    [[ -n "$partition" ]] && echo "#SBATCH --partition=$partition"
+    echo "#SBATCH --output=$out/logs/report-%j.log"
+    echo "# Every run is trained: this evaluates them and draws the figures (OUT/summary.md)."
+    printf 'exec %q %q %q --scale %q --bin %q --threads %q --windows %q --seed %q\n' \
+      "$root/tools/reproduce-paper.sh" "$corpus" "$out" "$scale" "$bin" "$threads" "$windows" "$seed"
+  } > "$out/slurm/report.sbatch"
+  {
+    echo "#!/usr/bin/env bash"
+    echo "# Submits the grid: pretraining, the speech runs after it, the report after all."
+    echo "set -euo pipefail"
+    echo "cd '$out/slurm'"
+    echo "pre=\$(sbatch --parsable pretrain-motion.sbatch)"
+    echo "after=()"
+    echo "for name in speech-shallow-pretrained speech-deep-pretrained speech-deep-frozen; do"
+    echo "  after+=(\$(sbatch --parsable --dependency=afterok:\$pre \$name.sbatch))"
+    echo "done"
+    echo "for name in speech-shallow-scratch speech-deep-scratch; do after+=(\$(sbatch --parsable \$name.sbatch)); done"
+    echo "ids=\$(IFS=:; echo \"\$pre:\${after[*]}\")"
+    echo "sbatch --dependency=afterok:\$ids report.sbatch"
+  } > "$out/slurm/submit.sh"
+  chmod +x "$out/slurm/submit.sh"
+  echo "reproduce-paper.sh: Slurm jobs in $out/slurm ($ranks ranks per training run); submit with bash $out/slurm/submit.sh"
+  exit 0
+fi
 
 SECONDS=0
 train() {  # train NAME EXECUTABLE [ARGS...]
