@@ -276,6 +276,15 @@ TEST_F(MpiTest, RanksThatDifferAreRefused) {
   EXPECT_EQ(data.code, 2) << data.err;
   EXPECT_NE(data.err.find("take_001"), std::string::npos) << data.err;
   EXPECT_NE(data.err.find("differs from rank 0"), std::string::npos) << data.err;
+
+  // A corpus that only rank 0 can read: every rank stops with rank 1's error, none waits.
+  const std::string empty = dir_.file("no-corpus-here");
+  fs::create_directories(empty);
+  args = mpirun(1) + std::vector<std::string>{"-wdir", dir_.path().string()} + relative +
+         std::vector<std::string>{":", "-np", "1", "-wdir", empty} + relative;
+  Outcome missing = run(dir_, args);
+  EXPECT_EQ(missing.code, 2) << missing.err;
+  EXPECT_NE(missing.err.find("rank 1 of 2: "), std::string::npos) << missing.err;
 }
 
 TEST_F(MpiTest, PredictShardsWriteWhatOneProcessWrites) {
