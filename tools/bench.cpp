@@ -43,8 +43,10 @@
 //
 //   bench [--iterations N] [--threads N] [--only CASE,...] [--skip CASE,...] [--predict-minutes M]
 //         [--bvh-frames N] [--stream-seconds S] [--temp-dir DIR] [--out FILE]
-//         [--no-flush-denormals]
+//         [--no-flush-denormals] [--rank-threads 1] [--rank-batch 16]
 //   CASE: shallow, pretrain, deep, predict, logmel, bvh, subnormal, render, stream, ranks
+// The ranks case needs a build with MPI and mpirun on PATH; otherwise its "two" entry says why it
+// was skipped. Its scaling model is computed for --rank-batch 16 (the paper's batch) only.
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/corpus/normalizer.h"
