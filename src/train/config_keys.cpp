@@ -148,6 +148,9 @@ std::vector<KeySpec> register_keys() {
           between(0, 1000000));
   r.field("train.allreduce_bucket_mb", &Config::train, &T::allreduce_bucket_mb,
           "MB of gradients summed across the ranks per message under mpirun", between(0.001, 4096));
+  r.field("train.rank_timeout_seconds", &Config::train, &T::rank_timeout_seconds,
+          "seconds a rank waits for the others' gradient sum under mpirun before ending the job (0: forever)",
+          between(0, 1e7));
 
   using P = PredictOptions;
   r.field("predict.hop", &Config::predict, &P::hop,

@@ -1,8 +1,10 @@
 #include "gesturegru/train/distributed.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cstdlib>
 #include <limits>
+#include <thread>
 #include <utility>
 
 #ifdef GESTUREGRU_WITH_MPI
@@ -34,24 +36,43 @@ class MpiCommunicator final : public Communicator {
   int rank() const override { return rank_; }
   int size() const override { return size_; }
 
-  void allreduce_sum(float* data, std::size_t count) override { reduce(data, count, MPI_FLOAT); }
-  void allreduce_sum(double* data, std::size_t count) override { reduce(data, count, MPI_DOUBLE); }
-
-  void start_allreduce_sum(float* data, std::size_t count) override {
-    // Buckets are far below 2^31 elements (train.allreduce_bucket_mb); larger ones are split.
-    while (count > 0) {
-      const int n = static_cast<int>(std::min<std::size_t>(count, kMaxCount));
-      requests_.emplace_back();
-      MPI_Iallreduce(MPI_IN_PLACE, data, n, MPI_FLOAT, MPI_SUM, comm_, &requests_.back());
-      data += n;
-      count -= static_cast<std::size_t>(n);
-    }
+  void allreduce_sum(float* data, std::size_t count) override {
+    if (timeout_ <= 0) return reduce(data, count, MPI_FLOAT);
+    start(data, count, MPI_FLOAT, sizeof(float));
+    wait_all();
   }
+  void allreduce_sum(double* data, std::size_t count) override {
+    if (timeout_ <= 0) return reduce(data, count, MPI_DOUBLE);
+    // Completes together with the buckets already in flight (one deadline for the step's sums).
+    start(data, count, MPI_DOUBLE, sizeof(double));
+    wait_all();
+  }
+  void start_allreduce_sum(float* data, std::size_t count) override { start(data, count, MPI_FLOAT, sizeof(float)); }
+
   void wait_all() override {
     if (requests_.empty()) return;
-    MPI_Waitall(static_cast<int>(requests_.size()), requests_.data(), MPI_STATUSES_IGNORE);
+    const int n = static_cast<int>(requests_.size());
+    if (timeout_ <= 0) {
+      MPI_Waitall(n, requests_.data(), MPI_STATUSES_IGNORE);
+    } else {
+      // Polls as MPI_Waitall does, with a deadline.
+      using Clock = std::chrono::steady_clock;
+      const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_);
+      int done = 0;
+      for (long polls = 0;; ++polls) {
+        MPI_Testall(n, requests_.data(), &done, MPI_STATUSES_IGNORE);
+        if (done) break;
+        if (polls % 1024 == 0 && Clock::now() > deadline) {
+          throw RuntimeFailure("the other ranks did not complete the gradient sum within " +
+                               std::to_string(timeout_) + " s (a rank hangs or was stopped; config key "
+                               "train.rank_timeout_seconds); ending the job");
+        }
+        std::this_thread::yield();
+      }
+    }
     requests_.clear();
   }
+  void set_timeout(double seconds) override { timeout_ = seconds; }
 
   void broadcast(std::string& text) override {
     unsigned long long length = text.size();
@@ -81,6 +102,18 @@ class MpiCommunicator final : public Communicator {
  private:
   static constexpr std::size_t kMaxCount = 1u << 30;
 
+  // Buckets are far below 2^31 elements (train.allreduce_bucket_mb); larger ones are split.
+  void start(void* data, std::size_t count, MPI_Datatype type, std::size_t bytes) {
+    char* p = static_cast<char*>(data);
+    while (count > 0) {
+      const int n = static_cast<int>(std::min<std::size_t>(count, kMaxCount));
+      requests_.emplace_back();
+      MPI_Iallreduce(MPI_IN_PLACE, p, n, type, MPI_SUM, comm_, &requests_.back());
+      p += static_cast<std::size_t>(n) * bytes;
+      count -= static_cast<std::size_t>(n);
+    }
+  }
+
   void reduce(void* data, std::size_t count, MPI_Datatype type) {
     const std::size_t bytes = type == MPI_FLOAT ? sizeof(float) : sizeof(double);
     char* p = static_cast<char*>(data);
@@ -102,6 +135,7 @@ class MpiCommunicator final : public Communicator {
 
   MPI_Comm comm_ = MPI_COMM_NULL;
   int rank_ = 0, size_ = 1;
+  double timeout_ = 0;
   std::vector<MPI_Request> requests_;
 };
 

@@ -357,6 +357,8 @@ class Session {
     }
     const long long iterations = config_.train.iterations;
     long long completed = start_iteration_;
+    // A peer that hangs between two steps ends the job after this long (setup waits without one).
+    comm_.set_timeout(config_.train.rank_timeout_seconds);
     for (long long it = start_iteration_ + 1; it <= iterations; ++it) {
       // One process reads its flag; ranks the one they summed at the last step (a signal to any).
       if (distributed() ? stop_requested_ : interrupt_->load()) {

@@ -244,6 +244,34 @@ TEST_F(MpiTest, ADeadRankEndsTheJob) {
   EXPECT_NE(err.find("rank 1"), std::string::npos) << err;
 }
 
+TEST_F(MpiTest, AHungRankEndsTheJobAfterTheTimeout) {
+  const std::string run_dir = dir_.file("hung");
+  std::vector<std::string> args = mpirun(2) + pretrain(run_dir) +
+                                  std::vector<std::string>{"--set", "train.rank_timeout_seconds=3"};
+  args[args.size() - 8] = "1000000";  // --iterations
+  testing::Process job(args, dir_.file("o.txt"), dir_.file("e.txt"));
+  std::vector<pid_t> ranks;
+  for (int i = 0; i < 1200 && ranks.size() < 2; ++i) {
+    if (fs::exists(run_dir + "/train-log.jsonl")) ranks = ranks_of(executable("pretrain-motion"), run_dir);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_EQ(ranks.size(), 2u);
+  std::sort(ranks.begin(), ranks.end());
+  ::kill(ranks[1], SIGSTOP);  // alive, but never joins the next sum
+  bool ended = false;
+  for (int i = 0; i < 1200 && !ended; ++i) {  // 120 s bounds a hang; the timeout is 3 s
+    ended = job.finished();
+    if (!ended) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  if (!ended) ::kill(ranks[1], SIGKILL);
+  ASSERT_TRUE(ended) << "the job still runs 120 s after rank 1 stopped";
+  EXPECT_EQ(job.wait().exit_code, 3);
+  const std::string err = testing::slurp(dir_.file("e.txt"));
+  EXPECT_NE(err.find("rank 0 of 2: the other ranks did not complete the gradient sum within 3"), std::string::npos)
+      << err;
+  EXPECT_TRUE(ranks_of(executable("pretrain-motion"), run_dir).empty());
+}
+
 TEST_F(MpiTest, RanksThatDifferAreRefused) {
   // A different config (MPMD: one more --set on rank 1).
   std::vector<std::string> rank0 = pretrain(dir_.file("c"));

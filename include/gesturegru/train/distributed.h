@@ -27,9 +27,12 @@ class Communicator {
   virtual void allreduce_sum(float* data, std::size_t count) = 0;
   virtual void allreduce_sum(double* data, std::size_t count) = 0;
   // The same without blocking: start any number of buckets, then wait_all() completes them. The
-  // buffers must stay untouched until then.
+  // buffers must stay untouched until then. With a timeout set, allreduce_sum() and wait_all()
+  // throw RuntimeFailure when the sum has not completed after that many seconds (a peer hangs).
   virtual void start_allreduce_sum(float* data, std::size_t count) = 0;
   virtual void wait_all() = 0;
+  // Seconds allreduce_sum() and wait_all() wait for the other ranks; 0 (the default): forever.
+  virtual void set_timeout(double seconds) = 0;
   // Rank 0's `text` on every rank.
   virtual void broadcast(std::string& text) = 0;
   // Every rank's `text`, in rank order, on every rank.
@@ -51,6 +54,7 @@ class SingleProcess final : public Communicator {
   void allreduce_sum(double*, std::size_t) override {}
   void start_allreduce_sum(float*, std::size_t) override {}
   void wait_all() override {}
+  void set_timeout(double) override {}
   void broadcast(std::string&) override {}
   std::vector<std::string> allgather(const std::string& text) override { return {text}; }
   void barrier() override {}

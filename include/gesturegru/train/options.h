@@ -49,6 +49,10 @@ struct TrainOptions {
   // Gradients are summed across the ranks in buckets of about this many MB, each started as soon
   // as it is packed; larger buckets send fewer messages.
   double allreduce_bucket_mb = 4;
+  // Seconds a rank waits for the others at a gradient sum before it ends the job (a peer that
+  // hangs instead of dying; a dead one ends the job through mpirun at once); 0 waits forever.
+  // Covers rank 0's evaluation and checkpoint writing between two steps.
+  double rank_timeout_seconds = 600;
 };
 
 struct PredictOptions {
