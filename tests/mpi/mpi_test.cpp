@@ -272,6 +272,16 @@ TEST_F(MpiTest, AHungRankEndsTheJobAfterTheTimeout) {
   EXPECT_TRUE(ranks_of(executable("pretrain-motion"), run_dir).empty());
 }
 
+TEST_F(MpiTest, DivergenceStopsEveryRankAtTheSameStep) {
+  Outcome o = run(dir_, mpirun(2) + pretrain(dir_.file("diverged")) +
+                            std::vector<std::string>{"--learning-rate", "1e30", "--set", "optim.clip_global_norm=0"});
+  EXPECT_EQ(o.code, 3) << o.err;
+  const std::size_t first = o.err.find("training diverged at iteration");
+  ASSERT_NE(first, std::string::npos) << o.err;
+  // Printed once (by rank 0): every rank stopped with the same error.
+  EXPECT_EQ(o.err.find("training diverged at iteration", first + 1), std::string::npos) << o.err;
+}
+
 TEST_F(MpiTest, RanksThatDifferAreRefused) {
   // A different config (MPMD: one more --set on rank 1).
   std::vector<std::string> rank0 = pretrain(dir_.file("c"));
