@@ -28,7 +28,8 @@
 //              ranks (`mpirun -np 2` of this executable, --ranks-worker), 1 thread each unless
 //              --rank-threads: seconds per iteration and their ratio, the bytes of the gradient
 //              sum per step and its time inside the step (which includes waiting for the slower
-//              rank) and alone (the exchange with nothing to wait for);
+//              rank) and alone (the exchange with nothing to wait for); "two" over shared memory
+//              (OpenMPI's default on one machine), "two_tcp_loopback" over TCP on lo;
 //   "subnormal": the slow path of subnormal floats, timed with FTZ + DAZ off and on: a matrix
 //              product whose left operand is subnormal, and the backward pass of the paper-size
 //              encoder GRU (200 steps) from a final-state gradient, with the share of subnormal
@@ -272,7 +273,7 @@ nlohmann::json run_rank_step(gesturegru::train::Communicator& comm, int global_b
   nn::Optimizer<float> optimizer(options, model.parameters(), model.gradients());
   gesturegru::train::GradientSum sum(model.gradients(), 4.0);
   Mat d_pred;
-  double compute = 0, exchange = 0, total = 0;
+  double compute = 0, exchange = 0, total = 0, best_compute = 1e30;
   for (int i = 0; i <= iterations; ++i) {  // i == 0: warm-up
     comm.barrier();
     const double t0 = now();
@@ -287,6 +288,7 @@ nlohmann::json run_rank_step(gesturegru::train::Communicator& comm, int global_b
     const double t3 = now();
     if (i == 0) continue;
     compute += (t1 - t0) + (t3 - t2);
+    best_compute = std::min(best_compute, (t1 - t0) + (t3 - t2));
     exchange += t2 - t1;
     total += t3 - t0;
   }
@@ -312,13 +314,15 @@ nlohmann::json run_rank_step(gesturegru::train::Communicator& comm, int global_b
   j["allreduce_buckets"] = sum.buckets();
   j["s_per_iter"] = means[0];
   j["compute_s_per_iter"] = means[1];
+  j["compute_s_best"] = best_compute;  // rank 0's fastest step: the least disturbed by other load
   j["allreduce_in_step_s"] = means[2];
   j["allreduce_alone_s"] = means[3];
   j["allreduce_alone_gbit_per_s"] = means[3] > 0 ? 8.0 * static_cast<double>(sum.bytes()) / means[3] / 1e9 : 0.0;
   return j;
 }
 
-// Time per iteration on N nodes, from the measured one-rank steps at batch 16 (t16) and 2 (t2)
+// Time per iteration on N nodes, from the one-rank steps at batch 16 (t16) and 2 (t2) (the
+// fastest of the timed steps: under other load the mean mixes in the waits for a core)
 // and the gradient bytes: a node computes its share b = ceil(B / N) in alpha + beta b seconds
 // (the line through the two measurements, divided by `node_speed` for nodes faster than one
 // thread here), then the ring allreduce of S bytes takes 2 (N-1)/N S / bandwidth + 2 (N-1) lambda
@@ -357,12 +361,15 @@ nlohmann::json scaling_model(double t16, double t2, double bytes) {
 }
 
 // This executable under `mpirun -np ranks` (--ranks-worker); rank 0's JSON, or an error.
-nlohmann::json run_ranks_under_mpirun(int ranks, int global_batch, int iterations, int threads, bool flush) {
+// `transport` "tcp" keeps the ranks on TCP over loopback (as between nodes) instead of shared memory.
+nlohmann::json run_ranks_under_mpirun(int ranks, int global_batch, int iterations, int threads, bool flush,
+                                      const std::string& transport = "") {
   if (!gesturegru::train::mpi_available()) return {{"skipped", "the build has no MPI (GESTUREGRU_MPI)"}};
   if (std::system("command -v mpirun >/dev/null 2>&1") != 0) return {{"skipped", "mpirun not on PATH (openmpi-bin)"}};
   const std::string self = fs::read_symlink("/proc/self/exe").string();
   std::string command = "mpirun --oversubscribe -np " + std::to_string(ranks);
   if (::geteuid() == 0) command += " --allow-run-as-root";
+  if (transport == "tcp") command += " --mca btl self,tcp --mca btl_tcp_if_include lo";
   command += " '" + self + "' --ranks-worker --iterations " + std::to_string(iterations) + " --rank-threads " +
              std::to_string(threads) + " --rank-batch " + std::to_string(global_batch) +
              (flush ? "" : " --no-flush-denormals");
@@ -1020,9 +1027,11 @@ int main(int argc, char** argv) {
         return run_rank_step(single, 2, o.iterations, o.flush_denormals);
       });
       ranks["two"] = run_ranks_under_mpirun(2, rank_batch, o.iterations, rank_threads, o.flush_denormals);
+      ranks["two_tcp_loopback"] =
+          run_ranks_under_mpirun(2, rank_batch, o.iterations, rank_threads, o.flush_denormals, "tcp");
       if (rank_batch == 16) {
-        ranks["scaling_model"] = scaling_model(ranks["one"]["compute_s_per_iter"].get<double>(),
-                                               ranks["one_batch2"]["compute_s_per_iter"].get<double>(),
+        ranks["scaling_model"] = scaling_model(ranks["one"]["compute_s_best"].get<double>(),
+                                               ranks["one_batch2"]["compute_s_best"].get<double>(),
                                                ranks["one"]["allreduce_bytes"].get<double>());
       }
       if (ranks["two"].contains("s_per_iter")) {
