@@ -32,6 +32,15 @@ void TrainOptions::register_options(util::OptionRegistry<TrainOptions>& r) {
   r.field("seed_noise", &T::seed_noise,
           "std of Gaussian noise on each training window's known pose, normalised units (0: exact seed)",
           between(0, 10));
+  r.field("rank_batch_size", &T::rank_batch_size,
+          "windows per rank and step under mpirun (0: train.batch_size split across the ranks, same run for "
+          "any number of ranks)",
+          between(0, 1000000));
+  r.field("allreduce_bucket_mb", &T::allreduce_bucket_mb,
+          "MB of gradients summed across the ranks per message under mpirun", between(0.001, 4096));
+  r.field("rank_timeout_seconds", &T::rank_timeout_seconds,
+          "seconds a rank waits for the others' gradient sum under mpirun before ending the job (0: forever)",
+          between(0, 1e7));
 }
 
 void TrainOptions::validate() const {

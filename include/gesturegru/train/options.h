@@ -45,6 +45,16 @@ struct TrainOptions {
   // normalised space, where each column has unit variance): teaches the decoder to recover from a
   // seed that is off, as its own chained predictions are; 0 = the paper's exact seed.
   double seed_noise = 0;
+  // Data-parallel runs (mpirun, docs/cluster.md). Windows each rank takes per step; 0 splits the
+  // global batch train.batch_size across the ranks, so the run does not depend on their number.
+  int rank_batch_size = 0;
+  // Gradients are summed across the ranks in buckets of about this many MB, each started as soon
+  // as it is packed; larger buckets send fewer messages.
+  double allreduce_bucket_mb = 4;
+  // Seconds a rank waits for the others at a gradient sum before it ends the job (a peer that
+  // hangs instead of dying; a dead one ends the job through mpirun at once); 0 waits forever.
+  // Covers rank 0's evaluation and checkpoint writing between two steps.
+  double rank_timeout_seconds = 600;
 
   static constexpr const char* kSection = "train";
   // Registers every field's key "train.<field>" with its range and help (util/options.h).
