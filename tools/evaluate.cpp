@@ -128,6 +128,8 @@ int main(int argc, char** argv) {
     options.whole_takes = !no_whole_takes;
     options.speech_dependence = !no_speech_dependence;
     options.realism = cli.config().evaluate;
+    options.gesture = cli.config().gesture_metrics;
+    options.onset = cli.config().onset;
     options.numerics = cli.config().numerics;
     std::ostringstream discard;
     if (!preview.empty()) {

@@ -25,14 +25,17 @@ Eigen::MatrixXd scaled_centred(const Eigen::MatrixXd& samples) {
   return (samples.rowwise() - mean) / std::sqrt(static_cast<double>(samples.rows() - 1));
 }
 
-// Whitening of x's covariance restricted to its directions of variance (Dx x r).
-Eigen::MatrixXd whitening(const Eigen::MatrixXd& centred) {
+// Whitening of x's covariance restricted to its directions of variance (Dx x r): variances
+// above 1e-10 of the largest and of the squared largest |value| of the data (`scale`), so that
+// the rounding residue of a constant column is no direction.
+Eigen::MatrixXd whitening(const Eigen::MatrixXd& centred, double scale) {
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(centred.transpose() * centred);
   const Eigen::VectorXd& values = eig.eigenvalues();  // ascending
   const double top = values.size() ? values.maxCoeff() : 0.0;
+  const double tolerance = 1e-10 * std::max(top, scale * scale);
   std::vector<Eigen::Index> keep;
   for (Eigen::Index i = 0; i < values.size(); ++i) {
-    if (top > 0 && values[i] > 1e-10 * top) keep.push_back(i);
+    if (top > 0 && values[i] > tolerance) keep.push_back(i);
   }
   Eigen::MatrixXd w(centred.cols(), static_cast<Eigen::Index>(keep.size()));
   for (std::size_t k = 0; k < keep.size(); ++k) {
@@ -82,7 +85,7 @@ double frechet_distance_of_samples(const Eigen::MatrixXd& a, const Eigen::Matrix
   }
   const Eigen::MatrixXd sa = scaled_centred(a), sb = scaled_centred(b);
   const Eigen::MatrixXd cross = sa * sb.transpose();  // N1 x N2
-  const double nuclear = Eigen::JacobiSVD<Eigen::MatrixXd>(cross).singularValues().sum();
+  const double nuclear = Eigen::BDCSVD<Eigen::MatrixXd>(cross).singularValues().sum();
   const Eigen::VectorXd dmean = a.colwise().mean() - b.colwise().mean();
   return dmean.squaredNorm() + sa.squaredNorm() + sb.squaredNorm() - 2.0 * nuclear;
 }
@@ -149,10 +152,10 @@ std::vector<double> canonical_correlations(const Eigen::MatrixXd& x, const Eigen
   }
   if (x.rows() < 2) return {};
   const Eigen::MatrixXd cx = scaled_centred(x), cy = scaled_centred(y);
-  const Eigen::MatrixXd wx = whitening(cx), wy = whitening(cy);
+  const Eigen::MatrixXd wx = whitening(cx, x.cwiseAbs().maxCoeff()), wy = whitening(cy, y.cwiseAbs().maxCoeff());
   if (wx.cols() == 0 || wy.cols() == 0) return {};
   const Eigen::MatrixXd m = (cx * wx).transpose() * (cy * wy);  // rx x ry
-  const Eigen::VectorXd s = Eigen::JacobiSVD<Eigen::MatrixXd>(m).singularValues();  // descending
+  const Eigen::VectorXd s = Eigen::BDCSVD<Eigen::MatrixXd>(m).singularValues();  // descending
   std::vector<double> out;
   for (Eigen::Index i = 0; i < s.size(); ++i) out.push_back(std::min(1.0, s[i]));
   return out;

@@ -50,16 +50,25 @@ double hellinger_of(const std::vector<const MotionTrace*>& motions, const std::v
   return hellinger_distance(histogram_with_overflow(t, edges), histogram_with_overflow(m, edges));
 }
 
-void check_options(const RealismOptions& options) {
-  if (!(options.range_margin >= 0) || !(options.segment_seconds > 0) || !(options.envelope_seconds >= 0) ||
-      !(options.max_lag_seconds >= 0) || options.histogram_bins <= 0 ||
-      !(options.histogram_quantile > 0 && options.histogram_quantile <= 1)) {
-    throw ConfigError("evaluate.*: expected range_margin >= 0, segment_seconds > 0, envelope_seconds >= 0, "
-                      "max_lag_seconds >= 0, histogram_bins > 0 and histogram_quantile in (0, 1]");
-  }
+}  // namespace
+
+void RealismOptions::register_options(util::OptionRegistry<RealismOptions>& r) {
+  using util::between;
+  using R = RealismOptions;
+  r.field("range_margin", &R::range_margin, "in range: every joint within its training range widened by this share",
+          between(0, 100));
+  r.field("segment_seconds", &R::segment_seconds, "in-range rate per segment of this length; the worst is reported",
+          between(0.1, 1e6));
+  r.field("envelope_seconds", &R::envelope_seconds, "speed envelope: joint-mean speed smoothed over this window",
+          between(0, 60));
+  r.field("max_lag_seconds", &R::max_lag_seconds, "energy-speed correlation searched over motion lags up to this",
+          between(0, 10));
+  r.field("histogram_bins", &R::histogram_bins, "speed histogram bins (plus one overflow bin)", between(1, 100000));
+  r.field("histogram_quantile", &R::histogram_quantile,
+          "speed histogram bins span [0, this quantile of the true speeds)", between(0.01, 1));
 }
 
-}  // namespace
+void RealismOptions::validate() const { util::check_options(*this); }
 
 // ---- pose range ------------------------------------------------------------------------------
 
@@ -224,7 +233,7 @@ Eigen::VectorXd moving_average(const Eigen::VectorXd& values, int window) {
 
 MotionTrace trace_positions(const Eigen::MatrixXd& positions, double fps, const PoseRange* range,
                             const RealismOptions& options) {
-  check_options(options);
+  options.validate();
   MotionTrace t;
   t.fps = fps;
   t.positions = positions;
@@ -307,7 +316,7 @@ RealismNumbers measure_realism(const MotionTrace& motion, const RealismOptions& 
 RealismNumbers pool_realism(const std::vector<const MotionTrace*>& motions, const RealismOptions& options,
                             const std::vector<const Eigen::VectorXd*>& energies,
                             const std::vector<const MotionTrace*>& truths) {
-  check_options(options);
+  options.validate();
   if (!energies.empty() && energies.size() != motions.size()) {
     throw RuntimeFailure("pool_realism: " + std::to_string(energies.size()) + " energies for " +
                          std::to_string(motions.size()) + " takes");

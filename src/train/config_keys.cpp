@@ -164,19 +164,9 @@ std::vector<KeySpec> register_keys() {
   r.field("predict.report", &Config::predict, &P::report,
           "JSON file of the realism numbers of every output (empty: none)");
 
-  using R = metrics::RealismOptions;
-  r.field("evaluate.range_margin", &Config::evaluate, &R::range_margin,
-          "in range: every joint within its training range widened by this share", between(0, 100));
-  r.field("evaluate.segment_seconds", &Config::evaluate, &R::segment_seconds,
-          "in-range rate per segment of this length; the worst is reported", between(0.1, 1e6));
-  r.field("evaluate.envelope_seconds", &Config::evaluate, &R::envelope_seconds,
-          "speed envelope: joint-mean speed smoothed over this window", between(0, 60));
-  r.field("evaluate.max_lag_seconds", &Config::evaluate, &R::max_lag_seconds,
-          "energy-speed correlation searched over motion lags up to this", between(0, 10));
-  r.field("evaluate.histogram_bins", &Config::evaluate, &R::histogram_bins,
-          "speed histogram bins (plus one overflow bin)", between(1, 100000));
-  r.field("evaluate.histogram_quantile", &Config::evaluate, &R::histogram_quantile,
-          "speed histogram bins span [0, this quantile of the true speeds)", between(0.01, 1));
+  r.section(&Config::evaluate);
+  r.section(&Config::gesture_metrics);
+  r.section(&Config::onset);
   return r.take();
 }
 
@@ -191,6 +181,7 @@ void validate_config(const Config& config) {
   // The modules' own checks name their keys (e.g. "audio.fft_size"); they see the same structs.
   config.audio.validate();
   config.optim.validate();
+  config.gesture_metrics.validate();
   if (config.audio.fps != config.corpus.fps) {
     throw ConfigError("config keys 'audio.fps' (" + std::to_string(config.audio.fps) + ") and 'corpus.fps' (" +
                       std::to_string(config.corpus.fps) +

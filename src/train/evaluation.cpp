@@ -6,7 +6,9 @@
 #include <ostream>
 #include <sstream>
 
+#include "gesturegru/audio/onset.h"
 #include "gesturegru/corpus/corpus.h"
+#include "gesturegru/metrics/gesture_metrics.h"
 #include "gesturegru/metrics/realism.h"
 #include "gesturegru/metrics/report.h"
 #include "gesturegru/metrics/statistics.h"
@@ -283,7 +285,7 @@ std::vector<const MotionTrace*> pointers(const std::vector<MotionTrace>& v) {
 // traces and speech energy.
 struct TakeTraces {
   std::vector<std::string> names;
-  std::vector<MotionTrace> truth, own;
+  std::vector<MotionTrace> truth, own, mean;  // truth, model and the mean-pose baseline
   std::vector<Eigen::VectorXd> energy;
   std::vector<const Eigen::VectorXd*> energies;
   std::vector<const MotionTrace*> truths;
@@ -327,7 +329,8 @@ json realism_report(const std::vector<const corpus::Take*>& takes, const std::ve
   traces.truth.resize(n);
   traces.own.resize(n);
   traces.energy.resize(n);
-  std::vector<MotionTrace> zero(n), mean(n);
+  std::vector<MotionTrace> zero(n), &mean = traces.mean;
+  mean.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     const corpus::Take& take = *takes[i];
     const int F = take.num_frames();
@@ -451,16 +454,56 @@ json speech_dependence_report(const std::vector<const corpus::Take*>& takes, Pre
           {"own_follows_truth_better_on_every_take", has_other ? json(every) : json(nullptr)}};
 }
 
+// The field's gesture metrics (metrics/gesture_metrics.h) of the truth, the model and the
+// baselines, with speech onsets of the takes' own log-mel features (audio/onset.h) and the
+// training takes' truth as the mismatched reference of FGD and diversity.
+json gesture_report(const std::vector<const corpus::Take*>& takes, const corpus::Corpus& corpus,
+                    const TrainedModel& model, const EvaluationOptions& options, const TakeTraces& traces,
+                    std::ostream& log) {
+  const double fps = model.config.corpus.fps;
+  metrics::GestureInputs in;
+  in.fps = fps;
+  in.names = traces.names;
+  auto positions = [](const std::vector<MotionTrace>& v) {
+    metrics::TakePositions p;
+    for (const auto& t : v) p.push_back(&t.positions);
+    return p;
+  };
+  in.truth = positions(traces.truth);
+  in.sources = {{"model", positions(traces.own)}, {"mean_pose", positions(traces.mean)}};
+  for (const auto* t : takes) in.onsets.push_back(audio::onset_times(t->audio, fps, model.config.audio.power, options.onset));
+  std::vector<Eigen::MatrixXd> reference;
+  for (const auto* t : corpus.training_takes()) {
+    if (std::find(takes.begin(), takes.end(), t) == takes.end()) {
+      reference.push_back(metrics::root_relative_positions(t->motion, *model.representation, fps));
+    }
+  }
+  for (const auto& r : reference) in.reference.push_back(&r);
+  json out = metrics::gesture_metrics_json(in, options.gesture);
+  const json& s = out["sources"];
+  const std::string L = std::to_string(options.gesture.clip_frames().front());
+  auto fgd = [&](const char* who) { return format_number(at_path(s, {who, "fgd"}).value(L, json()), 3); };
+  auto bc = [&](const char* who) { return format_number(at_path(s, {who, "beat_consistency", "onset_to_beat"}), 3); };
+  log << "evaluate: gesture metrics: FGD(" << L << " frames) model " << fgd("model") << ", mismatched "
+      << fgd("mismatched") << ", zero velocity " << fgd("zero_velocity") << ", mean pose " << fgd("mean_pose")
+      << "; beat consistency (onset -> beat) truth " << bc("truth") << ", model " << bc("model") << ", mismatched "
+      << bc("mismatched") << "\n";
+  return out;
+}
+
 }  // namespace
 
+void EvaluationOptions::validate() const {
+  if (windows <= 0) {
+    throw ConfigError("evaluate --windows: expected a positive window count, got " + std::to_string(windows));
+  }
+  realism.validate();
+  gesture.validate();
+  onset.validate();
+}
+
 json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
-  if (options.windows <= 0) {
-    throw ConfigError("evaluate --windows: expected a positive window count, got " + std::to_string(options.windows));
-  }
-  if (options.realism.histogram_bins <= 0 ||
-      !(options.realism.histogram_quantile > 0 && options.realism.histogram_quantile <= 1)) {
-    throw ConfigError("evaluate: histogram needs bins > 0 and a quantile in (0, 1]");
-  }
+  options.validate();
   nn::set_num_threads(options.threads);
   const nn::ScopedFloatMode float_mode(options.numerics.flush_denormals);  // nn/float_mode.h
   TrainedModel model = load_trained_model(options.model);
@@ -529,6 +572,7 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   if (!skipped.empty()) {
     report["whole_takes"] = {{"skipped", skipped}};
     report["realism"] = {{"skipped", skipped}};
+    report["gesture_metrics"] = {{"skipped", skipped}};
     return report;
   }
   const std::optional<PoseRange> pose_range = model.pose_range;
@@ -550,6 +594,7 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
                                      ? speech_dependence_report(takes, predictor, range, options, traces, log)
                                      : json{{"skipped", "disabled (--no-speech-dependence)"}};
   report["realism"] = realism;
+  report["gesture_metrics"] = gesture_report(takes, corpus, predictor.model(), options, traces, log);
   return report;
 }
 

@@ -50,7 +50,8 @@ double l1_deviation(const std::vector<const Eigen::MatrixXd*>& takes);
 
 // Canonical correlations of X and Y (N x Dx, N x Dy, paired rows), descending: the singular
 // values of Wx^T Cxy Wy with W the whitening of each covariance over its directions of variance
-// above 1e-10 of the largest (collinear or constant columns drop out). Empty when either side
+// above 1e-10 of the largest and of the squared largest |value| (collinear or constant columns
+// drop out). Empty when either side
 // has no variance or N < 2. DataError when the row counts differ.
 std::vector<double> canonical_correlations(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y);
 

@@ -28,6 +28,7 @@
 
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/motion/representation.h"
+#include "gesturegru/util/options.h"
 
 namespace gesturegru::metrics {
 
@@ -46,6 +47,11 @@ struct RealismOptions {
   // overflow bin, so that a few fast outliers do not stretch the bins.
   int histogram_bins = 20;
   double histogram_quantile = 0.99;
+
+  static constexpr const char* kSection = "evaluate";
+  static void register_options(util::OptionRegistry<RealismOptions>& r);
+  // The registered ranges (ConfigError naming the key); no check spans keys.
+  void validate() const;
 };
 
 // Per joint (J = skeleton joints, skeleton order): mean root-relative position and the largest

@@ -3,11 +3,13 @@
 #pragma once
 
 #include "gesturegru/audio/logmel.h"
+#include "gesturegru/audio/onset.h"
 #include "gesturegru/corpus/corpus.h"
 #include "gesturegru/motion/representation.h"
 #include "gesturegru/nn/float_mode.h"
 #include "gesturegru/nn/optimizer.h"
 #include "gesturegru/nn/seq2seq.h"
+#include "gesturegru/metrics/gesture_metrics.h"
 #include "gesturegru/metrics/realism.h"
 #include "gesturegru/train/options.h"
 
@@ -24,7 +26,9 @@ struct Config {
   TrainOptions train;                    // "train.*"
   PredictOptions predict;                // "predict.*"
   nn::NumericsOptions numerics;          // "nn.*"
-  metrics::RealismOptions evaluate;      // "evaluate.*"
+  metrics::RealismOptions evaluate;      // "evaluate.*": whole-take realism
+  metrics::GestureMetricsOptions gesture_metrics;  // "evaluate.*": FGD, beats, diversity
+  audio::OnsetOptions onset;             // "onset.*": speech onsets of beat consistency
 };
 
 }  // namespace gesturegru::train

@@ -12,7 +12,10 @@
 //     histograms, and the correlation of audio energy with motion speed (metrics/statistics.h);
 //   * whole-take realism (metrics/realism.h) of the model, the truth and the zero-velocity and
 //     mean-pose baselines, and speech dependence: each take predicted from its own audio, another
-//     validation take's audio and silence.
+//     validation take's audio and silence;
+//   * the field's gesture metrics on whole takes (metrics/gesture_metrics.h): raw-pose FGD, beat
+//     consistency with speech onsets, diversity and CCA of the truth, the model, the baselines and
+//     the mismatched truth of another take.
 // Every time quantity follows the model's frame rate (corpus.fps of its run). The report as
 // Markdown: metrics/report.h.
 #pragma once
@@ -24,7 +27,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "gesturegru/audio/onset.h"
 #include "gesturegru/corpus/corpus.h"
+#include "gesturegru/metrics/gesture_metrics.h"
 #include "gesturegru/metrics/realism.h"
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/nn/float_mode.h"
@@ -49,6 +54,10 @@ struct EvaluationOptions {
   // Whole-take realism, speed histograms and the energy-speed lag search (config keys
   // "evaluate.*").
   metrics::RealismOptions realism;
+  // The field's gesture metrics (FGD, beat consistency, diversity, CCA; config keys "evaluate.*")
+  // and the speech onsets of beat consistency (config keys "onset.*").
+  metrics::GestureMetricsOptions gesture;
+  audio::OnsetOptions onset;
   // Speech dependence: each take also predicted from another take's audio and from silence.
   bool speech_dependence = true;
   // Window written by dump_window (index into the window set; -1: the window whose true motion
@@ -65,6 +74,10 @@ struct EvaluationOptions {
   // at the model's rate (evaluate --preview draws them); empty: nothing.
   std::function<void(const corpus::Take& take, const motion::BvhMotion& truth, const motion::BvhMotion& prediction)>
       on_whole_take;
+
+  // The config-key structs' own checks (realism, gesture, onset: their registered ranges) and
+  // the window count; ConfigError naming the key or flag.
+  void validate() const;
 };
 
 // Loads the model and the corpus, runs every part and returns the report (fields:

@@ -1,0 +1,71 @@
+// The field's gesture metrics over whole takes, for the truth, a model and the baselines:
+// Frechet Gesture Distance on raw-pose clips, beat consistency of motion beats with speech
+// onsets (both directions), diversity (random-pair L1 of clips, BEAT's L1div) and canonical
+// correlation with the truth (global and per take). Statistics: metrics/gesture_statistics.h;
+// onsets: audio/onset.h. Definitions and JSON fields: docs/evaluation.md ("Gesture metrics").
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "gesturegru/util/options.h"
+
+namespace gesturegru::metrics {
+
+// Config keys "evaluate.<field>" (beside RealismOptions' keys of the same section).
+struct GestureMetricsOptions {
+  // FGD on raw-pose clips of these frame counts (the GENEA scripts' 30, 60 and 90 frames).
+  std::vector<std::string> fgd_clip_frames = {"30", "60", "90"};
+  // Clips start every this share of their length (0.5: half-overlapping).
+  double clip_stride_share = 0.5;
+  // At most this many clips per side (the stride grows beyond it): bounds memory and time.
+  int max_clips = 2000;
+  // Beat consistency: exp(-d^2 / (2 sigma^2)) per onset (BEAT/EMAGE's 0.3 s).
+  double beat_sigma_seconds = 0.3;
+  // A motion beat is a joint speed lower than every speed within this long on either side.
+  double beat_window_seconds = 0.1;
+  // ... and at least this speed (length units / s; 0: every strict minimum).
+  double beat_min_speed = 0.0;
+  // Diversity: random clip pairs, their seed and the clip length in frames.
+  int diversity_pairs = 1000;
+  int diversity_seed = 1;
+  int diversity_clip_frames = 30;
+
+  static constexpr const char* kSection = "evaluate";
+  static void register_options(util::OptionRegistry<GestureMetricsOptions>& r);
+  // The registered ranges and every fgd_clip_frames entry a whole number in [2, 100000].
+  void validate() const;
+  // fgd_clip_frames as numbers (after validate()).
+  std::vector<int> clip_frames() const;
+};
+
+// One motion source over the evaluated takes: F_i x 3J root-relative joint positions per take.
+using TakePositions = std::vector<const Eigen::MatrixXd*>;
+
+struct GestureInputs {
+  double fps = 50;
+  std::vector<std::string> names;          // the evaluated takes
+  std::vector<std::vector<double>> onsets; // speech onsets of each take, seconds
+  TakePositions truth;
+  // Compared with the truth, each with one entry per take of the truth's frame count ("model",
+  // "mean_pose"). The zero-velocity baseline is made here from the truth.
+  std::vector<std::pair<std::string, TakePositions>> sources;
+  // Truth of other takes (the training takes): the "mismatched" source of FGD and diversity.
+  TakePositions reference;
+};
+
+// {"options", "onsets": {"count", "per_second"}, "sources": {"truth", <each source>,
+// "zero_velocity", "mismatched"}: {"fgd": {"30": .., ...}, "beat_consistency": {"onset_to_beat", "beat_to_onset",
+// "beats_per_second"}, "diversity", "l1_deviation", "cca": {"first", "mean", "takes": [...]}}}.
+// "mismatched" pairs take i's speech and truth with the truth of take i + 1 (cyclic, the common
+// length) for beat consistency and CCA, and uses `reference` for FGD and diversity.
+// "zero_velocity" holds each take's first true frame (beats, CCA, L1div) and, for FGD and
+// diversity, each clip's first true frame. Non-finite
+// values as null. ConfigError for bad options; DataError for inconsistent inputs.
+nlohmann::json gesture_metrics_json(const GestureInputs& inputs, const GestureMetricsOptions& options);
+
+}  // namespace gesturegru::metrics

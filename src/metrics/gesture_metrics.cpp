@@ -1,0 +1,283 @@
+#include "gesturegru/metrics/gesture_metrics.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "gesturegru/metrics/gesture_statistics.h"
+#include "gesturegru/metrics/statistics.h"
+#include "gesturegru/util/error.h"
+
+namespace gesturegru::metrics {
+
+using nlohmann::json;
+
+void GestureMetricsOptions::register_options(util::OptionRegistry<GestureMetricsOptions>& r) {
+  using util::above_to;
+  using util::between;
+  using O = GestureMetricsOptions;
+  r.field("fgd_clip_frames", &O::fgd_clip_frames, "raw-pose FGD on clips of these frame counts (whole numbers >= 2)");
+  r.field("clip_stride_share", &O::clip_stride_share, "FGD and diversity clips start every this share of their length",
+          above_to(0, 1));
+  r.field("max_clips", &O::max_clips, "at most this many clips per side (the stride grows beyond)", between(2, 1000000));
+  r.field("beat_sigma_seconds", &O::beat_sigma_seconds, "beat consistency: sigma of exp(-d^2 / (2 sigma^2))",
+          above_to(0, 10));
+  r.field("beat_window_seconds", &O::beat_window_seconds,
+          "motion beat: a joint speed below every speed within this long on either side", above_to(0, 10));
+  r.field("beat_min_speed", &O::beat_min_speed, "motion beat: ... and at least this speed (length units / s)",
+          util::at_least(0));
+  r.field("diversity_pairs", &O::diversity_pairs, "diversity: random clip pairs averaged", between(1, 10000000));
+  r.field("diversity_seed", &O::diversity_seed, "diversity: seed of the pairs", util::at_least(0));
+  r.field("diversity_clip_frames", &O::diversity_clip_frames, "diversity: clip length in frames", between(1, 100000));
+}
+
+void GestureMetricsOptions::validate() const {
+  util::check_options(*this);
+  (void)clip_frames();
+}
+
+std::vector<int> GestureMetricsOptions::clip_frames() const {
+  std::vector<int> out;
+  for (const auto& s : fgd_clip_frames) {
+    std::size_t used = 0;
+    long value = -1;
+    try {
+      value = std::stol(s, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != s.size() || value < 2 || value > 100000) {
+      throw ConfigError("config key 'evaluate.fgd_clip_frames': expected whole numbers in [2, 100000], got \"" + s +
+                        "\"");
+    }
+    out.push_back(static_cast<int>(value));
+  }
+  if (out.empty()) throw ConfigError("config key 'evaluate.fgd_clip_frames': expected at least one clip length");
+  return out;
+}
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Clips of `frames` from `takes`, half-overlapping (clip_stride_share), the stride widened so that
+// at most max_clips come out. `hold`: each clip's first frame held over the clip (zero velocity).
+Eigen::MatrixXd clips(const TakePositions& takes, int frames, const GestureMetricsOptions& o, bool hold = false) {
+  long long available = 0;
+  for (const auto* t : takes) available += std::max<long long>(0, t->rows() - frames + 1);
+  int stride = std::max(1, static_cast<int>(std::lround(o.clip_stride_share * frames)));
+  if (available > 0) stride = static_cast<int>(std::max<long long>(stride, (available + o.max_clips - 1) / o.max_clips));
+  Eigen::MatrixXd c = clip_features(takes, frames, stride);
+  const Eigen::Index C = c.cols() / frames;
+  for (Eigen::Index f = 1; hold && f < frames; ++f) c.middleCols(f * C, C) = c.leftCols(C);
+  return c;
+}
+
+double fgd(const Eigen::MatrixXd& truth, const Eigen::MatrixXd& other) {
+  if (truth.rows() < 2 || other.rows() < 2) return kNaN;
+  return frechet_distance_of_samples(truth, other);
+}
+
+// (F-1) x J joint speeds of F x 3J positions.
+Eigen::MatrixXd joint_speeds(const Eigen::MatrixXd& p, double fps) { return kinematic_series(p, fps).speed; }
+
+struct BeatScore {
+  double onset_to_beat = kNaN, beat_to_onset = kNaN, beats = 0;  // beats: mean per moving joint
+};
+
+// Onsets (seconds) within the motion's span against the motion beats of each joint, averaged
+// over the joints that have beats.
+BeatScore beat_score(const Eigen::MatrixXd& positions, const std::vector<double>& onsets, double fps,
+                     const GestureMetricsOptions& o) {
+  BeatScore s;
+  if (positions.rows() < 3) return s;
+  const Eigen::MatrixXd speed = joint_speeds(positions, fps);
+  const double end = (positions.rows() - 1) / fps;
+  std::vector<double> heard;
+  for (double t : onsets) {
+    if (t <= end) heard.push_back(t);
+  }
+  const int order = std::max(1, static_cast<int>(std::lround(o.beat_window_seconds * fps)));
+  double ob = 0, bo = 0;
+  int moving = 0;
+  for (Eigen::Index j = 0; j < speed.cols(); ++j) {
+    std::vector<double> beats;
+    for (int t : speed_minima(speed.col(j), order, o.beat_min_speed)) beats.push_back((t + 0.5) / fps);
+    if (beats.empty()) continue;
+    ++moving;
+    s.beats += static_cast<double>(beats.size());
+    ob += beat_alignment(heard, beats, o.beat_sigma_seconds);
+    bo += beat_alignment(beats, heard, o.beat_sigma_seconds);
+  }
+  if (moving > 0) {
+    s.onset_to_beat = ob / moving;
+    s.beat_to_onset = bo / moving;
+    s.beats /= moving;
+  } else if (!heard.empty()) {
+    s.onset_to_beat = 0;  // no beat anywhere: every onset is unmatched
+  }
+  return s;
+}
+
+json cca_json(const std::vector<std::pair<const Eigen::MatrixXd*, const Eigen::MatrixXd*>>& pairs,
+              const std::vector<std::string>& names) {
+  auto summary = [](const std::vector<double>& r) {
+    double mean = 0;
+    for (double x : r) mean += x;
+    return json{{"first", json_number(r.empty() ? kNaN : r[0])},
+                {"mean", json_number(r.empty() ? kNaN : mean / static_cast<double>(r.size()))},
+                {"count", r.size()}};
+  };
+  Eigen::Index rows = 0, cols = 0;
+  for (const auto& [a, b] : pairs) {
+    rows += std::min(a->rows(), b->rows());
+    cols = a->cols();
+  }
+  Eigen::MatrixXd x(rows, cols), y(rows, cols);  // all takes' paired frames, N x 3J
+  json takes = json::array();
+  Eigen::Index r = 0;
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    const Eigen::Index n = std::min(pairs[i].first->rows(), pairs[i].second->rows());
+    x.middleRows(r, n) = pairs[i].first->topRows(n);
+    y.middleRows(r, n) = pairs[i].second->topRows(n);
+    r += n;
+    json t = summary(canonical_correlations(pairs[i].first->topRows(n), pairs[i].second->topRows(n)));
+    t["name"] = names[i];
+    takes.push_back(t);
+  }
+  json out = summary(canonical_correlations(x, y));
+  out["takes"] = takes;
+  return out;
+}
+
+}  // namespace
+
+json gesture_metrics_json(const GestureInputs& in, const GestureMetricsOptions& options) {
+  options.validate();
+  const std::size_t n = in.truth.size();
+  if (in.names.size() != n || in.onsets.size() != n) {
+    throw DataError("gesture metrics: " + std::to_string(n) + " true takes but " + std::to_string(in.names.size()) +
+                    " names and " + std::to_string(in.onsets.size()) + " onset lists");
+  }
+  for (const auto& [name, takes] : in.sources) {
+    if (takes.size() != n) throw DataError("gesture metrics: source '" + name + "' has the wrong take count");
+    for (std::size_t i = 0; i < n; ++i) {
+      if (takes[i]->rows() != in.truth[i]->rows() || takes[i]->cols() != in.truth[i]->cols()) {
+        throw DataError("gesture metrics: source '" + name + "', take '" + in.names[i] + "': " +
+                        std::to_string(takes[i]->rows()) + " x " + std::to_string(takes[i]->cols()) +
+                        " positions, the truth has " + std::to_string(in.truth[i]->rows()) + " x " +
+                        std::to_string(in.truth[i]->cols()));
+      }
+    }
+  }
+  const std::vector<int> lengths = options.clip_frames();
+  std::vector<Eigen::MatrixXd> truth_clips;
+  for (int L : lengths) truth_clips.push_back(clips(in.truth, L, options));
+
+  // Mismatched: take i's speech and truth with take i+1's truth, over the common length.
+  std::vector<Eigen::MatrixXd> shifted_truth, shifted_other;
+  for (std::size_t i = 0; n >= 2 && i < n; ++i) {
+    const Eigen::MatrixXd& other = *in.truth[(i + 1) % n];
+    const Eigen::Index common = std::min(other.rows(), in.truth[i]->rows());
+    shifted_other.push_back(other.topRows(common));
+    shifted_truth.push_back(in.truth[i]->topRows(common));
+  }
+
+  // One source: `paired` (per take, the truth's frame count or the mismatched common length),
+  // `pooled` for FGD and diversity, `against` the truth paired with it (CCA); truth itself has none.
+  // `hold`: clips of `pooled` with their first frame held (the zero-velocity source).
+  auto source_json = [&](const TakePositions& paired, const TakePositions& pooled, const TakePositions* against,
+                         bool hold) {
+    json s;
+    json f = json::object();
+    for (std::size_t k = 0; k < lengths.size(); ++k) {
+      f[std::to_string(lengths[k])] =
+          against ? json_number(fgd(truth_clips[k], clips(pooled, lengths[k], options, hold))) : json(nullptr);
+    }
+    s["fgd"] = f;
+    WeightedMean ob, bo, beats;
+    double seconds = 0;
+    for (std::size_t i = 0; i < paired.size(); ++i) {
+      const BeatScore b = beat_score(*paired[i], in.onsets[i], in.fps, options);
+      const double w = static_cast<double>(paired[i]->rows());
+      ob.add(b.onset_to_beat, w);
+      bo.add(b.beat_to_onset, w);
+      beats.add(b.beats, 1.0);
+      seconds += std::max<double>(0, paired[i]->rows() - 1) / in.fps;
+    }
+    s["beat_consistency"] = {
+        {"onset_to_beat", json_number(ob.value())},
+        {"beat_to_onset", json_number(bo.value())},
+        {"beats_per_second", json_number(seconds > 0 ? beats.sum / seconds : kNaN)}};
+    s["diversity"] = json_number(pairwise_l1_diversity(clips(pooled, options.diversity_clip_frames, options, hold),
+                                                       options.diversity_pairs,
+                                                       static_cast<std::uint64_t>(options.diversity_seed)));
+    s["l1_deviation"] = json_number(l1_deviation(pooled));
+    if (against) {
+      std::vector<std::pair<const Eigen::MatrixXd*, const Eigen::MatrixXd*>> pairs;
+      for (std::size_t i = 0; i < paired.size(); ++i) pairs.emplace_back(paired[i], (*against)[i]);
+      s["cca"] = cca_json(pairs, in.names);
+    } else {
+      s["cca"] = nullptr;
+    }
+    return s;
+  };
+
+  // Zero velocity: each take's first true frame held (beats, CCA, L1div); FGD and diversity hold
+  // each clip's first true frame, the windowed baseline (a take-long hold is one point per take).
+  std::vector<Eigen::MatrixXd> held;
+  for (const auto* t : in.truth) held.push_back(t->topRows(std::min<Eigen::Index>(1, t->rows())).replicate(t->rows() ? t->rows() : 0, 1));
+  TakePositions held_takes;
+  for (const auto& h : held) held_takes.push_back(&h);
+
+  json sources = json::object();
+  sources["truth"] = source_json(in.truth, in.truth, nullptr, false);
+  for (const auto& [name, takes] : in.sources) sources[name] = source_json(takes, takes, &in.truth, false);
+  sources["zero_velocity"] = source_json(held_takes, in.truth, &in.truth, true);
+  sources["zero_velocity"]["l1_deviation"] = json_number(l1_deviation(held_takes));
+  if (n >= 2) {
+    TakePositions other, truth_common;
+    for (std::size_t i = 0; i < n; ++i) {
+      other.push_back(&shifted_other[i]);
+      truth_common.push_back(&shifted_truth[i]);
+    }
+    json m = source_json(other, in.reference.empty() ? other : in.reference, &truth_common, false);
+    if (in.reference.empty()) {
+      // The cyclic takes are the truth's own clips: FGD and diversity would only repeat the truth.
+      for (auto& [k, v] : m["fgd"].items()) v = nullptr;
+      m["diversity"] = nullptr;
+      m["l1_deviation"] = nullptr;
+    }
+    sources["mismatched"] = m;
+  } else {
+    sources["mismatched"] = nullptr;
+  }
+
+  std::size_t onset_count = 0;
+  double seconds = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    onset_count += in.onsets[i].size();
+    seconds += static_cast<double>(in.truth[i]->rows()) / in.fps;
+  }
+  return {{"skipped", nullptr},
+          {"positions", "root-relative joint positions (forward kinematics, world minus root)"},
+          {"options",
+           {{"fgd_clip_frames", lengths},
+            {"clip_stride_share", options.clip_stride_share},
+            {"max_clips", options.max_clips},
+            {"beat_sigma_seconds", options.beat_sigma_seconds},
+            {"beat_window_seconds", options.beat_window_seconds},
+            {"beat_min_speed", options.beat_min_speed},
+            {"diversity_pairs", options.diversity_pairs},
+            {"diversity_seed", options.diversity_seed},
+            {"diversity_clip_frames", options.diversity_clip_frames}}},
+          {"mismatched", n >= 2 ? json("beat consistency and CCA: take i with the truth of take i+1 (cyclic, common "
+                                       "length); FGD and diversity: the truth of the " +
+                                       std::string(in.reference.empty() ? "other takes (none given)" : "training takes"))
+                                : json(nullptr)},
+          {"reference_takes", in.reference.size()},
+          {"onsets", {{"count", onset_count}, {"per_second", json_number(seconds > 0 ? onset_count / seconds : kNaN)}}},
+          {"sources", sources}};
+}
+
+}  // namespace gesturegru::metrics
