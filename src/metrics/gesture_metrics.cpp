@@ -133,13 +133,21 @@ json cca_json(const std::vector<std::pair<const Eigen::MatrixXd*, const Eigen::M
     rows += std::min(a->rows(), b->rows());
     cols = a->cols();
   }
-  Eigen::MatrixXd x(rows, cols), y(rows, cols);  // all takes' paired frames, N x 3J
+  // Each take centred on its own mean, so that the pooled correlations are those within takes
+  // (the differences between takes' mean poses would otherwise correlate any two sources).
+  // Centred via the first row, so that a constant column becomes exactly zero.
+  auto centred = [](const Eigen::MatrixXd& m) -> Eigen::MatrixXd {
+    if (m.rows() == 0) return m;
+    const Eigen::MatrixXd d = m.rowwise() - m.row(0);
+    return d.rowwise() - d.colwise().mean();
+  };
+  Eigen::MatrixXd x(rows, cols), y(rows, cols);  // all takes' paired frames, each take centred, N x 3J
   json takes = json::array();
   Eigen::Index r = 0;
   for (std::size_t i = 0; i < pairs.size(); ++i) {
     const Eigen::Index n = std::min(pairs[i].first->rows(), pairs[i].second->rows());
-    x.middleRows(r, n) = pairs[i].first->topRows(n);
-    y.middleRows(r, n) = pairs[i].second->topRows(n);
+    x.middleRows(r, n) = centred(pairs[i].first->topRows(n));
+    y.middleRows(r, n) = centred(pairs[i].second->topRows(n));
     r += n;
     json t = summary(canonical_correlations(pairs[i].first->topRows(n), pairs[i].second->topRows(n)));
     t["name"] = names[i];

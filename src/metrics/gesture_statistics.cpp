@@ -43,6 +43,16 @@ Eigen::MatrixXd whitening(const Eigen::MatrixXd& centred, double scale) {
   }
   return w;
 }
+// Singular values, descending: divide and conquer (fast for large matrices), with one-sided
+// Jacobi where it fails; a zero matrix gives zeros. (BDCSVD was seen to return NaN for the
+// near-zero product of a held pose's clips once an evaluation had run in the same process.)
+Eigen::VectorXd singular_values(const Eigen::MatrixXd& m) {
+  if (m.size() == 0) return Eigen::VectorXd();
+  if (m.cwiseAbs().maxCoeff() == 0) return Eigen::VectorXd::Zero(std::min(m.rows(), m.cols()));
+  Eigen::VectorXd s = Eigen::BDCSVD<Eigen::MatrixXd>(m).singularValues();
+  if (!s.allFinite()) s = Eigen::JacobiSVD<Eigen::MatrixXd>(m).singularValues();
+  return s;
+}
 }  // namespace
 
 Eigen::MatrixXd matrix_sqrt(const Eigen::MatrixXd& a) {
@@ -85,7 +95,7 @@ double frechet_distance_of_samples(const Eigen::MatrixXd& a, const Eigen::Matrix
   }
   const Eigen::MatrixXd sa = scaled_centred(a), sb = scaled_centred(b);
   const Eigen::MatrixXd cross = sa * sb.transpose();  // N1 x N2
-  const double nuclear = Eigen::BDCSVD<Eigen::MatrixXd>(cross).singularValues().sum();
+  const double nuclear = singular_values(cross).sum();
   const Eigen::VectorXd dmean = a.colwise().mean() - b.colwise().mean();
   return dmean.squaredNorm() + sa.squaredNorm() + sb.squaredNorm() - 2.0 * nuclear;
 }
@@ -155,7 +165,7 @@ std::vector<double> canonical_correlations(const Eigen::MatrixXd& x, const Eigen
   const Eigen::MatrixXd wx = whitening(cx, x.cwiseAbs().maxCoeff()), wy = whitening(cy, y.cwiseAbs().maxCoeff());
   if (wx.cols() == 0 || wy.cols() == 0) return {};
   const Eigen::MatrixXd m = (cx * wx).transpose() * (cy * wy);  // rx x ry
-  const Eigen::VectorXd s = Eigen::BDCSVD<Eigen::MatrixXd>(m).singularValues();  // descending
+  const Eigen::VectorXd s = singular_values(m);  // descending
   std::vector<double> out;
   for (Eigen::Index i = 0; i < s.size(); ++i) out.push_back(std::min(1.0, s[i]));
   return out;

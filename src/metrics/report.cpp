@@ -120,6 +120,38 @@ std::string realism_markdown(const json& report) {
   return md.str();
 }
 
+// The gesture metrics' table (docs/evaluation.md, "Gesture metrics"); "" for a report without them.
+std::string gesture_markdown(const json& report) {
+  const json& g = at_path(report, {"gesture_metrics"});
+  if (!g.is_object()) return "";
+  std::ostringstream md;
+  if (!g.at("skipped").is_null()) {
+    md << "\nGesture metrics skipped: " << g.at("skipped").get<std::string>() << "\n";
+    return md.str();
+  }
+  const json& lengths = g.at("options").at("fgd_clip_frames");
+  md << "\n## Gesture metrics (root-relative joint positions)\n\n| |";
+  for (const auto& L : lengths) md << " FGD " << L.get<int>() << " |";
+  md << " beats: onset -> beat | beat -> onset | beats / s | diversity | L1div | CCA first / mean |\n|---|";
+  for (std::size_t i = 0; i < lengths.size(); ++i) md << "---|";
+  md << "---|---|---|---|---|---|\n";
+  for (const char* who : {"truth", "model", "zero_velocity", "mean_pose", "mismatched"}) {
+    const json& s = at_path(g, {"sources", who});
+    if (!s.is_object()) continue;
+    md << "| " << who << " |";
+    for (const auto& L : lengths) md << " " << format_number(s.at("fgd").value(std::to_string(L.get<int>()), json()), 4) << " |";
+    const json& b = s.at("beat_consistency");
+    md << " " << format_number(b.at("onset_to_beat"), 3) << " | " << format_number(b.at("beat_to_onset"), 3) << " | "
+       << format_number(b.at("beats_per_second"), 3) << " | " << format_number(s.at("diversity"), 4) << " | "
+       << format_number(s.at("l1_deviation"), 4) << " | " << format_number(at_path(s, {"cca", "first"}), 3) << " / "
+       << format_number(at_path(s, {"cca", "mean"}), 3) << " |\n";
+  }
+  md << "\n" << g.at("onsets").at("count") << " speech onsets (" << format_number(g.at("onsets").at("per_second"), 3)
+     << " per second). Mismatched: " << (g.at("mismatched").is_string() ? g.at("mismatched").get<std::string>() : "–")
+     << ".\n";
+  return md.str();
+}
+
 }  // namespace
 
 std::string report_markdown(const json& report) {
@@ -182,7 +214,7 @@ std::string report_markdown(const json& report) {
   } else {
     md << "Whole-take metrics skipped: " << wt.at("skipped").get<std::string>() << "\n";
   }
-  md << realism_markdown(report);
+  md << realism_markdown(report) << gesture_markdown(report);
   return md.str();
 }
 
@@ -267,6 +299,30 @@ std::string summary_markdown(const std::vector<json>& reports, const std::vector
        << " (" << format_number(at_path(r, {"overall", "truth", "best_lag_correlation"}), 3) << ") | " << env("own")
        << " / " << env("other") << " / " << env("silence") << " | "
        << (every.is_boolean() ? (every.get<bool>() ? "yes" : "no") : "–") << " |\n";
+  }
+  md << "\n### Gesture metrics (root-relative joint positions)\n\n"
+        "| model | FGD model / mismatched / zero velocity / mean pose | beats onset -> beat model / truth / mismatched "
+        "| beat -> onset model / truth / mismatched | diversity model / truth | CCA first model |\n"
+        "|---|---|---|---|---|---|\n";
+  for (std::size_t i = 0; i < reports.size(); ++i) {
+    const json& g = at_path(reports[i], {"gesture_metrics"});
+    md << "| " << label(i) << " | ";
+    if (!g.is_object() || !g.at("skipped").is_null()) {
+      md << "skipped" << (g.is_object() ? ": " + g.at("skipped").get<std::string>() : std::string()) << " | | | | |\n";
+      continue;
+    }
+    const std::string L = std::to_string(g.at("options").at("fgd_clip_frames").at(0).get<int>());
+    auto fgd = [&](const char* who) { return format_number(at_path(g, {"sources", who, "fgd", L.c_str()}), 4); };
+    auto bc = [&](const char* who, const char* dir) {
+      return format_number(at_path(g, {"sources", who, "beat_consistency", dir}), 3);
+    };
+    md << L << " frames: " << fgd("model") << " / " << fgd("mismatched") << " / " << fgd("zero_velocity") << " / "
+       << fgd("mean_pose") << " | " << bc("model", "onset_to_beat") << " / " << bc("truth", "onset_to_beat") << " / "
+       << bc("mismatched", "onset_to_beat") << " | " << bc("model", "beat_to_onset") << " / "
+       << bc("truth", "beat_to_onset") << " / " << bc("mismatched", "beat_to_onset") << " | "
+       << format_number(at_path(g, {"sources", "model", "diversity"}), 4) << " / "
+       << format_number(at_path(g, {"sources", "truth", "diversity"}), 4) << " | "
+       << format_number(at_path(g, {"sources", "model", "cca", "first"}), 3) << " |\n";
   }
   return md.str();
 }

@@ -482,7 +482,7 @@ json gesture_report(const std::vector<const corpus::Take*>& takes, const corpus:
   json out = metrics::gesture_metrics_json(in, options.gesture);
   const json& s = out["sources"];
   const std::string L = std::to_string(options.gesture.clip_frames().front());
-  auto fgd = [&](const char* who) { return format_number(at_path(s, {who, "fgd"}).value(L, json()), 3); };
+  auto fgd = [&](const char* who) { return format_number(at_path(s, {who, "fgd", L.c_str()}), 3); };
   auto bc = [&](const char* who) { return format_number(at_path(s, {who, "beat_consistency", "onset_to_beat"}), 3); };
   log << "evaluate: gesture metrics: FGD(" << L << " frames) model " << fgd("model") << ", mismatched "
       << fgd("mismatched") << ", zero velocity " << fgd("zero_velocity") << ", mean pose " << fgd("mean_pose")

@@ -448,6 +448,39 @@ TEST_F(EvaluateModelTest, UnknownTakeIsAnError) {
   EXPECT_THROW(evaluate_model(options, log), ConfigError);
 }
 
+// Two evaluated takes, two training takes: every source of the gesture metrics, the mismatched
+// one included, and the Markdown tables of the report and the summary.
+TEST_F(EvaluateModelTest, GestureMetricsOfEverySource) {
+  EvaluationOptions options;
+  options.model = run("speech-a");
+  options.corpus = root_->corpus;
+  options.takes = {"take_002", "take_003"};
+  options.windows = 6;
+  options.threads = 1;
+  std::ostringstream log;
+  const json r = evaluate_model(options, log);
+  const json& g = r.at("gesture_metrics");
+  ASSERT_TRUE(g.at("skipped").is_null());
+  EXPECT_EQ(g.at("reference_takes"), 2);
+  EXPECT_GT(g.at("onsets").at("count").get<int>(), 8);  // 2 takes of 8 s of syllables
+  for (const char* who : {"model", "zero_velocity", "mean_pose", "mismatched"}) {
+    const json& s = g.at("sources").at(who);
+    for (const char* L : {"30", "60", "90"}) EXPECT_GT(s.at("fgd").at(L).get<double>(), 0.0) << who << " " << L;
+    EXPECT_EQ(s.at("cca").at("takes").size(), 2u) << who;
+    EXPECT_TRUE(s.at("beat_consistency").at("onset_to_beat").is_number()) << who;
+  }
+  // 8 s takes hold clips of 90 frames: the longest FGD has samples on both sides.
+  EXPECT_LT(g.at("sources").at("mismatched").at("fgd").at("30").get<double>(),
+            g.at("sources").at("mean_pose").at("fgd").at("30").get<double>());
+  EXPECT_GT(g.at("sources").at("truth").at("diversity").get<double>(), 0.0);
+  EXPECT_NE(log.str().find("gesture metrics: FGD(30 frames)"), std::string::npos) << log.str();
+  const std::string md = report_markdown(r);
+  EXPECT_NE(md.find("## Gesture metrics"), std::string::npos);
+  EXPECT_NE(md.find("| mismatched |"), std::string::npos);
+  const std::string summary = summary_markdown({r}, {"A"});
+  EXPECT_NE(summary.find("### Gesture metrics"), std::string::npos) << summary;
+}
+
 bool png_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   char magic[8] = {};

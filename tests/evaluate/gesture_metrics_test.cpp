@@ -137,6 +137,7 @@ TEST_F(SyntheticGestureMetrics, DiversityAndCca) {
   EXPECT_GT(first, 0.0);
   EXPECT_LT(first, 1.0);
   for (const auto& t : source("zero_velocity").at("cca").at("takes")) EXPECT_TRUE(t.at("first").is_null());
+  EXPECT_TRUE(source("zero_velocity").at("cca").at("first").is_null());  // takes centred: nothing varies
   EXPECT_EQ(source("mismatched").at("cca").at("takes").size(), 3u);
 }
 

@@ -63,7 +63,9 @@ struct GestureInputs {
 // "beats_per_second"}, "diversity", "l1_deviation", "cca": {"first", "mean", "takes": [...]}}}.
 // "mismatched" pairs take i's speech and truth with the truth of take i + 1 (cyclic, the common
 // length) for beat consistency and CCA, and uses `reference` for FGD and diversity.
-// "zero_velocity" holds each take's first true frame (beats, CCA, L1div) and, for FGD and
+// "cca": canonical correlations of the source's and the truth's paired frames, over all takes
+// with each take centred on its own mean ("first", "mean" over the "count" correlations) and
+// per take. "zero_velocity" holds each take's first true frame (beats, CCA, L1div) and, for FGD and
 // diversity, each clip's first true frame. Non-finite
 // values as null. ConfigError for bad options; DataError for inconsistent inputs.
 nlohmann::json gesture_metrics_json(const GestureInputs& inputs, const GestureMetricsOptions& options);
