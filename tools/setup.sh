@@ -19,6 +19,8 @@ packages=(
   libswresample-dev libavutil-dev      # render-motion: sound resampled for the AAC encoder
   ffmpeg                               # tests: ffprobe checks the rendered MP4s
 )
+# Optional, only to regenerate committed fixtures (tests/fixtures/*/make_*.py; the tests do not need
+# Python): GESTUREGRU_SETUP_EXTRA="python3-numpy python3-scipy" tools/setup.sh
 if [ "${GESTUREGRU_SETUP_EXTRA:-}" != "" ]; then
   # shellcheck disable=SC2206
   packages+=(${GESTUREGRU_SETUP_EXTRA})
