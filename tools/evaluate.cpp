@@ -103,6 +103,8 @@ int main(int argc, char** argv) {
                    "in range: every joint within its training range widened by this share (evaluate.range_margin)");
   cli.add_key_flag("--segment-seconds", "evaluate.segment_seconds",
                    "in-range rate per segment of this length (evaluate.segment_seconds)");
+  app.add_option("--feature-encoder", options.feature_encoder,
+                 "Motion-pretraining run or checkpoint whose encoder gives the learned-feature FGD (its hash is reported)");
   app.add_flag("--no-whole-takes", no_whole_takes, "Skip the whole-take metrics and realism (quicker)");
   app.add_flag("--no-speech-dependence", no_speech_dependence,
                "Skip predicting each take from other audio and silence");

@@ -146,6 +146,14 @@ std::string gesture_markdown(const json& report) {
        << format_number(s.at("l1_deviation"), 4) << " | " << format_number(at_path(s, {"cca", "first"}), 3) << " / "
        << format_number(at_path(s, {"cca", "mean"}), 3) << " |\n";
   }
+  const json& learned = at_path(g, {"learned_fgd"});
+  if (learned.is_object() && learned.value("skipped", json()).is_null() && learned.contains("sources")) {
+    md << "\nLearned-feature FGD (encoder `" << learned.at("encoder").get<std::string>() << "`, "
+       << learned.at("encoder_hash").get<std::string>() << ", " << learned.at("features") << " features of "
+       << learned.at("clip_frames") << "-frame clips):";
+    for (const auto& [who, v] : learned.at("sources").items()) md << " " << who << " " << format_number(v, 4) << ";";
+    md << "\n";
+  }
   md << "\n" << g.at("onsets").at("count") << " speech onsets (" << format_number(g.at("onsets").at("per_second"), 3)
      << " per second). Mismatched: " << (g.at("mismatched").is_string() ? g.at("mismatched").get<std::string>() : "–")
      << ".\n";

@@ -14,6 +14,7 @@
 #include "gesturegru/metrics/statistics.h"
 #include "gesturegru/metrics/window_metrics.h"
 #include "gesturegru/motion/kinematics.h"
+#include "gesturegru/train/feature_encoder.h"
 #include "gesturegru/train/predictor.h"
 #include "gesturegru/train/trained_model.h"
 #include "gesturegru/util/atomic_file.h"
@@ -458,8 +459,8 @@ json speech_dependence_report(const std::vector<const corpus::Take*>& takes, Pre
 // baselines, with speech onsets of the takes' own log-mel features (audio/onset.h) and the
 // training takes' truth as the mismatched reference of FGD and diversity.
 json gesture_report(const std::vector<const corpus::Take*>& takes, const corpus::Corpus& corpus,
-                    const TrainedModel& model, const EvaluationOptions& options, const TakeTraces& traces,
-                    std::ostream& log) {
+                    const TrainedModel& model, const std::vector<motion::FrameMatrix>& predicted,
+                    const EvaluationOptions& options, const TakeTraces& traces, std::ostream& log) {
   const double fps = model.config.corpus.fps;
   metrics::GestureInputs in;
   in.fps = fps;
@@ -473,13 +474,36 @@ json gesture_report(const std::vector<const corpus::Take*>& takes, const corpus:
   in.sources = {{"model", positions(traces.own)}, {"mean_pose", positions(traces.mean)}};
   for (const auto* t : takes) in.onsets.push_back(audio::onset_times(t->audio, fps, model.config.audio.power, options.onset));
   std::vector<Eigen::MatrixXd> reference;
+  std::vector<const motion::FrameMatrix*> truth_frames, own_frames, mean_frames, other_frames;  // learned FGD
   for (const auto* t : corpus.training_takes()) {
     if (std::find(takes.begin(), takes.end(), t) == takes.end()) {
       reference.push_back(metrics::root_relative_positions(t->motion, *model.representation, fps));
+      other_frames.push_back(&t->motion);
     }
   }
   for (const auto& r : reference) in.reference.push_back(&r);
   json out = metrics::gesture_metrics_json(in, options.gesture);
+  if (options.feature_encoder.empty()) {
+    out["learned_fgd"] = {{"skipped", "no feature encoder given (--feature-encoder RUN of pretrain-motion)"}};
+  } else {
+    FeatureEncoder encoder(options.feature_encoder, *model.representation, fps);
+    const motion::FrameMatrix mean = model.motion_normalizer.denormalize(
+        corpus::Normalizer::Matrix::Zero(1, model.motion_normalizer.model_dim()));
+    std::vector<motion::FrameMatrix> held;
+    for (std::size_t i = 0; i < takes.size(); ++i) held.push_back(mean.replicate(takes[i]->num_frames(), 1));
+    for (std::size_t i = 0; i < takes.size(); ++i) {
+      truth_frames.push_back(&takes[i]->motion);
+      own_frames.push_back(&predicted[i]);
+      mean_frames.push_back(&held[i]);
+    }
+    out["learned_fgd"] = learned_fgd_json(encoder, truth_frames,
+                                          {{"model", own_frames}, {"mean_pose", mean_frames}, {"mismatched", other_frames}},
+                                          options.gesture.clip_stride_share, options.gesture.max_clips);
+    out["learned_fgd"]["skipped"] = nullptr;
+    log << "evaluate: learned-feature FGD (encoder " << encoder.hash() << "): model "
+        << format_number(out["learned_fgd"]["sources"]["model"], 3) << ", mismatched "
+        << format_number(out["learned_fgd"]["sources"]["mismatched"], 3) << "\n";
+  }
   const json& s = out["sources"];
   const std::string L = std::to_string(options.gesture.clip_frames().front());
   auto fgd = [&](const char* who) { return format_number(at_path(s, {who, "fgd", L.c_str()}), 3); };
@@ -594,7 +618,7 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
                                      ? speech_dependence_report(takes, predictor, range, options, traces, log)
                                      : json{{"skipped", "disabled (--no-speech-dependence)"}};
   report["realism"] = realism;
-  report["gesture_metrics"] = gesture_report(takes, corpus, predictor.model(), options, traces, log);
+  report["gesture_metrics"] = gesture_report(takes, corpus, predictor.model(), predicted, options, traces, log);
   return report;
 }
 

@@ -457,9 +457,24 @@ TEST_F(EvaluateModelTest, GestureMetricsOfEverySource) {
   options.takes = {"take_002", "take_003"};
   options.windows = 6;
   options.threads = 1;
+  options.feature_encoder = run("motion");
   std::ostringstream log;
   const json r = evaluate_model(options, log);
   const json& g = r.at("gesture_metrics");
+  // Learned-feature FGD with the motion model's encoder (8 units over 30 frames), named by hash.
+  const json& learned = g.at("learned_fgd");
+  ASSERT_TRUE(learned.at("skipped").is_null()) << learned;
+  EXPECT_EQ(learned.at("features"), 8);
+  EXPECT_EQ(learned.at("clip_frames"), 30);
+  EXPECT_EQ(learned.at("encoder_hash").get<std::string>().rfind("fnv1a64:", 0), 0u);
+  EXPECT_EQ(learned.at("encoder_hash").get<std::string>().size(), 8u + 16u);
+  for (const char* who : {"model", "zero_velocity", "mean_pose", "mismatched"}) {
+    EXPECT_GT(learned.at("sources").at(who).get<double>(), 0.0) << who;
+  }
+  EXPECT_EQ(evaluate_model(options, log).at("gesture_metrics").at("learned_fgd"), learned);  // deterministic
+  EvaluationOptions wrong = options;
+  wrong.feature_encoder = run("speech-b");  // not a motion-pretraining model
+  EXPECT_THROW(evaluate_model(wrong, log), ConfigError);
   ASSERT_TRUE(g.at("skipped").is_null());
   EXPECT_EQ(g.at("reference_takes"), 2);
   EXPECT_GT(g.at("onsets").at("count").get<int>(), 8);  // 2 takes of 8 s of syllables
@@ -477,6 +492,7 @@ TEST_F(EvaluateModelTest, GestureMetricsOfEverySource) {
   const std::string md = report_markdown(r);
   EXPECT_NE(md.find("## Gesture metrics"), std::string::npos);
   EXPECT_NE(md.find("| mismatched |"), std::string::npos);
+  EXPECT_NE(md.find("Learned-feature FGD"), std::string::npos);
   const std::string summary = summary_markdown({r}, {"A"});
   EXPECT_NE(summary.find("### Gesture metrics"), std::string::npos) << summary;
 }

@@ -58,6 +58,9 @@ struct EvaluationOptions {
   // and the speech onsets of beat consistency (config keys "onset.*").
   metrics::GestureMetricsOptions gesture;
   audio::OnsetOptions onset;
+  // Learned-feature FGD: a motion-pretraining run or checkpoint whose encoder embeds clips
+  // (train/feature_encoder.h); empty: raw-pose FGD only.
+  std::string feature_encoder;
   // Speech dependence: each take also predicted from another take's audio and from silence.
   bool speech_dependence = true;
   // Window written by dump_window (index into the window set; -1: the window whose true motion
