@@ -474,7 +474,7 @@ json gesture_report(const std::vector<const corpus::Take*>& takes, const corpus:
   in.sources = {{"model", positions(traces.own)}, {"mean_pose", positions(traces.mean)}};
   for (const auto* t : takes) in.onsets.push_back(audio::onset_times(t->audio, fps, model.config.audio.power, options.onset));
   std::vector<Eigen::MatrixXd> reference;
-  std::vector<const motion::FrameMatrix*> truth_frames, own_frames, mean_frames, other_frames;  // learned FGD
+  std::vector<const motion::FrameMatrix*> other_frames;  // the training takes, for the learned FGD
   for (const auto* t : corpus.training_takes()) {
     if (std::find(takes.begin(), takes.end(), t) == takes.end()) {
       reference.push_back(metrics::root_relative_positions(t->motion, *model.representation, fps));
@@ -483,27 +483,8 @@ json gesture_report(const std::vector<const corpus::Take*>& takes, const corpus:
   }
   for (const auto& r : reference) in.reference.push_back(&r);
   json out = metrics::gesture_metrics_json(in, options.gesture);
-  if (options.feature_encoder.empty()) {
-    out["learned_fgd"] = {{"skipped", "no feature encoder given (--feature-encoder RUN of pretrain-motion)"}};
-  } else {
-    FeatureEncoder encoder(options.feature_encoder, *model.representation, fps);
-    const motion::FrameMatrix mean = model.motion_normalizer.denormalize(
-        corpus::Normalizer::Matrix::Zero(1, model.motion_normalizer.model_dim()));
-    std::vector<motion::FrameMatrix> held;
-    for (std::size_t i = 0; i < takes.size(); ++i) held.push_back(mean.replicate(takes[i]->num_frames(), 1));
-    for (std::size_t i = 0; i < takes.size(); ++i) {
-      truth_frames.push_back(&takes[i]->motion);
-      own_frames.push_back(&predicted[i]);
-      mean_frames.push_back(&held[i]);
-    }
-    out["learned_fgd"] = learned_fgd_json(encoder, truth_frames,
-                                          {{"model", own_frames}, {"mean_pose", mean_frames}, {"mismatched", other_frames}},
-                                          options.gesture.clip_stride_share, options.gesture.max_clips);
-    out["learned_fgd"]["skipped"] = nullptr;
-    log << "evaluate: learned-feature FGD (encoder " << encoder.hash() << "): model "
-        << format_number(out["learned_fgd"]["sources"]["model"], 3) << ", mismatched "
-        << format_number(out["learned_fgd"]["sources"]["mismatched"], 3) << "\n";
-  }
+  out["learned_fgd"] = learned_fgd_report(options.feature_encoder, takes, other_frames, model, predicted,
+                                          options.gesture, log);
   const json& s = out["sources"];
   const std::string L = std::to_string(options.gesture.clip_frames().front());
   auto fgd = [&](const char* who) { return format_number(at_path(s, {who, "fgd", L.c_str()}), 3); };

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iterator>
+#include <ostream>
 
 #include "gesturegru/metrics/gesture_statistics.h"
 #include "gesturegru/metrics/statistics.h"
@@ -86,6 +87,31 @@ json learned_fgd_json(FeatureEncoder& encoder, const std::vector<const motion::F
           {"features", encoder.dims()},
           {"clips", t.rows()},
           {"sources", s}};
+}
+
+json learned_fgd_report(const std::string& encoder_path, const std::vector<const corpus::Take*>& takes,
+                        const std::vector<const motion::FrameMatrix*>& other, const TrainedModel& model,
+                        const std::vector<motion::FrameMatrix>& predicted, const metrics::GestureMetricsOptions& options,
+                        std::ostream& log) {
+  if (encoder_path.empty()) return {{"skipped", "no feature encoder given (--feature-encoder RUN of pretrain-motion)"}};
+  FeatureEncoder encoder(encoder_path, *model.representation, model.config.corpus.fps);
+  const motion::FrameMatrix mean =
+      model.motion_normalizer.denormalize(corpus::Normalizer::Matrix::Zero(1, model.motion_normalizer.model_dim()));
+  std::vector<motion::FrameMatrix> held;
+  for (const auto* t : takes) held.push_back(mean.replicate(t->num_frames(), 1));
+  std::vector<const motion::FrameMatrix*> truth, own, mean_pose;
+  for (std::size_t i = 0; i < takes.size(); ++i) {
+    truth.push_back(&takes[i]->motion);
+    own.push_back(&predicted[i]);
+    mean_pose.push_back(&held[i]);
+  }
+  json out = learned_fgd_json(encoder, truth, {{"model", own}, {"mean_pose", mean_pose}, {"mismatched", other}},
+                              options.clip_stride_share, options.max_clips);
+  out["skipped"] = nullptr;
+  const json& s = out["sources"];
+  log << "evaluate: learned-feature FGD (encoder " << encoder.hash() << "): model " << s["model"] << ", mismatched "
+      << s["mismatched"] << ", zero velocity " << s["zero_velocity"] << ", mean pose " << s["mean_pose"] << "\n";
+  return out;
 }
 
 }  // namespace gesturegru::train

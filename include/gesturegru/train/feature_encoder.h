@@ -5,12 +5,15 @@
 // docs/evaluation.md ("Learned-feature FGD").
 #pragma once
 
+#include <iosfwd>
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "gesturegru/corpus/corpus.h"
+#include "gesturegru/metrics/gesture_metrics.h"
 #include "gesturegru/motion/representation.h"
 #include "gesturegru/train/trained_model.h"
 
@@ -48,5 +51,14 @@ class FeatureEncoder {
 nlohmann::json learned_fgd_json(FeatureEncoder& encoder, const std::vector<const motion::FrameMatrix*>& truth,
                                 const std::vector<std::pair<std::string, std::vector<const motion::FrameMatrix*>>>& sources,
                                 double stride_share, int max_clips);
+
+// evaluate's "learned_fgd" block: the evaluated takes' truth against the model's whole-take
+// predictions (`predicted`, one per take), the model's mean pose held, zero velocity and the
+// truth of `other` takes, in the encoder at `encoder_path` (empty: {"skipped": reason}). A line to
+// `log`.
+nlohmann::json learned_fgd_report(const std::string& encoder_path, const std::vector<const corpus::Take*>& takes,
+                                  const std::vector<const motion::FrameMatrix*>& other, const TrainedModel& model,
+                                  const std::vector<motion::FrameMatrix>& predicted,
+                                  const metrics::GestureMetricsOptions& options, std::ostream& log);
 
 }  // namespace gesturegru::train
