@@ -8,6 +8,7 @@
 #include <ostream>
 
 #include "gesturegru/metrics/gesture_statistics.h"
+#include "gesturegru/metrics/report.h"
 #include "gesturegru/metrics/statistics.h"
 #include "gesturegru/metrics/window_metrics.h"
 #include "gesturegru/util/error.h"
@@ -109,8 +110,10 @@ json learned_fgd_report(const std::string& encoder_path, const std::vector<const
                               options.clip_stride_share, options.max_clips);
   out["skipped"] = nullptr;
   const json& s = out["sources"];
-  log << "evaluate: learned-feature FGD (encoder " << encoder.hash() << "): model " << s["model"] << ", mismatched "
-      << s["mismatched"] << ", zero velocity " << s["zero_velocity"] << ", mean pose " << s["mean_pose"] << "\n";
+  using metrics::format_number;
+  log << "evaluate: learned-feature FGD (encoder " << encoder.hash() << "): model " << format_number(s["model"], 3)
+      << ", mismatched " << format_number(s["mismatched"], 3) << ", zero velocity "
+      << format_number(s["zero_velocity"], 3) << ", mean pose " << format_number(s["mean_pose"], 3) << "\n";
   return out;
 }
 
