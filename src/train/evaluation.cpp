@@ -483,6 +483,8 @@ json gesture_report(const std::vector<const corpus::Take*>& takes, const corpus:
   }
   for (const auto& r : reference) in.reference.push_back(&r);
   json out = metrics::gesture_metrics_json(in, options.gesture);
+  const auto onset_keys = util::registered_options<audio::OnsetOptions>();
+  for (const auto& spec : onset_keys.specs()) out["onset_options"][spec.key] = spec.get(options.onset);
   out["learned_fgd"] = learned_fgd_report(options.feature_encoder, takes, other_frames, model, predicted,
                                           options.gesture, log);
   const json& s = out["sources"];

@@ -477,6 +477,7 @@ TEST_F(EvaluateModelTest, GestureMetricsOfEverySource) {
   EXPECT_THROW(evaluate_model(wrong, log), ConfigError);
   ASSERT_TRUE(g.at("skipped").is_null());
   EXPECT_EQ(g.at("reference_takes"), 2);
+  EXPECT_EQ(g.at("onset_options").at("onset.delta"), 0.07);
   EXPECT_GT(g.at("onsets").at("count").get<int>(), 8);  // 2 takes of 8 s of syllables
   for (const char* who : {"model", "zero_velocity", "mean_pose", "mismatched"}) {
     const json& s = g.at("sources").at(who);
