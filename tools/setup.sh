@@ -20,6 +20,8 @@ packages=(
   ffmpeg                               # tests: ffprobe checks the rendered MP4s
   libopenmpi-dev openmpi-bin           # data-parallel training and sharded prediction under mpirun (docs/cluster.md)
 )
+# Optional, only to regenerate committed fixtures (tests/fixtures/*/make_*.py; the tests do not need
+# Python): GESTUREGRU_SETUP_EXTRA="python3-numpy python3-scipy" tools/setup.sh
 if [ "${GESTUREGRU_SETUP_EXTRA:-}" != "" ]; then
   # shellcheck disable=SC2206
   packages+=(${GESTUREGRU_SETUP_EXTRA})

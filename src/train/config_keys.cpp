@@ -1,7 +1,6 @@
 // The one registry of config keys: every options struct registers its own fields (util/options.h);
 // this file lifts them into the Config's sections.
 #include <algorithm>
-#include <climits>
 
 #include "gesturegru/train/config.h"
 #include "gesturegru/util/error.h"
@@ -12,25 +11,12 @@ namespace {
 
 using nlohmann::json;
 
-using util::between;
-using Constraint = util::OptionBounds;
-
 class Registry {
  public:
   // Every key a module's options struct registers itself (S::register_options), under `section`.
   template <class S>
   void section(S Config::*section) {
     lift(section, util::registered_options<S>());
-  }
-
-  // A plain field of a struct that does not register its own keys yet: section.member.
-  template <class S, class F>
-  void field(const std::string& key, S Config::*section, F S::*member, const std::string& help,
-             Constraint constraint = {}) {
-    const auto dot = key.find('.');
-    util::OptionRegistry<S> options(key.substr(0, dot));
-    options.field(key.substr(dot + 1), member, help, std::move(constraint));
-    lift(section, options);
   }
 
   std::vector<KeySpec> take() {
@@ -62,7 +48,6 @@ class Registry {
 std::vector<KeySpec> register_keys() {
   Registry r;
   r.section(&Config::audio);
-
   r.section(&Config::corpus);
   r.section(&Config::model);
   r.section(&Config::optim);
@@ -70,20 +55,9 @@ std::vector<KeySpec> register_keys() {
   r.section(&Config::train);
   r.section(&Config::predict);
   r.section(&Config::numerics);
-
-  using R = metrics::RealismOptions;
-  r.field("evaluate.range_margin", &Config::evaluate, &R::range_margin,
-          "in range: every joint within its training range widened by this share", between(0, 100));
-  r.field("evaluate.segment_seconds", &Config::evaluate, &R::segment_seconds,
-          "in-range rate per segment of this length; the worst is reported", between(0.1, 1e6));
-  r.field("evaluate.envelope_seconds", &Config::evaluate, &R::envelope_seconds,
-          "speed envelope: joint-mean speed smoothed over this window", between(0, 60));
-  r.field("evaluate.max_lag_seconds", &Config::evaluate, &R::max_lag_seconds,
-          "energy-speed correlation searched over motion lags up to this", between(0, 10));
-  r.field("evaluate.histogram_bins", &Config::evaluate, &R::histogram_bins,
-          "speed histogram bins (plus one overflow bin)", between(1, 100000));
-  r.field("evaluate.histogram_quantile", &Config::evaluate, &R::histogram_quantile,
-          "speed histogram bins span [0, this quantile of the true speeds)", between(0.01, 1));
+  r.section(&Config::evaluate);
+  r.section(&Config::gesture_metrics);
+  r.section(&Config::onset);
   return r.take();
 }
 
@@ -100,6 +74,7 @@ void validate_config(const Config& config) {
   config.optim.validate();
   config.train.validate();
   config.predict.validate();
+  config.gesture_metrics.validate();
   if (config.audio.fps != config.corpus.fps) {
     throw ConfigError("config keys 'audio.fps' (" + std::to_string(config.audio.fps) + ") and 'corpus.fps' (" +
                       std::to_string(config.corpus.fps) +
