@@ -145,6 +145,9 @@ int main(int argc, char** argv) {
     cli.add_key_flag("--hop", "predict.hop",
                      "frames between windows; below the model's 20 the windows overlap and are cross-faded "
                      "(predict.hop)");
+    cli.add_key_flag("--join", "predict.join",
+                     "overlapping windows (--hop below 20): crossfade, or newest (each window's newest hop frames: "
+                     "a stream's lag is the hop, not the window) (predict.join)");
     cli.add_key_flag("--seed-pose", "predict.seed_pose",
                      "first window's known pose: mean, or a BVH/C3D file whose last frame is used (predict.seed_pose)");
     cli.add_key_flag("--batch", "predict.batch", "files predicted together as batch rows, 0 = 8 (predict.batch)");

@@ -146,6 +146,13 @@ std::vector<KeySpec> register_keys() {
   using P = PredictOptions;
   r.field("predict.hop", &Config::predict, &P::hop,
           "motion frames between successive prediction windows (0: the model's decoder_steps)", at_least(0));
+  r.field("predict.join", &Config::predict, &P::join,
+          "overlapping windows: crossfade (lag = the window) or newest (each window's newest hop frames; "
+          "lag = the hop)",
+          one_of({"crossfade", "newest"}));
+  r.field("predict.join_blend", &Config::predict, &P::join_blend,
+          "join newest: frames over which the jump to each new window is faded out (0: none; at most the hop)",
+          between(0, 1000));
   r.field("predict.format", &Config::predict, &P::format,
           "output motion format: bvh, c3d, npy files; bvh, jsonl, raw-f32 streams (--stream)",
           one_of({"bvh", "c3d", "npy", "jsonl", "raw-f32"}));

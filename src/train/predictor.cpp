@@ -101,6 +101,15 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const Re
     throw ConfigError("config key 'predict.hop' is " + std::to_string(hop_) + " but the model predicts only " +
                       std::to_string(mc.decoder_steps) + " frames per window (frames in between would be missing)");
   }
+  if (options_.join != "crossfade" && options_.join != "newest") {
+    throw ConfigError("config key 'predict.join' is '" + options_.join + "': expected crossfade or newest");
+  }
+  newest_join_ = options_.join == "newest";
+  if (options_.join_blend < 0) {
+    throw ConfigError("config key 'predict.join_blend': expected 0 or more frames, got " +
+                      std::to_string(options_.join_blend));
+  }
+  join_blend_ = std::min(options_.join_blend, hop_);
   batch_ = options_.batch > 0 ? options_.batch : kDefaultBatch;
   encode_batch_ = options_.encode_batch > 0 ? options_.encode_batch : kDefaultEncodeBatch;
   const auto formats = model_.representation->formats();
@@ -150,6 +159,25 @@ float Predictor::window_weight(int j, bool has_previous, bool has_next) const {
   if (has_previous && j < L) w *= static_cast<float>(j + 1) / static_cast<float>(L + 1);
   if (has_next && j >= To - L) w *= static_cast<float>(To - j) / static_cast<float>(L + 1);
   return w;
+}
+
+void Predictor::join_newest(const Mat& window, const Mat& known, int k, const Mat& previous, int count,
+                            Mat& out) const {
+  const int first = newest_offset(k);
+  if (k == 0 || join_blend_ == 0) {
+    for (int r = 0; r < count; ++r) out.row(r) = window.row(first + r);
+    return;
+  }
+  // The jump at the join: the frame written last against this window's own pose of that frame.
+  const auto before = first > 0 ? window.row(first - 1) : known.row(0);
+  for (int r = 0; r < count; ++r) {
+    if (r < join_blend_) {
+      const float c = static_cast<float>(join_blend_ - r) / static_cast<float>(join_blend_ + 1);
+      out.row(r) = window.row(first + r) + c * (previous.row(0) - before);
+    } else {
+      out.row(r) = window.row(first + r);
+    }
+  }
 }
 
 int Predictor::output_frame_count(int frames) const {
@@ -202,6 +230,11 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     sum[i] = Mat::Zero(covered, Dm);
     weight[i] = Eigen::VectorXf::Zero(covered);
     known[i] = seed_pose_;
+  }
+  if (newest_join_) {  // join "newest" workspaces
+    window_.resize(To, Dm);
+    joined_.resize(To, Dm);
+    previous_.resize(1, Dm);
   }
 
   // Window k runs for the clips order[0 .. active[k]) (sorted by window count, so the running
@@ -338,6 +371,20 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     const Mat& prediction = model_.model->decode(decoder_state_, known_pose_);  // B*To x Dm
     for (int b = 0; b < B; ++b) {
       const std::size_t i = order[static_cast<std::size_t>(b)];
+      if (newest_join_) {
+        // Window k's newest frames (those of the end, up to frames[i]), weight 1.
+        window_ = prediction.middleRows(static_cast<Eigen::Index>(b) * To, To);  // To x Dm
+        const int first = k * hop_ + newest_offset(k);
+        const int count = std::min(To - newest_offset(k), frames[i] - first);
+        if (k > 0) previous_ = sum[i].row(first - 1);
+        join_newest(window_, known[i], k, previous_, count, joined_);
+        for (int r = 0; r < count; ++r) {
+          sum[i].row(first + r) = joined_.row(r);
+          weight[i][first + r] = 1.0f;
+        }
+        known[i].row(0) = window_.row(hop_ - 1);
+        continue;
+      }
       const auto y = prediction.middleRows(static_cast<Eigen::Index>(b) * To, To);
       for (int j = 0; j < To; ++j) {
         const float w = window_weight(j, k > 0, k + 1 < windows[i]);

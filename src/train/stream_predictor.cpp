@@ -49,6 +49,9 @@ StreamPredictor::StreamPredictor(Predictor& predictor, int sample_rate)
   normalised_row_.resize(1, Din_);
   encoder_input_.resize(Te_, Din_);
   known_pose_ = predictor_.seed_pose();
+  last_frame_ = Mat::Zero(1, Dm_);
+  joined_.resize(To_, Dm_);
+  blended_.resize(predictor_.newest_join() ? hop_ : 0, Dm_);
   recent_.assign(static_cast<std::size_t>((To_ + hop_ - 1) / hop_), Mat::Zero(To_, Dm_));
   // Audio before the start is silence (predict()'s padding): padded rows [0, Te - To).
   for (int p = 0; p < Te_ - To_; ++p) append_row(predictor_.silence_frame());
@@ -106,7 +109,8 @@ void StreamPredictor::finish(MotionSink& sink) {
     const bool last = next_window_ + 1 == windows;
     run_window(sink, last, T);
   }
-  // The last window ran before the end was known: its tail frames, without a ramp out.
+  // The last window ran before the end was known: its tail frames, without a ramp out (join
+  // "newest" has written every frame of its windows already).
   if (frames_written_ < T) write_frames(sink, T, true);
 }
 
@@ -122,11 +126,25 @@ void StreamPredictor::run_window(MotionSink& sink, bool last, long long end) {
   Mat& slot = recent_[static_cast<std::size_t>(k) % recent_.size()];
   slot = prediction;
   newest_ = k;
+  const long long before = frames_written_;
+  if (predictor_.newest_join()) {
+    // Join "newest": this window's newest frames, [k h + newest_offset(k), k h + To) (up to the
+    // end for the last window), are final now.
+    const long long first = first_row + predictor_.newest_offset(k);
+    const long long until = last ? std::min<long long>(end, first_row + To_) : first_row + To_;
+    const int count = static_cast<int>(until - first);
+    predictor_.join_newest(slot, known_pose_, k, last_frame_, count, joined_);
+    if (blended_.rows() != count) blended_.resize(count, Dm_);
+    blended_ = joined_.topRows(count);
+    last_frame_.row(0) = blended_.row(count - 1);
+    predictor_.model().motion_normalizer.denormalize_into(blended_, out_);
+    sink.write(out_, first);
+    frames_written_ = until;
+  }
   // The next window starts from this window's own pose just before it.
   known_pose_.row(0) = prediction.row(hop_ - 1);
   ++next_window_;
-  const long long before = frames_written_;
-  write_frames(sink, last ? end : first_row + hop_, last);
+  if (!predictor_.newest_join()) write_frames(sink, last ? end : first_row + hop_, last);
   if (on_window) {
     StreamWindow w;
     w.index = k;

@@ -313,6 +313,92 @@ TEST_F(PredictTest, OverlappingWindowsCrossFade) {
   EXPECT_THROW(predictor(too_far), ConfigError);
 }
 
+// predict.join "newest": each window contributes its newest h frames (window 0 all To); the
+// windows themselves (and so their chaining) are those of the cross-fade.
+TEST_F(PredictTest, NewestJoinTakesEachWindowsNewestFrames) {
+  PredictOptions plain, newest, blended;
+  newest.hop = blended.hop = 2;
+  newest.join = blended.join = "newest";
+  blended.join_blend = 2;
+  Predictor a = predictor(plain), b = predictor(newest), c = predictor(blended);
+  const int To = a.hop();
+  ASSERT_EQ(To, 6);
+  const audio::FeatureMatrix f = a.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(3.0, kRate, 4)});
+  const motion::FrameMatrix ya = a.predict(f), yb = b.predict(f), yc = c.predict(f);
+  ASSERT_EQ(ya.rows(), yb.rows());
+  ASSERT_EQ(ya.rows(), yc.rows());
+  // Window 0 is the same whatever the hop: its To frames are the output's first To.
+  EXPECT_TRUE(ya.topRows(To) == yb.topRows(To));
+  EXPECT_TRUE(ya.topRows(To) == yc.topRows(To));
+  // The blend changes only the first join_blend frames of each later window's h = 2 (here all of
+  // them): frames [k h + To - h, k h + To) for k >= 1 differ, the unblended windows underneath are
+  // the same, so with a blend over 1 of the 2 frames every second frame is unchanged.
+  PredictOptions half = blended;
+  half.join_blend = 1;
+  Predictor d = predictor(half);
+  const motion::FrameMatrix yd = d.predict(f);
+  int changed = 0;
+  for (Eigen::Index t = To; t < yb.rows(); ++t) {
+    const bool first_of_window = (t - To) % 2 == 0;
+    if (first_of_window) {
+      changed += yd.row(t) != yb.row(t);
+    } else {
+      EXPECT_TRUE(yd.row(t) == yb.row(t)) << "frame " << t;
+    }
+  }
+  EXPECT_GT(changed, 10);
+  EXPECT_GT((yc.bottomRows(50) - yb.bottomRows(50)).cwiseAbs().maxCoeff(), 1e-6);
+  // At h = To both joins are the same frames.
+  PredictOptions newest_full;
+  newest_full.join = "newest";
+  newest_full.join_blend = 3;
+  EXPECT_TRUE(predictor(newest_full).predict(f) == ya);
+  PredictOptions bad;
+  bad.join = "average";
+  EXPECT_THROW(predictor(bad), ConfigError);
+}
+
+// The joins of the newest frames of successive windows: each window restarts from its own
+// decoder's trajectory, which has drifted from the frames already written over the overlap; the
+// blend spreads that jump over join_blend frames. Steps measured in normalised units.
+TEST_F(PredictTest, NewestJoinBlendKeepsTheJoinsSmooth) {
+  TrainedModel m = load_trained_model(speech_run());
+  const int To = m.model_config.decoder_steps;
+  const audio::FeatureMatrix f =
+      predictor().features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(8.0, kRate, 9)});
+  for (int hop : {3, 2}) {
+    double join_mean[2] = {0, 0}, inside_mean[2] = {0, 0};
+    for (int blended = 0; blended < 2; ++blended) {
+      PredictOptions options;
+      options.hop = hop;
+      options.join = "newest";
+      options.join_blend = blended ? hop : 0;
+      const Mat y = m.motion_normalizer.normalize(predictor(options).predict(f));
+      int n_join = 0, n_inside = 0;
+      for (Eigen::Index t = To + 1; t < y.rows(); ++t) {
+        const double step = (y.row(t) - y.row(t - 1)).norm();
+        if ((t - To) % hop == 0) {
+          join_mean[blended] += step;
+          ++n_join;
+        } else {
+          inside_mean[blended] += step;
+          ++n_inside;
+        }
+      }
+      ASSERT_GT(n_join, 20);
+      join_mean[blended] /= n_join;
+      inside_mean[blended] /= n_inside;
+    }
+    SCOPED_TRACE("hop " + std::to_string(hop));
+    EXPECT_GT(inside_mean[0], 0);
+    // Without a blend the joins step further than the frames inside a window's newest ones.
+    EXPECT_GT(join_mean[0], inside_mean[0]) << "join " << join_mean[0] << ", inside " << inside_mean[0];
+    // The blend brings the joins within 1.5 times the steps inside (as the chained windows at h = To).
+    EXPECT_LT(join_mean[1], join_mean[0]);
+    EXPECT_LE(join_mean[1], 1.5 * inside_mean[1]) << "join " << join_mean[1] << ", inside " << inside_mean[1];
+  }
+}
+
 TEST_F(PredictTest, DeterministicAndBatchRowsMatchSingleFiles) {
   testing::TempDir dir;
   std::vector<std::string> inputs;

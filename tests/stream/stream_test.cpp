@@ -202,10 +202,12 @@ class StreamTest : public ::testing::Test {
   }
   static std::string model() { return *root_ + "/speech"; }
 
-  static Predictor predictor(int hop, int encode_batch = 1) {
+  static Predictor predictor(int hop, int encode_batch = 1, const std::string& join = "crossfade", int join_blend = 0) {
     PredictOptions options;
     options.hop = hop;
     options.encode_batch = encode_batch;
+    options.join = join;
+    options.join_blend = join_blend;
     return Predictor(load_trained_model(model()), options);
   }
 
@@ -227,10 +229,20 @@ struct Collect : MotionSink {
 
 TEST_F(StreamTest, StreamedFramesEqualOfflinePredictionBitForBit) {
   // Lengths around the window sizes of the tiny model (Te 30, To 6): less than one window, exactly
-  // one, and takes of several windows; hops without overlap and with cross-fades.
-  for (int hop : {0, 4, 3}) {
-    Predictor offline = predictor(hop);
-    Predictor live = predictor(hop);
+  // one, and takes of several windows; hops without overlap and with overlaps, joined by
+  // cross-fades or by each window's newest frames (without and with a blend at the joins).
+  struct Case {
+    int hop;
+    std::string join;
+    int blend;
+  };
+  for (const Case& c : {Case{0, "crossfade", 0}, Case{4, "crossfade", 0}, Case{3, "crossfade", 0},
+                        Case{0, "newest", 2}, Case{4, "newest", 0}, Case{2, "newest", 0}, Case{2, "newest", 2},
+                        Case{1, "newest", 1}}) {
+    const int hop = c.hop;
+    SCOPED_TRACE("join " + c.join + " blend " + std::to_string(c.blend));
+    Predictor offline = predictor(hop, 1, c.join, c.blend);
+    Predictor live = predictor(hop, 1, c.join, c.blend);
     for (double seconds : {0.05, 0.1, 0.12, 0.61, 3.3}) {
       const std::vector<float> signal = audio::make_test_signal(seconds, kRate, 11);
       const audio::FeatureMatrix features = offline.features(audio::AudioClip{"x", kRate, 1, signal});
@@ -279,6 +291,46 @@ TEST_F(StreamTest, FramesOfAWindowAreWrittenBeforeLaterAudioArrives) {
     EXPECT_EQ(w.frames, To);
   }
   EXPECT_FALSE(stream.finished());
+}
+
+// Join "newest": window k writes frames [k h + To - h, k h + To) (window 0: [0, To)) as soon as
+// its audio is complete, so a frame waits for at most h frames of audio, not for To.
+TEST_F(StreamTest, NewestJoinWritesEachWindowsNewestFramesAtOnce) {
+  const int hop = 2;
+  Predictor live = predictor(hop, 1, "newest", 1);
+  const TrainedModel& m = live.model();
+  const int To = m.model_config.decoder_steps;
+  ASSERT_LT(hop, To);
+  const std::vector<float> signal = audio::make_test_signal(2.0, kRate, 5);
+  StreamPredictor stream(live, kRate);
+  Collect sink;
+  std::vector<StreamWindow> windows;
+  stream.on_window = [&](const StreamWindow& w) { windows.push_back(w); };
+  for (std::size_t done = 0; done < signal.size(); done += 160) {
+    stream.push(signal.data() + done, std::min<std::size_t>(160, signal.size() - done), sink);
+  }
+  ASSERT_GT(windows.size(), 10u);
+  const audio::LogMelExtractor extractor(m.config.audio, kRate);
+  for (const StreamWindow& w : windows) {
+    // Window k ran once audio frame k h + To - 1 was complete, and wrote up to that frame.
+    const long long last = static_cast<long long>(w.index) * hop + To - 1;
+    const long long needed = extractor.frame_start_sample(static_cast<std::size_t>(last)) + extractor.window_length();
+    EXPECT_GE(w.samples_seen, needed) << w.index;
+    EXPECT_LT(w.samples_seen, needed + 160) << w.index;
+    EXPECT_EQ(w.first_frame + w.frames, last + 1) << w.index;
+    EXPECT_EQ(w.frames, w.index == 0 ? To : hop) << w.index;
+  }
+  // The cross-fade of the same hop holds each frame back until the last window covering it ran.
+  Predictor faded = predictor(hop);
+  StreamPredictor held(faded, kRate);
+  Collect held_sink;
+  std::vector<StreamWindow> held_windows;
+  held.on_window = [&](const StreamWindow& w) { held_windows.push_back(w); };
+  for (std::size_t done = 0; done < signal.size(); done += 160) {
+    held.push(signal.data() + done, std::min<std::size_t>(160, signal.size() - done), held_sink);
+  }
+  ASSERT_EQ(held_windows.size(), windows.size());
+  EXPECT_EQ(held.frames_written() + To - hop, stream.frames_written());
 }
 
 TEST_F(StreamTest, OfflineEncoderBatchesDifferOnlyByRounding) {

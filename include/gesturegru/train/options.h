@@ -50,6 +50,14 @@ struct PredictOptions {
   // predicts 20 per 4 s context, windows chained without overlap). Smaller values overlap the
   // windows, cross-faded linearly over the overlap (docs/predict.md).
   int hop = 0;
+  // How overlapping windows (hop < decoder_steps) are joined: "crossfade" (linear cross-fade over
+  // the overlap; a frame is final once every window covering it has run, so the lag is the whole
+  // window) or "newest" (each window contributes only its newest `hop` frames, the ones no earlier
+  // window reached: the lag is the hop; docs/predict.md). The windows themselves are the same.
+  std::string join = "crossfade";
+  // predict.join "newest": frames over which the jump between the last frame written and the new
+  // window's prediction of it is faded out (0: none; at most the hop counts).
+  int join_blend = 0;
   // Output file format: "bvh", "c3d" (as the representation allows) or "npy" (+ JSON sidecar);
   // a stream (predict --stream, motion_stream_writer.h): "bvh", "jsonl" or "raw-f32".
   std::string format = "bvh";

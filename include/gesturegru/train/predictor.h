@@ -10,9 +10,14 @@
 //   The decoder's step-0 input ("known pose") of window 0 is the seed pose (predict.seed_pose:
 //   the training mean pose, 0 in normalised space, by default); window k+1 starts from window k's
 //   own prediction for frame (k+1) h - 1 (the reference chains windows this way with h = To).
-//   With h < To windows overlap by L = To - h frames; there the outputs are cross-faded linearly
-//   (weights (j+1)/(L+1) rising for the newer window, falling for the older), and the number of
-//   model runs grows by To / h.
+//   With h < To windows overlap by L = To - h frames, and the number of model runs grows by To / h.
+//   predict.join says how the overlapping outputs are joined: "crossfade" (default) cross-fades
+//   them linearly (weights (j+1)/(L+1) rising for the newer window, falling for the older);
+//   "newest" takes every frame from the first window that predicts it, i.e. window k contributes
+//   its newest h frames [k h + L, k h + To) (window 0 all To), the jump between the last frame
+//   before them and the window's own prediction of that frame faded out over predict.join_blend
+//   frames. A stream can write a frame as soon as one window has predicted it: the lag is the hop,
+//   not the window. At h = To both joins give the same frames.
 // Output length: the log-mel frame count T = ceil(samples * 50 / sample_rate); with --fps f the
 // frames are resampled (rotations by slerp) to floor((T - 1) f / 50) + 1 frames (motion/resample.h).
 //
@@ -123,6 +128,17 @@ class Predictor {
   const nn::Matrix<float>& silence_frame() const { return silence_; }
   const nn::NumericsOptions& numerics() const { return numerics_; }
   float window_weight(int j, bool has_previous, bool has_next) const;
+  // predict.join "newest": whether it is set, the first offset window k contributes (0 for the
+  // first window, To - h after), and that window's frames: offsets [newest_offset(k),
+  // newest_offset(k) + count) of `window` (To x Dm, normalised) into rows [0, count) of `out`
+  // (at least count x Dm), with d = previous - (the window's own pose of the frame before them:
+  // its row newest_offset(k) - 1, or `known`, its decoder's known pose, at offset 0) added with
+  // weights (B - r) / (B + 1) to rows r < B = min(predict.join_blend, h). `previous` (1 x Dm) is
+  // the frame written before them. predict() and StreamPredictor share this arithmetic.
+  bool newest_join() const { return newest_join_; }
+  int newest_offset(int k) const { return k == 0 ? 0 : model_.model_config.decoder_steps - hop_; }
+  void join_newest(const nn::Matrix<float>& window, const nn::Matrix<float>& known, int k,
+                   const nn::Matrix<float>& previous, int count, nn::Matrix<float>& out) const;
   // The network, whose encode() / decode() keep workspaces (not thread-safe).
   nn::Seq2Seq<float>& network() { return *model_.model; }
 
@@ -137,6 +153,8 @@ class Predictor {
   std::vector<nn::FloatMode> thread_modes_;
   RealismOptions realism_;
   int hop_ = 0;
+  bool newest_join_ = false;
+  int join_blend_ = 0;               // B = min(predict.join_blend, hop)
   int batch_ = 8;
   nn::Matrix<float> seed_pose_;         // 1 x Dm, normalised
   nn::Matrix<float> silence_;           // 1 x Din, normalised log-floor frame
@@ -149,6 +167,9 @@ class Predictor {
   nn::Matrix<float> initial_states_;    // W x H        decoder initial state of every window
   nn::Matrix<float> decoder_state_;     // B x H        B = clips still running
   nn::Matrix<float> known_pose_;        // B x Dm
+  nn::Matrix<float> window_;            // To x Dm      join "newest": one window's prediction
+  nn::Matrix<float> joined_;            // To x Dm      its frames as joined
+  nn::Matrix<float> previous_;          // 1 x Dm       the frame before them
 };
 
 // The predict.report file: {"format": "gesturegru-predict-report", "version": 1, "model",

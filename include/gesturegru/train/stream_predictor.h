@@ -3,9 +3,11 @@
 //
 // Window k (hop h, Te = encoder_steps, To = decoder_steps) reads audio frames
 // [k h + To - Te, k h + To) and runs when its last frame is computed (half a 25 ms analysis window
-// after that frame's centre time), never waiting for later audio. Its prediction completes frames
-// [k h, (k + 1) h) (no later window overlaps them), which go to the sink at once; at the end of the
-// audio the last window runs over silence and the frames up to the last log-mel frame follow.
+// after that frame's centre time), never waiting for later audio. With predict.join "crossfade"
+// its prediction completes frames [k h, (k + 1) h) (no later window overlaps them); with "newest"
+// frames [k h + To - h, k h + To) (window 0: [0, To)), its newest. They go to the sink at once; at
+// the end of the audio the last window runs over silence and the frames up to the last log-mel
+// frame follow.
 //
 // Same frames as offline: with the same audio, model and options, the frames equal
 // Predictor::predict of the whole clip with predict.encode_batch 1 bit for bit (the same log-mel
@@ -104,7 +106,9 @@ class StreamPredictor {
   Mat encoder_input_;                 // Te x Din
   Mat decoder_state_;                 // 1 x H
   Mat known_pose_;                    // 1 x Dm
-  Mat blended_;                       // h_max x Dm (overlap-add result of the frames written at once)
+  Mat blended_;                       // F x Dm (the frames written at once, joined; F = h but for the first and last windows)
+  Mat joined_;                        // To x Dm join "newest": a window's frames as joined
+  Mat last_frame_;                    // 1 x Dm  join "newest": the last frame written (normalised)
   motion::FrameMatrix out_;           // F x Dm, denormalised
 };
 
