@@ -139,7 +139,7 @@ TEST(LogMel, ImpulseLandsInTheFrameWhoseCentreIsNearest) {
   ASSERT_EQ(extractor.window_length(), 1103);
   const int hop = 882;
   const size_t n = static_cast<size_t>(rate);  // 1 s: frames 0..49
-  const float floor_log = std::log(1e-10f);
+  const float floor_log = std::log(static_cast<float>(LogMelOptions{}.log_floor));
   auto covered = [&](long long at, Eigen::Index i) {
     const long long start = extractor.frame_start_sample(i);
     return at >= start && at < start + extractor.window_length();
@@ -267,7 +267,7 @@ TEST(LogMel, AbsurdAmplitudesAreRejectedNamingTheFrameAndLargeOnesStayExact) {
   const float ln_scale = 40.0f * std::log(2.0f);
   for (Eigen::Index i = 0; i < reference.rows(); ++i) {
     for (Eigen::Index b = 0; b < reference.cols(); ++b) {
-      if (reference(i, b) < std::log(1e-10f) + 1.0f) continue;  // at the floor, which does not scale
+      if (reference(i, b) < std::log(static_cast<float>(LogMelOptions{}.log_floor)) + 1.0f) continue;  // at the floor, which does not scale
       ASSERT_NEAR(shifted(i, b), reference(i, b) + ln_scale, 1e-4 * std::abs(reference(i, b) + ln_scale))
           << "frame " << i << " band " << b;
     }
@@ -489,9 +489,9 @@ TEST(LogMel, RealSpeechFrontCenter) {
     }
     if (all_zero) {
       ++silent_frames;
-      EXPECT_EQ(f.row(i).maxCoeff(), std::log(1e-10f)) << "frame " << i;
+      EXPECT_EQ(f.row(i).maxCoeff(), std::log(static_cast<float>(LogMelOptions{}.log_floor))) << "frame " << i;
     } else {
-      EXPECT_GT(f.row(i).minCoeff(), std::log(1e-10f)) << "frame " << i;
+      EXPECT_GT(f.row(i).minCoeff(), std::log(static_cast<float>(LogMelOptions{}.log_floor))) << "frame " << i;
     }
   }
   EXPECT_LT(silent_frames, 36) << "mostly speech";

@@ -50,9 +50,12 @@ struct LogMelOptions {
   // audio.high_hz: highest filter edge; 8 kHz holds most speech energy. Clipped to the Nyquist
   // frequency when the file's sample rate is lower than 2 * high_hz.
   double high_hz = 8000.0;
-  // audio.log_floor: features are ln(max(mel, log_floor)); 1e-10 keeps silence finite
-  // (ln 1e-10 = -23.03) while staying far below any audible band value.
-  double log_floor = 1e-10;
+  // audio.log_floor: features are ln(max(mel, log_floor)); 1e-4 (ln = -9.21) is about the
+  // quietest band value a nonzero 16-bit recording gives (1 LSB of noise: -9.8 .. -9.1 at
+  // 16-44.1 kHz), so digital silence lands next to the quietest sound a corpus holds instead of
+  // 14 below it (1e-10, ln = -23.03, was a value no recording's features reach; models drifted
+  // on it). Band values of a recording stay above it (docs/audio.md).
+  double log_floor = 1e-4;
   // audio.pre_emphasis: k in y[n] = x[n] - k x[n-1] over the whole signal; 0 = none, as in the paper.
   double pre_emphasis = 0.0;
   // audio.padding: what lies outside the signal for the first and last windows: "zero" (silence,
