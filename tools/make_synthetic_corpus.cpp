@@ -19,6 +19,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--lag", options.lag_seconds, "Seconds by which motion follows the speech")
       ->capture_default_str();
+  app.add_flag("--varied-pauses", options.varied_pauses,
+               "Pauses as live speech has them: some of 2-6 s, each over its own background from digital silence "
+               "to -46 dBFS, the speaker at rest (default off: the corpus of the golden curves)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

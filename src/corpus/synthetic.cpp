@@ -17,6 +17,7 @@ namespace gesturegru::corpus {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+constexpr double kBackground = 0.002;  // background noise peak (-54 dBFS; -59 dBFS rms)
 
 // splitmix64: tiny, fast and fully specified, so the corpus is the same on every platform and
 // standard library (std::uniform_real_distribution is not).
@@ -106,6 +107,7 @@ void plan_speech(const SyntheticCorpusOptions& o, Rng& rng, SyntheticDrive& driv
   drive.f0.assign(n, 0.0f);
   drive.left_weight.assign(n, 0.0f);
   drive.right_weight.assign(n, 0.0f);
+  drive.background.assign(n, static_cast<float>(kBackground));
   plan.formant.assign(n, 500.0f);
   plan.consonant.assign(n, 0.0f);
   drive.base_f0 = rng.uniform(100.0, 150.0);
@@ -164,7 +166,17 @@ void plan_speech(const SyntheticCorpusOptions& o, Rng& rng, SyntheticDrive& driv
       last_right = w_right;
       t += d;
     }
-    t += rng.uniform(0.3, 1.0);  // pause between utterances
+    double pause = rng.uniform(0.3, 1.0);  // pause between utterances
+    if (o.varied_pauses) {
+      // Draws only with the option, so that the default corpus stays as it was.
+      if (rng.uniform() < 0.25) pause = rng.uniform(2.0, 6.0);
+      // Its background: digital silence or noise of 1e-5 .. 5e-3 peak (-100 .. -46 dBFS).
+      const double level = rng.uniform() < 1.0 / 3.0 ? 0.0 : std::pow(10.0, rng.uniform(-5.0, std::log10(5e-3)));
+      const std::size_t i0 = std::min(n, static_cast<std::size_t>(t * rate));
+      const std::size_t i1 = std::min(n, static_cast<std::size_t>((t + pause) * rate));
+      for (std::size_t i = i0; i < i1; ++i) drive.background[i] = static_cast<float>(level);
+    }
+    t += pause;
   }
   hold_until(n);
 }
@@ -211,7 +223,9 @@ std::vector<float> render_audio(const SyntheticCorpusOptions& o, Rng& rng, const
       }
       const double noise = rng.uniform(-1.0, 1.0);
       const double consonant = sample_at(plan.consonant, rate, t);
-      const double value = 0.6 * env * voiced + (consonant + 0.002) * noise;
+      // (The default corpus keeps its exact double constant.)
+      const double background = o.varied_pauses ? sample_at(drive.background, rate, t) : kBackground;
+      const double value = 0.6 * env * voiced + (consonant + background) * noise;
       out[s] = static_cast<float>(std::clamp(value, -1.0, 1.0));
     }
   }
@@ -471,6 +485,7 @@ std::vector<std::string> write_synthetic_corpus(const SyntheticCorpusOptions& op
         {"motion_fps", options.motion_fps},
         {"lag_seconds", options.lag_seconds}}},
       {"takes", takes}};
+  if (options.varied_pauses) manifest["generator"]["varied_pauses"] = true;
   write_file_atomically((fs::path(options.out_dir) / options.manifest_name).string(), manifest.dump(2) + "\n");
   return names;
 }

@@ -171,3 +171,62 @@ TEST(SyntheticCorpus, MotionFollowsTheSpeechEnergyWithALag) {
 
 }  // namespace
 }  // namespace gesturegru::corpus
+
+namespace gesturegru::corpus {
+namespace {
+
+// The longest run of exactly zero samples, in seconds.
+double longest_digital_silence(const std::vector<float>& audio, int sample_rate) {
+  std::size_t run = 0, longest = 0;
+  for (float x : audio) {
+    run = x == 0.0f ? run + 1 : 0;
+    longest = std::max(longest, run);
+  }
+  return static_cast<double>(longest) / sample_rate;
+}
+
+// --varied-pauses: long pauses, some of them digital silence, with the speaker at rest (the arm
+// channels hold still while the pause lasts); without it no sample run is digitally silent.
+TEST(SyntheticCorpus, VariedPausesHoldLongDigitalSilencesWithTheSpeakerAtRest) {
+  SyntheticCorpusOptions plain;
+  plain.out_dir = "unused";
+  plain.seconds = 60;
+  plain.sample_rate = 16000;
+  SyntheticCorpusOptions varied = plain;
+  varied.varied_pauses = true;
+  double longest_plain = 0, longest_varied = 0;
+  int rest_checked = 0;
+  for (int take = 0; take < 8; ++take) {
+    const SyntheticTake a = synthesize_take(plain, take), b = synthesize_take(varied, take);
+    longest_plain = std::max(longest_plain, longest_digital_silence(a.audio, plain.sample_rate));
+    longest_varied = std::max(longest_varied, longest_digital_silence(b.audio, varied.sample_rate));
+    // The motion before the first pause is the same (the extra draws come after it).
+    EXPECT_TRUE(a.motion.frames.topRows(10) == b.motion.frames.topRows(10)) << "take " << take;
+    // In the second half of every pause of 2 s or more the arms are at rest: the LeftArm channels
+    // move no more than the idle sway allows (frame steps under 0.1 degrees on average).
+    const SyntheticDrive& d = b.drive;
+    const motion::Skeleton& sk = b.motion.skeleton;
+    const int arm = sk.joints[sk.find("LeftArm")].first_channel;
+    std::size_t start = 0;
+    for (std::size_t i = 0; i <= d.envelope.size(); ++i) {
+      const bool silent = i < d.envelope.size() && d.envelope[i] == 0.0f;
+      if (silent) continue;
+      const double seconds = static_cast<double>(i - start) / d.control_rate;
+      if (seconds >= 2.0 && start > 0) {
+        const int f0 = static_cast<int>((start / d.control_rate + seconds / 2) / b.motion.frame_time);
+        const int f1 = std::min(b.motion.num_frames() - 1, static_cast<int>((i / d.control_rate) / b.motion.frame_time));
+        double step = 0;
+        for (int f = f0 + 1; f <= f1; ++f) step += std::abs(b.motion.frames(f, arm) - b.motion.frames(f - 1, arm));
+        EXPECT_LT(step / std::max(1, f1 - f0), 0.1) << "take " << take << ", pause from " << start / d.control_rate << " s";
+        ++rest_checked;
+      }
+      start = i + 1;
+    }
+  }
+  EXPECT_LT(longest_plain, 0.01);
+  EXPECT_GT(longest_varied, 2.0);
+  EXPECT_GT(rest_checked, 3);
+}
+
+}  // namespace
+}  // namespace gesturegru::corpus

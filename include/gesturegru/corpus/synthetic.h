@@ -21,6 +21,12 @@ struct SyntheticCorpusOptions {
   double lag_seconds = 0.15;      // motion follows the speech envelope this much later
   int validation_takes = 2;       // last N takes marked "validation" in the manifest (paper: 2)
   std::string manifest_name = "corpus.json";  // written into out_dir
+  // Pauses as live speech has them (off: every pause 0.3-1 s over the same -59 dBFS background,
+  // the corpus of the golden curves). On: a quarter of the pauses last 2-6 s, and each pause has
+  // its own background: digital silence (a third of them, as a gated microphone or the padding
+  // before a stream gives) or noise from -100 to -46 dBFS; the speaker rests in them. Without
+  // such pauses a model has never seen silence and drifts when the speech stops (docs/realism.md).
+  bool varied_pauses = false;
 
   // ConfigError naming the key "synthetic.xxx".
   void validate() const;
@@ -32,6 +38,7 @@ struct SyntheticDrive {
   std::vector<float> envelope;  // syllable-level amplitude in [0, 1]; 0 in pauses
   std::vector<float> f0;        // fundamental frequency in Hz (meaningful where envelope > 0)
   std::vector<float> left_weight, right_weight;  // per-utterance arm use in [0, 1]
+  std::vector<float> background;  // amplitude of the background noise (0: digital silence)
   double base_f0 = 120.0;       // the speaker's mean pitch
 };
 
