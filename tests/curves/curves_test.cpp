@@ -28,6 +28,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/test_util.h"
+#include "gesturegru/audio/audio_file.h"
 
 namespace gesturegru {
 namespace {
@@ -243,22 +244,58 @@ std::vector<std::string> realism_guard_failures(const json& report) {
   return failures;
 }
 
-// The recommended mini config keeps whole predicted takes human and speech-driven; the paper's
-// scheme (every training window seeded with the true pose) drifts out of range, so the guard
-// fails for it.
+// Prediction from a minute of digital silence (what a silent file, a muted microphone and the
+// padding before every stream give) must stay in range as well: a model that never heard silence
+// drifts when the speech stops. Every problem found, "" when none.
+std::vector<std::string> silence_guard_failures(const std::string& bin, const std::string& root, const std::string& run) {
+  const std::string wav = root + "/silence.wav";
+  if (!fs::exists(wav)) audio::write_wav(wav, std::vector<float>(60 * 44100, 0.0f), 44100);
+  const std::string report = root + "/" + run + "-silence.json";
+  const std::string error = run_command(bin + "/predict --model " + root + "/" + run + " --out-dir " + root + "/" + run +
+                                            "-silence --report " + report + " --quiet --threads 1 " + wav,
+                                        root + "/" + run + ".silence.err");
+  if (!error.empty()) return {error};
+  std::ifstream in(report);
+  const json realism = json::parse(in).at("files").at(0).at("realism");
+  std::vector<std::string> failures;
+  auto at_least = [&](const std::string& what, const json& value, double target) {
+    if (value.is_null() || value.get<double>() < target) {
+      failures.push_back("from silence: " + what + " is " + value.dump() + ", the target is >= " + std::to_string(target));
+    }
+  };
+  at_least("in-range rate", realism.at("in_range_rate"), 0.99);
+  at_least("in-range rate of the worst 10 s segment", realism.at("worst_segment").at("in_range_rate"), 0.97);
+  return failures;
+}
+
+// The recommended mini config, trained on the synthetic corpus with pauses as live speech has
+// them (--varied-pauses), keeps whole predicted takes human and speech-driven, and comes to rest
+// in silence. The paper's scheme (every training window seeded with the true pose) drifts out of
+// range, and the recommended config trained on the corpus without silent pauses (the golden
+// curves' corpus) drifts in silence, so the guard fails for both.
 TEST(RealismGuard, RecommendedMiniConfigMeetsTheWholeTakeTargetsAndThePaperSchemeDoesNot) {
   const testing::TempDir dir;
   const std::string root = dir.path().string(), bin = testing::bin_dir(), configs = testing::source_dir() + "/configs/mini/";
-  ASSERT_EQ(run_command(bin + "/make-synthetic-corpus --out " + root + "/corpus --takes " + std::to_string(kTakes) +
-                            " --seconds " + std::to_string(kSeconds) + " --seed " + std::to_string(kCorpusSeed),
+  const std::string corpus_args = " --takes " + std::to_string(kTakes) + " --seconds " + std::to_string(kSeconds) +
+                                  " --seed " + std::to_string(kCorpusSeed);
+  ASSERT_EQ(run_command(bin + "/make-synthetic-corpus --varied-pauses --out " + root + "/corpus" + corpus_args,
                         root + "/corpus.err"),
             "");
+  ASSERT_EQ(run_command(bin + "/make-synthetic-corpus --out " + root + "/plain-corpus" + corpus_args,
+                        root + "/plain-corpus.err"),
+            "");
   const std::string corpus = " --set corpus.folder=" + root + "/corpus --quiet --threads 1";
-  // Both trainings at once, one thread each.
+  // The trainings at once, one thread each.
   auto recommended = std::async(std::launch::async, [&] {
     return run_command(bin + "/train-speech2motion --config " + configs + "recommended-speech-shallow.json" + corpus +
                            " --out " + root + "/recommended",
                        root + "/recommended.err");
+  });
+  auto unpaused = std::async(std::launch::async, [&] {
+    return run_command(bin + "/train-speech2motion --config " + configs + "recommended-speech-shallow.json" +
+                           " --set corpus.folder=" + root + "/plain-corpus --quiet --threads 1 --out " + root +
+                           "/unpaused",
+                       root + "/unpaused.err");
   });
   auto paper = std::async(std::launch::async, [&] {
     const std::string pre = run_command(bin + "/pretrain-motion --config " + configs + "pretrain-motion.json" + corpus +
@@ -271,6 +308,7 @@ TEST(RealismGuard, RecommendedMiniConfigMeetsTheWholeTakeTargetsAndThePaperSchem
   });
   ASSERT_EQ(recommended.get(), "");
   ASSERT_EQ(paper.get(), "");
+  ASSERT_EQ(unpaused.get(), "");
   std::map<std::string, std::vector<std::string>> failures;
   for (const std::string run : {"recommended", "paper"}) {
     ASSERT_EQ(run_command(bin + "/evaluate --model " + root + "/" + run + " --quiet --threads 1 --out " + root + "/" +
@@ -279,8 +317,12 @@ TEST(RealismGuard, RecommendedMiniConfigMeetsTheWholeTakeTargetsAndThePaperSchem
               "");
     std::ifstream in(root + "/" + run + ".json");
     failures[run] = realism_guard_failures(json::parse(in));
+    for (const std::string& f : silence_guard_failures(bin, root, run)) failures[run].push_back(f);
   }
   for (const std::string& f : failures["recommended"]) ADD_FAILURE() << "recommended mini config: " << f;
+  const std::vector<std::string> unpaused_silence = silence_guard_failures(bin, root, "unpaused");
+  EXPECT_FALSE(unpaused_silence.empty()) << "the guard did not notice the drift in silence of a model trained "
+                                            "without silent pauses";
   EXPECT_FALSE(failures["paper"].empty()) << "the guard did not notice the paper scheme's drift";
   bool drift_noticed = false;
   for (const std::string& f : failures["paper"]) drift_noticed |= f.find("in-range") != std::string::npos;
