@@ -15,7 +15,8 @@
 //   "bvh":     read_bvh and the expmap encoding of a long BVH on the synthetic skeleton;
 //   "stream":  predict --stream's library path (StreamPredictor + BVH stream writer) with the same
 //              model: per-window compute latency (p50/p99/max) over the predict WAV's signal fed as
-//              fast as the model takes it, hop 20; then, per hop 20, 10 and 5, a shorter stream fed
+//              fast as the model takes it, hop 20; then, per join (predict.join crossfade and
+//              newest) and hop 20, 10 and 5, a shorter stream fed
 //              at real-time pace by this process (10 ms pieces on a steady clock): the delay from
 //              the first sample to the first frame written, and the lag from each frame's time in
 //              the audio (when a live source delivered that sample) to its frame being written;
@@ -536,9 +537,11 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
   j["paced_stream_seconds"] = o.stream_seconds;
   j["sample_rate"] = kSampleRate;
   nlohmann::json hops = nlohmann::json::array();
+  for (const std::string join : {"crossfade", "newest"})
   for (int hop : {20, 10, 5}) {
     train::PredictOptions hop_options = options;
     hop_options.hop = hop;
+    hop_options.join = join;
     train::TrainedModel hop_model = make_paper_model(o);
     train::Predictor hop_predictor(std::move(hop_model), hop_options, train::RealismOptions{},
                                    nn::NumericsOptions{o.flush_denormals});
@@ -566,6 +569,8 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
     }
     stream.finish(writer);
     nlohmann::json h;
+    h["join"] = join;
+    h["join_blend"] = hop_options.join_blend;
     h["hop"] = hop;
     h["windows"] = stream.windows_run();
     h["first_frame_delay_ms"] = 1e3 * first_frame;
@@ -573,11 +578,16 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
     h["lag_ms_p50"] = 1e3 * quantile(lag, 0.5);
     h["lag_ms_p99"] = 1e3 * quantile(lag, 0.99);
     h["lag_ms_max"] = 1e3 * quantile(lag, 1.0);
+    // The target: every frame written within the hop plus 100 ms of its time.
+    const double bound = hop / fps + 0.1;
+    h["lag_within_hop_plus_100ms"] =
+        lag.empty() ? 0.0 : static_cast<double>(std::count_if(lag.begin(), lag.end(), [&](double l) { return l <= bound; })) /
+                                static_cast<double>(lag.size());
     h["compute_ms_p50"] = 1e3 * quantile(compute, 0.5);
     h["compute_ms_p99"] = 1e3 * quantile(compute, 0.99);
     h["compute_ms_mean"] = compute.empty() ? 0.0 : 1e3 * std::accumulate(compute.begin(), compute.end(), 0.0) / compute.size();
     h["wall_s"] = std::chrono::duration<double>(Clock::now() - t0).count();
-    std::cerr << "stream: hop " << hop << ": first frame after " << h["first_frame_delay_ms"].get<double>()
+    std::cerr << "stream: " << join << " hop " << hop << ": first frame after " << h["first_frame_delay_ms"].get<double>()
               << " ms, lag p50 " << h["lag_ms_p50"].get<double>() << " ms, max " << h["lag_ms_max"].get<double>()
               << " ms, compute p50 " << h["compute_ms_p50"].get<double>() << " ms\n";
     hops.push_back(h);

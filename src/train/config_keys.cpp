@@ -151,8 +151,9 @@ std::vector<KeySpec> register_keys() {
           "lag = the hop)",
           one_of({"crossfade", "newest"}));
   r.field("predict.join_blend", &Config::predict, &P::join_blend,
-          "join newest: frames over which the jump to each new window is faded out (0: none; at most the hop)",
-          between(0, 1000));
+          "join newest: frames over which the jump to each new window is faded out (-1: the hop; 0: none; "
+          "at most the hop counts)",
+          between(-1, 1000));
   r.field("predict.format", &Config::predict, &P::format,
           "output motion format: bvh, c3d, npy files; bvh, jsonl, raw-f32 streams (--stream)",
           one_of({"bvh", "c3d", "npy", "jsonl", "raw-f32"}));

@@ -105,11 +105,11 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const Re
     throw ConfigError("config key 'predict.join' is '" + options_.join + "': expected crossfade or newest");
   }
   newest_join_ = options_.join == "newest";
-  if (options_.join_blend < 0) {
-    throw ConfigError("config key 'predict.join_blend': expected 0 or more frames, got " +
+  if (options_.join_blend < -1) {
+    throw ConfigError("config key 'predict.join_blend': expected -1 (the hop) or 0 or more frames, got " +
                       std::to_string(options_.join_blend));
   }
-  join_blend_ = std::min(options_.join_blend, hop_);
+  join_blend_ = options_.join_blend < 0 ? hop_ : std::min(options_.join_blend, hop_);
   batch_ = options_.batch > 0 ? options_.batch : kDefaultBatch;
   encode_batch_ = options_.encode_batch > 0 ? options_.encode_batch : kDefaultEncodeBatch;
   const auto formats = model_.representation->formats();

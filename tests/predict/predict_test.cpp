@@ -319,7 +319,8 @@ TEST_F(PredictTest, NewestJoinTakesEachWindowsNewestFrames) {
   PredictOptions plain, newest, blended;
   newest.hop = blended.hop = 2;
   newest.join = blended.join = "newest";
-  blended.join_blend = 2;
+  newest.join_blend = 0;
+  blended.join_blend = -1;  // the hop
   Predictor a = predictor(plain), b = predictor(newest), c = predictor(blended);
   const int To = a.hop();
   ASSERT_EQ(To, 6);
@@ -356,6 +357,9 @@ TEST_F(PredictTest, NewestJoinTakesEachWindowsNewestFrames) {
   PredictOptions bad;
   bad.join = "average";
   EXPECT_THROW(predictor(bad), ConfigError);
+  PredictOptions bad_blend;
+  bad_blend.join_blend = -2;
+  EXPECT_THROW(predictor(bad_blend), ConfigError);
 }
 
 // The joins of the newest frames of successive windows: each window restarts from its own

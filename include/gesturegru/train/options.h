@@ -56,8 +56,9 @@ struct PredictOptions {
   // window reached: the lag is the hop; docs/predict.md). The windows themselves are the same.
   std::string join = "crossfade";
   // predict.join "newest": frames over which the jump between the last frame written and the new
-  // window's prediction of it is faded out (0: none; at most the hop counts).
-  int join_blend = 0;
+  // window's own prediction of it is faded out; -1 = the hop (all of the window's new frames),
+  // 0 = none (the joins then jump: 2-7x the mean step elsewhere, docs/predict.md).
+  int join_blend = -1;
   // Output file format: "bvh", "c3d" (as the representation allows) or "npy" (+ JSON sidecar);
   // a stream (predict --stream, motion_stream_writer.h): "bvh", "jsonl" or "raw-f32".
   std::string format = "bvh";

@@ -133,7 +133,7 @@ class Predictor {
   // newest_offset(k) + count) of `window` (To x Dm, normalised) into rows [0, count) of `out`
   // (at least count x Dm), with d = previous - (the window's own pose of the frame before them:
   // its row newest_offset(k) - 1, or `known`, its decoder's known pose, at offset 0) added with
-  // weights (B - r) / (B + 1) to rows r < B = min(predict.join_blend, h). `previous` (1 x Dm) is
+  // weights (B - r) / (B + 1) to rows r < B = min(predict.join_blend, h) (h for -1). `previous` (1 x Dm) is
   // the frame written before them. predict() and StreamPredictor share this arithmetic.
   bool newest_join() const { return newest_join_; }
   int newest_offset(int k) const { return k == 0 ? 0 : model_.model_config.decoder_steps - hop_; }
@@ -154,7 +154,7 @@ class Predictor {
   RealismOptions realism_;
   int hop_ = 0;
   bool newest_join_ = false;
-  int join_blend_ = 0;               // B = min(predict.join_blend, hop)
+  int join_blend_ = 0;               // B = min(predict.join_blend, hop); the hop for -1
   int batch_ = 8;
   nn::Matrix<float> seed_pose_;         // 1 x Dm, normalised
   nn::Matrix<float> silence_;           // 1 x Din, normalised log-floor frame
