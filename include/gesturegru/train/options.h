@@ -48,7 +48,7 @@ struct TrainOptions {
 struct PredictOptions {
   // Motion frames advanced between successive windows; 0 = the model's decoder_steps (the paper
   // predicts 20 per 4 s context, windows chained without overlap). Smaller values overlap the
-  // windows, cross-faded linearly over the overlap (docs/predict.md).
+  // windows, joined as predict.join says (docs/predict.md).
   int hop = 0;
   // How overlapping windows (hop < decoder_steps) are joined: "crossfade" (linear cross-fade over
   // the overlap; a frame is final once every window covering it has run, so the lag is the whole
