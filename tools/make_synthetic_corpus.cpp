@@ -23,6 +23,9 @@ int main(int argc, char** argv) {
     app.add_option("--validation-takes", options.validation_takes, "Last N takes marked as validation in the manifest")
         ->capture_default_str();
     app.add_option("--lag", options.lag_seconds, "Seconds by which motion follows the speech")->capture_default_str();
+    app.add_flag("--varied-pauses", options.varied_pauses,
+                 "Pauses as live speech has them: some of 2-6 s, each over its own background from digital silence "
+                 "to -46 dBFS, the speaker at rest (default off: the corpus of the golden curves)");
     if (auto code = cli.parse(argc, argv)) return *code;
     if (options.out_dir.empty()) throw ConfigError("--out: the output folder is required");
     const auto names = corpus::write_synthetic_corpus(options);

@@ -68,6 +68,14 @@ void PredictOptions::register_options(util::OptionRegistry<PredictOptions>& r) {
   r.field("encode_batch", &P::encode_batch, "windows whose encoders run together as one batch (0: 32)",
           between(0, 4096));
   r.field("report", &P::report, "JSON file of the realism numbers of every output (empty: none)");
+  r.field("join", &P::join,
+          "overlapping windows: crossfade (lag = the window) or newest (each window's newest hop frames; "
+          "lag = the hop)",
+          one_of({"crossfade", "newest"}));
+  r.field("join_blend", &P::join_blend,
+          "join newest: frames over which the jump to each new window is faded out (-1: the hop; 0: none; "
+          "at most the hop counts)",
+          between(-1, 1000));
 }
 
 void PredictOptions::validate() const { util::check_options(*this); }
