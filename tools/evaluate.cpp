@@ -16,6 +16,7 @@
 #include "gesturegru/train/evaluation.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
+#include "gesturegru/nn/tensor.h"
 
 extern "C" {
 #include <libavutil/log.h>
@@ -117,6 +118,7 @@ int main(int argc, char** argv) {
                  "Also write DIR/<take>.mp4: truth | prediction | zero-velocity with the speech (whole takes)");
   try {
     if (auto code = cli.parse(argc, argv)) return *code;
+    nn::set_num_threads(options.threads);  // the process default, set once here
     if (!summary.empty()) {
       std::vector<nlohmann::json> reports;
       for (const auto& path : summary) reports.push_back(read_report(path));

@@ -30,6 +30,7 @@ extern "C" {
 #include "gesturegru/train/predictor.h"
 #include "gesturegru/train/stream_predictor.h"
 #include "gesturegru/util/error.h"
+#include "gesturegru/nn/tensor.h"
 
 namespace {
 
@@ -244,6 +245,7 @@ int main(int argc, char** argv) {
     // One value per --set / --config, so that the inputs after them stay inputs.
     for (const char* name : {"--set", "--config"}) app.get_option(name)->allow_extra_args(false);
     if (auto code = cli.parse(argc, argv)) return *code;
+    nn::set_num_threads(cli.config().train.threads);  // the process default, set once here
 
     if (model.empty()) throw ConfigError("--model: the speech-to-motion run folder or checkpoint is required");
     if (stream) {

@@ -7,6 +7,7 @@
 
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
+#include "gesturegru/nn/tensor.h"
 
 namespace gesturegru::train {
 
@@ -95,6 +96,7 @@ int run_training_main(Task task, CommandLine& cli, int argc, const char* const* 
     std::optional<int> code;
     run_together(comm, [&] { code = cli.parse(argc, argv); });
     if (code) return *code;
+    nn::set_num_threads(cli.config().train.threads);  // the process default, set once here
     install_interrupt_handlers();
     TrainHooks hooks;
     hooks.log = &std::cerr;

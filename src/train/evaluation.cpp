@@ -511,9 +511,9 @@ void EvaluationOptions::validate() const {
 
 json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   options.validate();
-  nn::set_num_threads(options.threads);
-  const nn::ScopedFloatMode float_mode(options.numerics.flush_denormals);  // nn/float_mode.h
+  const nn::ScopedFloatMode float_mode(options.numerics.flush_denormals, options.threads);  // nn/float_mode.h
   TrainedModel model = load_trained_model(options.model);
+  model.model->set_threads(options.threads);
   const nn::Seq2SeqConfig& mc = model.model_config;
   const bool speech = mc.arrangement != nn::Arrangement::kMotionPretrain;
   const double fps = model.config.corpus.fps;
@@ -586,7 +586,7 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   const PoseRange* range = pose_range ? &*pose_range : nullptr;
   log << "evaluate: predicting " << takes.size() << " whole take(s)\n";
   const std::shared_ptr<const motion::MotionRepresentation> representation = model.representation;  // keeps expmap
-  Predictor predictor(std::move(model), PredictOptions{}, options.realism, options.numerics);
+  Predictor predictor(std::move(model), PredictOptions{}, options.realism, options.numerics, options.threads);
   std::vector<const audio::FeatureMatrix*> features;
   std::vector<std::string> take_names;
   for (const auto* t : takes) {

@@ -80,8 +80,8 @@ std::vector<std::string> expand_inputs(const std::vector<std::string>& inputs, s
 }
 
 Predictor::Predictor(TrainedModel model, const PredictOptions& options, const RealismOptions& realism,
-                     const nn::NumericsOptions& numerics)
-    : model_(std::move(model)), options_(options), numerics_(numerics), realism_(realism) {
+                     const nn::NumericsOptions& numerics, int threads)
+    : model_(std::move(model)), options_(options), numerics_(numerics), threads_(threads), realism_(realism) {
   const nn::Seq2SeqConfig& mc = model_.model_config;
   if (mc.arrangement == nn::Arrangement::kMotionPretrain) {
     throw DataError("model '" + model_.path +
@@ -186,7 +186,7 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
   const int bands = model_.audio_normalizer.full_dim();
   // FTZ + DAZ on this thread and the OpenMP workers until predict() returns; the helper thread
   // sets its own.
-  const nn::ScopedFloatMode float_mode(numerics_.flush_denormals, nn::num_threads());
+  const nn::ScopedFloatMode float_mode(numerics_.flush_denormals, threads());
   thread_modes_.assign(1, nn::float_mode());
 
   // Per clip: audio normalised and padded with silence, so that padded row p is audio frame
@@ -269,9 +269,9 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
   // With two or more threads, a second thread encodes batches on its own copy of the encoder
   // while this one decodes whatever windows are ready and, while the next window waits, encodes
   // a batch itself. Both run their products on one thread each, with no synchronisation inside
-  // the time loops (a decoder split over two threads needs a barrier per step: 30x slower when
-  // another process shares a core). The batches and so the results are the same either way.
-  const int threads = nn::num_threads();
+  // the time loops (a decoder split over two threads needs a barrier per step, docs/nn.md). The
+  // batches and so the results are the same either way.
+  const int threads = this->threads();
   const bool share = threads > 1 && batches > 1;
   std::mutex mutex;
   std::condition_variable batch_done;
@@ -504,7 +504,7 @@ PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::
     std::vector<Job> jobs(end - start);
     std::vector<std::string> errors(jobs.size());
     // Reading and feature extraction are independent per file.
-#pragma omp parallel for schedule(dynamic) num_threads(nn::num_threads())
+#pragma omp parallel for schedule(dynamic) num_threads(threads())
     for (long g = 0; g < static_cast<long>(jobs.size()); ++g) {
       Job& job = jobs[static_cast<std::size_t>(g)];
       job.report_index = by_length[start + static_cast<std::size_t>(g)].second;
@@ -625,8 +625,8 @@ nlohmann::json predict_report_json(const PredictReport& report, const TrainedMod
 
 PredictReport predict_files(const Config& config, const std::string& model, const std::string& out_dir,
                             const std::vector<std::string>& inputs, std::ostream& log) {
-  nn::set_num_threads(config.train.threads);
-  Predictor predictor(load_trained_model(model), config.predict, config.evaluate, config.numerics);
+  Predictor predictor(load_trained_model(model), config.predict, config.evaluate, config.numerics,
+                      config.train.threads);
   return predictor.run(inputs, out_dir, log, config.train.quiet);
 }
 

@@ -12,18 +12,9 @@
 namespace gesturegru::train {
 
 namespace {
-// Products on one thread for the duration of a call (as every thread of predict() runs them when a
-// helper thread shares the encoders), the previous count restored on every way out.
-struct OneThread {
-  int previous = nn::num_threads();
-  OneThread() { nn::set_num_threads(1); }
-  ~OneThread() { nn::set_num_threads(previous); }
-};
-
 // FTZ + DAZ on the calling thread alone (the only one that runs the arithmetic here), restored on
 // every way out. Not nn::ScopedFloatMode: that sets the mode on a whole OpenMP team, a parallel
-// region per call, which stalled every 10 ms piece on a loaded machine until the other worker
-// was scheduled (measured: mean 0.62 s per window against a median of 0.22 s).
+// region per call, which stalls each piece on a loaded machine (docs/nn.md, "Threads").
 struct ThisThreadFloatMode {
   nn::FloatMode previous = nn::float_mode();
   explicit ThisThreadFloatMode(bool flush) { nn::set_float_mode({flush, flush}); }
@@ -75,7 +66,6 @@ void StreamPredictor::append_row(const Mat& row) {
 void StreamPredictor::push(const float* samples, std::size_t count, MotionSink& sink) {
   if (finished_) throw ConfigError("StreamPredictor::push after finish()");
   const ThisThreadFloatMode float_mode(predictor_.numerics().flush_denormals);
-  const OneThread one_thread;
   logmel_.push(samples, count);
   drain_features(sink);
 }
@@ -94,7 +84,6 @@ void StreamPredictor::drain_features(MotionSink& sink) {
 void StreamPredictor::finish(MotionSink& sink) {
   if (finished_) return;
   const ThisThreadFloatMode float_mode(predictor_.numerics().flush_denormals);
-  const OneThread one_thread;
   logmel_.finish();
   // The frames of the end (zero padding after the last sample). A window whose audio completes
   // here runs as a middle window: if it is the last, its tail frames are written below.
@@ -121,6 +110,8 @@ void StreamPredictor::run_window(MotionSink& sink, bool last, long long end) {
   const long long first_row = static_cast<long long>(k) * hop_;
   encoder_input_ = history_.middleRows(first_row - history_base_, Te_);  // Te x Din
   nn::Seq2Seq<float>& network = predictor_.network();
+  // The stream's arithmetic runs on the calling thread alone (predict() sets its own count again).
+  network.set_threads(1);
   decoder_state_ = network.encode(encoder_input_);                       // 1 x H
   const Mat& prediction = network.decode(decoder_state_, known_pose_);   // To x Dm
   Mat& slot = recent_[static_cast<std::size_t>(k) % recent_.size()];

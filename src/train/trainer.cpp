@@ -103,9 +103,8 @@ class Session {
     together([&] { check_task(); });
     if (distributed()) together([&] { check_same_config(); });
     together([&] { if (root()) prepare_run_folder(); });
-    nn::set_num_threads(config_.train.threads);
     // FTZ + DAZ on this thread and the OpenMP workers for the whole run (nn/float_mode.h).
-    const nn::ScopedFloatMode float_mode(config_.numerics.flush_denormals);
+    const nn::ScopedFloatMode float_mode(config_.numerics.flush_denormals, config_.train.threads);
     together([&] {
       data_ = prepare_training_data(config_, task_, resume_dir_, root() ? path("normalisation.json") : "", log_);
     });
@@ -264,6 +263,7 @@ class Session {
     model_config_.input_dim = task_ == Task::kMotion ? data_.motion_norm.model_dim() : data_.audio_norm.model_dim();
     model_config_.validate();
     model_ = std::make_unique<nn::Seq2Seq<float>>(model_config_);
+    model_->set_threads(config_.train.threads);  // 0: nn::num_threads(), the process default
     nn::Rng init_rng(stream_seed(config_.train.seed, kInitStream));
     model_->initialize(init_rng);
     const TrainedModel* source = data_.source_model.get();

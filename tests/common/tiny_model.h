@@ -15,14 +15,14 @@ namespace gesturegru::testing {
 
 constexpr int kTinyCorpusRate = 16000;  // Hz, the corpus's speech
 
-// 4 takes of 12 s, the last one held out.
-inline void write_tiny_corpus(const std::string& folder, int seed = 5) {
+// 4 takes of `seconds` each (16 kHz speech), the last `validation_takes` held out.
+inline void write_tiny_corpus(const std::string& folder, int seed = 5, double seconds = 12, int validation_takes = 1) {
   corpus::SyntheticCorpusOptions options;
   options.out_dir = folder;
   options.takes = 4;
-  options.seconds = 12;
+  options.seconds = seconds;
   options.sample_rate = kTinyCorpusRate;
-  options.validation_takes = 1;
+  options.validation_takes = validation_takes;
   options.seed = seed;
   corpus::write_synthetic_corpus(options);
 }
@@ -48,15 +48,15 @@ inline train::Config tiny_model_config(train::Task task, const std::string& corp
   return layers.resolve();
 }
 
-// Trains tiny_model_config(task, corpus_folder, out, iterations) into the run folder `out`.
+// Trains tiny_model_config(task, corpus_folder, out, iterations, overrides) into the run folder `out`.
 inline void train_tiny_model(train::Task task, const std::string& corpus_folder, const std::string& out,
-                             int iterations) {
+                             int iterations, const nlohmann::json& overrides = nlohmann::json::object()) {
   std::ostringstream log;
   std::atomic<bool> never{false};
   train::TrainHooks hooks;
   hooks.log = &log;
   hooks.interrupt = &never;
-  train::run_training(tiny_model_config(task, corpus_folder, out, iterations), task, "", hooks);
+  train::run_training(tiny_model_config(task, corpus_folder, out, iterations, overrides), task, "", hooks);
 }
 
 }  // namespace gesturegru::testing

@@ -10,7 +10,9 @@
 
 #include <sys/wait.h>
 
+#include "common/process.h"
 #include "common/test_util.h"
+#include "common/tiny_model.h"
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/metrics/report.h"
 #include "gesturegru/metrics/statistics.h"
@@ -265,14 +267,7 @@ class EvaluateModelTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     root_ = new testing_root();
-    corpus::SyntheticCorpusOptions options;
-    options.out_dir = root_->corpus;
-    options.takes = 4;
-    options.seconds = 8;
-    options.sample_rate = 16000;
-    options.validation_takes = 1;
-    options.seed = 5;
-    corpus::write_synthetic_corpus(options);
+    testing::write_tiny_corpus(root_->corpus, /*seed=*/5, /*seconds=*/8);
     train("speech-a", Task::kSpeech, 8, 1);
     train("speech-b", Task::kSpeech, 12, 2);
     train("motion", Task::kMotion, 8, 1);
@@ -290,26 +285,15 @@ class EvaluateModelTest : public ::testing::Test {
   };
 
   static void train(const std::string& name, Task task, int hidden, int seed, double fps = 50, int predicted = 0) {
-    ConfigLayers layers(task_defaults(task));
-    layers.set("corpus.fps", fps, "test");
-    if (task == Task::kSpeech) layers.set("audio.fps", fps, "test");
-    layers.set("corpus.folder", root_->corpus, "test");
-    layers.set("train.out", run(name), "test");
-    layers.set("model.hidden", hidden, "test");
-    layers.set("model.encoder_steps", 30, "test");
-    layers.set("model.decoder_steps", predicted > 0 ? predicted : task == Task::kMotion ? 15 : 20, "test");
-    layers.set("train.iterations", 6, "test");
-    layers.set("train.batch_size", 4, "test");
-    layers.set("train.eval_every", 3, "test");
-    layers.set("train.eval_windows", 4, "test");
-    layers.set("train.checkpoint_every", 0, "test");
-    layers.set("train.seed", seed, "test");
-    layers.set("train.threads", 1, "test");
-    layers.set("train.quiet", true, "test");
-    std::ostringstream log;
-    TrainHooks hooks;
-    hooks.log = &log;
-    run_training(layers.resolve(), task, "", hooks);
+    json overrides = {{"corpus.fps", fps},
+                      {"model.hidden", hidden},
+                      {"model.decoder_steps", predicted > 0 ? predicted : task == Task::kMotion ? 15 : 20},
+                      {"train.batch_size", 4},
+                      {"train.eval_every", 3},
+                      {"train.seed", seed},
+                      {"optim.learning_rate", nn::OptimizerOptions{}.learning_rate}};
+    if (task == Task::kSpeech) overrides["audio.fps"] = fps;
+    testing::train_tiny_model(task, root_->corpus, run(name), 6, overrides);
   }
   static std::string run(const std::string& name) { return root_->dir + "/" + name; }
 
@@ -505,7 +489,7 @@ bool png_file(const std::string& path) {
   return in.gcount() == 8 && std::string(magic + 1, 3) == "PNG" && fs::file_size(path) > 1000;
 }
 
-int run_command(const std::string& command) { return std::system((command + " > /dev/null 2>&1").c_str()); }
+int run_command(const std::string& command) { return testing::run_shell(command).exit_code; }
 
 TEST_F(EvaluateModelTest, ExecutableWritesJsonMarkdownAndSummary) {
   const std::string exe = testing::bin_dir() + "/evaluate";
@@ -525,11 +509,11 @@ TEST_F(EvaluateModelTest, ExecutableWritesJsonMarkdownAndSummary) {
   const std::string text = testing::slurp(tmp.file("s.md"));
   EXPECT_NE(text.find("| A |"), std::string::npos) << text;
   // A model path that does not exist: a data error, exit code 2.
-  EXPECT_EQ(WEXITSTATUS(std::system((exe + " --model " + tmp.file("none") + " --quiet 2> /dev/null").c_str())), 2);
+  EXPECT_EQ(run_command(exe + " --model " + tmp.file("none") + " --quiet"), 2);
 }
 
 TEST_F(EvaluateModelTest, PlotScriptsWritePngs) {
-  if (run_command("command -v gnuplot") != 0) GTEST_SKIP() << "gnuplot not installed (tools/setup.sh)";
+  if (!testing::have_program("gnuplot")) GTEST_SKIP() << "gnuplot not installed (tools/setup.sh)";
   const testing::TempDir tmp;
   const std::string tools = testing::source_dir() + "/tools";
   ASSERT_EQ(run_command(tools + "/plot-losses --out " + tmp.file("one.png") + " " + run("speech-a")), 0);

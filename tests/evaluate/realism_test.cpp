@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "common/test_util.h"
+#include "common/tiny_model.h"
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/train/checkpoint.h"
@@ -226,30 +227,13 @@ class RealismModelTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new std::string((fs::temp_directory_path() / ("gesturegru-realism-" + std::to_string(::getpid()))).string());
-    corpus::SyntheticCorpusOptions options;
-    options.out_dir = corpus();
-    options.takes = 4;
-    options.seconds = 8;
-    options.sample_rate = 16000;
-    options.validation_takes = 2;
-    options.seed = 7;
-    corpus::write_synthetic_corpus(options);
-    ConfigLayers layers(task_defaults(Task::kSpeech));
-    layers.set("corpus.folder", corpus(), "test");
-    layers.set("train.out", run(), "test");
-    layers.set("model.hidden", 8, "test");
-    layers.set("model.encoder_steps", 30, "test");
-    layers.set("train.iterations", 6, "test");
-    layers.set("train.batch_size", 4, "test");
-    layers.set("train.eval_every", 3, "test");
-    layers.set("train.eval_windows", 4, "test");
-    layers.set("train.checkpoint_every", 0, "test");
-    layers.set("train.threads", 1, "test");
-    layers.set("train.quiet", true, "test");
-    std::ostringstream log;
-    TrainHooks hooks;
-    hooks.log = &log;
-    run_training(layers.resolve(), Task::kSpeech, "", hooks);
+    testing::write_tiny_corpus(corpus(), /*seed=*/7, /*seconds=*/8, /*validation_takes=*/2);
+    testing::train_tiny_model(Task::kSpeech, corpus(), run(), 6,
+                              {{"model.hidden", 8},
+                               {"model.decoder_steps", 20},
+                               {"train.batch_size", 4},
+                               {"train.eval_every", 3},
+                               {"optim.learning_rate", nn::OptimizerOptions{}.learning_rate}});
   }
   static void TearDownTestSuite() {
     std::error_code ec;

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "common/process.h"
 #include "common/test_util.h"
 #include "common/tiny_model.h"
 #include "gesturegru/audio/audio_file.h"
@@ -64,10 +65,9 @@ class PredictTest : public ::testing::Test {
   // Runs the built executable; returns its exit status, stderr in `err`.
   static int run_binary(const std::string& name, const std::string& args, std::string* err = nullptr) {
     const std::string err_file = *root_ + "/stderr-" + std::to_string(counter_++);
-    const std::string command = testing::bin_dir() + "/" + name + " " + args + " >/dev/null 2>" + err_file;
-    const int status = std::system(command.c_str());
+    const int code = testing::run_shell(testing::bin_dir() + "/" + name + " " + args, "/dev/null", err_file).exit_code;
     if (err) *err = testing::slurp(err_file);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return code;
   }
 
   static std::string* root_;

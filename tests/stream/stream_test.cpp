@@ -18,6 +18,7 @@
 #include <sstream>
 #include <thread>
 
+#include "common/process.h"
 #include "common/test_util.h"
 #include "common/tiny_model.h"
 #include "gesturegru/audio/audio_file.h"
@@ -425,11 +426,11 @@ std::string offline_bvh(const std::string& model, const std::string& wav, const 
                         const std::string& extra = "") {
   const std::string command = predict_bin() + " --model " + model + " --out-dir " + out_dir +
                               " --encode-batch 1 --quiet " + extra + " " + wav;
-  if (std::system(command.c_str()) != 0) return "";
+  if (testing::run_shell(command).exit_code != 0) return "";
   return read_file((fs::path(out_dir) / (fs::path(wav).stem().string() + ".bvh")).string());
 }
 
-bool have_espeak() { return std::system("command -v espeak-ng >/dev/null 2>&1") == 0; }
+bool have_espeak() { return testing::have_program("espeak-ng"); }
 
 TEST_F(StreamTest, EspeakPipeGivesTheOfflineBvhFramesBeforeTheInputCloses) {
   // espeak-ng is a declared dependency (tools/setup.sh): missing, the test fails.
@@ -437,7 +438,7 @@ TEST_F(StreamTest, EspeakPipeGivesTheOfflineBvhFramesBeforeTheInputCloses) {
   testing::TempDir dir;
   const std::string text = "Speech drives the gestures while it is still arriving. Four seconds of context.";
   const std::string wav = dir.file("speech.wav");
-  ASSERT_EQ(std::system(("espeak-ng --stdout \"" + text + "\" > " + wav + " 2>/dev/null").c_str()), 0);
+  ASSERT_EQ(testing::run_process({"/usr/bin/env", "espeak-ng", "--stdout", text}, wav, "/dev/null").exit_code, 0);
   const std::string bytes = read_file(wav);
   ASSERT_GT(bytes.size(), 20000u);
   const audio::AudioClip clip = audio::read_audio(wav);  // placeholder sizes: read to the end
@@ -478,9 +479,9 @@ TEST_F(StreamTest, EspeakPipeGivesTheOfflineBvhFramesBeforeTheInputCloses) {
 
   // The plain shell pipeline, jsonl: one header line and one line per frame.
   const std::string jsonl = dir.file("speech.jsonl");
-  ASSERT_EQ(std::system(("espeak-ng --stdout \"" + text + "\" 2>/dev/null | " + predict_bin() + " --model " +
-                         model() + " --stream --format jsonl --quiet > " + jsonl)
-                            .c_str()),
+  ASSERT_EQ(testing::run_shell("espeak-ng --stdout \"" + text + "\" 2>/dev/null | " + predict_bin() + " --model " +
+                               model() + " --stream --format jsonl --quiet > " + jsonl)
+                .exit_code,
             0);
   std::ifstream lines(jsonl);
   std::string line;
@@ -528,7 +529,7 @@ TEST_F(StreamTest, RawPcmAt16And48kHzEqualsTheOfflinePrediction) {
     const std::string command = predict_bin() + " --model " + model() + " --stream --raw " + c.raw + " --rate " +
                                 std::to_string(c.rate) + " --channels " + std::to_string(c.channels) +
                                 " --format bvh --frames-unknown-ok --quiet --out " + out + " < " + dir.file("in.raw");
-    ASSERT_EQ(std::system(command.c_str()), 0) << command;
+    ASSERT_EQ(testing::run_shell(command).exit_code, 0) << command;
     const std::string offline = offline_bvh(model(), wav, dir.file(std::string("offline-") + c.raw));
     ASSERT_FALSE(offline.empty());
     const std::string streamed = read_file(out);
@@ -544,12 +545,12 @@ TEST_F(StreamTest, TruncatedStreamExitsTwoAfterEveryCompleteFrame) {
   const std::string bytes = read_file(wav);
   write_file_atomically(dir.file("cut.wav"), bytes.substr(0, bytes.size() * 6 / 10 + 1));  // inside a sample, too
   const std::string out = dir.file("out.bvh"), err = dir.file("err");
-  const int status = std::system((predict_bin() + " --model " + model() +
-                                  " --stream --format bvh --frames-unknown-ok --out " + out + " < " +
-                                  dir.file("cut.wav") + " 2> " + err)
-                                     .c_str());
-  ASSERT_TRUE(WIFEXITED(status));
-  EXPECT_EQ(WEXITSTATUS(status), 2) << read_file(err);
+  const testing::ProcessResult r = testing::run_shell(predict_bin() + " --model " + model() +
+                                                     " --stream --format bvh --frames-unknown-ok --out " + out + " < " +
+                                                     dir.file("cut.wav"),
+                                                     "/dev/null", err);
+  ASSERT_EQ(r.signal, 0);
+  EXPECT_EQ(r.exit_code, 2) << read_file(err);
   EXPECT_NE(read_file(err).find("truncated"), std::string::npos) << read_file(err);
   // The frames written are the offline prediction's first frames (their windows read only audio
   // before the cut): every window completed before the cut, none invented after it.
@@ -633,8 +634,7 @@ TEST_F(StreamTest, SlowReaderLosesNoFramesAndSigintStopsAfterTheWindow) {
 TEST_F(StreamTest, CommandLineChecks) {
   testing::TempDir dir;
   auto run = [&](const std::string& args) {
-    const int status = std::system((predict_bin() + " --model " + model() + " " + args + " < /dev/null 2>/dev/null >/dev/null").c_str());
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return testing::run_shell(predict_bin() + " --model " + model() + " " + args).exit_code;
   };
   EXPECT_EQ(run("--stream --format bvh"), 1);  // the Frames: placeholder must be accepted
   EXPECT_EQ(run("--stream --format npy"), 1);

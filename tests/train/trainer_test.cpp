@@ -11,6 +11,7 @@
 #include "common/tiny_model.h"
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/nn/float_mode.h"
+#include "gesturegru/nn/tensor.h"
 #include "gesturegru/train/checkpoint.h"
 #include "gesturegru/train/trained_model.h"
 #include "gesturegru/util/atomic_file.h"
@@ -135,6 +136,19 @@ TEST_F(TrainerTest, MotionPretrainingLearnsAndWritesTheRunFolder) {
 
   // The run folder is not silently reused.
   EXPECT_THROW(run(tiny_config(Task::kMotion, out, 10), Task::kMotion), ConfigError);
+}
+
+// train.threads reaches the model's layers; the process's default (nn::set_num_threads, the
+// executables' to set) is left as it was.
+TEST_F(TrainerTest, TrainingLeavesTheProcessThreadCountAlone) {
+  const int before = nn::num_threads();
+  nn::set_num_threads(2);
+  testing::TempDir dir;
+  const Config config = tiny_config(Task::kMotion, dir.file("run"), 10);
+  ASSERT_EQ(config.train.threads, 1);
+  EXPECT_EQ(run(config, Task::kMotion).iterations, 10);
+  EXPECT_EQ(nn::num_threads(), 2);
+  nn::set_num_threads(before);
 }
 
 TEST_F(TrainerTest, ResumeReproducesTheUninterruptedCurve) {

@@ -78,9 +78,11 @@ class Predictor {
   // differ, or the seed pose file cannot be read; ConfigError when predict.format is not one the
   // representation writes or predict.hop exceeds the model's decoder_steps.
   // `realism` (config keys "evaluate.*") shapes the realism numbers of predict.report; `numerics`
-  // sets the float mode of every thread of predict() (nn/float_mode.h).
+  // sets the float mode of every thread of predict() (nn/float_mode.h). `threads` (train.threads)
+  // bounds predict()'s threads: its products, the helper encoder, the feature extraction of run();
+  // 0 = nn::num_threads(), the process default.
   Predictor(TrainedModel model, const PredictOptions& options, const RealismOptions& realism = {},
-            const nn::NumericsOptions& numerics = {});
+            const nn::NumericsOptions& numerics = {}, int threads = 0);
 
   // Log-mel features of a clip with the model's audio options (T x bands, not normalised).
   audio::FeatureMatrix features(const audio::AudioClip& clip) const;
@@ -127,6 +129,8 @@ class Predictor {
   const nn::Matrix<float>& seed_pose() const { return seed_pose_; }
   const nn::Matrix<float>& silence_frame() const { return silence_; }
   const nn::NumericsOptions& numerics() const { return numerics_; }
+  // The threads predict() uses (the constructor's `threads`, or the process default).
+  int threads() const { return threads_ > 0 ? threads_ : nn::num_threads(); }
   float window_weight(int j, bool has_previous, bool has_next) const;
   // predict.join "newest": whether it is set, the first offset window k contributes (0 for the
   // first window, To - h after), and that window's frames: offsets [newest_offset(k),
@@ -150,6 +154,7 @@ class Predictor {
   TrainedModel model_;
   PredictOptions options_;
   nn::NumericsOptions numerics_;
+  int threads_ = 0;  // 0: nn::num_threads()
   std::vector<nn::FloatMode> thread_modes_;
   RealismOptions realism_;
   int hop_ = 0;
@@ -179,7 +184,7 @@ class Predictor {
 nlohmann::json predict_report_json(const PredictReport& report, const TrainedModel& model,
                                    const RealismOptions& realism);
 
-// The predict executable's work: loads the model, sets train.threads, predicts every input.
+// The predict executable's work: loads the model, predicts every input with train.threads threads.
 // Errors loading the model or creating out_dir propagate (DataError / ConfigError).
 PredictReport predict_files(const Config& config, const std::string& model, const std::string& out_dir,
                             const std::vector<std::string>& inputs, std::ostream& log);
