@@ -63,6 +63,7 @@
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/render/figure_loader.h"
 #include "gesturegru/render/renderer.h"
+#include "gesturegru/train/cli.h"
 #include "gesturegru/train/distributed.h"
 #include "gesturegru/train/motion_stream_writer.h"
 #include "gesturegru/train/predictor.h"
@@ -938,7 +939,11 @@ class WorkDir {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Times the GRU seq2seq model at the paper's shapes and the speech-to-motion pipeline"};
+  gesturegru::train::CommandLine cli("bench",
+                                     "Times the GRU seq2seq model at the paper's shapes and the speech-to-motion "
+                                     "pipeline. The config keys listed below are not used here.",
+                                     nlohmann::json::object(), /*training_flags=*/false);
+  CLI::App& app = cli.app();
   BenchOptions o;
   int threads = 0;
   std::vector<std::string> only, skip;
@@ -968,7 +973,12 @@ int main(int argc, char** argv) {
   app.add_option("--rank-batch", rank_batch, "Global batch of the ranks case")->check(CLI::Range(1, 100000));
   bool ranks_worker = false;
   app.add_flag("--ranks-worker", ranks_worker, "(internal) one rank of the ranks case, started by mpirun")->group("");
-  CLI11_PARSE(app, argc, argv);
+  try {
+    if (auto code = cli.parse(argc, argv)) return *code;
+  } catch (const std::exception& e) {
+    std::cerr << "bench: error: " << e.what() << "\n";
+    return gesturegru::exit_code(e);
+  }
   if (ranks_worker) {
     try {
       gesturegru::train::MpiRuntime mpi(&argc, &argv);

@@ -144,6 +144,23 @@ class MpiTest : public ::testing::Test {
             "--batch-size", "5"};
   }
 
+  // mpirun of two ranks of pretrain(run_dir) that train until stopped, `extra` flags last.
+  std::vector<std::string> endless_job(const std::string& run_dir, const std::vector<std::string>& extra = {}) const {
+    std::vector<std::string> args = pretrain(run_dir);
+    args[args.size() - 6] = "1000000";  // --iterations: until stopped
+    return mpirun(2) + args + extra;
+  }
+  // The pids of the two ranks training into run_dir (sorted; fewer when they did not start in 60 s).
+  static std::vector<pid_t> running_ranks(const std::string& run_dir) {
+    std::vector<pid_t> ranks;
+    for (int i = 0; i < 1200 && ranks.size() < 2; ++i) {
+      if (fs::exists(run_dir + "/train-log.jsonl")) ranks = ranks_of(executable("pretrain-motion"), run_dir);
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    std::sort(ranks.begin(), ranks.end());
+    return ranks;
+  }
+
   testing::TempDir dir_;
   std::string corpus_;
 };
@@ -178,16 +195,9 @@ TEST_F(MpiTest, SpeechWithUnevenSharesChainsAndNoise) {
 TEST_F(MpiTest, ResumeWithAnotherNumberOfRanks) {
   // Two ranks, SIGTERM to rank 1 alone: every rank ends with 130 after one checkpoint.
   const std::string run_dir = dir_.file("interrupted");
-  std::vector<std::string> args = mpirun(2) + pretrain(run_dir);
-  args[args.size() - 6] = "1000000";  // --iterations: until interrupted
-  testing::Process job(args, dir_.file("o.txt"), dir_.file("e.txt"));
-  std::vector<pid_t> ranks;
-  for (int i = 0; i < 1200 && ranks.size() < 2; ++i) {
-    if (fs::exists(run_dir + "/train-log.jsonl")) ranks = ranks_of(executable("pretrain-motion"), run_dir);
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+  testing::Process job(endless_job(run_dir), dir_.file("o.txt"), dir_.file("e.txt"));
+  const std::vector<pid_t> ranks = running_ranks(run_dir);
   ASSERT_EQ(ranks.size(), 2u);
-  std::sort(ranks.begin(), ranks.end());
   ::kill(ranks[1], SIGTERM);
   EXPECT_EQ(job.wait().exit_code, 130) << testing::slurp(dir_.file("e.txt"));
   const std::string err = testing::slurp(dir_.file("e.txt"));
@@ -219,16 +229,9 @@ TEST_F(MpiTest, ResumeWithAnotherNumberOfRanks) {
 
 TEST_F(MpiTest, ADeadRankEndsTheJob) {
   const std::string run_dir = dir_.file("killed");
-  std::vector<std::string> args = mpirun(2) + pretrain(run_dir);
-  args[args.size() - 6] = "1000000";
-  testing::Process job(args, dir_.file("o.txt"), dir_.file("e.txt"));
-  std::vector<pid_t> ranks;
-  for (int i = 0; i < 1200 && ranks.size() < 2; ++i) {
-    if (fs::exists(run_dir + "/train-log.jsonl")) ranks = ranks_of(executable("pretrain-motion"), run_dir);
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+  testing::Process job(endless_job(run_dir), dir_.file("o.txt"), dir_.file("e.txt"));
+  const std::vector<pid_t> ranks = running_ranks(run_dir);
   ASSERT_EQ(ranks.size(), 2u);
-  std::sort(ranks.begin(), ranks.end());
   ::kill(ranks[1], SIGKILL);
   // The job ends (no rank waits forever); 120 s bounds a hang, it is no speed check.
   bool ended = false;
@@ -246,17 +249,10 @@ TEST_F(MpiTest, ADeadRankEndsTheJob) {
 
 TEST_F(MpiTest, AHungRankEndsTheJobAfterTheTimeout) {
   const std::string run_dir = dir_.file("hung");
-  std::vector<std::string> args = mpirun(2) + pretrain(run_dir) +
-                                  std::vector<std::string>{"--set", "train.rank_timeout_seconds=3"};
-  args[args.size() - 8] = "1000000";  // --iterations
-  testing::Process job(args, dir_.file("o.txt"), dir_.file("e.txt"));
-  std::vector<pid_t> ranks;
-  for (int i = 0; i < 1200 && ranks.size() < 2; ++i) {
-    if (fs::exists(run_dir + "/train-log.jsonl")) ranks = ranks_of(executable("pretrain-motion"), run_dir);
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+  testing::Process job(endless_job(run_dir, {"--set", "train.rank_timeout_seconds=3"}), dir_.file("o.txt"),
+                       dir_.file("e.txt"));
+  const std::vector<pid_t> ranks = running_ranks(run_dir);
   ASSERT_EQ(ranks.size(), 2u);
-  std::sort(ranks.begin(), ranks.end());
   ::kill(ranks[1], SIGSTOP);  // alive, but never joins the next sum
   bool ended = false;
   for (int i = 0; i < 1200 && !ended; ++i) {  // 120 s bounds a hang; the timeout is 3 s

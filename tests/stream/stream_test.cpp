@@ -228,6 +228,26 @@ struct Collect : MotionSink {
   }
 };
 
+// What a stream of `predictor` does with 2 s of test signal pushed in 10 ms pieces (160 samples,
+// as a live source delivers them), before finish(): the windows it ran and the frames it wrote.
+struct LivePushes {
+  std::vector<StreamWindow> windows;
+  long long frames_written = 0;
+};
+LivePushes push_live(Predictor& predictor) {
+  const std::vector<float> signal = audio::make_test_signal(2.0, kRate, 5);
+  StreamPredictor stream(predictor, kRate);
+  Collect sink;
+  LivePushes out;
+  stream.on_window = [&](const StreamWindow& w) { out.windows.push_back(w); };
+  for (std::size_t done = 0; done < signal.size(); done += 160) {
+    stream.push(signal.data() + done, std::min<std::size_t>(160, signal.size() - done), sink);
+  }
+  EXPECT_FALSE(stream.finished());
+  out.frames_written = stream.frames_written();
+  return out;
+}
+
 TEST_F(StreamTest, StreamedFramesEqualOfflinePredictionBitForBit) {
   // Lengths around the window sizes of the tiny model (Te 30, To 6): less than one window, exactly
   // one, and takes of several windows; hops without overlap and with overlaps, joined by
@@ -269,16 +289,8 @@ TEST_F(StreamTest, StreamedFramesEqualOfflinePredictionBitForBit) {
 TEST_F(StreamTest, FramesOfAWindowAreWrittenBeforeLaterAudioArrives) {
   Predictor live = predictor(0);
   const TrainedModel& m = live.model();
-  const int Te = m.model_config.encoder_steps, To = m.model_config.decoder_steps;
-  (void)Te;
-  const std::vector<float> signal = audio::make_test_signal(2.0, kRate, 5);
-  StreamPredictor stream(live, kRate);
-  Collect sink;
-  std::vector<StreamWindow> windows;
-  stream.on_window = [&](const StreamWindow& w) { windows.push_back(w); };
-  for (std::size_t done = 0; done < signal.size(); done += 160) {
-    stream.push(signal.data() + done, std::min<std::size_t>(160, signal.size() - done), sink);
-  }
+  const int To = m.model_config.decoder_steps;
+  const std::vector<StreamWindow> windows = push_live(live).windows;
   ASSERT_GT(windows.size(), 3u);
   // Window k ran as soon as audio frame k To + To - 1 was complete: its window of samples ends
   // 12.5 ms after that frame's centre (16 kHz: 200 samples), within one 160-sample push.
@@ -291,7 +303,6 @@ TEST_F(StreamTest, FramesOfAWindowAreWrittenBeforeLaterAudioArrives) {
     EXPECT_EQ(w.first_frame, static_cast<long long>(w.index) * To);
     EXPECT_EQ(w.frames, To);
   }
-  EXPECT_FALSE(stream.finished());
 }
 
 // Join "newest": window k writes frames [k h + To - h, k h + To) (window 0: [0, To)) as soon as
@@ -302,14 +313,8 @@ TEST_F(StreamTest, NewestJoinWritesEachWindowsNewestFramesAtOnce) {
   const TrainedModel& m = live.model();
   const int To = m.model_config.decoder_steps;
   ASSERT_LT(hop, To);
-  const std::vector<float> signal = audio::make_test_signal(2.0, kRate, 5);
-  StreamPredictor stream(live, kRate);
-  Collect sink;
-  std::vector<StreamWindow> windows;
-  stream.on_window = [&](const StreamWindow& w) { windows.push_back(w); };
-  for (std::size_t done = 0; done < signal.size(); done += 160) {
-    stream.push(signal.data() + done, std::min<std::size_t>(160, signal.size() - done), sink);
-  }
+  const LivePushes newest = push_live(live);
+  const std::vector<StreamWindow>& windows = newest.windows;
   ASSERT_GT(windows.size(), 10u);
   const audio::LogMelExtractor extractor(m.config.audio, kRate);
   for (const StreamWindow& w : windows) {
@@ -323,15 +328,9 @@ TEST_F(StreamTest, NewestJoinWritesEachWindowsNewestFramesAtOnce) {
   }
   // The cross-fade of the same hop holds each frame back until the last window covering it ran.
   Predictor faded = predictor(hop);
-  StreamPredictor held(faded, kRate);
-  Collect held_sink;
-  std::vector<StreamWindow> held_windows;
-  held.on_window = [&](const StreamWindow& w) { held_windows.push_back(w); };
-  for (std::size_t done = 0; done < signal.size(); done += 160) {
-    held.push(signal.data() + done, std::min<std::size_t>(160, signal.size() - done), held_sink);
-  }
-  ASSERT_EQ(held_windows.size(), windows.size());
-  EXPECT_EQ(held.frames_written() + To - hop, stream.frames_written());
+  const LivePushes held = push_live(faded);
+  ASSERT_EQ(held.windows.size(), windows.size());
+  EXPECT_EQ(held.frames_written + To - hop, newest.frames_written);
 }
 
 TEST_F(StreamTest, OfflineEncoderBatchesDifferOnlyByRounding) {
