@@ -1,19 +1,14 @@
+// The Predictor: windows of speech features through the model, chained into whole takes, and the
+// writing of one take (the batch layer over files is in predict_files.cpp).
 #include "gesturegru/train/predictor.h"
 
 #include <algorithm>
-#include <cctype>
-#include <chrono>
 #include <atomic>
 #include <cmath>
 #include <condition_variable>
 #include <exception>
-#include <filesystem>
-#include <iomanip>
-#include <map>
 #include <mutex>
 #include <ostream>
-#include <set>
-#include <sstream>
 #include <thread>
 
 #include "gesturegru/audio/audio_file.h"
@@ -21,14 +16,11 @@
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/resample.h"
 #include "gesturegru/nn/tensor.h"
-#include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/npy.h"
-#include "gesturegru/util/text.h"
 
 namespace gesturegru::train {
 
-namespace fs = std::filesystem;
 using Mat = nn::Matrix<float>;
 
 namespace {
@@ -36,48 +28,7 @@ namespace {
 constexpr int kDefaultBatch = 8;
 constexpr int kDefaultEncodeBatch = 32;
 
-bool is_sound_file(const fs::path& path) {
-  static const std::set<std::string> extensions = {".wav", ".flac", ".ogg", ".oga", ".aif",
-                                                   ".aiff", ".au", ".caf", ".w64"};
-  return extensions.count(lowercase(path.extension().string())) > 0;
-}
-
-// One input in flight: its features and the overlap-add accumulators of its windows.
-struct Job {
-  std::size_t report_index = 0;  // into PredictReport::files
-  audio::FeatureMatrix features;
-};
-
 }  // namespace
-
-int PredictReport::succeeded() const {
-  return static_cast<int>(std::count_if(files.begin(), files.end(), [](const PredictedFile& f) { return f.ok; }));
-}
-int PredictReport::failed() const { return static_cast<int>(files.size()) - succeeded(); }
-
-std::vector<std::string> expand_inputs(const std::vector<std::string>& inputs, std::vector<std::string>& problems) {
-  std::vector<std::string> files;
-  for (const std::string& input : inputs) {
-    std::error_code ec;
-    if (fs::is_directory(input, ec)) {
-      std::vector<std::string> found;
-      for (const auto& entry : fs::directory_iterator(input, ec)) {
-        if (entry.is_regular_file(ec) && is_sound_file(entry.path())) found.push_back(entry.path().string());
-      }
-      if (ec) problems.push_back("'" + input + "': cannot list the folder: " + ec.message());
-      std::sort(found.begin(), found.end());
-      if (found.empty() && !ec) {
-        problems.push_back("'" + input + "': folder holds no sound file (.wav, .flac, .ogg, .aiff, ...)");
-      }
-      files.insert(files.end(), found.begin(), found.end());
-    } else if (fs::exists(input, ec)) {
-      files.push_back(input);
-    } else {
-      problems.push_back("'" + input + "': no such file or folder");
-    }
-  }
-  return files;
-}
 
 Predictor::Predictor(TrainedModel model, const PredictOptions& options, const RealismOptions& realism,
                      const nn::NumericsOptions& numerics, int threads)
@@ -440,194 +391,6 @@ int Predictor::write(const motion::FrameMatrix& frames, const std::string& path,
     rep.save(resampled, fout, path, options_.format);
   }
   return static_cast<int>(resampled.rows());
-}
-
-PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::string& out_dir, std::ostream& log,
-                             bool quiet) {
-  using Clock = std::chrono::steady_clock;
-  if (options_.format == "jsonl" || options_.format == "raw-f32") {
-    throw ConfigError("config key 'predict.format' is '" + options_.format +
-                      "': a format for a motion stream (predict --stream); files are bvh, c3d or npy");
-  }
-  PredictReport report;
-  std::vector<std::string> problems;
-  const std::vector<std::string> files = expand_inputs(inputs, problems);
-  for (const std::string& p : problems) {
-    PredictedFile bad;
-    bad.error = p;
-    report.files.push_back(bad);
-    log << "warning: skipping " << p << "\n";
-  }
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec || !fs::is_directory(out_dir)) {
-    throw ConfigError("--out-dir '" + out_dir + "': cannot create the folder" + (ec ? ": " + ec.message() : ""));
-  }
-
-  // Output names, first come first served; a second input with the same stem is refused rather
-  // than silently overwriting the first one's output.
-  std::map<std::string, std::string> claimed;
-  std::vector<std::size_t> pending;
-  for (const std::string& file : files) {
-    PredictedFile entry;
-    entry.input = file;
-    const std::string output = (fs::path(out_dir) / (fs::path(file).stem().string() + "." + options_.format)).string();
-    auto [it, fresh] = claimed.emplace(output, file);
-    if (!fresh) {
-      entry.error = "'" + file + "': its output '" + output + "' is already written for '" + it->second + "'";
-      log << "warning: skipping " << entry.error << "\n";
-    } else {
-      entry.output = output;
-      pending.push_back(report.files.size());
-    }
-    report.files.push_back(entry);
-  }
-
-  // Groups of similar length (by the header's frame count) so that batch rows finish together.
-  std::vector<std::pair<long long, std::size_t>> by_length;
-  for (std::size_t index : pending) {
-    PredictedFile& entry = report.files[index];
-    try {
-      const audio::AudioInfo info = audio::probe_audio(entry.input);
-      by_length.push_back({info.sample_rate > 0 ? info.frames * 1000 / info.sample_rate : 0, index});
-    } catch (const std::exception& e) {
-      entry.error = e.what();
-      entry.output.clear();
-      log << "warning: skipping '" << entry.input << "': " << entry.error << "\n";
-    }
-  }
-  std::stable_sort(by_length.begin(), by_length.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
-
-  for (std::size_t start = 0; start < by_length.size(); start += static_cast<std::size_t>(batch_)) {
-    const std::size_t end = std::min(by_length.size(), start + static_cast<std::size_t>(batch_));
-    const auto group_start = Clock::now();
-    std::vector<Job> jobs(end - start);
-    std::vector<std::string> errors(jobs.size());
-    // Reading and feature extraction are independent per file.
-#pragma omp parallel for schedule(dynamic) num_threads(threads())
-    for (long g = 0; g < static_cast<long>(jobs.size()); ++g) {
-      Job& job = jobs[static_cast<std::size_t>(g)];
-      job.report_index = by_length[start + static_cast<std::size_t>(g)].second;
-      try {
-        job.features = features(audio::read_audio(report.files[job.report_index].input));
-        if (job.features.rows() == 0) throw DataError("no audio frames (shorter than one 20 ms frame)");
-      } catch (const std::exception& e) {
-        errors[static_cast<std::size_t>(g)] = e.what();
-      }
-    }
-    std::vector<const audio::FeatureMatrix*> batch;
-    std::vector<std::string> names;
-    std::vector<std::size_t> batch_entries;
-    for (std::size_t g = 0; g < jobs.size(); ++g) {
-      PredictedFile& entry = report.files[jobs[g].report_index];
-      if (!errors[g].empty()) {
-        entry.error = errors[g];
-        entry.output.clear();
-        log << "warning: skipping '" << entry.input << "': " << entry.error << "\n";
-        continue;
-      }
-      batch.push_back(&jobs[g].features);
-      names.push_back(entry.input);
-      batch_entries.push_back(jobs[g].report_index);
-    }
-    if (batch.empty()) continue;
-    const std::vector<motion::FrameMatrix> motion = predict(batch, names);
-    const double seconds = std::chrono::duration<double>(Clock::now() - group_start).count();
-    for (std::size_t r = 0; r < batch.size(); ++r) {
-      PredictedFile& entry = report.files[batch_entries[r]];
-      entry.model_frames = static_cast<int>(batch[r]->rows());
-      entry.windows = window_count(entry.model_frames);
-      try {
-        entry.output_frames = write(motion[r], entry.output, entry.input);
-        entry.ok = true;
-      } catch (const std::exception& e) {
-        entry.error = "'" + entry.input + "': writing '" + entry.output + "' failed: " + e.what();
-        entry.output.clear();
-        log << "warning: skipping " << entry.error << "\n";
-        continue;
-      }
-      if (!quiet) {
-        std::ostringstream line;
-        line << std::setprecision(4) << "predict: " << entry.input << " -> " << entry.output << " ("
-             << entry.output_frames << " frames at " << output_fps() << " fps, " << entry.windows << " windows; "
-             << std::setprecision(3) << seconds << " s for a batch of " << batch.size() << ")";
-        log << line.str() << "\n";
-      }
-      if (!options_.report.empty()) file_realism(entry, motion[r], *batch[r], log, quiet);
-    }
-  }
-  if (!options_.report.empty()) {
-    write_file_atomically(options_.report, predict_report_json(report, model_, realism_).dump(2) + "\n");
-    if (!quiet) log << "predict: realism report written to " << options_.report << "\n";
-  }
-  return report;
-}
-
-void Predictor::file_realism(PredictedFile& entry, const motion::FrameMatrix& frames,
-                             const audio::FeatureMatrix& features, std::ostream& log, bool quiet) const {
-  try {
-    const PoseRange* range = model_.pose_range ? &*model_.pose_range : nullptr;
-    const MotionTrace trace = trace_motion(frames, *model_.representation, model_fps(), range, realism_);
-    const Eigen::VectorXd energy = speech_energy(features);
-    entry.realism = realism_json(measure_realism(trace, realism_, &energy), realism_);
-    for (const char* key : {"speed_ratio", "speed_hellinger", "envelope_correlation"}) entry.realism.erase(key);  // need the truth
-  } catch (const std::exception& e) {
-    entry.realism = nullptr;
-    entry.realism_error = e.what();
-    log << "warning: no realism numbers for '" << entry.input << "': " << entry.realism_error << "\n";
-    return;
-  }
-  if (quiet) return;
-  const nlohmann::json& r = entry.realism;
-  std::ostringstream line;
-  line << std::setprecision(3) << "predict: realism of " << entry.output << ": in range ";
-  if (r["in_range_rate"].is_number()) {
-    line << 100 * r["in_range_rate"].get<double>() << " % (worst " << realism_.segment_seconds << " s segment "
-         << 100 * r["worst_segment"]["in_range_rate"].get<double>() << " % from "
-         << r["worst_segment"]["start_seconds"].get<double>() << " s)";
-  } else {
-    line << "unavailable (the model holds no pose range)";
-  }
-  line << ", mean speed " << r["mean_speed"].get<double>() << " units/s, best-lag energy-speed r ";
-  if (r["best_lag_correlation"].is_number()) line << r["best_lag_correlation"].get<double>();
-  else line << "undefined";
-  log << line.str() << "\n";
-}
-
-nlohmann::json predict_report_json(const PredictReport& report, const TrainedModel& model,
-                                   const RealismOptions& realism) {
-  nlohmann::json files = nlohmann::json::array();
-  for (const PredictedFile& f : report.files) {
-    files.push_back({{"input", f.input},
-                     {"output", f.output},
-                     {"ok", f.ok},
-                     {"error", f.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(f.error)},
-                     {"realism", f.realism},
-                     {"realism_error", f.realism_error.empty() ? nlohmann::json(nullptr) : nlohmann::json(f.realism_error)}});
-  }
-  const bool ranged = model.pose_range.has_value();
-  return {{"format", "gesturegru-predict-report"},
-          {"version", 1},
-          {"model", model.path},
-          {"iteration", model.iteration},
-          {"fps", model.config.corpus.fps},
-          {"pose_range", ranged ? nlohmann::json{{"joints", model.pose_range->num_joints()}, {"frames", model.pose_range->frames}}
-                                : nlohmann::json(nullptr)},
-          {"note", ranged ? nlohmann::json(nullptr)
-                          : nlohmann::json("the checkpoint holds no pose range (written before pose ranges were stored, or "
-                                           "a model without a skeleton): in-range rates are unavailable")},
-          {"options",
-           {{"range_margin", realism.range_margin},
-            {"segment_seconds", realism.segment_seconds},
-            {"max_lag_seconds", realism.max_lag_seconds}}},
-          {"files", files}};
-}
-
-PredictReport predict_files(const Config& config, const std::string& model, const std::string& out_dir,
-                            const std::vector<std::string>& inputs, std::ostream& log) {
-  Predictor predictor(load_trained_model(model), config.predict, config.evaluate, config.numerics,
-                      config.train.threads);
-  return predictor.run(inputs, out_dir, log, config.train.quiet);
 }
 
 }  // namespace gesturegru::train
