@@ -304,8 +304,8 @@ class Session {
                    std::to_string(global_batch_) + " windows per step on rank 0; " +
                    std::to_string(gradient_sum_->bytes()) + " bytes of gradients summed per step in " +
                    std::to_string(gradient_sum_->buckets()) + " buckets");
-      if (config_.train.seed_noise > 0) noise_.resize(global_batch_, model_config_.motion_dim);  // G x D
     }
+    if (config_.train.seed_noise > 0) noise_.resize(global_batch_, model_config_.motion_dim);  // G x D
     const int Te = model_config_.encoder_steps, To = model_config_.decoder_steps;
     enc_in_.resize(static_cast<Eigen::Index>(B) * Te, model_config_.input_dim);    // B*Te x Din
     known_.resize(B, model_config_.motion_dim);                                     // B x D
@@ -384,12 +384,8 @@ class Session {
       for (int k = 0; k < K; ++k) {
         metrics::fill_batch(windows, data_.train, data_.shape, task_ == Task::kSpeech, enc_in_, known_, target_);
         if (k > 0) known_ = chain_seed_;  // the model's own last frame of the window before (detached)
-        if (config_.train.seed_noise > 0 && !distributed()) {
-          for (Eigen::Index i = 0; i < known_.size(); ++i) {
-            known_.data()[i] += static_cast<float>(config_.train.seed_noise * state_.train_rng.normal());
-          }
-        } else if (config_.train.seed_noise > 0) {
-          // The whole batch's noise, in the same order, so that the stream stays rank-independent.
+        if (config_.train.seed_noise > 0) {
+          // The whole batch's noise on every rank, so that the random stream is rank-independent.
           for (Eigen::Index i = 0; i < noise_.size(); ++i) {
             noise_.data()[i] = static_cast<float>(config_.train.seed_noise * state_.train_rng.normal());
           }
@@ -397,15 +393,8 @@ class Session {
         }
         const Mat& prediction = model_->forward(enc_in_, known_);
         const double window_mse = nn::mse_loss(prediction, target_, &d_pred_);
-        // Ranks check the summed loss below (all of them stop at the same step).
-        if (!distributed() && !std::isfinite(window_mse)) diverged(it, "training loss", window_mse);
-        if (!distributed()) {
-          mse += window_mse / K;
-          angle += data_.angle_loss(prediction, target_) / K;
-        } else {
-          mse += share * window_mse / K;
-          angle += share * data_.angle_loss(prediction, target_) / K;
-        }
+        mse += share * window_mse / K;
+        angle += share * data_.angle_loss(prediction, target_) / K;
         if (k + 1 < K) {
           for (Eigen::Index b = 0; b < known_.rows(); ++b) chain_seed_.row(b) = prediction.row(b * To + To - 1);
           for (corpus::Window& w : windows) w.start += To;
@@ -414,10 +403,9 @@ class Session {
         if (distributed()) d_pred_ *= static_cast<float>(share);
         model_->backward(d_pred_);
       }
-      if (distributed()) {
-        allreduce_step(mse, angle);
-        if (!std::isfinite(mse)) diverged(it, "training loss", mse);
-      }
+      if (distributed()) allreduce_step(mse, angle);
+      // The batch's loss (summed over the ranks: every rank stops at the same step).
+      if (!std::isfinite(mse)) diverged(it, "training loss", mse);
       const nn::OptimizerStepStats stats = optimizer_->step();
       if (!std::isfinite(stats.grad_norm)) diverged(it, "gradient norm", stats.grad_norm);
       last_lr_ = stats.learning_rate;
