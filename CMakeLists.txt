@@ -104,6 +104,9 @@ gesturegru_module(render gesturegru_motion gesturegru_audio PkgConfig::CAIRO Pkg
 # instantiates Eigen's complex Schur square root and both SVDs, the slowest object of the build
 # (about 2-3 CPU minutes under the sanitizers), so it compiles on its own, beside the rest of metrics.
 set_source_files_properties(src/metrics/gesture_statistics.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+# The bfloat16 kernels are compiled for AVX512_BF16 (a target attribute on their functions, chosen
+# at run time): kept out of the unity groups so that no other file's code shares that translation unit.
+set_source_files_properties(src/nn/bf16_product.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 
 add_library(gesturegru INTERFACE)
 target_link_libraries(gesturegru INTERFACE gesturegru_train gesturegru_render)

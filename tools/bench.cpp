@@ -659,6 +659,44 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   std::cerr << "predict: " << audio_s << " s of audio end to end in " << end_to_end << " s ("
             << audio_s / end_to_end << "x real time); model part " << model_s << " s (" << audio_s / model_s
             << "x), read " << read_s << " s, log-mel " << logmel_s << " s, BVH write " << write_s << " s\n";
+
+  // The same with predict.arithmetic = bfloat16 (the same random weights), where the CPU has it:
+  // its times and how far its motion is from the float motion above.
+  nlohmann::json bf = {{"available", nn::cpu_has_bfloat16_arithmetic()}};
+  if (nn::cpu_has_bfloat16_arithmetic()) {
+    train::PredictOptions bf_options = predict_options;
+    bf_options.arithmetic = nn::to_string(nn::GruArithmetic::kBfloat16);
+    train::Predictor bf_predictor(make_paper_model(o), bf_options, train::RealismOptions{},
+                                  nn::NumericsOptions{o.flush_denormals});
+    train::PredictReport bf_report;
+    const double bf_end_to_end = time_once([&] { bf_report = bf_predictor.run({wav}, out_dir, log, /*quiet=*/true); });
+    if (bf_report.succeeded() != 1) throw RuntimeFailure("bfloat16 predict on '" + wav + "' failed: " + log.str());
+    gesturegru::motion::FrameMatrix bf_frames;
+    const double bf_model_s = time_once([&] { bf_frames = bf_predictor.predict(features, wav); });
+    // Largest difference per kind of column over the first window (from the same seed pose): the
+    // random weights' chained windows drift without bound, so the whole take says nothing here
+    // (docs/predict.md has the figures of a trained model over whole takes).
+    const auto& columns = predictor.model().representation->column_names();
+    const Eigen::Index first = std::min<Eigen::Index>(frames.rows(), predictor.model().model_config.decoder_steps);
+    double rotation = 0, position = 0;
+    for (Eigen::Index c = 0; c < frames.cols(); ++c) {
+      const double d = (bf_frames.col(c).head(first) - frames.col(c).head(first)).cwiseAbs().maxCoeff();
+      double& worst = columns[static_cast<std::size_t>(c)].find("position") != std::string::npos ? position : rotation;
+      worst = std::max(worst, d);
+    }
+    bf["end_to_end_s"] = bf_end_to_end;
+    bf["end_to_end_rtf"] = audio_s / bf_end_to_end;
+    bf["model_s"] = bf_model_s;
+    bf["model_rtf"] = audio_s / bf_model_s;
+    bf["end_to_end_speedup"] = end_to_end / bf_end_to_end;
+    bf["model_speedup"] = model_s / bf_model_s;
+    bf["first_window_max_rotation_difference_rad"] = rotation;
+    bf["first_window_max_position_difference"] = position;
+    std::cerr << "predict bfloat16: end to end " << bf_end_to_end << " s (" << end_to_end / bf_end_to_end
+              << "x float), model part " << bf_model_s << " s (" << model_s / bf_model_s
+              << "x); largest difference to float in the first window: rotation " << rotation << " rad, root position " << position << "\n";
+  }
+  j["bfloat16"] = bf;
   return j;
 }
 

@@ -4,16 +4,35 @@
 // among threads in gru_schedule.h.
 #include "gesturegru/nn/gru.h"
 
+#include "bf16_product.h"
 #include "common.h"
 #include "gru_kernels.h"
 #include "gesturegru/util/error.h"
 
 #include <cmath>
 #include <string>
+#include <type_traits>
 
 namespace gesturegru::nn {
 
 using detail::shape;
+
+std::string to_string(GruArithmetic arithmetic) {
+  return arithmetic == GruArithmetic::kBfloat16 ? "bfloat16" : "float";
+}
+
+std::vector<std::string> gru_arithmetic_names() {
+  return {to_string(GruArithmetic::kFloat), to_string(GruArithmetic::kBfloat16)};
+}
+
+GruArithmetic parse_gru_arithmetic(const std::string& name) {
+  for (const GruArithmetic a : {GruArithmetic::kFloat, GruArithmetic::kBfloat16}) {
+    if (to_string(a) == name) return a;
+  }
+  throw ConfigError("GRU arithmetic '" + name + "': expected float or bfloat16");
+}
+
+bool cpu_has_bfloat16_arithmetic() { return detail::cpu_has_bf16_dot(); }
 
 template <class T>
 Gru<T>::~Gru() = default;
@@ -120,7 +139,31 @@ void Gru<T>::forward_sequence_impl(const T* x, Eigen::Index rows, Eigen::Index c
 }
 
 template <class T>
+void Gru<T>::set_arithmetic(GruArithmetic arithmetic) {
+  if (arithmetic == GruArithmetic::kFloat) {
+    bf16_.reset();
+    return;
+  }
+  if constexpr (!std::is_same_v<T, float>) {
+    throw ConfigError("GRU: bfloat16 arithmetic is for float layers (this one is double)");
+  } else {
+    if (!detail::cpu_has_bf16_dot()) {
+      throw ConfigError("GRU: bfloat16 arithmetic needs a CPU with AVX512_BF16 (vdpbf16ps); this one has none");
+    }
+    const int H = hidden();
+    auto copy = std::make_unique<detail::Bf16Recurrent>();
+    for (int g = 0; g < 3; ++g) copy->gate[g].pack(params_.W_hh.data() + static_cast<Eigen::Index>(g) * H * H, H, H, H);
+    bf16_ = std::move(copy);
+  }
+}
+
+template <class T>
 void Gru<T>::start_backward(const char* where) {
+  if (bf16_) {
+    throw ConfigError(std::string("GRU ") + where +
+                      ": the forward ran in bfloat16 arithmetic, which is for inference only (set_arithmetic(kFloat) "
+                      "to train)");
+  }
   if (gates_consumed_) {
     if (!sequence_mode_) {
       throw ConfigError(std::string("GRU ") + where +

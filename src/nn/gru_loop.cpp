@@ -15,6 +15,7 @@
 // GEMM threading is not used here.
 #include "gesturegru/nn/gru.h"
 
+#include "bf16_product.h"
 #include "common.h"
 #include "gemm.h"
 #include "gru_gates.h"
@@ -22,6 +23,8 @@
 #include "gru_schedule.h"
 
 #include <algorithm>
+#include <cstdint>
+#include <type_traits>
 
 namespace gesturegru::nn {
 
@@ -52,6 +55,11 @@ void Gru<T>::prepare_forward() {
   // b_hr and b_hz are plain additions like b_ir, b_iz; b_hn sits inside r * (...).
   gi_bias_ = params_.b_ih;
   gi_bias_.head(2 * H) += params_.b_hh.head(2 * H);
+  if (bf16_) {  // the bfloat16 copy of W_hh stands in for the packed panels
+    const std::size_t states = static_cast<std::size_t>(batch_) * 2 * bf16_->gate[0].pairs();
+    if (bf16_->states.size() != states) bf16_->states.resize(states);
+    return;
+  }
   // One row (batch 1: predict's chained decoders) runs matrix-vector products on W_hh itself.
   if (single_row()) return;
   // Pack each chunk's rows of W_hh once for all steps of this forward (see PackedLhs).
@@ -101,9 +109,39 @@ GruPath Gru<T>::unit_path() const {
 }
 
 template <class T>
+void Gru<T>::bf16_product(int t, int b0, int nb, int block0, int block1, bool round_states) {
+  if constexpr (std::is_same_v<T, float>) {
+    const int H = hidden();
+    const Eigen::Index ldh = 2 * bf16_->gate[0].pairs();
+    std::uint16_t* hb = bf16_->states.data() + b0 * ldh;
+    if (round_states) {
+      detail::round_to_bf16(hb, h_.data() + (static_cast<Eigen::Index>(t) * batch_ + b0) * H, nb, H, H);
+    }
+    for (int g = 0; g < 3; ++g) {
+      detail::bf16_product(gh_.data() + static_cast<Eigen::Index>(b0) * 3 * H + static_cast<Eigen::Index>(g) * H,
+                           3 * H, hb, nb, bf16_->gate[g], block0, block1);
+    }
+  }
+}
+
+template <class T>
 void Gru<T>::recurrent_step(int t) {
   const int B = batch_, H = hidden();
   const auto h_prev = h_.middleRows(static_cast<Eigen::Index>(t) * B, B);  // B x H
+  if (bf16_) {
+    // The states rounded once, then each thread's blocks of 16 units of every gate.
+    const int blocks = bf16_->gate[0].blocks();
+    bf16_product(t, 0, B, 0, 0, true);
+#pragma omp parallel num_threads(team_) if (team_ > 1)
+    for (int i = thread_index(); i < team_; i += team_count()) {
+      int k0, k1;
+      detail::rows_of(blocks, team_, i, &k0, &k1);
+      if (k1 == k0) continue;
+      bf16_product(t, 0, B, k0, k1, false);
+      gates_forward(t, 0, B, 16 * k0, std::min(H, 16 * k1) - 16 * k0);
+    }
+    return;
+  }
   if (single_row()) {
     // gh = h W_hh^T as one matrix-vector product (row-major W_hh: a dot product per output; faster
     // than a one-column GEBP over packed panels, and nothing is packed per forward: docs/nn.md).
@@ -128,6 +166,11 @@ template <class T>
 void Gru<T>::row_step(int t, int b0, int nb, T* buffer) {
   const int H = hidden();
   const T* h_prev = h_.data() + (static_cast<Eigen::Index>(t) * batch_ + b0) * H;
+  if (bf16_) {  // this row thread's rows of h rounded and multiplied (no other thread reads them)
+    bf16_product(t, b0, nb, 0, bf16_->gate[0].blocks(), true);
+    gates_forward(t, b0, nb, 0, H);
+    return;
+  }
   // gh (nb x 3H) = h W_hh^T over all packed chunks of W_hh's rows.
   for (int i = 0; i < team_; ++i) {
     for (auto& packed : kernels_->chunks[i].forward) {

@@ -140,6 +140,13 @@ void Seq2Seq<T>::set_threads(int n) {
 }
 
 template <class T>
+void Seq2Seq<T>::set_arithmetic(GruArithmetic arithmetic) {
+  encoder_.set_arithmetic(arithmetic);
+  if (middle_) middle_->set_arithmetic(arithmetic);
+  decoder_.gru().set_arithmetic(arithmetic);
+}
+
+template <class T>
 void Seq2Seq<T>::check_encoder_input(const Matrix<T>& encoder_input, int batch) const {
   const int Te = config_.encoder_steps;
   if (batch <= 0 || encoder_input.rows() != static_cast<Eigen::Index>(batch) * Te ||

@@ -1,5 +1,7 @@
 #include "gesturegru/train/options.h"
 
+#include "gesturegru/nn/gru.h"
+
 #include <set>
 
 #include "gesturegru/util/error.h"
@@ -71,6 +73,9 @@ void PredictOptions::register_options(util::OptionRegistry<PredictOptions>& r) {
   r.field("encode_batch", &P::encode_batch,
           "windows whose encoders run together as one batch (0: " + std::to_string(kDefaultEncodeBatch) + ")",
           between(0, 4096));
+  r.field("arithmetic", &P::arithmetic,
+          "recurrent products in float, or bfloat16 (several times faster; needs AVX512_BF16; poses within ~1e-3)",
+          one_of(nn::gru_arithmetic_names()));
   r.field("report", &P::report, "JSON file of the realism numbers of every output (empty: none)");
   r.field("join", &P::join,
           "overlapping windows: crossfade (lag = the window) or newest (each window's newest hop frames; "

@@ -51,6 +51,13 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const Re
     throw ConfigError("config key 'predict.join' is '" + options_.join + "': expected crossfade or newest");
   }
   newest_join_ = options_.join == "newest";
+  arithmetic_ = nn::parse_gru_arithmetic(options_.arithmetic);
+  if (arithmetic_ != nn::GruArithmetic::kFloat && !nn::cpu_has_bfloat16_arithmetic()) {
+    throw ConfigError("config key 'predict.arithmetic' is '" + options_.arithmetic +
+                      "' but this CPU has no AVX512_BF16 (its bfloat16 dot product); use float");
+  }
+  // After the weights are loaded: the bfloat16 copies of the recurrent weights are taken now.
+  model_.model->set_arithmetic(arithmetic_);
   if (options_.join_blend < -1) {
     throw ConfigError("config key 'predict.join_blend': expected -1 (the hop) or 0 or more frames, got " +
                       std::to_string(options_.join_blend));
@@ -254,6 +261,7 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
       for (const std::string& module : model_.model->modules()) {
         if (module != "decoder") nn::copy_module(*model_.model, *helper_model_, module);
       }
+      helper_model_->set_arithmetic(arithmetic_);
     }
     thread_modes_.emplace_back();
     helper = std::thread([&, flush = numerics_.flush_denormals, mode = &thread_modes_.back()] {

@@ -3,10 +3,12 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 
 #include "common/process.h"
@@ -552,6 +554,33 @@ TEST_F(PredictTest, EveryArithmeticThreadFlushesSubnormals) {
     }
   }
   nn::set_num_threads(threads);
+}
+
+TEST_F(PredictTest, BfloatArithmeticStaysCloseToFloatOverAWholeTake) {
+  if (!nn::cpu_has_bfloat16_arithmetic()) GTEST_SKIP() << "this CPU has no AVX512_BF16 (vdpbf16ps)";
+  Predictor exact = predictor();
+  const audio::FeatureMatrix features =
+      exact.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(30.0, kRate, 5)});
+  PredictOptions options;
+  options.arithmetic = "bfloat16";
+  Predictor rounded = predictor(options);
+  const motion::FrameMatrix a = exact.predict(features), b = rounded.predict(features);
+  ASSERT_EQ(a.rows(), b.rows());
+  ASSERT_GT(a.rows(), 1000);  // 30 s: 75 chained windows
+  const auto& columns = exact.model().representation->column_names();
+  double rotation = 0;
+  for (Eigen::Index c = 0; c < a.cols(); ++c) {
+    if (columns[static_cast<std::size_t>(c)].find("position") != std::string::npos) continue;
+    rotation = std::max(rotation, static_cast<double>((a.col(c) - b.col(c)).cwiseAbs().maxCoeff()));
+  }
+  std::cout << "largest joint-rotation difference over the take: " << rotation << " rad\n";
+  EXPECT_GT(rotation, 0.0);  // the bfloat16 products did run
+  // This barely trained tiny model (120 steps) measured 5.3e-3 rad; trained models stay near 1e-3
+  // (docs/predict.md: 5.8e-4 paper size, 1.1e-3 mini). A wrong product (one pair of weights
+  // swapped in the packing) moves the poses by more than 0.1 rad.
+  EXPECT_LT(rotation, 2e-2);
+  // Deterministic like float.
+  EXPECT_TRUE(predictor(options).predict(features) == b);
 }
 
 }  // namespace

@@ -38,7 +38,22 @@ namespace gesturegru::nn {
 namespace detail {
 template <class T>
 struct GruKernels;  // per-thread GEMM packing buffers of the time loop (gru.cpp)
+struct Bf16Recurrent;  // W_hh and the step's states in bfloat16 (src/nn/bf16_product.h)
 }  // namespace detail
+
+// Arithmetic of the recurrent product W_hh h of forward passes (Gru::set_arithmetic).
+enum class GruArithmetic {
+  kFloat,     // T throughout (training, the gradient checks, the default)
+  kBfloat16,  // inference: W_hh and each step's h rounded to bfloat16, float accumulation
+};
+// "float", "bfloat16".
+std::string to_string(GruArithmetic arithmetic);
+// Inverse of to_string; ConfigError naming the value and the accepted names.
+GruArithmetic parse_gru_arithmetic(const std::string& name);
+// Every arithmetic's name, in enum order.
+std::vector<std::string> gru_arithmetic_names();
+// Whether this CPU has the bfloat16 dot product that kBfloat16 needs (AVX512_BF16).
+bool cpu_has_bfloat16_arithmetic();
 
 // The ways a time loop can run (src/nn/gru_schedule.h chooses; docs/nn.md, "Threads", has the
 // measurements). Every path computes the same function: results differ by rounding only.
@@ -94,6 +109,13 @@ class Gru {
   // The path of the following passes (kAuto: gru_schedule.h's rules), to compare the paths; a path
   // that the batch or threads() cannot take throws ConfigError when a forward starts.
   void set_path(GruPath path) { path_ = path; }
+  // kBfloat16 (float layers only, for inference): the forward passes' recurrent products read a
+  // bfloat16 copy of W_hh taken by this call (call it again after changing the parameters) and
+  // each step's h rounded to bfloat16, accumulating in float on the AVX512_BF16 dot product
+  // (docs/nn.md, "bfloat16 inference"); the rest of the step stays in float. A backward pass
+  // then throws ConfigError. ConfigError for T = double or a CPU without AVX512_BF16.
+  void set_arithmetic(GruArithmetic arithmetic);
+  GruArithmetic arithmetic() const { return bf16_ ? GruArithmetic::kBfloat16 : GruArithmetic::kFloat; }
   // The path the time loop of the last forward / backward took (kAuto before the first).
   GruPath forward_path() const { return forward_path_; }
   GruPath backward_path() const { return backward_path_; }
@@ -218,6 +240,10 @@ class Gru {
   Matrix<T> d_h_;      // B x H            running state gradient of backward_sequence
   RowVector<T> gi_bias_;  // 1 x 3H        b_ih + [b_hr, b_hz, 0]: the biases outside r * (...)
   std::unique_ptr<detail::GruKernels<T>> kernels_;
+  std::unique_ptr<detail::Bf16Recurrent> bf16_;  // set_arithmetic(kBfloat16), else null
+  // gh rows [b0, b0+nb) = h_t W_hh^T for W_hh's row blocks [block0, block1) of every gate, in
+  // bfloat16 (rounds those rows of h_t first when `round_states`).
+  void bf16_product(int t, int b0, int nb, int block0, int block1, bool round_states);
 };
 
 }  // namespace gesturegru::nn

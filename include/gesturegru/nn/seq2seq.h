@@ -65,6 +65,9 @@ class Seq2Seq {
   // model used from one thread while another model runs on another (predict's helper encoder)
   // gets 1 here, so the two do not start thread teams over the same cores.
   void set_threads(int n);
+  // Every GRU's Gru::set_arithmetic (kBfloat16: inference only, the bfloat16 copies of the
+  // recurrent weights taken now; backward() then throws ConfigError).
+  void set_arithmetic(GruArithmetic arithmetic);
 
   // encoder_input: B*Te x Din batch-major (Te = config().encoder_steps), known_pose: B x D (the pose
   // before the predicted window: step-0 decoder input). B = known_pose.rows(). Returns the prediction

@@ -175,6 +175,7 @@ class Predictor {
   RealismOptions realism_;
   int hop_ = 0;
   bool newest_join_ = false;
+  nn::GruArithmetic arithmetic_ = nn::GruArithmetic::kFloat;  // predict.arithmetic
   int join_blend_ = 0;               // B = min(predict.join_blend, hop); the hop for -1
   int batch_ = 8;
   nn::Matrix<float> seed_pose_;         // 1 x Dm, normalised
