@@ -157,6 +157,9 @@ int main(int argc, char** argv) {
     cli.add_key_flag("--encode-batch", "predict.encode_batch",
                      "windows whose encoders run together, 0 = " + std::to_string(train::kDefaultEncodeBatch) +
                          " (predict.encode_batch)");
+    cli.add_key_flag("--arithmetic", "predict.arithmetic",
+                     "recurrent products in float, or bfloat16: about 2x faster per file on CPUs with AVX512_BF16, poses "
+                     "within about 1e-3 rad (predict.arithmetic)");
     std::string shard;
     app.add_option("--shard", shard,
                    "predict only the i-th of n shares of the inputs, whole groups of predict.batch files (array "

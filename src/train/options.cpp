@@ -74,7 +74,7 @@ void PredictOptions::register_options(util::OptionRegistry<PredictOptions>& r) {
           "windows whose encoders run together as one batch (0: " + std::to_string(kDefaultEncodeBatch) + ")",
           between(0, 4096));
   r.field("arithmetic", &P::arithmetic,
-          "recurrent products in float, or bfloat16 (several times faster; needs AVX512_BF16; poses within ~1e-3)",
+          "recurrent products in float, or bfloat16 (about 2x faster per file; needs AVX512_BF16; poses within ~1e-3 rad)",
           one_of(nn::gru_arithmetic_names()));
   r.field("report", &P::report, "JSON file of the realism numbers of every output (empty: none)");
   r.field("join", &P::join,

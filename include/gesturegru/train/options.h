@@ -98,7 +98,7 @@ struct PredictOptions {
   // each window costs ~4 MB of encoder workspace at the paper size (twice with the helper thread of predict()).
   int encode_batch = 0;
   // Arithmetic of the GRUs' recurrent products: "float" (the default; as trained) or "bfloat16"
-  // (W_hh and each step's state rounded to bfloat16, float accumulation: several times faster
+  // (W_hh and each step's state rounded to bfloat16, float accumulation: about 2x faster per file
   // where the CPU has AVX512_BF16, which it needs; poses within about 1e-3 of float, docs/predict.md).
   std::string arithmetic = "float";
   // JSON file with the realism numbers of every output (metrics/realism.h; empty: none). Written
