@@ -113,10 +113,6 @@ PoseRange PoseRange::from_json(const json& description, const std::string& sourc
   return out;
 }
 
-bool has_skeleton(const motion::MotionRepresentation& representation) {
-  return dynamic_cast<const motion::ExpmapRepresentation*>(&representation) != nullptr;
-}
-
 Eigen::MatrixXd root_relative_positions(const motion::FrameMatrix& frames,
                                         const motion::MotionRepresentation& representation, double fps) {
   const auto* expmap = dynamic_cast<const motion::ExpmapRepresentation*>(&representation);

@@ -6,15 +6,6 @@
 
 namespace gesturegru::motion::c3d {
 
-const char* processor_name(Processor p) {
-  switch (p) {
-    case Processor::kIntel: return "Intel";
-    case Processor::kDec: return "DEC";
-    case Processor::kMips: return "MIPS";
-  }
-  return "unknown";
-}
-
 float decode_ieee_le(const unsigned char* p) {
   const std::uint32_t bits = std::uint32_t(p[0]) | (std::uint32_t(p[1]) << 8) | (std::uint32_t(p[2]) << 16) |
                              (std::uint32_t(p[3]) << 24);

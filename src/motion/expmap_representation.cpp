@@ -20,15 +20,6 @@ RootPosition parse_root_position(const std::string& text) {
   throw ConfigError("motion.root_position: unknown value '" + text + "' (expected absolute, velocity or none)");
 }
 
-const char* root_position_name(RootPosition mode) {
-  switch (mode) {
-    case RootPosition::kAbsolute: return "absolute";
-    case RootPosition::kVelocity: return "velocity";
-    case RootPosition::kNone: return "none";
-  }
-  return "?";
-}
-
 ExpmapRepresentation::ExpmapRepresentation(const BvhMotion& reference, const RepresentationOptions& options,
                                            std::string source)
     : skeleton_(reference.skeleton),

@@ -590,6 +590,4 @@ void install_interrupt_handlers() {
   std::signal(SIGTERM, on_interrupt_signal);
 }
 
-const std::atomic<bool>& interrupt_flag() { return g_interrupt; }
-
 }  // namespace gesturegru::train

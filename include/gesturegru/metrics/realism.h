@@ -69,9 +69,6 @@ struct PoseRange {
   static PoseRange from_json(const nlohmann::json& description, const std::string& source);
 };
 
-// Whether the representation has a skeleton for forward kinematics (expmap: yes; C3D markers: no).
-bool has_skeleton(const motion::MotionRepresentation& representation);
-
 // F x 3J root-relative joint positions of F representation frames (not normalised) at `fps`.
 // DataError when the representation has no skeleton.
 Eigen::MatrixXd root_relative_positions(const motion::FrameMatrix& frames,

@@ -16,7 +16,6 @@ enum class Processor : std::uint8_t {
   kDec = 85,    // little-endian words, VAX F-floating floats
   kMips = 86,   // big-endian words, IEEE floats (MIPS/SGI)
 };
-const char* processor_name(Processor p);
 
 // Decoders of one 4-byte float in each encoding (exposed for tests).
 float decode_ieee_le(const unsigned char* p);

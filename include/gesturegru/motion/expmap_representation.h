@@ -24,7 +24,6 @@ enum class RootPosition { kAbsolute, kVelocity, kNone };
 
 // "absolute" / "velocity" / "none"; ConfigError naming motion.root_position otherwise.
 RootPosition parse_root_position(const std::string& text);
-const char* root_position_name(RootPosition mode);
 
 class ExpmapRepresentation : public MotionRepresentation {
  public:

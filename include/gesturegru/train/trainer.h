@@ -71,6 +71,5 @@ TrainResult run_training(const Config& config, Task task, const std::string& res
 
 // SIGINT and SIGTERM set the process-wide interrupt flag (a second signal kills as usual).
 void install_interrupt_handlers();
-const std::atomic<bool>& interrupt_flag();
 
 }  // namespace gesturegru::train
