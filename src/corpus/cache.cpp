@@ -30,6 +30,12 @@ std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t hash) {
   return hash;
 }
 
+std::string hex64(std::uint64_t hash) {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(hash));
+  return hex;
+}
+
 std::uint64_t file_content_hash(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw DataError("'" + path + "': cannot open for reading");
@@ -56,10 +62,7 @@ std::string FeatureCache::key(std::uint64_t source_hash, const nlohmann::json& c
   for (int i = 0; i < 8; ++i) le[i] = static_cast<unsigned char>((source_hash >> (8 * i)) & 0xff);
   std::uint64_t h = fnv1a64(le, 8);
   const std::string text = std::string(kCacheFormat) + "\n" + config.dump();
-  h = fnv1a64(text.data(), text.size(), h);
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
-  return hex;
+  return hex64(fnv1a64(text.data(), text.size(), h));
 }
 
 std::string FeatureCache::entry_path(const std::string& take, const std::string& kind, const std::string& key) const {

@@ -50,15 +50,6 @@ const TensorData* Checkpoint::find(const std::string& name) const {
   return nullptr;
 }
 
-std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t hash) {
-  const auto* p = static_cast<const unsigned char*>(data);
-  for (std::size_t i = 0; i < size; ++i) {
-    hash ^= p[i];
-    hash *= 0x100000001b3ULL;
-  }
-  return hash;
-}
-
 std::string encode_checkpoint(const Checkpoint& checkpoint) {
   json header = checkpoint.header;
   json table = json::array();

@@ -81,13 +81,6 @@ std::string first_difference(const json& mine, const json& theirs, const std::st
   return "key '" + prefix + "' is " + mine.dump() + " here, " + theirs.dump() + " on rank 0";
 }
 
-std::string hex(std::uint64_t h) {
-  static const char* digits = "0123456789abcdef";
-  std::string s(16, '0');
-  for (int i = 15; i >= 0; --i, h >>= 4) s[static_cast<std::size_t>(i)] = digits[h & 15];
-  return s;
-}
-
 class Session {
  public:
   Session(const Config& config, Task task, const std::string& resume_dir, const TrainHooks& hooks)
@@ -148,7 +141,7 @@ class Session {
           h = corpus::fnv1a64(take->audio.data(), sizeof(float) * static_cast<std::size_t>(take->audio.size()), h);
         }
         lines += std::string(split) + " take '" + take->name + "': " + std::to_string(take->num_frames()) +
-                 " frames, content hash " + hex(h) + "\n";
+                 " frames, content hash " + corpus::hex64(h) + "\n";
       }
     };
     describe(data_.corpus->training_takes(), "training");
@@ -176,7 +169,7 @@ class Session {
     for (const auto& t : model_->parameters()) {
       h = corpus::fnv1a64(t.data, sizeof(float) * static_cast<std::size_t>(t.size()), h);
     }
-    const std::vector<std::string> all = comm_.allgather(hex(h));
+    const std::vector<std::string> all = comm_.allgather(corpus::hex64(h));
     for (int r = 1; r < comm_.size(); ++r) {
       if (all[static_cast<std::size_t>(r)] != all[0]) {
         throw AllRanksError<RuntimeFailure>("at iteration " + std::to_string(it) + " the parameters of rank " +

@@ -21,6 +21,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "gesturegru/corpus/cache.h"
 #include "gesturegru/nn/tensor.h"
 
 namespace gesturegru::train {
@@ -43,8 +44,8 @@ struct Checkpoint {
   const TensorData* find(const std::string& name) const;
 };
 
-// FNV-1a 64 of `size` bytes, continuing from `hash`.
-std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t hash = 0xcbf29ce484222325ULL);
+// The checksum: FNV-1a 64 of `size` bytes, continuing from `hash`.
+using corpus::fnv1a64;
 
 // Serialises to bytes / parses bytes (`source` names the file in errors).
 std::string encode_checkpoint(const Checkpoint& checkpoint);
