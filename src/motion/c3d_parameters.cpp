@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <map>
+#include <utility>
 
 #include "gesturegru/util/error.h"
 
@@ -129,10 +130,7 @@ const Parameter* Group::find(std::string_view parameter_name) const {
 }
 
 Parameter* Group::find(std::string_view parameter_name) {
-  for (auto& p : parameters) {
-    if (same_name(p.name, parameter_name)) return &p;
-  }
-  return nullptr;
+  return const_cast<Parameter*>(std::as_const(*this).find(parameter_name));
 }
 
 void Group::set(Parameter parameter) {
@@ -161,10 +159,7 @@ const Group* Parameters::find(std::string_view group_name) const {
 }
 
 Group* Parameters::find(std::string_view group_name) {
-  for (auto& g : groups) {
-    if (same_name(g.name, group_name)) return &g;
-  }
-  return nullptr;
+  return const_cast<Group*>(std::as_const(*this).find(group_name));
 }
 
 const Parameter* Parameters::find(std::string_view group_name, std::string_view parameter) const {
