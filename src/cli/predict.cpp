@@ -201,7 +201,12 @@ int main(int argc, char** argv) {
     if (inputs.empty()) throw ConfigError("no INPUT given: name sound files or folders of them");
     train::Config config = cli.config();
     config.train.quiet = config.train.quiet || quiet;
-    const train::InputShare share = train::shard_inputs(inputs, shard, train::predict_batch_rows(config.predict), std::cerr);
+    train::InputShare share;
+    try {
+      share = train::shard_inputs(inputs, shard, train::predict_batch_rows(config.predict), std::cerr);
+    } catch (const ConfigError& e) {
+      throw ConfigError(std::string("--") + e.what());  // the library's "shard '...'" is the flag --shard
+    }
     inputs = share.inputs;
     const std::string& shard_label = share.label;
     const int shard_skipped = share.skipped;

@@ -42,6 +42,22 @@ long long header_milliseconds(const std::string& file) {
   return info.sample_rate > 0 ? info.frames * 1000 / info.sample_rate : 0;
 }
 
+// Output names, first come first served: for each file, the earlier file whose output name
+// (name_of(file)) it shares, or nullptr when it claims its own. A second input with the same stem
+// is refused rather than silently overwriting the first one's output.
+template <class NameOf>
+std::vector<const std::string*> claim_output_names(const std::vector<std::string>& files, NameOf name_of) {
+  std::map<std::string, const std::string*> claimed;
+  std::vector<const std::string*> claimed_by;
+  for (const std::string& file : files) {
+    const auto [it, fresh] = claimed.emplace(name_of(file), &file);
+    claimed_by.push_back(fresh ? nullptr : it->second);
+  }
+  return claimed_by;
+}
+
+std::string stem_of(const std::string& file) { return fs::path(file).stem().string(); }
+
 // Longest first; equal lengths keep their input order.
 template <class V>
 void sort_longest_first(std::vector<std::pair<long long, V>>& by_length) {
@@ -95,7 +111,7 @@ InputShare shard_inputs(const std::vector<std::string>& inputs, const std::strin
     }
     if (slash == std::string::npos || used_i != slash || used_n != spec.size() - slash - 1 || count < 1 ||
         index < 0 || index >= count) {
-      throw ConfigError("--shard '" + spec + "': expected i/n with 0 <= i < n (e.g. 0/4)");
+      throw ConfigError("shard '" + spec + "': expected i/n with 0 <= i < n (e.g. 0/4)");
     }
   } else if (!launcher_rank(index, count)) {
     return share;
@@ -104,13 +120,13 @@ InputShare shard_inputs(const std::vector<std::string>& inputs, const std::strin
   share.label = "shard " + std::to_string(index) + "/" + std::to_string(count);
   std::vector<std::string> problems;
   const std::vector<std::string> files = expand_inputs(inputs, problems);
-  std::map<std::string, std::string> first_of_stem;
+  const std::vector<const std::string*> claimed_by = claim_output_names(files, stem_of);
   std::vector<std::pair<long long, std::string>> by_length;  // duration in ms, as the predictor groups
-  for (const std::string& file : files) {
-    const std::string stem = fs::path(file).stem().string();
-    auto [it, fresh] = first_of_stem.emplace(stem, file);
-    if (!fresh) {
-      problems.push_back("'" + file + "': its output (stem '" + stem + "') is already written for '" + it->second + "'");
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    const std::string& file = files[i];
+    if (claimed_by[i]) {
+      problems.push_back("'" + file + "': its output (stem '" + stem_of(file) + "') is already written for '" +
+                         *claimed_by[i] + "'");
       continue;
     }
     try {
@@ -156,17 +172,17 @@ PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::
     throw ConfigError("--out-dir '" + out_dir + "': cannot create the folder" + (ec ? ": " + ec.message() : ""));
   }
 
-  // Output names, first come first served; a second input with the same stem is refused rather
-  // than silently overwriting the first one's output.
-  std::map<std::string, std::string> claimed;
+  auto output_of = [&](const std::string& file) {
+    return (fs::path(out_dir) / (stem_of(file) + "." + options_.format)).string();
+  };
+  const std::vector<const std::string*> claimed_by = claim_output_names(files, output_of);
   std::vector<std::size_t> pending;
-  for (const std::string& file : files) {
+  for (std::size_t i = 0; i < files.size(); ++i) {
     PredictedFile entry;
-    entry.input = file;
-    const std::string output = (fs::path(out_dir) / (fs::path(file).stem().string() + "." + options_.format)).string();
-    auto [it, fresh] = claimed.emplace(output, file);
-    if (!fresh) {
-      entry.error = "'" + file + "': its output '" + output + "' is already written for '" + it->second + "'";
+    entry.input = files[i];
+    const std::string output = output_of(files[i]);
+    if (claimed_by[i]) {
+      entry.error = "'" + files[i] + "': its output '" + output + "' is already written for '" + *claimed_by[i] + "'";
       log << "warning: skipping " << entry.error << "\n";
     } else {
       entry.output = output;
