@@ -3,7 +3,6 @@
 // frame rate and the units). Thin over the library; docs/tools.md.
 #include <CLI/CLI.hpp>
 #include <algorithm>
-#include <cctype>
 #include <fstream>
 #include <iostream>
 #include <limits>
@@ -18,18 +17,12 @@
 #include "gesturegru/train/cli.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/npy.h"
+#include "gesturegru/util/text.h"
 
 namespace {
 
 using namespace gesturegru;
 using nlohmann::json;
-
-std::string extension(const std::string& path) {
-  const auto dot = path.find_last_of('.');
-  std::string e = dot == std::string::npos ? "" : path.substr(dot + 1);
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e;
-}
 
 json bvh_info(const std::string& path) {
   const motion::BvhMotion m = motion::read_bvh(path);
@@ -90,10 +83,10 @@ json audio_info(const std::string& path) {
 }
 
 int cmd_info(const std::string& path) {
-  const std::string e = extension(path);
+  const std::string e = lower_extension(path);
   json j;
-  if (e == "bvh") j = bvh_info(path);
-  else if (e == "c3d") j = c3d_info(path);
+  if (e == ".bvh") j = bvh_info(path);
+  else if (e == ".c3d") j = c3d_info(path);
   else j = audio_info(path);  // libsndfile decides what it can read; DataError otherwise
   std::cout << j.dump(2) << "\n";
   return 0;

@@ -25,16 +25,10 @@ namespace {
 const char* const kManifestName = "corpus.json";
 const char* const kCacheFolderName = ".gesturegru-cache";
 
-std::string lower_extension(const fs::path& p) {
-  std::string ext = p.extension().string();
-  if (!ext.empty() && ext[0] == '.') ext.erase(0, 1);
-  return lowercase(ext);
-}
-
 bool is_audio_extension(const std::string& ext) {
-  return ext == "wav" || ext == "flac" || ext == "ogg" || ext == "aiff" || ext == "aif";
+  return ext == ".wav" || ext == ".flac" || ext == ".ogg" || ext == ".aiff" || ext == ".aif";
 }
-bool is_motion_extension(const std::string& ext) { return ext == "bvh" || ext == "c3d"; }
+bool is_motion_extension(const std::string& ext) { return ext == ".bvh" || ext == ".c3d"; }
 
 void warn(std::ostream& log, std::vector<std::string>& warnings, const std::string& message) {
   log << "warning: " << message << "\n";
@@ -61,7 +55,7 @@ std::vector<TakeFiles> pair_folder(const CorpusOptions& options, std::ostream& l
   if (ec) throw DataError("corpus folder '" + options.folder + "': cannot list: " + ec.message());
   std::sort(files.begin(), files.end());
   for (const fs::path& p : files) {
-    const std::string ext = lower_extension(p);
+    const std::string ext = lower_extension(p.string());
     const std::string stem = p.stem().string();
     if (is_audio_extension(ext)) audio[stem].push_back(p);
     if (is_motion_extension(ext)) motion[stem].push_back(p);

@@ -1,20 +1,8 @@
-#include <algorithm>
-#include <cctype>
-
 #include "gesturegru/motion/representation.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/text.h"
 
 namespace gesturegru::motion {
-
-namespace {
-std::string lower_extension(const std::string& path) {
-  auto dot = path.find_last_of('.');
-  if (dot == std::string::npos) return "";
-  std::string ext = path.substr(dot + 1);
-  return lowercase(ext);
-}
-}  // namespace
 
 void RepresentationOptions::register_options(util::OptionRegistry<RepresentationOptions>& r) {
   using M = RepresentationOptions;
@@ -28,8 +16,8 @@ void RepresentationOptions::register_options(util::OptionRegistry<Representation
 std::unique_ptr<MotionRepresentation> create_representation(const std::string& reference_path,
                                                             const RepresentationOptions& options) {
   const std::string ext = lower_extension(reference_path);
-  if (ext == "bvh") return make_expmap_representation(reference_path, options);
-  if (ext == "c3d") return make_marker_representation(reference_path, options);
+  if (ext == ".bvh") return make_expmap_representation(reference_path, options);
+  if (ext == ".c3d") return make_marker_representation(reference_path, options);
   throw DataError("'" + reference_path + "': unknown motion file type (expected .bvh or .c3d)");
 }
 

@@ -20,7 +20,6 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-std::string extension(const std::string& path) { return lowercase(fs::path(path).extension().string()); }
 
 int find_head(const motion::Skeleton& s) {
   for (std::size_t j = 0; j < s.joints.size(); ++j) {
@@ -66,7 +65,7 @@ Figure expmap_from_npy(const NpyArray& a, const json& side, const FigureLoadOpti
   }
   std::string skeleton = options.skeleton;
   if (skeleton.empty() && side.contains("source") && side["source"].is_string() &&
-      extension(side["source"].get<std::string>()) == ".bvh") {
+      lower_extension(side["source"].get<std::string>()) == ".bvh") {
     skeleton = side["source"].get<std::string>();
   }
   if (skeleton.empty()) {
@@ -246,7 +245,7 @@ Figure figure_from_markers(const std::vector<std::string>& labels, const Eigen::
 
 Figure load_figure(const std::string& path, const FigureLoadOptions& options) {
   options.validate();
-  const std::string e = extension(path);
+  const std::string e = lower_extension(path);
   if (e == ".bvh") return figure_from_bvh(motion::read_bvh(path), path);
   if (e == ".c3d") {
     const motion::c3d::File f = motion::c3d::read_c3d(path);

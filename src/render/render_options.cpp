@@ -1,7 +1,6 @@
 #include "gesturegru/render/render_options.h"
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 
 #include "gesturegru/util/error.h"
@@ -10,13 +9,6 @@
 namespace gesturegru::render {
 
 namespace {
-
-std::string lower_extension(const std::string& path) {
-  const auto slash = path.find_last_of('/');
-  const auto dot = path.find_last_of('.');
-  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
-  return lowercase(path.substr(dot));
-}
 
 void check_size(const char* what, int value, int max) {
   if (value < 64 || value > max || value % 2 != 0) {

@@ -26,7 +26,7 @@ namespace {
 bool is_sound_file(const fs::path& path) {
   static const std::set<std::string> extensions = {".wav", ".flac", ".ogg", ".oga", ".aif",
                                                    ".aiff", ".au", ".caf", ".w64"};
-  return extensions.count(lowercase(path.extension().string())) > 0;
+  return extensions.count(lower_extension(path.string())) > 0;
 }
 
 // One input in flight: its features and the overlap-add accumulators of its windows.
