@@ -106,18 +106,7 @@ struct ManifestTake {
 
 std::vector<ManifestTake> read_manifest(const std::string& path, const CorpusOptions& options, std::ostream& log,
                                         std::vector<std::string>& warnings) {
-  const std::string text = read_file(path);
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw DataError("corpus manifest '" + path + "': not valid JSON at byte " + std::to_string(e.byte) + ": " +
-                    e.what());
-  } catch (const nlohmann::json::exception& e) {
-    // out_of_range 406: a number too large for a double ("1e400").
-    throw DataError("corpus manifest '" + path + "': not valid JSON (expected an object with a \"takes\" array): " +
-                    e.what());
-  }
+  nlohmann::json j = read_json_file(path, "an object with a \"takes\" array", "corpus manifest '" + path + "'");
   auto bad = [&](const std::string& where, const std::string& what) {
     return DataError("corpus manifest '" + path + "', " + where + ": " + what);
   };

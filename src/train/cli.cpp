@@ -123,16 +123,7 @@ int run_training_main(Task task, CommandLine& cli, int argc, const char* const* 
 }
 
 json read_run_config(const std::string& run_dir) {
-  const std::string path = (std::filesystem::path(run_dir) / "config.json").string();
-  const std::string text = read_file(path);
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw DataError("'" + path + "': not valid JSON at byte " + std::to_string(e.byte) + ": " + e.what());
-  } catch (const json::exception& e) {
-    // out_of_range 406: a number too large for a double ("1e400").
-    throw DataError("'" + path + "': not valid JSON (expected the run's config object): " + e.what());
-  }
+  return read_json_file((std::filesystem::path(run_dir) / "config.json").string(), "the run's config object");
 }
 
 }  // namespace gesturegru::train

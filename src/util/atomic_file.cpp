@@ -68,4 +68,16 @@ std::string read_file(const std::string& path) {
   return buffer.str();
 }
 
+nlohmann::json read_json_file(const std::string& path, const std::string& expected, std::string label) {
+  const std::string text = read_file(path);
+  if (label.empty()) label = "'" + path + "'";
+  try {
+    return nlohmann::json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw DataError(label + ": not valid JSON at byte " + std::to_string(e.byte) + ": " + e.what());
+  } catch (const nlohmann::json::exception& e) {
+    throw DataError(label + ": not valid JSON (expected " + expected + "): " + e.what());  // out_of_range 406
+  }
+}
+
 }  // namespace gesturegru

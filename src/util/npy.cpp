@@ -217,16 +217,7 @@ void write_npy_sidecar(const std::string& npy_path, const nlohmann::json& meta) 
 }
 
 nlohmann::json read_npy_sidecar(const std::string& npy_path) {
-  const std::string path = npy_sidecar_path(npy_path);
-  const std::string text = read_file(path);
-  try {
-    return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw DataError("'" + path + "': not valid JSON at byte " + std::to_string(e.byte) + ": " + e.what());
-  } catch (const nlohmann::json::exception& e) {
-    // out_of_range 406: a number too large for a double ("1e400").
-    throw DataError("'" + path + "': not valid JSON (expected the object written beside a .npy file): " + e.what());
-  }
+  return read_json_file(npy_sidecar_path(npy_path), "the object written beside a .npy file");
 }
 
 }  // namespace gesturegru

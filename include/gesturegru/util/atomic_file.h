@@ -7,6 +7,8 @@
 #include <ostream>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 namespace gesturegru {
 
 // Calls write(stream) on a temporary file beside `path`, checks the stream, fsyncs it and renames
@@ -19,5 +21,10 @@ void write_file_atomically(const std::string& path, const std::string& content);
 
 // Reads a whole file; DataError naming the path when it cannot be opened or read.
 std::string read_file(const std::string& path);
+
+// Reads and parses a JSON file: read_file's errors, then DataError "<label>: not valid JSON at byte
+// N: ..." for a syntax error or "<label>: not valid JSON (expected <expected>): ..." for a value
+// JSON cannot hold (a number too large for a double, "1e400"). `label` is "'<path>'" when empty.
+nlohmann::json read_json_file(const std::string& path, const std::string& expected, std::string label = "");
 
 }  // namespace gesturegru
