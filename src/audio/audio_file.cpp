@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <memory>
 #include <system_error>
 
@@ -173,9 +174,19 @@ AudioClip read_audio(const std::string& path) {
     const sf_count_t want = std::min(kBlockFrames, expected - done);
     const sf_count_t got = sf_readf_float(file.get(), block.data(), want);
     if (got <= 0) break;
+    // One vectorised pass over the block (|x| <= FLT_MAX is false for NaN and infinities); the
+    // sample is located only when there is one.
+    const std::size_t values = static_cast<std::size_t>(got) * static_cast<std::size_t>(channels);
+    bool finite = true;
+    for (std::size_t i = 0; i < values; ++i) finite &= std::abs(block[i]) <= std::numeric_limits<float>::max();
+    if (finite && channels == 1) {
+      clip.samples.insert(clip.samples.end(), block.begin(), block.begin() + got);
+      done += got;
+      continue;
+    }
     for (sf_count_t f = 0; f < got; ++f) {
       const float* frame = block.data() + f * channels;
-      for (int c = 0; c < channels; ++c) {
+      for (int c = 0; c < channels && !finite; ++c) {
         if (!std::isfinite(frame[c])) {
           const long long index = static_cast<long long>(done + f);
           throw DataError(quoted(path) + ": sample at frame " + std::to_string(index) +
