@@ -90,7 +90,10 @@ template <class T>
 void Gru<T>::gates_forward(int t, int b0, int nb, int j0, int c) {
   const int B = batch_, H = hidden();
   const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;  // rows b0.. of step t
-  detail::gru_gates_forward(gates_.data() + row0 * 4 * H + j0, h_.data() + (row0 + B) * H + j0,
+  // The gates of step t: in gates_, or in the bfloat16 pass's chunk of steps (run_sequence).
+  T* gates = chunk_steps_ > 0 ? chunk_gates_.data() + (static_cast<Eigen::Index>(t % chunk_steps_) * B + b0) * 4 * H
+                              : gates_.data() + row0 * 4 * H;
+  detail::gru_gates_forward(gates + j0, h_.data() + (row0 + B) * H + j0,
                             h_.data() + row0 * H + j0, gh_.data() + static_cast<Eigen::Index>(b0) * 3 * H + j0,
                             params_.b_hh.data() + 2 * H + j0, nb, c, H);
 }
@@ -221,6 +224,35 @@ template <class T>
 void Gru<T>::run_sequence() {
   const int H = hidden(), batch = batch_, steps = steps_;
   prepare_forward();
+  forward_path_ = batch_split() ? GruPath::kBatchSplit : unit_path();
+  if (bf16_) {
+    // Inference only (no backward reads the gates): the input projection and the gates of
+    // kInferenceChunk steps at a time in a small buffer, instead of the T*B x 4H of gates_
+    // (105 MB for an encoder batch of 32 at the paper size, written and read once per batch).
+    chunk_steps_ = std::min(steps, kInferenceChunk);
+    const Eigen::Index chunk_rows = static_cast<Eigen::Index>(chunk_steps_) * batch;
+    if (chunk_gates_.rows() != chunk_rows || chunk_gates_.cols() != 4 * H) chunk_gates_.resize(chunk_rows, 4 * H);
+    for (int t0 = 0; t0 < steps; t0 += chunk_steps_) {
+      const int t1 = std::min(steps, t0 + chunk_steps_);
+      const Eigen::Index rows = static_cast<Eigen::Index>(t1 - t0) * batch;
+      chunk_gates_.topRows(rows).leftCols(3 * H).rowwise() = gi_bias_;
+      detail::parallel_gemm<T, Eigen::RowMajor, Eigen::ColMajor>(
+          kernels_->sequence, threads(), rows, 3 * H, input_dim(), input_ + static_cast<Eigen::Index>(t0) * batch * input_dim(),
+          input_dim(), params_.W_ih.data(), input_dim(), chunk_gates_.data(), 4 * H, T(1), true);
+      if (batch_split()) {
+#pragma omp parallel num_threads(team_)
+        for (int i = thread_index(); i < team_; i += team_count()) {
+          int b0, b1;
+          detail::rows_of(batch, team_, i, &b0, &b1);
+          for (int t = t0; t < t1 && b1 > b0; ++t) row_step(t, b0, b1 - b0, kernels_->row_buffers[i].data());
+        }
+      } else {
+        for (int t = t0; t < t1; ++t) recurrent_step(t);
+      }
+    }
+    chunk_steps_ = 0;
+    return;
+  }
   const Eigen::Index rows = static_cast<Eigen::Index>(steps) * batch;
   // Input projection of all steps at once: gi (T*B x 3H, the left columns of gates_) = x W_ih^T + b
   // (W_ih row-major is W_ih^T column-major).
@@ -228,7 +260,6 @@ void Gru<T>::run_sequence() {
   detail::parallel_gemm<T, Eigen::RowMajor, Eigen::ColMajor>(kernels_->sequence, threads(), rows, 3 * H,
                                                              input_dim(), input_, input_dim(), params_.W_ih.data(),
                                                              input_dim(), gates_.data(), 4 * H, T(1), true);
-  forward_path_ = batch_split() ? GruPath::kBatchSplit : unit_path();
   if (batch_split()) {
 #pragma omp parallel num_threads(team_)
     for (int i = thread_index(); i < team_; i += team_count()) {

@@ -83,8 +83,9 @@ Mf random_matrix(Eigen::Index rows, Eigen::Index cols, std::uint64_t seed) {
 
 TEST(Bfloat16Arithmetic, MatchesTheRoundedReference) {
   SKIP_WITHOUT_BF16();
-  // 37 units: a partial block of 16 and an odd pair; 64: whole blocks; 8 rows and more: the 8-row tiles.
-  for (const Case c : {Case{5, 37, 3, 6}, Case{7, 64, 11, 5}, Case{3, 48, 1, 8}}) {
+  // 37 units: a partial block of 16 and an odd pair; 64: whole blocks; 8 rows and more: the 8-row
+  // tiles; 37 steps: the input projection in three chunks of at most 16 steps.
+  for (const Case c : {Case{5, 37, 3, 6}, Case{7, 64, 11, 5}, Case{3, 48, 1, 8}, Case{4, 40, 5, 37}}) {
     SCOPED_TRACE("H " + std::to_string(c.hidden) + ", B " + std::to_string(c.batch));
     Gru<float> gru = make_gru(c, 7);
     gru.set_threads(1);
@@ -106,7 +107,7 @@ TEST(Bfloat16Arithmetic, MatchesTheRoundedReference) {
 
 TEST(Bfloat16Arithmetic, EveryPathAndStepByStepAgree) {
   SKIP_WITHOUT_BF16();
-  const Case c{6, 256, 4, 5};
+  const Case c{6, 256, 4, 21};  // 21 steps: two chunks of the bfloat16 input projection
   Gru<float> gru = make_gru(c, 3);
   gru.set_threads(2);
   gru.set_arithmetic(GruArithmetic::kBfloat16);

@@ -241,6 +241,10 @@ class Gru {
   RowVector<T> gi_bias_;  // 1 x 3H        b_ih + [b_hr, b_hz, 0]: the biases outside r * (...)
   std::unique_ptr<detail::GruKernels<T>> kernels_;
   std::unique_ptr<detail::Bf16Recurrent> bf16_;  // set_arithmetic(kBfloat16), else null
+  // A bfloat16 (inference) forward_sequence keeps the gates of only this many steps at a time.
+  static constexpr int kInferenceChunk = 16;
+  int chunk_steps_ = 0;  // > 0 while such a pass runs: step t's gates are chunk row t % chunk_steps_
+  Matrix<T> chunk_gates_;  // chunk*B x 4H, the gates_ of those steps
   // gh rows [b0, b0+nb) = h_t W_hh^T for W_hh's row blocks [block0, block1) of every gate, in
   // bfloat16 (rounds those rows of h_t first when `round_states`).
   void bf16_product(int t, int b0, int nb, int block0, int block1, bool round_states);
