@@ -576,7 +576,7 @@ TEST_F(PredictTest, BfloatArithmeticStaysCloseToFloatOverAWholeTake) {
   std::cout << "largest joint-rotation difference over the take: " << rotation << " rad\n";
   EXPECT_GT(rotation, 0.0);  // the bfloat16 products did run
   // This barely trained tiny model (120 steps) measured 5.3e-3 rad; trained models stay near 1e-3
-  // (docs/predict.md: 5.8e-4 paper size, 1.1e-3 mini). A wrong product (one pair of weights
+  // (docs/predict.md: 4.7e-4 paper size, 1.07e-3 mini). A wrong product (one pair of weights
   // swapped in the packing) moves the poses by more than 0.1 rad.
   EXPECT_LT(rotation, 2e-2);
   // Deterministic like float.
