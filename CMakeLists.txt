@@ -126,6 +126,12 @@ function(gesturegru_executables folder)
 endfunction()
 gesturegru_executables(src/cli)
 gesturegru_executables(tools)
+# A sanitizer build leaves out the bench (a timing tool, the largest one to compile) and its test:
+# tools/test.sh runs that test in the Release stage; the library paths it times are sanitized by
+# the predictor and trainer tests.
+if(GESTUREGRU_SANITIZE)
+  set_target_properties(bench PROPERTIES EXCLUDE_FROM_ALL ON)
+endif()
 
 # tools/fuzz/fuzz_<name>.cpp -> fuzz/fuzz-<name> (libFuzzer); tools/fuzz/make_fuzz_seeds.cpp writes
 # the seed corpora. Run them with tools/fuzz.sh.
@@ -160,11 +166,17 @@ if(GESTUREGRU_TESTS)
   endforeach()
   set(tests_running_executables bench corpus curves evaluate mpi predict reliability render stream train)
   get_property(all_executables GLOBAL PROPERTY GESTUREGRU_EXECUTABLES)
+  if(GESTUREGRU_SANITIZE)
+    list(REMOVE_ITEM all_executables bench)
+  endif()
   file(GLOB test_dirs LIST_DIRECTORIES true ${PROJECT_SOURCE_DIR}/tests/*)
   foreach(dir ${test_dirs})
     get_filename_component(mod ${dir} NAME)
     if(NOT IS_DIRECTORY ${dir} OR mod STREQUAL "common" OR mod STREQUAL "golden" OR mod STREQUAL "fixtures")
       continue()
+    endif()
+    if(GESTUREGRU_SANITIZE AND mod STREQUAL "bench")
+      continue()  # no bench in a sanitizer build (above)
     endif()
     file(GLOB_RECURSE test_sources CONFIGURE_DEPENDS ${dir}/*.cpp)
     if(NOT test_sources)

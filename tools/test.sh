@@ -44,13 +44,12 @@ if [ "$stage" != 0 ]; then
     # path they run (each arrangement, pretrained and frozen decoders, chained prediction) is also
     # run by the sanitized trainer, predictor and evaluation tests, so they run in the Release
     # stage only.
-    # Bench (4 s in Release, 68 s under the sanitizers) times the paper-size model in float and in
-    # bfloat16; the library paths it runs are the sanitized predictor's, so it too runs in the
-    # Release stage only.
+    # The bench and its test (4 s in Release, 68 s under the sanitizers: the paper-size model in
+    # float and in bfloat16) are not part of a sanitizer build (CMakeLists.txt).
     # MpiTest starts OpenMPI ranks: MPI_Init + MPI_Finalize alone leave ~120 kB that LeakSanitizer
     # reports (libmpi linked but not initialised, as in every other test, reports nothing), so the
     # rank exchange is tested in the Release stage only; the one-process trainer paths run here.
-    (cd "$asan" && ctest --output-on-failure -j"$(nproc)" -E '^(RealismGuard|GoldenCurves|Bench|MpiTest)\.')
+    (cd "$asan" && ctest --output-on-failure -j"$(nproc)" -E '^(RealismGuard|GoldenCurves|MpiTest)\.')
   elif [ "$stage" = reliability ]; then
     cmake --build "$asan" -j"$(nproc)" --target test-reliability pretrain-motion train-speech2motion predict \
       make-synthetic-corpus gesture-data
