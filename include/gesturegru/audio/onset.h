@@ -1,18 +1,8 @@
 // Speech onsets: spectral flux of the log-mel features (the FFT the log-mel extractor computes,
-// pooled into mel bands) and librosa-style peak picking. Used by the beat-consistency metric
-// (metrics/gesture_metrics.h). Definitions: docs/evaluation.md ("Beat consistency").
-//
-//   * the features in dB: d[t, b] = 20 / (power ln 10) * ln(mel[t, b]) (10 log10 of a power-mel
-//     for audio.power 2, 20 log10 of a magnitude-mel for power 1), floored at max(d) - range_db
-//     as librosa's power_to_db(top_db=80);
-//   * onset strength o[0] = 0, o[t] = mean over bands of max(0, d[t, b] - d[t-1, b]) (librosa's
-//     onset_strength with lag 1, max_size 1, aggregate mean);
-//   * peak picking on o normalised to [0, 1] (minus its minimum, over its maximum), as
-//     librosa.util.peak_pick: frame n is an onset when o[n] > 0, o[n] = max(o[n - pre_max ..
-//     n + post_max)), o[n] >= mean(o[n - pre_avg .. n + post_avg)) + delta (windows truncated at
-//     the ends) and n > the previous onset + wait. Window lengths in frames are
-//     floor(seconds * fps), plus one for post_max and post_avg (librosa.onset.onset_detect's
-//     conversion).
+// pooled into mel bands) in dB and librosa-style peak picking (librosa's power_to_db,
+// onset_strength and util.peak_pick, window lengths as librosa.onset.onset_detect converts them).
+// Used by the beat-consistency metric (metrics/gesture_metrics.h). Definitions: docs/evaluation.md
+// ("Speech onsets" under "Gesture metrics").
 #pragma once
 
 #include <vector>

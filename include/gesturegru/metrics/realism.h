@@ -1,21 +1,8 @@
 // Whole-take realism of motion: does a long prediction stay a human pose, move like the recording
 // and follow the speech? Used by evaluate (with the truth) and predict --report (without it).
-// Definitions and JSON fields: docs/evaluation.md ("Whole-take realism").
-//
-//   * root-relative joint positions: forward kinematics of the decoded BVH frames, each joint's
-//     world position minus the root's (the root's world orientation is kept, so a body that tips
-//     over or bends through itself leaves the range; a root that slides does not);
-//   * PoseRange, fitted on the training takes: per joint J the mean root-relative position m_J and
-//     the range r_J = max over training frames of |p_J - m_J|. A frame is in range when every
-//     joint has |p_J - m_J| <= (1 + range_margin) r_J (+ a rounding tolerance);
-//   * in-range rate: share of in-range frames, over the take and per segment of segment_seconds
-//     (the worst segment is reported);
-//   * speeds of the root-relative positions, |p_{t+1} - p_t| fps per joint; mean speed; speed
-//     envelope e_t = moving average of the joint-mean speed over envelope_seconds (centred,
-//     truncated at the ends);
-//   * with the truth: speed ratio (mean speed / the truth's), Hellinger distance of speed
-//     histograms (bins from the truth), Pearson r of the envelope with the truth's envelope;
-//   * with speech energy (mean log-mel band per frame): the best-lag energy-speed correlation.
+// Definitions and JSON fields: docs/evaluation.md ("Whole-take realism"): root-relative joint
+// positions, the PoseRange fitted on the training takes, in-range rates, speeds and their envelope,
+// the energy-speed correlation.
 #pragma once
 
 #include <limits>

@@ -1,16 +1,10 @@
-// Subnormal floats (|x| < 2^-126 in single precision) in the model's arithmetic.
-//
-// Intel cores run every SSE/AVX operation that reads or produces a subnormal through a microcode
-// assist of ~100 cycles; AMD's Zen cores do not. Training produces subnormals routinely (the
-// gradients that back-propagate through the encoder's 200 steps shrink geometrically, see
-// docs/nn.md), which made a training iteration 12-40x slower on a Xeon than with them flushed.
-// The MXCSR register's FTZ (flush results to zero) and DAZ (read subnormal inputs as zero) bits
-// remove the slow path; they are per thread, so they must be set in every thread doing the
-// model's arithmetic: the calling thread, the OpenMP workers and any helper thread.
-//
-// The library sets them for the duration of run_training() and Predictor::predict() with a
-// ScopedDenormalFlush (config key nn.flush_denormals, default on). The gradient checks run in
-// double and keep subnormals (no flush there).
+// Subnormal floats (|x| < 2^-126 in single precision) in the model's arithmetic: Intel cores run
+// every operation that reads or produces one through a slow microcode assist, which training hits
+// routinely (docs/nn.md, "Subnormal floats"). MXCSR's FTZ and DAZ bits remove it; they are per
+// thread, so they must be set in every thread doing the model's arithmetic: the calling thread,
+// the OpenMP workers and any helper thread. The library sets them for run_training() and
+// Predictor::predict() (config key nn.flush_denormals, default on); the gradient checks run in
+// double and keep subnormals.
 #pragma once
 
 #include <vector>

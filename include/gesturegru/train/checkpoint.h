@@ -1,18 +1,9 @@
 // Checkpoint files: everything needed to resume a run or to predict with it, in one versioned
-// binary file.
-//
-// Layout (all integers and floats little-endian):
-//   bytes 0..7    magic "GGRUCKPT"
-//   u32           format version (kCheckpointVersion)
-//   u64           header length H
-//   H bytes       JSON header (UTF-8): the caller's fields plus "tensors", the tensor table
-//                 [{"name", "shape": [rows, cols], "offset" (bytes from the start of the data
-//                 block), "count"}]
-//   data block    raw float32 tensors, in table order, without gaps
-//   u64           FNV-1a 64 checksum of every byte before it
-//
-// Readers reject, with DataError naming the file: a wrong magic, a newer version, a truncated
-// file, a checksum mismatch, a malformed header or tensor table.
+// binary file: magic "GGRUCKPT", u32 version (kCheckpointVersion), u64 header length, the JSON
+// header (the caller's fields plus the tensor table "tensors"), the raw float32 tensors in table
+// order, a u64 FNV-1a 64 checksum of every byte before it; all little-endian (docs/training.md,
+// "Checkpoint format"). Readers reject, with DataError naming the file: a wrong magic, a newer
+// version, a truncated file, a checksum mismatch, a malformed header or tensor table.
 #pragma once
 
 #include <cstdint>

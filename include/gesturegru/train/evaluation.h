@@ -1,23 +1,11 @@
 // Evaluation of trained models on a corpus's held-out takes (the evaluate executable; definitions
 // and JSON fields: docs/evaluation.md). The metrics themselves are in metrics/; this ties them to
-// a checkpoint, a corpus and the Predictor:
-//   * training-style losses (MSE in normalised space, angle loss) on a fixed, seeded window set
-//     that depends only on the corpus, the seed and the window shape, so models compare on the
-//     same windows (metrics/window_metrics.h);
-//   * Martinez et al.'s protocol: Euler-angle error per predicted frame (root position and root
-//     rotation excluded), for the model and the zero-velocity and mean-pose baselines, at
-//     80/160/320/400 ms and at every frame;
-//   * on whole takes predicted as predict does (Predictor): per-joint speed, acceleration and jerk
-//     of world joint positions, the Hellinger distance between predicted and true speed
-//     histograms, and the correlation of audio energy with motion speed (metrics/statistics.h);
-//   * whole-take realism (metrics/realism.h) of the model, the truth and the zero-velocity and
-//     mean-pose baselines, and speech dependence: each take predicted from its own audio, another
-//     validation take's audio and silence;
-//   * the field's gesture metrics on whole takes (metrics/gesture_metrics.h): raw-pose FGD, beat
-//     consistency with speech onsets, diversity and CCA of the truth, the model, the baselines and
-//     the mismatched truth of another take.
-// Every time quantity follows the model's frame rate (corpus.fps of its run). The report as
-// Markdown: metrics/report.h.
+// a checkpoint, a corpus and the Predictor: training-style losses and Martinez et al.'s Euler
+// error on a fixed, seeded window set (metrics/window_metrics.h, with the zero-velocity and
+// mean-pose baselines); on whole takes predicted as predict does, kinematics and statistics
+// (metrics/statistics.h), realism and speech dependence (metrics/realism.h) and the field's gesture
+// metrics (metrics/gesture_metrics.h). Every time quantity follows the model's frame rate
+// (corpus.fps of its run). The report as Markdown: metrics/report.h.
 #pragma once
 
 #include <functional>

@@ -1,33 +1,12 @@
 // Speech to gesture motion with a trained speech-to-motion model: sound files in, one motion file
 // per input out (BVH on the training skeleton, C3D, or NumPy .npy), as long as the audio.
 //
-// Windows (Te = encoder_steps, To = decoder_steps, h = hop, all in model frames at 50 fps):
-//   window k predicts motion frames [k h, k h + To) from audio frames [k h + To - Te, k h + To),
-//   so that, as in training, the predicted frames are the last To of the audio window. Audio frames
-//   before 0 (the first windows have less than Te - To frames of past) and after the end (the
-//   trailing partial window) are silence: the log floor value ln(audio.log_floor) in every band,
-//   which is what the extractor gives for digital silence. Frames past the end are trimmed.
-//   The decoder's step-0 input ("known pose") of window 0 is the seed pose (predict.seed_pose:
-//   the training mean pose, 0 in normalised space, by default); window k+1 starts from window k's
-//   own prediction for frame (k+1) h - 1 (the reference chains windows this way with h = To).
-//   With h < To windows overlap by L = To - h frames, and the number of model runs grows by To / h.
-//   predict.join says how the overlapping outputs are joined: "crossfade" (default) cross-fades
-//   them linearly (weights (j+1)/(L+1) rising for the newer window, falling for the older);
-//   "newest" takes every frame from the first window that predicts it, i.e. window k contributes
-//   its newest h frames [k h + L, k h + To) (window 0 all To), the jump between the last frame
-//   before them and the window's own prediction of that frame faded out over predict.join_blend
-//   frames. A stream can write a frame as soon as one window has predicted it: the lag is the hop,
-//   not the window. At h = To both joins give the same frames.
-// Output length: the log-mel frame count T = ceil(samples * 50 / sample_rate); with --fps f the
-// frames are resampled (rotations by slerp) to floor((T - 1) f / 50) + 1 frames (motion/resample.h).
-//
-// Batches: a window's encoder reads only its own audio frames and starts from a zero state, so the
-// encoders of all windows (of all files in flight) run as batches of predict.encode_batch windows.
-// The decoders run window after window, because each starts from the previous window's pose;
-// windows of different files do not depend on each other, so up to predict.batch files decode
-// together as the rows of one batch; files are grouped by length so rows finish together. With
-// two or more threads a helper thread encodes batches on a copy of the encoder while the calling
-// thread decodes the windows that are ready and encodes batches in between.
+// Windows of Te audio frames predict their last To motion frames, one every hop frames; window 0
+// reads silence before the audio and starts from predict.seed_pose, window k+1 from window k's
+// pose for frame (k+1) h - 1; overlapping outputs are joined by predict.join. The encoders of all
+// windows run as batches of predict.encode_batch windows; the decoders run window after window, up
+// to predict.batch files as the rows of one batch. docs/predict.md ("Windows", "Joining
+// overlapping windows", "Batches and threads") has the rules and why.
 #pragma once
 
 #include <iosfwd>
@@ -71,7 +50,6 @@ struct PredictReport {
 // .flac, .ogg, .oga, .aif, .aiff, .au, .caf, .w64; case-insensitive; not recursive) in sorted
 // order. Missing paths and folders without sound files are returned in `problems` (one message each).
 std::vector<std::string> expand_inputs(const std::vector<std::string>& inputs, std::vector<std::string>& problems);
-
 
 // One job's share of the inputs (predict --shard i/n, else an MPI launcher's rank and size), so
 // that n jobs together write what one process writes, byte for byte. One process predicts its

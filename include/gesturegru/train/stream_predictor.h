@@ -1,23 +1,12 @@
 // Speech to motion while the speech is still arriving: the windows, chaining and cross-fades of
-// Predictor::predict (predictor.h, docs/predict.md), run as soon as each window's audio is there.
-//
-// Window k (hop h, Te = encoder_steps, To = decoder_steps) reads audio frames
-// [k h + To - Te, k h + To) and runs when its last frame is computed (half a 25 ms analysis window
-// after that frame's centre time), never waiting for later audio. With predict.join "crossfade"
-// its prediction completes frames [k h, (k + 1) h) (no later window overlaps them); with "newest"
-// frames [k h + To - h, k h + To) (window 0: [0, To)), its newest. They go to the sink at once; at
-// the end of the audio the last window runs over silence and the frames up to the last log-mel
-// frame follow.
-//
-// Same frames as offline: with the same audio, model and options, the frames equal
-// Predictor::predict of the whole clip with predict.encode_batch 1 bit for bit (the same log-mel
-// arithmetic, the encoder at batch 1, the decoder at batch 1, the overlap-add in the same order).
-// Offline encoder batches of more than one window round the encoder's products differently; the
-// chained decoders carry that forward (docs/predict.md gives the size).
+// Predictor::predict (predictor.h), each window run as soon as its audio is there, never waiting
+// for later audio (docs/predict.md, "Streaming"). With the same audio, model and options the
+// frames equal Predictor::predict of the whole clip with predict.encode_batch 1 bit for bit (the
+// same log-mel arithmetic, encoder and decoder at batch 1, the overlap-add in the same order).
 //
 // The model's arithmetic runs on the calling thread alone (products on one thread, FTZ + DAZ as
-// nn.flush_denormals says, set on this thread only), as each of predict()'s threads does; workspaces are allocated in the
-// constructor and by the first window.
+// nn.flush_denormals says, set on this thread only), as each of predict()'s threads does;
+// workspaces are allocated in the constructor and by the first window.
 #pragma once
 
 #include <chrono>

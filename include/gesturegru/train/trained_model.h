@@ -1,19 +1,8 @@
 // A trained model rebuilt from one checkpoint alone: network with its weights, motion
 // representation (reference skeleton or marker set), normalisation statistics and the run's
 // config (log-mel options, frame rate, window sizes). What predict and --init-decoder need.
-//
-// Checkpoint header fields written by the trainer (training_checkpoint, run_state.h; besides "tensors"):
-//   "format": "gesturegru-checkpoint", "task": "motion" | "speech",
-//   "config": the run's resolved config (nested, every key),
-//   "model": model_section_json() (+ "parameter_count"),
-//   "representation": MotionRepresentation::to_json(),
-//   "normalisation": {"motion": Normalizer::to_json(), "audio": ... or null},
-//   "iteration", "optimizer": {"kind", "step_count", "learning_rate"},
-//   "rng": {"train", "validation"} (engine states), "progress": {...} (RunState),
-//   "pose_range": PoseRange::to_json() of the training takes (metrics/realism.h), or null for a
-//   representation without a skeleton; absent in checkpoints written before it existed
-// Tensors: "param/<parameter name>" (nn::Seq2Seq::parameters()) and "optim/<state name>"
-// (nn::Optimizer::state()).
+// The header fields the trainer writes (training_checkpoint, run_state.h) and the tensor names:
+// docs/training.md ("Checkpoint format").
 #pragma once
 
 #include <memory>
