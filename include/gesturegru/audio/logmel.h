@@ -2,13 +2,9 @@
 // values per frame, no cosine transform), at the model's frame rate so that feature frame i and
 // motion frame i describe the same instant.
 //
-// Alignment (see docs/audio.md): frame i is centred on time t_i = i / fps. Its analysis window
-// covers samples [round(i * sample_rate / fps) - W/2, ... + W) (W = window length in samples,
-// W/2 rounded down), so the window's middle sample is the one at t_i when W is odd and half a
-// sample before it when W is even. Samples outside the signal are zeros (padding "zero") or the
-// mirror image of the signal (padding "reflect"). There is one frame for every centre time inside
-// the signal, [0, duration): num_frames = ceil(num_samples * fps / sample_rate); a 4.0 s file
-// gives exactly 200 frames at 50 fps.
+// Alignment: frame i is centred on time i / fps, its window starts W/2 samples before that
+// (W = window length), and there is one frame per centre time in [0, duration); details and the
+// padding: docs/audio.md ("Alignment and padding").
 #pragma once
 
 #include <Eigen/Core>
@@ -64,7 +60,6 @@ struct LogMelOptions {
   std::string padding = "zero";
 
   static constexpr const char* kSection = "audio";
-  // Registers every field's key "audio.<field>" with its range and help (util/options.h).
   static void register_options(util::OptionRegistry<LogMelOptions>& r);
 
   // ConfigError naming the key (e.g. "audio.num_bands") and the accepted range for a bad value:

@@ -66,20 +66,10 @@ struct GestureInputs {
 // {"options", "onsets": {"count", "per_second"}, "sources": {"truth", <each source>,
 // "zero_velocity", "mismatched"}: {"fgd": {"30": .., ...}, "beat_consistency": {"onset_to_beat", "beat_to_onset",
 // "beats_per_second", "joints"}, "diversity", "l1_deviation", "cca": {"first", "mean", "takes": [...]},
-// "kinematics": {"mean_acceleration", "mean_jerk", "joints": [{"name", "acceleration", "jerk"}]}}}.
-// Beats: per joint that moves in the reference (mean central-difference speed above 0), the
-// minima of its central-difference speed (metrics::central_joint_speeds) within
-// beat_window_seconds, at least beat_speed_threshold times its reference mean speed; a joint without
-// beats scores 0 onset -> beat (EMAGE) and is left out of beat -> onset. Kinematics as the GENEA
-// scripts: per take and joint the mean over frames of |second| and |third difference| times fps^2,
-// fps^3; per joint the mean over takes; "mean_*" the mean over joints.
-// "mismatched" pairs take i's speech and truth with the truth of take i + 1 (cyclic, the common
-// length) for beat consistency and CCA, and uses `reference` for FGD and diversity.
-// "cca": canonical correlations of the source's and the truth's paired frames, over all takes
-// with each take centred on its own mean ("first", "mean" over the "count" correlations) and
-// per take. "zero_velocity" holds each take's first true frame (beats, CCA, L1div) and, for FGD and
-// diversity, each clip's first true frame. Non-finite
-// values as null. ConfigError for bad options; DataError for inconsistent inputs.
+// "kinematics": {"mean_acceleration", "mean_jerk", "joints": [{"name", "acceleration", "jerk"}]}}}
+// (each measure, the "mismatched" pairing and the zero-velocity baseline: docs/evaluation.md,
+// "Gesture metrics"). Non-finite values as null. ConfigError for bad options; DataError for
+// inconsistent inputs.
 nlohmann::json gesture_metrics_json(const GestureInputs& inputs, const GestureMetricsOptions& options);
 
 }  // namespace gesturegru::metrics

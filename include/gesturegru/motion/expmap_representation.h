@@ -1,13 +1,8 @@
 // The "expmap" motion representation (Martinez et al.): per frame, the root's position channels
 // (absolute, per-frame displacement, or none) followed by a 3-vector exponential map for each
-// selected joint, in skeleton order. Columns are named "Hips:Xposition" (absolute),
-// "Hips:Xposition_delta" (velocity) and "LeftArm:expmap_x" / "_y" / "_z".
-//
-// The reference BVH fixes the skeleton (names, hierarchy, channels, offsets) and the reference
-// pose, its first frame (all zeros when it has no frames). On output, joints that are not
-// selected, position channels of non-root joints and (with root_position "none") the root
-// position are held at the reference pose; with "velocity" the root position is integrated from
-// the reference pose's root position (the first frame's displacement is 0 on input).
+// selected joint, in skeleton order; the reference BVH fixes the skeleton and the reference pose
+// (its first frame) that output holds unselected channels at. Columns, options and the decoding
+// rules: docs/motion.md ("The expmap representation").
 #pragma once
 
 #include <array>

@@ -19,7 +19,6 @@ struct NumericsOptions {
   bool flush_denormals = true;
 
   static constexpr const char* kSection = "nn";
-  // Registers the key "nn.flush_denormals" (util/options.h).
   static void register_options(util::OptionRegistry<NumericsOptions>& r);
 };
 

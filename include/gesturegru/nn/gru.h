@@ -1,29 +1,15 @@
-// GRU layer in the cuDNN / PyTorch form (gate order r, z, n as torch.nn.GRUCell):
-//   r  = sigmoid(W_ir x + b_ir + W_hr h + b_hr)
-//   z  = sigmoid(W_iz x + b_iz + W_hz h + b_hz)
-//   n  = tanh   (W_in x + b_in + r * (W_hn h + b_hn))
-//   h' = (1 - z) * n + z * h
-// with hand-written forward and backward. Sequences handed to this layer are TIME-MAJOR: row t*B + b
-// holds step t of sequence b, so one step of the batch is a contiguous B-row block (the operand of
-// the recurrent product) and the states of all steps line up with the per-step gate gradients for
-// the single weight-gradient product at the end of backward. (Seq2Seq's public interface is
-// batch-major and converts at its boundary.)
+// GRU layer in the cuDNN / PyTorch form (gate order r, z, n as torch.nn.GRUCell; its forward and
+// backward equations: docs/nn.md, "GRU"), with hand-written forward and backward. Sequences handed
+// to this layer are TIME-MAJOR: row t*B + b holds step t of sequence b, so one step of the batch is
+// a contiguous B-row block (Seq2Seq's public interface is batch-major and converts at its boundary).
 //
-// Two ways to run it:
-//   - forward_sequence / backward_sequence when the whole input is known in advance (encoders): the
-//     input projection W_ih x of all steps is ONE matrix product, only W_hh h stays in the loop;
-//   - begin / step / backward_step / finish_backward when each input depends on the previous output
-//     (the decoder feeds back its own prediction).
-// All workspaces live in the layer and are (re)allocated only when the batch size or the number of
-// steps changes; nothing is allocated inside the time loop.
-//
-// Memory: per step the layer keeps only what backward needs, in one T*B x 4H block (see gates_):
-// the input projection W_ih x + b is written there and overwritten by the gates of the same step,
-// and backward overwrites the gates of a step with its gate gradients. A backward therefore
-// CONSUMES the stored activations: a second backward after one forward_sequence first replays that
-// forward (same results, the cost of a forward); after begin / step it throws ConfigError (the inputs
-// of the steps would have to be given again). forward_sequence does not copy its input: it must stay
-// valid and unchanged until the backward of that forward has finished (dW_ih reads it).
+// Two ways to run it: forward_sequence / backward_sequence when the whole input is known in advance
+// (encoders: the input projection of all steps is ONE product), begin / step / backward_step /
+// finish_backward when each input depends on the previous output (the decoder). Workspaces are
+// (re)allocated only when the batch size or the number of steps changes, never in the time loop.
+// Per step only what backward needs is kept (gates_ below), and a backward CONSUMES it: a second
+// backward replays a forward_sequence, or throws ConfigError after begin / step (docs/nn.md,
+// "Performance design", Memory).
 #pragma once
 
 #include "gesturegru/util/rng.h"

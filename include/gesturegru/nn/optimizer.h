@@ -31,7 +31,6 @@ struct OptimizerOptions {
   double epsilon = 1e-8;
 
   static constexpr const char* kSection = "optim";
-  // Registers every field's key "optim.<field>" with its range and help (util/options.h).
   static void register_options(util::OptionRegistry<OptimizerOptions>& r);
 
   // ConfigError naming the key ("optim.learning_rate") for a value outside its registered range.

@@ -5,10 +5,8 @@
 //                    state sequence -> residual motion decoder.
 // The encoder starts from h0 = 0; the decoder starts from the encoder's final state (deep: the final
 // z_T). The middle GRU starts from 0. Encoder and decoder weights are untied.
-//
-// Parameter names (module = first component):
-//   encoder.gru.{W_ih,W_hh,b_ih,b_hh}   middle.gru.{...} (deep only)
-//   decoder.gru.{...}   decoder.out.W (D x H)   decoder.out.b (1 x D)
+// Parameter names ("encoder.gru.W_ih", ..., "decoder.out.b"; module = the first component):
+// docs/nn.md, "Parameter names".
 //
 // Public sequence layout is BATCH-MAJOR: row b*T + t holds frame t of sequence b (B x T x D).
 #pragma once

@@ -3,12 +3,8 @@
 // caption band at the top and a time band at the bottom. All panels share one scale, the largest
 // at which the bounding box over every frame of every figure (grown by the head's radius) fits in
 // every panel with a margin; each view is centred on that box horizontally, and its lowest point
-// (the ground line) is one margin above the time band. The maths (docs/render.md):
-//   P = figures x views, pw = floor(W / P), area top = header, area height ah = H - header - footer,
-//   margin m = max(4, round(0.05 min(pw, ah))),
-//   s = min over views of min((pw - 2m) / (umax - umin), (ah - 2m) / (ymax - ymin)),
-//   pixel x = x0 + pw / 2 + s (u - (umin + umax) / 2),  pixel y = header + ah - m - s (y - ymin),
-// with u = x (front) or -z (side); pixel (i, j) covers [i, i + 1) x [j, j + 1).
+// (the ground line) is one margin above the time band; u = x (front) or -z (side). The formulas:
+// docs/render.md.
 #pragma once
 
 #include <Eigen/Core>

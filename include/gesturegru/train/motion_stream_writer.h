@@ -1,14 +1,9 @@
 // Motion frames written to a pipe as they are predicted (predict --stream), flushed after every
-// write so that a reader sees each window's frames at once. Formats:
-//   "bvh"     the training skeleton's BVH: the header first, with "Frames: " followed by
-//             kBvhUnknownFrames (the count is not known while the speech arrives), then one
-//             MOTION line per frame, formatted as predict's BVH files (same digits);
-//   "jsonl"   a header line {"format": "gesturegru-motion-stream", "version": 1, "fps", "columns",
-//             "representation", "model", "iteration"} then one line per frame
-//             {"frame": i, "time": i / fps, "values": [...]} in the representation's columns
-//             (as predict's npy: root positions in the BVH's unit, exponential maps in radians),
-//             each value with 9 significant digits (a float read back exactly);
-//   "raw-f32" frames x dims float32, little-endian, no header (the columns as jsonl's; for programs).
+// write so that a reader sees each window's frames at once. Formats (docs/predict.md,
+// "Streaming"): "bvh" (the header with "Frames: " kBvhUnknownFrames, the count not being known
+// while the speech arrives, then one MOTION line per frame with the digits of predict's BVH
+// files), "jsonl" (a header line, then one line per frame, 9 significant digits: a float reads
+// back exactly) and "raw-f32" (frames x dims float32, little-endian, no header).
 #pragma once
 
 #include <ostream>

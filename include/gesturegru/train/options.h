@@ -61,7 +61,6 @@ struct TrainOptions {
   double rank_timeout_seconds = 600;
 
   static constexpr const char* kSection = "train";
-  // Registers every field's key "train.<field>" with its range and help (util/options.h).
   static void register_options(util::OptionRegistry<TrainOptions>& r);
   // ConfigError naming the key for a value outside its registered range or choices, or a
   // parameter group frozen twice.
@@ -106,7 +105,6 @@ struct PredictOptions {
   std::string report;
 
   static constexpr const char* kSection = "predict";
-  // Registers every field's key "predict.<field>" with its range and help (util/options.h).
   static void register_options(util::OptionRegistry<PredictOptions>& r);
   // ConfigError naming the key for a value outside its registered range or choices.
   void validate() const;

@@ -1,14 +1,7 @@
 // The training loop shared by motion pretraining and speech-to-motion training: random batches of
 // windows from the corpus, one optimiser step each, an evaluation every train.eval_every steps
-// (one record in <run>/train-log.jsonl), best/latest/periodic checkpoints, exact resume.
-//
-// Run folder layout (train.out):
-//   config.json            the resolved config (every key)
-//   normalisation.json     {"motion": ..., "audio": ...} statistics (corpus::Normalizer::to_json)
-//   train-log.jsonl        one JSON record per evaluation (fields: docs/training.md)
-//   checkpoint-best.ckpt   lowest validation MSE so far
-//   checkpoint-latest.ckpt written at every evaluation, at the end and on SIGINT/SIGTERM
-//   checkpoint-NNNNNNN.ckpt every train.checkpoint_every steps
+// (one record in <run>/train-log.jsonl), best/latest/periodic checkpoints, exact resume. The run
+// folder (train.out) and its files: docs/training.md ("Run folder").
 #pragma once
 
 #include <atomic>
