@@ -1,56 +1,16 @@
-// bench: times the toolkit at the paper's shapes and prints JSON.
+// bench: times the toolkit at the paper's shapes and prints JSON. Its cases, their keys and the
+// options: docs/nn.md ("Benchmark").
 //
-// Model cases (B 16, H 1024, 27 audio / 54 motion features), keys under "cases": one training
-// iteration (forward + MSE + backward + clipped SGD step) and forward-only inference at batch 16 and
-// 1, for the shallow (200 -> 20), pretraining (200 -> 15) and deep arrangements, the achieved GFLOP/s
-// of the model's matrix products, and the case's own peak resident memory; the same keys as
-// tools/bench/pytorch_bench.py. Also the machine's single-precision matrix-product rate (a large
-// Eigen sgemm in the same run, "sgemm_gflops").
-//
-// Pipeline cases (C++ only), each under its own key:
-//   "predict": speech to motion as `predict` runs it, on a long synthetic 44.1 kHz mono WAV with a
-//              random-initialised paper-size shallow model: end to end (read WAV, log-mel, model,
-//              BVH write) and its parts; real-time factor = audio seconds / wall seconds;
-//   "logmel":  read_audio and LogMelExtractor::compute on the same WAV;
-//   "bvh":     read_bvh and the expmap encoding of a long BVH on the synthetic skeleton;
-//   "stream":  predict --stream's library path (StreamPredictor + BVH stream writer) with the same
-//              model: per-window compute latency (p50/p99/max) over the predict WAV's signal fed as
-//              fast as the model takes it, hop 20; then, per join (predict.join crossfade and
-//              newest) and hop 20, 10 and 5, a shorter stream fed
-//              at real-time pace by this process (10 ms pieces on a steady clock): the delay from
-//              the first sample to the first frame written, and the lag from each frame's time in
-//              the audio (when a live source delivered that sample) to its frame being written;
-//              the machine's load average before and after;
-//   "render":  render-motion's work on a 60 s synthetic take at 50 fps with its 44.1 kHz speech:
-//              BVH to a 640x480 MP4 (H.264 + AAC), seconds and real-time factor.
-//
-//   "ranks":   data-parallel training as the trainer runs it under mpirun (docs/cluster.md): the
-//              paper-size shallow step at global batch 16 on 1 rank (this process's child) and on 2
-//              ranks (`mpirun -np 2` of this executable, --ranks-worker), 1 thread each unless
-//              --rank-threads: seconds per iteration and their ratio, the bytes of the gradient
-//              sum per step and its time inside the step (which includes waiting for the slower
-//              rank) and alone (the exchange with nothing to wait for); the same with the sum
-//              overlapped with the backward pass ("overlap": train.allreduce_overlap) and how much
-//              of the sum's time in the step that hid; "two" over shared memory (OpenMPI's default
-//              on one machine), "two_tcp_loopback" over TCP on lo;
-//   "subnormal": the slow path of subnormal floats, timed with FTZ + DAZ off and on: a matrix
-//              product whose left operand is subnormal, and the backward pass of the paper-size
-//              encoder GRU (200 steps) from a final-state gradient, with the share of subnormal
-//              values in its input gradient by distance from the last step (where they arise).
-//
-// Model cases and predict run as training and predict() do: FTZ + DAZ on unless
-// --no-flush-denormals (nn/float_mode.h); the JSON's "float_mode" says what was in force.
+// Model cases (B 16, H 1024, 27 audio / 54 motion features), keys under "cases", with the same keys
+// as tools/bench/pytorch_bench.py: one training iteration, forward-only inference at batch 16 and
+// 1, the GFLOP/s of the model's matrix products and the case's own peak resident memory; the
+// machine's sgemm rate ("sgemm_gflops"). Pipeline cases, each under its own key: predict, logmel,
+// bvh, stream, render; ranks (data-parallel training under mpirun, docs/cluster.md); subnormal
+// (FTZ + DAZ off and on).
 //
 // Every case runs in its own forked process, so that its "peak_rss_mb" (getrusage ru_maxrss of that
 // process) is its own and not the high-water mark of the cases before it. The parent does no
 // numerical work (no OpenMP thread pool exists when it forks: GNU libgomp does not survive a fork).
-//
-//   bench [--iterations N] [--threads N] [--only CASE,...] [--skip CASE,...] [--predict-minutes M]
-//         [--bvh-frames N] [--stream-seconds S] [--temp-dir DIR] [--out FILE]
-//         [--no-flush-denormals] [--rank-threads 1] [--rank-batch 16]
-//   CASE: shallow, pretrain, deep, predict, logmel, bvh, subnormal, render, stream, ranks
-// The ranks case needs a build with MPI and mpirun on PATH; otherwise its "two" entry says why it
-// was skipped. Its scaling model is computed for --rank-batch 16 (the paper's batch) only.
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/corpus/normalizer.h"
@@ -204,6 +164,18 @@ double time_once(F&& f) {
   return now() - t0;
 }
 
+// Everything until end of file (or an error) from `fd`.
+std::string read_all(int fd) {
+  std::string text;
+  char buffer[4096];
+  for (;;) {
+    const ssize_t n = ::read(fd, buffer, sizeof buffer);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return text;
+    text.append(buffer, static_cast<std::size_t>(n));
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Model cases
 
@@ -232,24 +204,15 @@ nlohmann::json run_model_case(const std::string& name, nn::Arrangement arrangeme
   const Mat pose1 = pose.topRows(1);
   const Timing infer1 = time_it(iterations, [&] { model.forward(input1, pose1); });
   const double train_flops = model_flops(config, B, true);
-  nlohmann::json j;
-  j["arrangement"] = nn::to_string(arrangement);
-  j["batch"] = B;
-  j["hidden"] = config.hidden;
-  j["encoder_steps"] = config.encoder_steps;
-  j["decoder_steps"] = config.decoder_steps;
-  j["parameters"] = model.parameter_count();
-  j["train_s_per_iter"] = train.mean;
-  j["train_s_per_iter_best"] = train.best;
-  j["train_gflop_per_iter"] = train_flops / 1e9;
-  j["train_gflops"] = train_flops / train.mean / 1e9;
-  j["infer_b16_s"] = infer16.mean;
-  j["infer_b16_gflops"] = model_flops(config, B, false) / infer16.mean / 1e9;
-  j["infer_b1_s"] = infer1.mean;
-  j["final_loss"] = loss;
-  // Kept from the single-process version; each case now has its own process, so this equals
-  // "peak_rss_mb" up to the JSON written after it.
-  j["peak_rss_mb_so_far"] = peak_rss_mb();
+  // "peak_rss_mb_so_far" is kept from the single-process version; each case now has its own
+  // process, so it equals "peak_rss_mb" up to the JSON written after it.
+  const nlohmann::json j = {
+      {"arrangement", nn::to_string(arrangement)}, {"batch", B}, {"hidden", config.hidden},
+      {"encoder_steps", config.encoder_steps}, {"decoder_steps", config.decoder_steps},
+      {"parameters", model.parameter_count()}, {"train_s_per_iter", train.mean}, {"train_s_per_iter_best", train.best},
+      {"train_gflop_per_iter", train_flops / 1e9}, {"train_gflops", train_flops / train.mean / 1e9},
+      {"infer_b16_s", infer16.mean}, {"infer_b16_gflops", model_flops(config, B, false) / infer16.mean / 1e9},
+      {"infer_b1_s", infer1.mean}, {"final_loss", loss}, {"peak_rss_mb_so_far", peak_rss_mb()}};
   std::cerr << name << ": train " << train.mean << " s/iter (best " << train.best << "), infer B16 "
             << infer16.mean << " s, B1 " << infer1.mean << " s\n";
   return j;
@@ -322,7 +285,7 @@ nlohmann::json run_rank_step(gesturegru::train::Communicator& comm, int global_b
     double dummy = 0;
     comm.barrier();
     const double t0 = now();
-    sum.run(comm, &dummy, 1);
+    sum.finish(comm, &dummy, 1);
     if (i > 0) alone += now() - t0;
   }
   double means[10] = {times[0].total,    times[0].compute,          times[0].exchange, alone,
@@ -332,23 +295,17 @@ nlohmann::json run_rank_step(gesturegru::train::Communicator& comm, int global_b
   comm.allreduce_sum(means, 10);
   for (double& m : means) m /= comm.size();
   const double bytes = static_cast<double>(sum.bytes());
-  nlohmann::json j;
-  j["ranks"] = comm.size();
-  j["global_batch"] = global_batch;
-  j["rank0_batch"] = B;
-  j["threads_per_rank"] = nn::num_threads();
-  j["parameters"] = model.parameter_count();
-  j["allreduce_bytes"] = sum.bytes();
-  j["allreduce_bytes_decoder"] = sum.bytes("decoder");  // the part that can overlap the encoder's backward
-  j["allreduce_buckets"] = sum.buckets();
-  // Without overlap (train.allreduce_overlap false): the keys the scaling model reads.
-  j["s_per_iter"] = means[0];
-  j["compute_s_per_iter"] = means[1];
-  j["compute_s_best"] = times[0].best_compute;  // rank 0's fastest step: the least disturbed by other load
-  j["allreduce_in_step_s"] = means[2];
-  j["encoder_backward_s"] = means[7];
-  j["allreduce_alone_s"] = means[3];
-  j["allreduce_alone_gbit_per_s"] = means[3] > 0 ? 8.0 * bytes / means[3] / 1e9 : 0.0;
+  // "allreduce_bytes_decoder": the part that can overlap the encoder's backward. Then without
+  // overlap (train.allreduce_overlap false) the keys the scaling model reads; "compute_s_best" is
+  // rank 0's fastest step, the least disturbed by other load.
+  nlohmann::json j = {
+      {"ranks", comm.size()}, {"global_batch", global_batch}, {"rank0_batch", B},
+      {"threads_per_rank", nn::num_threads()}, {"parameters", model.parameter_count()},
+      {"allreduce_bytes", sum.bytes()}, {"allreduce_bytes_decoder", sum.bytes("decoder")},
+      {"allreduce_buckets", sum.buckets()}, {"s_per_iter", means[0]}, {"compute_s_per_iter", means[1]},
+      {"compute_s_best", times[0].best_compute}, {"allreduce_in_step_s", means[2]}, {"encoder_backward_s", means[7]},
+      {"allreduce_alone_s", means[3]},
+      {"allreduce_alone_gbit_per_s", means[3] > 0 ? 8.0 * bytes / means[3] / 1e9 : 0.0}};
   // With overlap: the wait after the backward pass is what the overlap did not hide.
   j["overlap"] = {{"s_per_iter", means[4]},
                   {"compute_s_per_iter", means[5]},
@@ -389,15 +346,10 @@ nlohmann::json scaling_model(double t16, double t2, double bytes, double decoder
             const double overlapped = compute + std::max(0.0, ring(decoder_bytes) - encoder_backward_share * compute) +
                                       ring(bytes - decoder_bytes);
             const double one = (alpha + beta * batch) / node_speed;
-            r["feasible"] = true;
-            r["windows_per_node"] = b;
-            r["compute_s"] = compute;
-            r["allreduce_s"] = allreduce;
-            r["s_per_iter"] = compute + allreduce;
-            r["speedup"] = one / (compute + allreduce);
-            r["efficiency"] = one / (compute + allreduce) / nodes;
-            r["overlap_s_per_iter"] = overlapped;
-            r["overlap_speedup"] = one / overlapped;
+            r.update({{"feasible", true}, {"windows_per_node", b}, {"compute_s", compute}, {"allreduce_s", allreduce},
+                      {"s_per_iter", compute + allreduce}, {"speedup", one / (compute + allreduce)},
+                      {"efficiency", one / (compute + allreduce) / nodes}, {"overlap_s_per_iter", overlapped},
+                      {"overlap_speedup", one / overlapped}});
           }
           rows.push_back(r);
         }
@@ -424,10 +376,7 @@ nlohmann::json run_ranks_under_mpirun(int ranks, int global_batch, int iteration
              (flush ? "" : " --no-flush-denormals");
   FILE* pipe = ::popen(command.c_str(), "r");
   if (!pipe) throw RuntimeFailure("cannot start: " + command);
-  std::string text;
-  char buffer[4096];
-  std::size_t n = 0;
-  while ((n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0) text.append(buffer, n);
+  const std::string text = read_all(::fileno(pipe));
   const int status = ::pclose(pipe);
   nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (status != 0 || j.is_discarded()) {
@@ -500,12 +449,23 @@ nlohmann::json run_subnormal_case(int iterations) {
 // ---------------------------------------------------------------------------------------------
 // Pipeline cases
 
-std::uintmax_t file_bytes(const std::string& path) { return fs::file_size(path); }
+double file_mb(const std::string& path) { return static_cast<double>(fs::file_size(path)) / 1e6; }
 
 // The input files are written by their own processes before the cases that read them, so that
 // generating them does not count in a case's peak memory.
 std::string wav_path(const BenchOptions& o) { return (fs::path(o.work_dir) / "speech.wav").string(); }
 std::string long_bvh_path(const BenchOptions& o) { return (fs::path(o.work_dir) / "long.bvh").string(); }
+
+// Options of one synthetic take of `seconds` (out_dir is required by validate(); synthesize_take
+// writes nothing).
+gesturegru::corpus::SyntheticCorpusOptions one_take(const BenchOptions& o, double seconds) {
+  gesturegru::corpus::SyntheticCorpusOptions synthetic;
+  synthetic.out_dir = o.work_dir;
+  synthetic.takes = 1;
+  synthetic.validation_takes = 0;
+  synthetic.seconds = seconds;
+  return synthetic;
+}
 
 // The speech-like WAV of the predict and logmel cases (16-bit PCM mono at 44.1 kHz): a harmonic
 // series on a gliding pitch with a syllable-rate envelope, a chirp and noise (audio::make_test_signal).
@@ -519,12 +479,7 @@ nlohmann::json write_test_wav(const BenchOptions& o) {
 // repeated to `bvh_frames` frames (the values are what matters for parsing, not continuity).
 nlohmann::json write_long_bvh(const BenchOptions& o) {
   namespace motion = gesturegru::motion;
-  gesturegru::corpus::SyntheticCorpusOptions synthetic;
-  synthetic.out_dir = o.work_dir;  // required by validate(); synthesize_take writes nothing
-  synthetic.takes = 1;
-  synthetic.validation_takes = 0;
-  synthetic.seconds = 60;
-  const motion::BvhMotion take = gesturegru::corpus::synthesize_take(synthetic, 0).motion;
+  const motion::BvhMotion take = gesturegru::corpus::synthesize_take(one_take(o, 60), 0).motion;
   motion::BvhMotion long_take;
   long_take.skeleton = take.skeleton;
   long_take.frame_time = take.frame_time;
@@ -578,14 +533,9 @@ gesturegru::train::TrainedModel make_paper_model(const BenchOptions& o) {
   gesturegru::train::TrainedModel tm;
   tm.path = "(bench: random-initialised paper-size model)";
   tm.model_config = nn::Seq2SeqConfig::paper(nn::Arrangement::kSpeechShallow);
-  corpus::SyntheticCorpusOptions synthetic;
-  synthetic.out_dir = o.work_dir;  // required by validate(); synthesize_take writes nothing
-  synthetic.takes = 1;
-  synthetic.validation_takes = 0;
-  synthetic.seconds = 20;
   const std::string reference = (fs::path(o.work_dir) / "reference.bvh").string();
   gesturegru::motion::write_bvh(reference,
-      with_motion_dims(corpus::synthesize_take(synthetic, 0).motion, tm.model_config.motion_dim));
+      with_motion_dims(corpus::synthesize_take(one_take(o, 20), 0).motion, tm.model_config.motion_dim));
   tm.representation = gesturegru::motion::create_representation(reference, tm.config.motion);
   tm.motion_normalizer = corpus::Normalizer::fit_matrix(tm.representation->load(reference, tm.config.corpus.fps));
   const gesturegru::audio::LogMelExtractor extractor(tm.config.audio, kSampleRate);
@@ -612,7 +562,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   train::TrainedModel tm = make_paper_model(o);
   const std::int64_t parameters = tm.model->parameter_count();
   const train::PredictOptions predict_options = tm.config.predict;  // defaults: BVH at 50 fps, hop = To
-  train::Predictor predictor(std::move(tm), predict_options, train::RealismOptions{}, nn::NumericsOptions{o.flush_denormals});
+  train::Predictor predictor(std::move(tm), predict_options, {}, nn::NumericsOptions{o.flush_denormals});
 
   // End to end, as the predict executable runs after loading the model: one run (a 10-minute file
   // is ~1500 windows, so first-call allocations do not matter and a warm-up would double the time).
@@ -638,24 +588,14 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   const double write_s = time_once([&] { predictor.write(frames, bvh, wav); });
 
   const double audio_s = clip.duration_seconds();
-  nlohmann::json j;
-  j["audio_seconds"] = audio_s;
-  j["sample_rate"] = clip.sample_rate;
-  j["wav_mb"] = static_cast<double>(file_bytes(wav)) / 1e6;
+  nlohmann::json j = {
+      {"audio_seconds", audio_s}, {"sample_rate", clip.sample_rate}, {"wav_mb", file_mb(wav)},
+      {"parameters", parameters}, {"hop", predictor.hop()}, {"model_frames", done.model_frames},
+      {"windows", done.windows}, {"bvh_mb", file_mb(done.output)}, {"end_to_end_s", end_to_end},
+      {"end_to_end_rtf", audio_s / end_to_end}, {"end_to_end_peak_rss_mb", end_to_end_peak},
+      {"read_audio_s", read_s}, {"logmel_s", logmel_s}, {"model_s", model_s}, {"model_rtf", audio_s / model_s},
+      {"write_bvh_s", write_s}};
   j.update(gesturegru::train::model_section_json(model_config));
-  j["parameters"] = parameters;
-  j["hop"] = predictor.hop();
-  j["model_frames"] = done.model_frames;
-  j["windows"] = done.windows;
-  j["bvh_mb"] = static_cast<double>(file_bytes(done.output)) / 1e6;
-  j["end_to_end_s"] = end_to_end;
-  j["end_to_end_rtf"] = audio_s / end_to_end;
-  j["end_to_end_peak_rss_mb"] = end_to_end_peak;
-  j["read_audio_s"] = read_s;
-  j["logmel_s"] = logmel_s;
-  j["model_s"] = model_s;
-  j["model_rtf"] = audio_s / model_s;
-  j["write_bvh_s"] = write_s;
   std::cerr << "predict: " << audio_s << " s of audio end to end in " << end_to_end << " s ("
             << audio_s / end_to_end << "x real time); model part " << model_s << " s (" << audio_s / model_s
             << "x), read " << read_s << " s, log-mel " << logmel_s << " s, BVH write " << write_s << " s\n";
@@ -666,8 +606,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   if (nn::cpu_has_bfloat16_arithmetic()) {
     train::PredictOptions bf_options = predict_options;
     bf_options.arithmetic = nn::to_string(nn::GruArithmetic::kBfloat16);
-    train::Predictor bf_predictor(make_paper_model(o), bf_options, train::RealismOptions{},
-                                  nn::NumericsOptions{o.flush_denormals});
+    train::Predictor bf_predictor(make_paper_model(o), bf_options, {}, nn::NumericsOptions{o.flush_denormals});
     train::PredictReport bf_report;
     const double bf_end_to_end = time_once([&] { bf_report = bf_predictor.run({wav}, out_dir, log, /*quiet=*/true); });
     if (bf_report.succeeded() != 1) throw RuntimeFailure("bfloat16 predict on '" + wav + "' failed: " + log.str());
@@ -684,14 +623,11 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
       double& worst = columns[static_cast<std::size_t>(c)].find("position") != std::string::npos ? position : rotation;
       worst = std::max(worst, d);
     }
-    bf["end_to_end_s"] = bf_end_to_end;
-    bf["end_to_end_rtf"] = audio_s / bf_end_to_end;
-    bf["model_s"] = bf_model_s;
-    bf["model_rtf"] = audio_s / bf_model_s;
-    bf["end_to_end_speedup"] = end_to_end / bf_end_to_end;
-    bf["model_speedup"] = model_s / bf_model_s;
-    bf["first_window_max_rotation_difference_rad"] = rotation;
-    bf["first_window_max_position_difference"] = position;
+    bf.update({{"end_to_end_s", bf_end_to_end}, {"end_to_end_rtf", audio_s / bf_end_to_end},
+               {"model_s", bf_model_s}, {"model_rtf", audio_s / bf_model_s},
+               {"end_to_end_speedup", end_to_end / bf_end_to_end}, {"model_speedup", model_s / bf_model_s},
+               {"first_window_max_rotation_difference_rad", rotation},
+               {"first_window_max_position_difference", position}});
     std::cerr << "predict bfloat16: end to end " << bf_end_to_end << " s (" << end_to_end / bf_end_to_end
               << "x float), model part " << bf_model_s << " s (" << model_s / bf_model_s
               << "x); largest difference to float in the first window: rotation " << rotation << " rad, root position " << position << "\n";
@@ -720,6 +656,16 @@ double quantile(std::vector<double> v, double q) {
   return v[i];
 }
 
+// "compute_ms_p50", "compute_ms_p99" and "compute_ms_mean" of the windows' compute seconds.
+nlohmann::json compute_ms(const std::vector<double>& compute) {
+  return {{"compute_ms_p50", 1e3 * quantile(compute, 0.5)},
+          {"compute_ms_p99", 1e3 * quantile(compute, 0.99)},
+          {"compute_ms_mean",
+           compute.empty() ? 0.0 : 1e3 * std::accumulate(compute.begin(), compute.end(), 0.0) / compute.size()}};
+}
+
+constexpr std::size_t kPiece = 441;  // 10 ms of the stream case's 44.1 kHz signal
+
 nlohmann::json run_stream_case(const BenchOptions& o) {
   namespace train = gesturegru::train;
   using Clock = std::chrono::steady_clock;
@@ -727,7 +673,7 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
   j["load_average_before"] = load_average();
   train::TrainedModel tm = make_paper_model(o);
   train::PredictOptions options = tm.config.predict;
-  train::Predictor predictor(std::move(tm), options, train::RealismOptions{}, nn::NumericsOptions{o.flush_denormals});
+  train::Predictor predictor(std::move(tm), options, {}, nn::NumericsOptions{o.flush_denormals});
   NullBuffer null_buffer;
   std::ostream null_out(&null_buffer);
   const double fps = predictor.model_fps();
@@ -741,25 +687,19 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
     compute.reserve(static_cast<std::size_t>(o.predict_minutes * 60 * fps / predictor.hop()) + 2);
     stream.on_window = [&](const train::StreamWindow& w) { compute.push_back(w.compute_seconds); };
     const auto start = Clock::now();
-    constexpr std::size_t kPiece = 441;  // 10 ms
     for (std::size_t done = 0; done < signal.size(); done += kPiece) {
       stream.push(signal.data() + done, std::min(kPiece, signal.size() - done), writer);
     }
     stream.finish(writer);
     const double total = std::chrono::duration<double>(Clock::now() - start).count();
     const double hop_s = predictor.hop() / fps;
-    j["latency_stream_seconds"] = static_cast<double>(signal.size()) / kSampleRate;
-    j["hop"] = predictor.hop();
-    j["windows"] = stream.windows_run();
-    j["frames"] = stream.frames_written();
-    j["total_s"] = total;
-    j["rtf"] = static_cast<double>(signal.size()) / kSampleRate / total;
-    j["compute_ms_p50"] = 1e3 * quantile(compute, 0.5);
-    j["compute_ms_p99"] = 1e3 * quantile(compute, 0.99);
-    j["compute_ms_max"] = 1e3 * quantile(compute, 1.0);
-    j["compute_ms_mean"] = compute.empty() ? 0.0 : 1e3 * std::accumulate(compute.begin(), compute.end(), 0.0) / compute.size();
-    j["compute_share_of_hop_p50"] = quantile(compute, 0.5) / hop_s;
-    j["compute_share_of_hop_p99"] = quantile(compute, 0.99) / hop_s;
+    j.update({{"latency_stream_seconds", static_cast<double>(signal.size()) / kSampleRate},
+              {"hop", predictor.hop()}, {"windows", stream.windows_run()}, {"frames", stream.frames_written()},
+              {"total_s", total}, {"rtf", static_cast<double>(signal.size()) / kSampleRate / total},
+              {"compute_ms_max", 1e3 * quantile(compute, 1.0)},
+              {"compute_share_of_hop_p50", quantile(compute, 0.5) / hop_s},
+              {"compute_share_of_hop_p99", quantile(compute, 0.99) / hop_s}});
+    j.update(compute_ms(compute));
     std::cerr << "stream: " << stream.windows_run() << " windows, compute per window p50 "
               << j["compute_ms_p50"].get<double>() << " ms, p99 " << j["compute_ms_p99"].get<double>() << " ms\n";
   }
@@ -774,9 +714,7 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
     train::PredictOptions hop_options = options;
     hop_options.hop = hop;
     hop_options.join = join;
-    train::TrainedModel hop_model = make_paper_model(o);
-    train::Predictor hop_predictor(std::move(hop_model), hop_options, train::RealismOptions{},
-                                   nn::NumericsOptions{o.flush_denormals});
+    train::Predictor hop_predictor(make_paper_model(o), hop_options, {}, nn::NumericsOptions{o.flush_denormals});
     train::StreamPredictor stream(hop_predictor, kSampleRate);
     train::MotionStreamWriter writer(null_out, "bench", "bvh", hop_predictor.model());
     std::vector<double> lag, compute;
@@ -792,7 +730,6 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
       // A live source delivers the sample at time t at t0 + t.
       for (long long f = w.first_frame; f < w.first_frame + w.frames; ++f) lag.push_back(written - f / fps);
     };
-    constexpr std::size_t kPiece = 441;  // 10 ms pieces
     t0 = Clock::now();
     for (std::size_t done = 0, piece = 0; done < signal.size(); done += kPiece, ++piece) {
       // Piece p holds samples up to (p + 1) 10 ms: it is delivered then.
@@ -800,25 +737,18 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
       stream.push(signal.data() + done, std::min(kPiece, signal.size() - done), writer);
     }
     stream.finish(writer);
-    nlohmann::json h;
-    h["join"] = join;
-    h["join_blend"] = hop_options.join_blend;
-    h["hop"] = hop;
-    h["windows"] = stream.windows_run();
-    h["first_frame_delay_ms"] = 1e3 * first_frame;
-    h["lag_ms_min"] = 1e3 * quantile(lag, 0.0);
-    h["lag_ms_p50"] = 1e3 * quantile(lag, 0.5);
-    h["lag_ms_p99"] = 1e3 * quantile(lag, 0.99);
-    h["lag_ms_max"] = 1e3 * quantile(lag, 1.0);
     // The target: every frame written within the hop plus 100 ms of its time.
     const double bound = hop / fps + 0.1;
-    h["lag_within_hop_plus_100ms"] =
+    const double within =
         lag.empty() ? 0.0 : static_cast<double>(std::count_if(lag.begin(), lag.end(), [&](double l) { return l <= bound; })) /
                                 static_cast<double>(lag.size());
-    h["compute_ms_p50"] = 1e3 * quantile(compute, 0.5);
-    h["compute_ms_p99"] = 1e3 * quantile(compute, 0.99);
-    h["compute_ms_mean"] = compute.empty() ? 0.0 : 1e3 * std::accumulate(compute.begin(), compute.end(), 0.0) / compute.size();
-    h["wall_s"] = std::chrono::duration<double>(Clock::now() - t0).count();
+    nlohmann::json h = {
+        {"join", join}, {"join_blend", hop_options.join_blend}, {"hop", hop}, {"windows", stream.windows_run()},
+        {"first_frame_delay_ms", 1e3 * first_frame}, {"lag_ms_min", 1e3 * quantile(lag, 0.0)},
+        {"lag_ms_p50", 1e3 * quantile(lag, 0.5)}, {"lag_ms_p99", 1e3 * quantile(lag, 0.99)},
+        {"lag_ms_max", 1e3 * quantile(lag, 1.0)}, {"lag_within_hop_plus_100ms", within},
+        {"wall_s", std::chrono::duration<double>(Clock::now() - t0).count()}};
+    h.update(compute_ms(compute));
     std::cerr << "stream: " << join << " hop " << hop << ": first frame after " << h["first_frame_delay_ms"].get<double>()
               << " ms, lag p50 " << h["lag_ms_p50"].get<double>() << " ms, max " << h["lag_ms_max"].get<double>()
               << " ms, compute p50 " << h["compute_ms_p50"].get<double>() << " ms\n";
@@ -839,17 +769,11 @@ nlohmann::json run_logmel_case(const BenchOptions& o) {
   gesturegru::audio::FeatureMatrix features;
   const Timing compute = time_it(o.iterations, [&] { features = extractor.compute(clip.samples); });
   const double audio_s = clip.duration_seconds();
-  nlohmann::json j;
-  j["audio_seconds"] = audio_s;
-  j["sample_rate"] = clip.sample_rate;
-  j["wav_mb"] = static_cast<double>(file_bytes(wav)) / 1e6;
-  j["frames"] = features.rows();
-  j["bands"] = features.cols();
-  j["read_audio_s"] = read.mean;
-  j["read_audio_rtf"] = audio_s / read.mean;
-  j["compute_s"] = compute.mean;
-  j["compute_s_best"] = compute.best;
-  j["compute_rtf"] = audio_s / compute.mean;
+  const nlohmann::json j = {
+      {"audio_seconds", audio_s}, {"sample_rate", clip.sample_rate}, {"wav_mb", file_mb(wav)},
+      {"frames", features.rows()}, {"bands", features.cols()}, {"read_audio_s", read.mean},
+      {"read_audio_rtf", audio_s / read.mean}, {"compute_s", compute.mean}, {"compute_s_best", compute.best},
+      {"compute_rtf", audio_s / compute.mean}};
   std::cerr << "logmel: " << audio_s << " s of audio: read " << read.mean << " s (" << audio_s / read.mean
             << "x), compute " << compute.mean << " s (" << audio_s / compute.mean << "x real time)\n";
   return j;
@@ -858,7 +782,7 @@ nlohmann::json run_logmel_case(const BenchOptions& o) {
 nlohmann::json run_bvh_case(const BenchOptions& o) {
   namespace motion = gesturegru::motion;
   const std::string path = long_bvh_path(o);
-  const double bytes = static_cast<double>(file_bytes(path));
+  const double mb = file_mb(path);
   motion::BvhMotion read;
   const Timing parse = time_it(o.iterations, [&] { read = motion::read_bvh(path); }, [&] { read = {}; });
   if (read.num_frames() != o.bvh_frames) {
@@ -869,21 +793,14 @@ nlohmann::json run_bvh_case(const BenchOptions& o) {
   const motion::ExpmapRepresentation representation(read, motion::RepresentationOptions{}, path);
   motion::FrameMatrix encoded;
   const Timing encode = time_it(o.iterations, [&] { encoded = representation.encode(read, 50.0, path); });
-  nlohmann::json j;
-  j["frames"] = o.bvh_frames;
-  j["channels"] = read.frames.cols();
-  j["fps"] = read.fps();
-  j["mb"] = bytes / 1e6;
-  j["read_s"] = parse.mean;
-  j["read_s_best"] = parse.best;
-  j["read_mb_per_s"] = bytes / 1e6 / parse.mean;
-  j["read_frames_per_s"] = o.bvh_frames / parse.mean;
-  j["encode_s"] = encode.mean;
-  j["encode_frames_per_s"] = o.bvh_frames / encode.mean;
-  j["encoded_frames"] = encoded.rows();
-  j["encoded_dims"] = encoded.cols();
-  std::cerr << "bvh: " << o.bvh_frames << " frames, " << bytes / 1e6 << " MB: read_bvh " << parse.mean << " s ("
-            << bytes / 1e6 / parse.mean << " MB/s, " << o.bvh_frames / parse.mean << " frames/s), expmap encode "
+  const nlohmann::json j = {
+      {"frames", o.bvh_frames}, {"channels", read.frames.cols()}, {"fps", read.fps()}, {"mb", mb},
+      {"read_s", parse.mean}, {"read_s_best", parse.best}, {"read_mb_per_s", mb / parse.mean},
+      {"read_frames_per_s", o.bvh_frames / parse.mean}, {"encode_s", encode.mean},
+      {"encode_frames_per_s", o.bvh_frames / encode.mean}, {"encoded_frames", encoded.rows()},
+      {"encoded_dims", encoded.cols()}};
+  std::cerr << "bvh: " << o.bvh_frames << " frames, " << mb << " MB: read_bvh " << parse.mean << " s ("
+            << mb / parse.mean << " MB/s, " << o.bvh_frames / parse.mean << " frames/s), expmap encode "
             << encode.mean << " s\n";
   return j;
 }
@@ -891,11 +808,7 @@ nlohmann::json run_bvh_case(const BenchOptions& o) {
 // render: a 60 s synthetic take at 50 fps and its speech WAV (written first, not timed) drawn as
 // render-motion does (read the BVH, forward kinematics, Cairo, libx264 + AAC, mux) at 640x480.
 nlohmann::json run_render_case(const BenchOptions& o) {
-  gesturegru::corpus::SyntheticCorpusOptions synthetic;
-  synthetic.out_dir = o.work_dir;
-  synthetic.takes = 1;
-  synthetic.validation_takes = 0;
-  synthetic.seconds = 60;
+  gesturegru::corpus::SyntheticCorpusOptions synthetic = one_take(o, 60);
   synthetic.motion_fps = 50;
   const auto take = gesturegru::corpus::synthesize_take(synthetic, 0);
   const std::string dir = o.work_dir, bvh = dir + "/render.bvh", wav = dir + "/render.wav", mp4 = dir + "/render.mp4";
@@ -909,14 +822,10 @@ nlohmann::json run_render_case(const BenchOptions& o) {
   const double seconds = time_once([&] {
     r = gesturegru::render::render({gesturegru::render::load_figure(bvh)}, options, mp4, log);
   });
-  nlohmann::json j;
-  j["frames"] = r.frames;
-  j["fps"] = r.fps;
-  j["size"] = std::to_string(r.width) + "x" + std::to_string(r.height);
-  j["video_s"] = r.seconds;
-  j["render_s"] = seconds;
-  j["real_time_factor"] = r.seconds / seconds;
-  j["mp4_mb"] = static_cast<double>(file_bytes(mp4)) / 1e6;
+  const nlohmann::json j = {
+      {"frames", r.frames}, {"fps", r.fps}, {"size", std::to_string(r.width) + "x" + std::to_string(r.height)},
+      {"video_s", r.seconds}, {"render_s", seconds}, {"real_time_factor", r.seconds / seconds},
+      {"mp4_mb", file_mb(mp4)}};
   std::cerr << "render: " << r.seconds << " s of 50 fps motion + speech to a 640x480 MP4 in " << seconds << " s ("
             << r.seconds / seconds << "x real time)\n";
   return j;
@@ -961,14 +870,7 @@ nlohmann::json run_in_child(const std::string& name, const std::function<nlohman
     ::_exit(code);  // no static destructors of the parent's state in the child
   }
   ::close(fds[1]);
-  std::string text;
-  char buffer[4096];
-  for (;;) {
-    const ssize_t n = ::read(fds[0], buffer, sizeof buffer);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) break;
-    text.append(buffer, static_cast<std::size_t>(n));
-  }
+  const std::string text = read_all(fds[0]);
   ::close(fds[0]);
   int status = 0;
   while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
@@ -1121,16 +1023,15 @@ int main(int argc, char** argv) {
     if (selected("ranks")) {
       nlohmann::json ranks;
       const std::string load_before = load_average();
-      ranks["one"] = run_in_child("ranks-1", [&] {
-        nn::set_num_threads(rank_threads);
-        gesturegru::train::SingleProcess single;
-        return run_rank_step(single, rank_batch, o.iterations, o.flush_denormals);
-      });
-      ranks["one_batch2"] = run_in_child("ranks-1-batch-2", [&] {
-        nn::set_num_threads(rank_threads);
-        gesturegru::train::SingleProcess single;
-        return run_rank_step(single, 2, o.iterations, o.flush_denormals);
-      });
+      auto one_rank = [&](const std::string& name, int batch) {
+        return run_in_child(name, [&] {
+          nn::set_num_threads(rank_threads);
+          gesturegru::train::SingleProcess single;
+          return run_rank_step(single, batch, o.iterations, o.flush_denormals);
+        });
+      };
+      ranks["one"] = one_rank("ranks-1", rank_batch);
+      ranks["one_batch2"] = one_rank("ranks-1-batch-2", 2);
       ranks["two"] = run_ranks_under_mpirun(2, rank_batch, o.iterations, rank_threads, o.flush_denormals);
       ranks["two_tcp_loopback"] =
           run_ranks_under_mpirun(2, rank_batch, o.iterations, rank_threads, o.flush_denormals, "tcp");
