@@ -42,7 +42,7 @@ TEST(SingleProcess, RunTogetherKeepsTheErrorAndGradientSumTheValues) {
   EXPECT_EQ(sum.buckets(), 2u);
   EXPECT_EQ(sum.bytes(), 5 * sizeof(float));
   double scalars[2] = {0.5, 1.5};
-  sum.run(one, scalars, 2);
+  sum.finish(one, scalars, 2);
   EXPECT_EQ(a, (std::vector<float>{1, 2, 3}));
   EXPECT_EQ(b, (std::vector<float>{4, 5}));
   EXPECT_EQ(scalars[1], 1.5);

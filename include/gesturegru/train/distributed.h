@@ -82,10 +82,9 @@ class GradientSum {
   // Packs and starts the sums of `module`'s buckets (none: nothing happens). The module's
   // gradients must stay untouched until finish().
   void start_module(Communicator& comm, const std::string& module);
-  // Sums the gradients and `scalars[0..count)` over the ranks of `comm`, in place.
+  // Sums the gradients and `scalars[0..count)` over the ranks of `comm`, in place (without
+  // start_module(): every bucket started now, after the backward pass).
   void finish(Communicator& comm, double* scalars, std::size_t count);
-  // finish() without start_module(): every bucket started after the backward pass.
-  void run(Communicator& comm, double* scalars, std::size_t count) { finish(comm, scalars, count); }
   std::size_t bytes() const;  // gradient bytes each rank sends into the sum per step
   std::size_t buckets() const { return buckets_.size(); }
   // The bytes of `module`'s buckets.
