@@ -1,9 +1,7 @@
 // GRU time loop: forward / backward and their execution paths (the layer's calls and checks are in
 // gru.cpp). Notation: B batch, T steps, D input features, H hidden units; sequences
-// are time-major (row t*B + b). One T*B x 4H block (gates_) holds per step first the input
-// projection, then r, z, n and (W_hn h + b_hn), then (after that step's backward) the pre-activation
-// gradients, so that the weight gradients of all steps are single large products in
-// finish_backward() without a separate gradient buffer.
+// are time-major (row t*B + b). gates_ (T*B x 4H, its three contents per step in gru.h) lets the
+// weight gradients of all steps be single large products in finish_backward().
 //
 // The gate arithmetic is in gru_gates.h, the division among threads in gru_schedule.h; this file
 // holds the products around them and the four ways to run the time loop (GruPath): batch 1 on one
@@ -29,6 +27,8 @@
 namespace gesturegru::nn {
 
 using detail::chunk_of;
+using detail::for_own_parts;
+using detail::rows_of;
 using detail::team_count;
 using detail::thread_index;
 
@@ -136,13 +136,10 @@ void Gru<T>::recurrent_step(int t) {
     const int blocks = bf16_->gate[0].blocks();
     bf16_product(t, 0, B, 0, 0, true);
 #pragma omp parallel num_threads(team_) if (team_ > 1)
-    for (int i = thread_index(); i < team_; i += team_count()) {
-      int k0, k1;
-      detail::rows_of(blocks, team_, i, &k0, &k1);
-      if (k1 == k0) continue;
-      bf16_product(t, 0, B, k0, k1, false);
-      gates_forward(t, 0, B, 16 * k0, std::min(H, 16 * k1) - 16 * k0);
-    }
+    for_own_parts(rows_of, blocks, team_, [&](int, int k0, int count) {
+      bf16_product(t, 0, B, k0, k0 + count, false);
+      gates_forward(t, 0, B, 16 * k0, std::min(H, 16 * (k0 + count)) - 16 * k0);
+    });
     return;
   }
   if (single_row()) {
@@ -154,15 +151,11 @@ void Gru<T>::recurrent_step(int t) {
   }
   const int team = team_;
 #pragma omp parallel num_threads(team) if (team > 1)
-  for (int i = thread_index(); i < team; i += team_count()) {
-    int j0, j1;
-    chunk_of(H, team, i, &j0, &j1);
-    const int c = j1 - j0;
-    if (c == 0) continue;
+  for_own_parts(chunk_of, H, team, [&](int i, int j0, int c) {
     // gh = h W_hh^T for this chunk's units of each gate (its rows of W_hh, packed once).
     for (auto& packed : kernels_->chunks[i].forward) packed.multiply(h_prev.data(), H, B, gh_.data(), 3 * H, T(1), false);
     gates_forward(t, 0, B, j0, c);
-  }
+  });
 }
 
 template <class T>
@@ -241,11 +234,9 @@ void Gru<T>::run_sequence() {
           input_dim(), params_.W_ih.data(), input_dim(), chunk_gates_.data(), 4 * H, T(1), true);
       if (batch_split()) {
 #pragma omp parallel num_threads(team_)
-        for (int i = thread_index(); i < team_; i += team_count()) {
-          int b0, b1;
-          detail::rows_of(batch, team_, i, &b0, &b1);
-          for (int t = t0; t < t1 && b1 > b0; ++t) row_step(t, b0, b1 - b0, kernels_->row_buffers[i].data());
-        }
+        for_own_parts(rows_of, batch, team_, [&](int i, int b0, int nb) {
+          for (int t = t0; t < t1; ++t) row_step(t, b0, nb, kernels_->row_buffers[i].data());
+        });
       } else {
         for (int t = t0; t < t1; ++t) recurrent_step(t);
       }
@@ -262,11 +253,8 @@ void Gru<T>::run_sequence() {
                                                              input_dim(), gates_.data(), 4 * H, T(1), true);
   if (batch_split()) {
 #pragma omp parallel num_threads(team_)
-    for (int i = thread_index(); i < team_; i += team_count()) {
-      int b0, b1;
-      detail::rows_of(batch, team_, i, &b0, &b1);
-      if (b1 > b0) forward_rows(b0, b1 - b0, kernels_->row_buffers[i].data());
-    }
+    for_own_parts(rows_of, batch, team_,
+                  [&](int i, int b0, int nb) { forward_rows(b0, nb, kernels_->row_buffers[i].data()); });
   } else {
     for (int t = 0; t < steps; ++t) recurrent_step(t);
   }
@@ -304,23 +292,15 @@ void Gru<T>::recurrent_backward(int t, Matrix<T>& d_h) {
   const int team = team_;
 #pragma omp parallel num_threads(team) if (team > 1)
   {
-    for (int i = thread_index(); i < team; i += team_count()) {
-      int j0, j1;
-      chunk_of(H, team, i, &j0, &j1);
-      const int c = j1 - j0;
-      if (c == 0) continue;
+    for_own_parts(chunk_of, H, team, [&](int, int j0, int c) {
       gates_backward(t, d_h, 0, B, j0, c);  // also d_h <- dh z for these units
-    }
+    });
 #pragma omp barrier
-    for (int i = thread_index(); i < team; i += team_count()) {
-      int j0, j1;
-      chunk_of(H, team, i, &j0, &j1);
-      const int c = j1 - j0;
-      if (c == 0) continue;
+    for_own_parts(chunk_of, H, team, [&](int i, int, int) {
       // h' = ... + z h  and  gh = W_hh h:  dh_prev = dh z + dGh W_hh  (this chunk's columns of
       // dh_prev need every unit's dGh, hence the barrier above).
       kernels_->chunks[i].backward.multiply(dgh, 4 * H, B, d_h.data(), H, T(1), true);
-    }
+    });
   }
 }
 
@@ -373,11 +353,9 @@ void Gru<T>::backward_impl(const T* d_states, const T* d_final, Matrix<T>* d_x, 
   backward_path_ = batch_split() ? GruPath::kBatchSplit : unit_path();
   if (batch_split()) {
 #pragma omp parallel num_threads(team_)
-    for (int i = thread_index(); i < team_; i += team_count()) {
-      int b0, b1;
-      detail::rows_of(B, team_, i, &b0, &b1);
-      if (b1 > b0) backward_rows(d_states, d_final, b0, b1 - b0, kernels_->row_buffers[i].data());
-    }
+    for_own_parts(rows_of, B, team_, [&](int i, int b0, int nb) {
+      backward_rows(d_states, d_final, b0, nb, kernels_->row_buffers[i].data());
+    });
   } else {
     for (int t = steps_ - 1; t >= 0; --t) {
       if (t == steps_ - 1) {

@@ -13,6 +13,7 @@
 // (GruPath, gru.h); a layer's set_path() may ask for any path its shape and threads allow.
 #pragma once
 
+#include "common.h"
 #include "gesturegru/nn/gru.h"
 #include "gesturegru/util/error.h"
 
@@ -79,6 +80,17 @@ inline void chunk_of(int n, int parts, int i, int* begin, int* end) {
   if (aligned * (parts - 1) < n) per = aligned;
   *begin = std::min(n, i * per);
   *end = std::min(n, *begin + per);
+}
+
+// Inside an OpenMP team: part(i, begin, count) for each non-empty part i of [0, n) split into
+// `parts` by `split` (rows_of or chunk_of) that the calling thread owns (parts i, i + team, ...).
+template <class Split, class Part>
+inline void for_own_parts(Split split, int n, int parts, Part&& part) {
+  for (int i = thread_index(); i < parts; i += team_count()) {
+    int begin, end;
+    split(n, parts, i, &begin, &end);
+    if (end > begin) part(i, begin, end - begin);
+  }
 }
 
 }  // namespace gesturegru::nn::detail

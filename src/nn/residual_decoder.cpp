@@ -81,26 +81,20 @@ void ResidualDecoder<T>::forward(const Matrix<T>& h0, const Matrix<T>& known_pos
       g.state.reserve(B, hidden(), D);
     }
 #pragma omp parallel num_threads(row_threads)
-    {
-      for (int i = detail::thread_index(); i < row_threads; i += detail::team_count()) {
-        int b0, b1;
-        detail::rows_of(B, row_threads, i, &b0, &b1);
-        const int nb = b1 - b0;
-        if (nb == 0) continue;
-        for (int t = 0; t < steps; ++t) {
-          // Sampling-based decoding: x_0 = known pose, x_t = y_{t-1}.
-          const T* x = t == 0 ? known_pose.data() + static_cast<Eigen::Index>(b0) * D
-                              : y_.data() + (static_cast<Eigen::Index>(t - 1) * B + b0) * D;
-          gru_.step_rows(t, x, b0, nb, i);
-          const T* h = gru_.state(t).data() + static_cast<Eigen::Index>(b0) * hidden();
-          auto y_t = y_.middleRows(static_cast<Eigen::Index>(t) * B + b0, nb);
-          // y_t = x_t + W_o h_t + b_o
-          y_t = Eigen::Map<const Matrix<T>>(x, nb, D);
-          y_t.rowwise() += b_o;
-          kernels_->rows[i].output.run(nb, D, hidden(), h, hidden(), W_o.data(), W_o.cols(), y_t.data(), D, T(1));
-        }
+    detail::for_own_parts(detail::rows_of, B, row_threads, [&](int i, int b0, int nb) {
+      for (int t = 0; t < steps; ++t) {
+        // Sampling-based decoding: x_0 = known pose, x_t = y_{t-1}.
+        const T* x = t == 0 ? known_pose.data() + static_cast<Eigen::Index>(b0) * D
+                            : y_.data() + (static_cast<Eigen::Index>(t - 1) * B + b0) * D;
+        gru_.step_rows(t, x, b0, nb, i);
+        const T* h = gru_.state(t).data() + static_cast<Eigen::Index>(b0) * hidden();
+        auto y_t = y_.middleRows(static_cast<Eigen::Index>(t) * B + b0, nb);
+        // y_t = x_t + W_o h_t + b_o
+        y_t = Eigen::Map<const Matrix<T>>(x, nb, D);
+        y_t.rowwise() += b_o;
+        kernels_->rows[i].output.run(nb, D, hidden(), h, hidden(), W_o.data(), W_o.cols(), y_t.data(), D, T(1));
       }
-    }
+    });
     gru_.end_rows(steps);
     return;
   }
@@ -137,26 +131,20 @@ void ResidualDecoder<T>::backward(const Matrix<T>& d_prediction, Matrix<T>* d_h0
     gru_.begin_backward();
     const int D = motion_dim();
 #pragma omp parallel num_threads(row_threads)
-    {
-      for (int i = detail::thread_index(); i < row_threads; i += detail::team_count()) {
-        int b0, b1;
-        detail::rows_of(B, row_threads, i, &b0, &b1);
-        const int nb = b1 - b0;
-        if (nb == 0) continue;
-        auto d_x = d_x_.middleRows(b0, nb);
-        auto d_h = d_h_.middleRows(b0, nb);
-        for (int t = steps_ - 1; t >= 0; --t) {
-          auto g_y = d_y_.middleRows(static_cast<Eigen::Index>(t) * B + b0, nb);  // nb x D
-          // x_{t+1} = y_t: the next step's input gradient flows back into y_t (feedback path).
-          if (t + 1 < steps_) g_y += d_x;
-          // y_t = x_t + W_o h_t + b_o:  dh_t += dy_t W_o
-          kernels_->rows[i].state.run(nb, hidden(), D, g_y.data(), D, W_o.data(), hidden(), d_h.data(), hidden(), T(1));
-          gru_.backward_step_rows(t, d_h_, b0, nb, d_x.data(), i);
-          // y_t = x_t + ...: the residual path adds dy_t to dx_t.
-          d_x += g_y;
-        }
+    detail::for_own_parts(detail::rows_of, B, row_threads, [&](int i, int b0, int nb) {
+      auto d_x = d_x_.middleRows(b0, nb);
+      auto d_h = d_h_.middleRows(b0, nb);
+      for (int t = steps_ - 1; t >= 0; --t) {
+        auto g_y = d_y_.middleRows(static_cast<Eigen::Index>(t) * B + b0, nb);  // nb x D
+        // x_{t+1} = y_t: the next step's input gradient flows back into y_t (feedback path).
+        if (t + 1 < steps_) g_y += d_x;
+        // y_t = x_t + W_o h_t + b_o:  dh_t += dy_t W_o
+        kernels_->rows[i].state.run(nb, hidden(), D, g_y.data(), D, W_o.data(), hidden(), d_h.data(), hidden(), T(1));
+        gru_.backward_step_rows(t, d_h_, b0, nb, d_x.data(), i);
+        // y_t = x_t + ...: the residual path adds dy_t to dx_t.
+        d_x += g_y;
       }
-    }
+    });
   } else {
     for (int t = steps_ - 1; t >= 0; --t) {
       auto g_y = d_y_.middleRows(static_cast<Eigen::Index>(t) * B, B);  // B x D
