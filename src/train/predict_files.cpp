@@ -273,10 +273,10 @@ PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::
 void Predictor::file_realism(PredictedFile& entry, const motion::FrameMatrix& frames,
                              const audio::FeatureMatrix& features, std::ostream& log, bool quiet) const {
   try {
-    const PoseRange* range = model_.pose_range ? &*model_.pose_range : nullptr;
-    const MotionTrace trace = trace_motion(frames, *model_.representation, model_fps(), range, realism_);
-    const Eigen::VectorXd energy = speech_energy(features);
-    entry.realism = realism_json(measure_realism(trace, realism_, &energy), realism_);
+    const metrics::PoseRange* range = model_.pose_range ? &*model_.pose_range : nullptr;
+    const metrics::MotionTrace trace = metrics::trace_motion(frames, *model_.representation, model_fps(), range, realism_);
+    const Eigen::VectorXd energy = metrics::speech_energy(features);
+    entry.realism = metrics::realism_json(metrics::measure_realism(trace, realism_, &energy), realism_);
     for (const char* key : {"speed_ratio", "speed_hellinger", "envelope_correlation"}) entry.realism.erase(key);  // need the truth
   } catch (const std::exception& e) {
     entry.realism = nullptr;
@@ -302,7 +302,7 @@ void Predictor::file_realism(PredictedFile& entry, const motion::FrameMatrix& fr
 }
 
 nlohmann::json predict_report_json(const PredictReport& report, const TrainedModel& model,
-                                   const RealismOptions& realism) {
+                                   const metrics::RealismOptions& realism) {
   nlohmann::json files = nlohmann::json::array();
   for (const PredictedFile& f : report.files) {
     files.push_back({{"input", f.input},

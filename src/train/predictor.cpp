@@ -28,7 +28,7 @@ namespace {
 
 }  // namespace
 
-Predictor::Predictor(TrainedModel model, const PredictOptions& options, const RealismOptions& realism,
+Predictor::Predictor(TrainedModel model, const PredictOptions& options, const metrics::RealismOptions& realism,
                      const nn::NumericsOptions& numerics, int threads)
     : model_(std::move(model)), options_(options), numerics_(numerics), threads_(threads), realism_(realism) {
   const nn::Seq2SeqConfig& mc = model_.model_config;

@@ -544,7 +544,7 @@ TEST_F(PredictTest, EveryArithmeticThreadFlushesSubnormals) {
       SCOPED_TRACE(std::string(flush ? "flush" : "no flush") + ", encode_batch " + std::to_string(encode_batch));
       PredictOptions options;
       options.encode_batch = encode_batch;
-      Predictor p(load_trained_model(speech_run()), options, RealismOptions{}, nn::NumericsOptions{flush});
+      Predictor p(load_trained_model(speech_run()), options, metrics::RealismOptions{}, nn::NumericsOptions{flush});
       const nn::FloatMode before = nn::float_mode();
       p.predict(features);
       const std::vector<nn::FloatMode>& modes = p.arithmetic_thread_modes();

@@ -16,10 +16,10 @@
 
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
+#include "gesturegru/metrics/realism.h"
 #include "gesturegru/motion/representation.h"
 #include "gesturegru/nn/float_mode.h"
 #include "gesturegru/train/config.h"
-#include "gesturegru/train/realism.h"
 #include "gesturegru/train/trained_model.h"
 
 namespace gesturegru::train {
@@ -75,7 +75,7 @@ class Predictor {
   // sets the float mode of every thread of predict() (nn/float_mode.h). `threads` (train.threads)
   // bounds predict()'s threads: its products, the helper encoder, the feature extraction of run();
   // 0 = nn::num_threads(), the process default.
-  Predictor(TrainedModel model, const PredictOptions& options, const RealismOptions& realism = {},
+  Predictor(TrainedModel model, const PredictOptions& options, const metrics::RealismOptions& realism = {},
             const nn::NumericsOptions& numerics = {}, int threads = 0);
 
   // Log-mel features of a clip with the model's audio options (T x bands, not normalised).
@@ -150,7 +150,7 @@ class Predictor {
   nn::NumericsOptions numerics_;
   int threads_ = 0;  // 0: nn::num_threads()
   std::vector<nn::FloatMode> thread_modes_;
-  RealismOptions realism_;
+  metrics::RealismOptions realism_;
   int hop_ = 0;
   bool newest_join_ = false;
   nn::GruArithmetic arithmetic_ = nn::GruArithmetic::kFloat;  // predict.arithmetic
@@ -177,7 +177,7 @@ class Predictor {
 // missing, or null), "options", "files": [{"input", "output", "ok", "error", "realism",
 // "realism_error"}]} (docs/predict.md).
 nlohmann::json predict_report_json(const PredictReport& report, const TrainedModel& model,
-                                   const RealismOptions& realism);
+                                   const metrics::RealismOptions& realism);
 
 // The predict executable's work: loads the model, predicts every input with train.threads threads.
 // Errors loading the model or creating out_dir propagate (DataError / ConfigError).
