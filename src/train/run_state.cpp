@@ -6,19 +6,6 @@ namespace gesturegru::train {
 
 using nlohmann::json;
 
-json Period::to_json() const {
-  return {{"sum_mse", sum_mse}, {"sum_angle", sum_angle}, {"sum_grad_norm", sum_grad_norm}, {"steps", steps}};
-}
-
-Period Period::from_json(const json& j) {
-  Period p;
-  p.sum_mse = j.at("sum_mse").get<double>();
-  p.sum_angle = j.at("sum_angle").get<double>();
-  p.sum_grad_norm = j.at("sum_grad_norm").get<double>();
-  p.steps = j.at("steps").get<long long>();
-  return p;
-}
-
 Checkpoint training_checkpoint(const Config& config, Task task, const TrainingData& data,
                                const nn::Seq2SeqConfig& model_config, nn::Seq2Seq<float>& model,
                                nn::Optimizer<float>& optimizer, const RunState& state, long long iteration,
@@ -42,7 +29,7 @@ Checkpoint training_checkpoint(const Config& config, Task task, const TrainingDa
         {"frozen", optimizer.frozen_modules()}}},
       {"rng", {{"train", state.train_rng.state()}, {"validation", state.validation_rng.state()}}},
       {"progress",
-       {{"period", state.period.to_json()},
+       {{"period", state.period},
         {"best_validation_mse", state.best_iteration > 0 ? json(state.best_mse) : json(nullptr)},
         {"best_iteration", state.best_iteration},
         {"elapsed_seconds", elapsed_seconds}}},
@@ -79,7 +66,7 @@ void restore_training(const TrainedModel& latest, Task task, const Config& confi
     state.train_rng.set_state(h.at("rng").at("train").get<std::string>());
     state.validation_rng.set_state(h.at("rng").at("validation").get<std::string>());
     const json& p = h.at("progress");
-    state.period = Period::from_json(p.at("period"));
+    state.period = p.at("period").get<Period>();
     if (!p.at("best_validation_mse").is_null()) {
       state.best_mse = p.at("best_validation_mse").get<double>();
       state.best_iteration = p.at("best_iteration").get<long long>();

@@ -1,5 +1,5 @@
 // Checkpoint I/O of a training run: what the trainer writes at every evaluation, at the end and
-// on interruption, and what --resume reads back (header fields: trained_model.h).
+// on interruption, and what --resume reads back (header fields: docs/training.md).
 #pragma once
 
 #include <limits>
@@ -22,8 +22,7 @@ namespace gesturegru::train {
 struct Period {
   double sum_mse = 0, sum_angle = 0, sum_grad_norm = 0;
   long long steps = 0;
-  nlohmann::json to_json() const;
-  static Period from_json(const nlohmann::json& j);
+  NLOHMANN_DEFINE_TYPE_INTRUSIVE(Period, sum_mse, sum_angle, sum_grad_norm, steps)
 };
 
 // What a run continues from besides the weights and the optimiser state (header "rng" and
