@@ -45,8 +45,6 @@ class PcmStreamReader {
 
   bool header_read() const { return header_read_; }
   const PcmFormat& format() const { return format_; }
-  long long frames_read() const { return frames_read_; }
-  long long bytes_read() const { return bytes_read_; }
 
  private:
   // Reads up to `count` bytes into buffer_ (appending); returns the count, 0 at EOF, -1 on EINTR.

@@ -45,9 +45,6 @@ class FeatureCache {
   void store(const std::string& take, const std::string& kind, const std::string& key, const Matrix& m,
              std::ostream& log, std::vector<std::string>* warnings = nullptr) const;
 
-  const std::string& dir() const { return dir_; }
-  bool enabled() const { return enabled_; }
-
  private:
   std::string dir_;
   bool enabled_;

@@ -44,7 +44,6 @@ struct CorpusOptions {
   double max_length_difference = 1.0;
 
   static constexpr const char* kSection = "corpus";
-  // Registers every field's key "corpus.<field>" with its range and help (util/options.h).
   static void register_options(util::OptionRegistry<CorpusOptions>& r);
   // ConfigError naming the key "corpus.xxx" and what is accepted: the registered ranges, a folder
   // or manifest given, validation take names non-empty and distinct.
@@ -100,10 +99,7 @@ class Corpus {
   static Corpus load(const CorpusOptions& options, const audio::LogMelOptions& audio_options,
                      std::shared_ptr<const motion::MotionRepresentation> representation, std::ostream& log);
 
-  const CorpusOptions& options() const { return options_; }
-  const audio::LogMelOptions& audio_options() const { return audio_options_; }
   const motion::MotionRepresentation& representation() const { return *representation_; }
-  std::shared_ptr<const motion::MotionRepresentation> shared_representation() const { return representation_; }
   const std::vector<Take>& takes() const { return takes_; }
   std::vector<const Take*> training_takes() const;
   std::vector<const Take*> validation_takes() const;

@@ -27,7 +27,6 @@ class Normalizer {
   const Eigen::VectorXd& mean() const { return mean_; }  // full_dim
   const Eigen::VectorXd& std() const { return std_; }    // full_dim (population, ddof 0)
   const std::vector<int>& kept() const { return kept_; } // full-dim indices the model sees
-  double min_std() const { return min_std_; }
 
   // T x full_dim -> T x model_dim: (x - mean) / std on the kept columns. ConfigError-free:
   // DataError when the width is not full_dim.

@@ -68,7 +68,6 @@ class WindowSampler {
     return out;
   }
 
-  const WindowShape& shape() const { return shape_; }
   const std::vector<int>& usable_takes() const { return usable_; }  // indices into take_lengths
   const std::vector<std::string>& warnings() const { return warnings_; }
 

@@ -71,7 +71,6 @@ class AngleLoss {
   AngleLoss(std::vector<int> columns, std::vector<double> scale);
   template <class T>
   double operator()(const nn::Matrix<T>& prediction, const nn::Matrix<T>& target) const;
-  const std::vector<int>& columns() const { return columns_; }
 
  private:
   std::vector<int> columns_;

@@ -33,7 +33,6 @@ class ByteReader {
   std::size_t size() const { return bytes_.size(); }
   const std::string& path() const { return path_; }
   void set_processor(Processor p) { processor_ = p; }
-  Processor processor() const { return processor_; }
 
   // Throws unless [offset, offset + count) lies inside the file.
   void require(std::size_t offset, std::size_t count, const std::string& what) const;

@@ -57,9 +57,7 @@ class ExpmapRepresentation : public MotionRepresentation {
   void check_skeleton(const Skeleton& skeleton, const std::string& source) const;
 
   const Skeleton& skeleton() const { return skeleton_; }
-  const Eigen::VectorXd& reference_pose() const { return reference_pose_; }
   const std::vector<int>& selected_joints() const { return selected_; }
-  RootPosition root_position() const { return root_mode_; }
 
  private:
   Skeleton skeleton_;

@@ -128,11 +128,11 @@ class Gru {
   // Runs the next step on input x_t (B x D) and returns h_t (B x H), valid until the next begin /
   // forward_sequence.
   Eigen::Map<const Matrix<T>> step(const Eigen::Ref<const Matrix<T>>& x_t);
-  // Backward of the steps run since begin(), called for t = steps()-1 down to 0. d_h: in, the total
+  // Backward of the steps run since begin(), called for t = T-1 down to 0 (T steps). d_h: in, the total
   // loss gradient w.r.t. h_t (B x H); out, the gradient w.r.t. h_{t-1} flowing through this step
   // (the caller adds further gradient on h_{t-1} before the next call). d_x (B x D): out, the
   // gradient w.r.t. x_t. finish_backward() must follow the call for t = 0. Each call consumes step
-  // t's stored gates (a pass starting again at t = steps()-1 replays or throws, see above).
+  // t's stored gates (a pass starting again at t = T-1 replays or throws, see above).
   void backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x);
   // Adds the parameter gradients of all steps (each weight gradient is ONE product over all steps).
   void finish_backward();
@@ -152,11 +152,9 @@ class Gru {
   // backward pass: replays or throws after an earlier one, as backward_step).
   void begin_backward();
 
-  int batch() const { return batch_; }
-  int steps() const { return steps_; }
   // h_1..h_T of the last forward, T*B x H time-major.
   Eigen::Map<const Matrix<T>> states() const;
-  // h_t for t in [0, steps()): B x H.
+  // h_t for t in [0, T) (the steps run): B x H.
   Eigen::Map<const Matrix<T>> state(int t) const;
 
  private:

@@ -25,7 +25,6 @@ template <class T>
 class Linear {
  public:
   Linear(int in, int out);
-  int in() const { return static_cast<int>(params_.W.cols()); }
   int out() const { return static_cast<int>(params_.W.rows()); }
   LinearParams<T>& params() { return params_; }
   const LinearParams<T>& params() const { return params_; }

@@ -51,7 +51,6 @@ class Optimizer {
   Optimizer(const OptimizerOptions& options, std::vector<NamedTensor<T>> parameters,
             std::vector<NamedTensor<T>> gradients);
 
-  const OptimizerOptions& options() const { return options_; }
   // Modules whose parameters stay fixed; ConfigError naming an unknown module.
   void set_frozen_modules(const std::vector<std::string>& modules);
   const std::vector<std::string>& frozen_modules() const { return frozen_; }

@@ -30,8 +30,6 @@ class FramePainter {
 
   const unsigned char* data() const;  // height rows of stride() bytes
   int stride() const;
-  int width() const { return width_; }
-  int height() const { return height_; }
   cairo_surface_t* surface() const { return surface_; }
   const Camera& camera() const { return *camera_; }
 
