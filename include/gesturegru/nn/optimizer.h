@@ -31,7 +31,6 @@ struct OptimizerOptions {
   double epsilon = 1e-8;
 
   static constexpr const char* kSection = "optim";
-  // Registers every field's key "optim.<field>" with its range and help (util/options.h).
   static void register_options(util::OptionRegistry<OptimizerOptions>& r);
 
   // ConfigError naming the key ("optim.learning_rate") for a value outside its registered range.
@@ -52,7 +51,6 @@ class Optimizer {
   Optimizer(const OptimizerOptions& options, std::vector<NamedTensor<T>> parameters,
             std::vector<NamedTensor<T>> gradients);
 
-  const OptimizerOptions& options() const { return options_; }
   // Modules whose parameters stay fixed; ConfigError naming an unknown module.
   void set_frozen_modules(const std::vector<std::string>& modules);
   const std::vector<std::string>& frozen_modules() const { return frozen_; }
