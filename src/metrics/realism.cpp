@@ -226,24 +226,19 @@ Eigen::VectorXd moving_average(const Eigen::VectorXd& values, int window) {
   return out;
 }
 
-MotionTrace trace_positions(const Eigen::MatrixXd& positions, double fps, const PoseRange* range,
-                            const RealismOptions& options) {
-  options.validate();
+MotionTrace trace_motion(const motion::FrameMatrix& frames, const motion::MotionRepresentation& representation,
+                         double fps, const PoseRange* range, const RealismOptions& options) {
   MotionTrace t;
   t.fps = fps;
-  t.positions = positions;
-  if (range) t.in_range = in_range_frames(positions, *range, options.range_margin);
-  t.speed = kinematic_series(positions, fps).speed;
+  t.positions = root_relative_positions(frames, representation, fps);
+  options.validate();
+  if (range) t.in_range = in_range_frames(t.positions, *range, options.range_margin);
+  t.speed = kinematic_series(t.positions, fps).speed;
   t.mean_speed = t.speed.cols() > 0 ? Eigen::VectorXd(t.speed.rowwise().mean()) : Eigen::VectorXd::Zero(t.speed.rows());
   // An odd window of about envelope_seconds.
   const int window = 2 * static_cast<int>(std::lround(options.envelope_seconds * fps / 2)) + 1;
   t.envelope = moving_average(t.mean_speed, window);
   return t;
-}
-
-MotionTrace trace_motion(const motion::FrameMatrix& frames, const motion::MotionRepresentation& representation,
-                         double fps, const PoseRange* range, const RealismOptions& options) {
-  return trace_positions(root_relative_positions(frames, representation, fps), fps, range, options);
 }
 
 int segment_frames(double segment_seconds, double fps) {

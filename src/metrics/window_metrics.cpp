@@ -48,21 +48,15 @@ motion::FrameMatrix repeat_known_pose(const motion::FrameMatrix& known_poses, in
   return out;
 }
 
-std::vector<int> angle_columns(const motion::MotionRepresentation& representation, const corpus::Normalizer& norm) {
-  std::vector<int> columns;
+AngleLoss::AngleLoss(const motion::MotionRepresentation& representation, const corpus::Normalizer& norm) {
   const auto& names = representation.column_names();
   for (int m = 0; m < norm.model_dim(); ++m) {
     const int full = norm.kept()[static_cast<std::size_t>(m)];
     const std::string name = lowercase(names[static_cast<std::size_t>(full)]);
     if (representation.kind() == "expmap" && name.find("position") != std::string::npos) continue;
-    columns.push_back(m);
+    columns_.push_back(m);
+    scale_.push_back(norm.std()[full]);
   }
-  return columns;
-}
-
-AngleLoss::AngleLoss(const motion::MotionRepresentation& representation, const corpus::Normalizer& norm)
-    : columns_(angle_columns(representation, norm)) {
-  for (int c : columns_) scale_.push_back(norm.std()[norm.kept()[static_cast<std::size_t>(c)]]);
 }
 
 AngleLoss::AngleLoss(std::vector<int> columns, std::vector<double> scale)

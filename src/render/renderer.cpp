@@ -13,6 +13,28 @@ namespace gesturegru::render {
 
 namespace {
 
+// Frame count of the clip: round((to - from) * fps), at least 1. `fps` and `to` resolved as in
+// RenderOptions (0 fps = the first figure's rate, to < 0 = the longest figure's duration).
+// ConfigError when from is not before to.
+struct Timeline {
+  double fps = 0.0;
+  double from = 0.0;
+  int frames = 0;
+  double time(int frame) const { return from + frame / fps; }
+};
+
+// What was written to `out`: `frames` pictures of width x height over the timeline.
+RenderResult result_of(const std::string& out, const Timeline& timeline, int frames, int width, int height) {
+  RenderResult r;
+  r.path = out;
+  r.frames = frames;
+  r.fps = timeline.fps;
+  r.seconds = timeline.frames / timeline.fps;
+  r.width = width;
+  r.height = height;
+  return r;
+}
+
 cairo_status_t append_png(void* closure, const unsigned char* data, unsigned int length) {
   static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
   return CAIRO_STATUS_SUCCESS;
@@ -56,17 +78,8 @@ RenderResult write_contact_sheet(const std::vector<const Figure*>& figures, cons
     throw RuntimeFailure("writing '" + out + "': PNG encoding failed: " + cairo_status_to_string(status));
   }
   write_file_atomically(out, png);
-  RenderResult r;
-  r.path = out;
-  r.frames = n;
-  r.fps = timeline.fps;
-  r.seconds = timeline.frames / timeline.fps;
-  r.width = W;
-  r.height = H;
-  return r;
+  return result_of(out, timeline, n, W, H);
 }
-
-}  // namespace
 
 Timeline make_timeline(const std::vector<Figure>& figures, const RenderOptions& options) {
   if (figures.empty()) throw ConfigError("no MOTION given: name one or more motion files");
@@ -87,6 +100,8 @@ Timeline make_timeline(const std::vector<Figure>& figures, const RenderOptions& 
   return t;
 }
 
+// The sound of options.audio over [from, from + frames / fps): a longer file is cut, a shorter one
+// padded with silence; both with a warning on `log` giving the two durations.
 std::vector<float> clip_audio(const std::string& path, const Timeline& timeline, std::ostream& log, int* rate) {
   const audio::AudioClip clip = audio::read_audio(path);
   *rate = clip.sample_rate;
@@ -107,6 +122,8 @@ std::vector<float> clip_audio(const std::string& path, const Timeline& timeline,
   }
   return out;
 }
+
+}  // namespace
 
 RenderResult render(std::vector<Figure> figures, const RenderOptions& requested, const std::string& out,
                     std::ostream& log) {
@@ -146,13 +163,7 @@ RenderResult render(std::vector<Figure> figures, const RenderOptions& requested,
     encoder.add_frame(painter.data(), painter.stride());
   }
   encoder.finish();
-  RenderResult r;
-  r.path = out;
-  r.frames = timeline.frames;
-  r.fps = timeline.fps;
-  r.seconds = timeline.frames / timeline.fps;
-  r.width = options.width;
-  r.height = options.height;
+  RenderResult r = result_of(out, timeline, timeline.frames, options.width, options.height);
   r.audio_rate = encoder.audio_rate();
   return r;
 }

@@ -22,6 +22,8 @@ bool env_set(const char* name) {
   return value && *value;
 }
 
+bool launched_by_mpi() { return env_set("OMPI_COMM_WORLD_SIZE") || env_set("PMIX_RANK") || env_set("PMI_RANK"); }
+
 #ifdef GESTUREGRU_WITH_MPI
 
 // MPI_COMM_WORLD (a duplicate, so that no other user's messages mix with ours). MPI reports its
@@ -283,8 +285,6 @@ std::size_t GradientSum::bytes(const std::string& module) const {
   for (const Bucket& b : buckets_) floats += b.module == module ? b.buffer.size() : 0;
   return floats * sizeof(float);
 }
-
-bool launched_by_mpi() { return env_set("OMPI_COMM_WORLD_SIZE") || env_set("PMIX_RANK") || env_set("PMI_RANK"); }
 
 bool mpi_available() {
 #ifdef GESTUREGRU_WITH_MPI

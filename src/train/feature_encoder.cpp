@@ -68,26 +68,6 @@ Eigen::MatrixXd FeatureEncoder::features(const std::vector<const motion::FrameMa
   return out;
 }
 
-json learned_fgd_json(FeatureEncoder& encoder, const std::vector<const motion::FrameMatrix*>& truth,
-                      const std::vector<std::pair<std::string, std::vector<const motion::FrameMatrix*>>>& sources,
-                      double stride_share, int max_clips) {
-  const int stride = std::max(1, static_cast<int>(std::lround(stride_share * encoder.clip_frames())));
-  const Eigen::MatrixXd t = encoder.features(truth, stride, max_clips);
-  auto fgd = [&](const Eigen::MatrixXd& f) {
-    return t.rows() >= 2 && f.rows() >= 2 ? metrics::json_number(metrics::frechet_distance_of_samples(t, f))
-                                          : json(nullptr);
-  };
-  json s = json::object();
-  for (const auto& [name, takes] : sources) s[name] = fgd(encoder.features(takes, stride, max_clips));
-  s["zero_velocity"] = fgd(encoder.features(truth, stride, max_clips, true));
-  return {{"encoder", encoder.path()},
-          {"encoder_hash", encoder.hash()},
-          {"clip_frames", encoder.clip_frames()},
-          {"features", encoder.dims()},
-          {"clips", t.rows()},
-          {"sources", s}};
-}
-
 json learned_fgd_report(const std::string& encoder_path, const std::vector<const corpus::Take*>& takes,
                         const std::vector<const motion::FrameMatrix*>& other, const TrainedModel& model,
                         const std::vector<motion::FrameMatrix>& predicted, const metrics::GestureMetricsOptions& options,
@@ -104,15 +84,28 @@ json learned_fgd_report(const std::string& encoder_path, const std::vector<const
     own.push_back(&predicted[i]);
     mean_pose.push_back(&held[i]);
   }
-  json out = learned_fgd_json(encoder, truth, {{"model", own}, {"mean_pose", mean_pose}, {"mismatched", other}},
-                              options.clip_stride_share, options.max_clips);
-  out["skipped"] = nullptr;
-  const json& s = out["sources"];
+  const int stride = std::max(1, static_cast<int>(std::lround(options.clip_stride_share * encoder.clip_frames())));
+  const Eigen::MatrixXd t = encoder.features(truth, stride, options.max_clips);
+  auto fgd = [&](const Eigen::MatrixXd& f) {
+    return t.rows() >= 2 && f.rows() >= 2 ? metrics::json_number(metrics::frechet_distance_of_samples(t, f))
+                                          : json(nullptr);
+  };
+  json s = json::object();
+  s["model"] = fgd(encoder.features(own, stride, options.max_clips));
+  s["mean_pose"] = fgd(encoder.features(mean_pose, stride, options.max_clips));
+  s["mismatched"] = fgd(encoder.features(other, stride, options.max_clips));
+  s["zero_velocity"] = fgd(encoder.features(truth, stride, options.max_clips, true));
   using metrics::format_number;
   log << "evaluate: learned-feature FGD (encoder " << encoder.hash() << "): model " << format_number(s["model"], 3)
       << ", mismatched " << format_number(s["mismatched"], 3) << ", zero velocity "
       << format_number(s["zero_velocity"], 3) << ", mean pose " << format_number(s["mean_pose"], 3) << "\n";
-  return out;
+  return {{"skipped", nullptr},
+          {"encoder", encoder.path()},
+          {"encoder_hash", encoder.hash()},
+          {"clip_frames", encoder.clip_frames()},
+          {"features", encoder.dims()},
+          {"clips", t.rows()},
+          {"sources", s}};
 }
 
 }  // namespace gesturegru::train

@@ -29,7 +29,7 @@ bool is_sound_file(const fs::path& path) {
   return extensions.count(lower_extension(path.string())) > 0;
 }
 
-// One input in flight: its features and the overlap-add accumulators of its windows.
+// One input in flight: its features and where its result is reported.
 struct Job {
   std::size_t report_index = 0;  // into PredictReport::files
   audio::FeatureMatrix features;
@@ -64,13 +64,8 @@ void sort_longest_first(std::vector<std::pair<long long, V>>& by_length) {
   std::stable_sort(by_length.begin(), by_length.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
 }
 
-}  // namespace
-
-int PredictReport::succeeded() const {
-  return static_cast<int>(std::count_if(files.begin(), files.end(), [](const PredictedFile& f) { return f.ok; }));
-}
-int PredictReport::failed() const { return static_cast<int>(files.size()) - succeeded(); }
-
+// Inputs to files: a file is taken as it is, a folder gives its sound files (is_sound_file; not
+// recursive) in sorted order. Missing paths and folders without them go to `problems` (a message each).
 std::vector<std::string> expand_inputs(const std::vector<std::string>& inputs, std::vector<std::string>& problems) {
   std::vector<std::string> files;
   for (const std::string& input : inputs) {
@@ -94,6 +89,13 @@ std::vector<std::string> expand_inputs(const std::vector<std::string>& inputs, s
   }
   return files;
 }
+
+}  // namespace
+
+int PredictReport::succeeded() const {
+  return static_cast<int>(std::count_if(files.begin(), files.end(), [](const PredictedFile& f) { return f.ok; }));
+}
+int PredictReport::failed() const { return static_cast<int>(files.size()) - succeeded(); }
 
 InputShare shard_inputs(const std::vector<std::string>& inputs, const std::string& spec, int batch_rows,
                         std::ostream& log) {

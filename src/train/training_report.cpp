@@ -8,6 +8,9 @@
 
 namespace gesturegru::train {
 
+namespace {
+
+// "45s", "3m07s", "2h05m"; "?" for a negative or non-finite duration.
 std::string format_duration(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "?";
   const long long s = static_cast<long long>(seconds + 0.5);
@@ -17,6 +20,8 @@ std::string format_duration(double seconds) {
   else std::snprintf(text, sizeof text, "%llds", s);
   return text;
 }
+
+}  // namespace
 
 TrainingReport::TrainingReport(std::ostream& log, bool quiet, bool terminal, double progress_seconds,
                                long long iterations)

@@ -86,9 +86,6 @@ struct MotionTrace {
 // From representation frames (not normalised); `range` may be null (no in-range numbers).
 MotionTrace trace_motion(const motion::FrameMatrix& frames, const motion::MotionRepresentation& representation,
                          double fps, const PoseRange* range, const RealismOptions& options);
-// From root-relative positions (F x 3J).
-MotionTrace trace_positions(const Eigen::MatrixXd& positions, double fps, const PoseRange* range,
-                            const RealismOptions& options);
 
 // Centred moving average over `window` values (truncated at the ends); window <= 1 copies.
 Eigen::VectorXd moving_average(const Eigen::VectorXd& values, int window);

@@ -54,11 +54,6 @@ void repeat_known_pose(const motion::FrameMatrix& known_poses, int frames_per_wi
 
 // ---- losses ----------------------------------------------------------------------------------
 
-// Model columns (indices into the normalised vector) whose errors make the angle loss: every
-// rotation column of an exponential-map representation, i.e. all but the root translation (whose
-// unit is the file's length unit). For marker positions every column counts.
-std::vector<int> angle_columns(const motion::MotionRepresentation& representation, const corpus::Normalizer& norm);
-
 // The paper's "angle loss" as the product reports it: mean over rows (windows x frames) of the
 // Euclidean norm of the error over the angle columns, in the representation's own units (radians
 // for exponential maps): the normalised error times the column's standard deviation. With every
@@ -66,6 +61,9 @@ std::vector<int> angle_columns(const motion::MotionRepresentation& representatio
 class AngleLoss {
  public:
   AngleLoss() = default;
+  // Over the model columns (indices into the normalised vector) of every rotation column of an
+  // exponential-map representation, i.e. all but the root translation (whose unit is the file's
+  // length unit); for marker positions every column counts.
   AngleLoss(const motion::MotionRepresentation& representation, const corpus::Normalizer& norm);
   // `scale[i]` multiplies the error of column `columns[i]`.
   AngleLoss(std::vector<int> columns, std::vector<double> scale);

@@ -21,21 +21,6 @@ struct RenderResult {
   int audio_rate = 0;       // sound track's rate, 0 = none
 };
 
-// Frame count of the clip: round((to - from) * fps), at least 1. `fps` and `to` resolved as in
-// RenderOptions (0 fps = the first figure's rate, to < 0 = the longest figure's duration).
-// ConfigError when from is not before to.
-struct Timeline {
-  double fps = 0.0;
-  double from = 0.0;
-  int frames = 0;
-  double time(int frame) const { return from + frame / fps; }
-};
-Timeline make_timeline(const std::vector<Figure>& figures, const RenderOptions& options);
-
-// The sound of options.audio over [from, from + frames / fps): a longer file is cut, a shorter one
-// padded with silence; both with a warning on `log` giving the two durations.
-std::vector<float> clip_audio(const std::string& path, const Timeline& timeline, std::ostream& log, int* rate);
-
 // GIF frame delays are whole centiseconds and browsers slow delays under 2 cs down, so a GIF
 // without --fps is drawn at 25 fps (4 cs) rather than at the motion's rate (59.94 fps: 1.67 cs).
 constexpr double kGifFps = 25.0;

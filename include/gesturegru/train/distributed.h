@@ -122,13 +122,11 @@ class AllRanksError : public Error, public AllRanks {
 // One process: runs `phase` (its errors unchanged).
 void run_together(Communicator& comm, const std::function<void()>& phase);
 
-// Whether this process was started by an MPI launcher (mpirun / mpiexec / srun with PMI or PMIx:
-// OMPI_COMM_WORLD_SIZE, PMIX_RANK or PMI_RANK is set).
-bool launched_by_mpi();
 // Whether the build has GESTUREGRU_MPI.
 bool mpi_available();
 
-// MPI for the lifetime of an executable's main(): MPI_Init_thread when launched_by_mpi() and the
+// MPI for the lifetime of an executable's main(): MPI_Init_thread when started by an MPI launcher
+// (mpirun / mpiexec / srun with PMI or PMIx: OMPI_COMM_WORLD_SIZE, PMIX_RANK or PMI_RANK set) and the
 // build has MPI, MPI_Finalize at destruction; otherwise world() is a SingleProcess. A process
 // started by a launcher in a build without MPI is refused (RuntimeFailure): it would train alone
 // and write the same run folder as its peers.

@@ -44,18 +44,10 @@ class FeatureEncoder {
   std::string hash_;
 };
 
-// FGD in the encoder's feature space of the truth against each source (sources: name and takes
-// of representation frames; "zero_velocity" is made here from the truth by holding each clip's
-// first frame): {"encoder", "encoder_hash", "clip_frames", "features", "clips", "sources":
-// {name: FGD}}. `stride_share` and `max_clips` as the raw-pose FGD's.
-nlohmann::json learned_fgd_json(FeatureEncoder& encoder, const std::vector<const motion::FrameMatrix*>& truth,
-                                const std::vector<std::pair<std::string, std::vector<const motion::FrameMatrix*>>>& sources,
-                                double stride_share, int max_clips);
-
 // evaluate's "learned_fgd" block: the evaluated takes' truth against the model's whole-take
 // predictions (`predicted`, one per take), the model's mean pose held, zero velocity and the
-// truth of `other` takes, in the encoder at `encoder_path` (empty: {"skipped": reason}). A line to
-// `log`.
+// truth of `other` takes, in the encoder at `encoder_path` (empty: {"skipped": reason}); fields:
+// docs/evaluation.md. Zero velocity holds each clip's first frame of the truth. A line to `log`.
 nlohmann::json learned_fgd_report(const std::string& encoder_path, const std::vector<const corpus::Take*>& takes,
                                   const std::vector<const motion::FrameMatrix*>& other, const TrainedModel& model,
                                   const std::vector<motion::FrameMatrix>& predicted,

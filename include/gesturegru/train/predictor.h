@@ -46,11 +46,6 @@ struct PredictReport {
   int failed() const;
 };
 
-// Inputs to files: a file is taken as it is, a folder gives its sound files (extensions .wav,
-// .flac, .ogg, .oga, .aif, .aiff, .au, .caf, .w64; case-insensitive; not recursive) in sorted
-// order. Missing paths and folders without sound files are returned in `problems` (one message each).
-std::vector<std::string> expand_inputs(const std::vector<std::string>& inputs, std::vector<std::string>& problems);
-
 // One job's share of the inputs (predict --shard i/n, else an MPI launcher's rank and size), so
 // that n jobs together write what one process writes, byte for byte. One process predicts its
 // files in groups of `batch_rows` rows (predict_batch_rows), longest first, and a file's numbers

@@ -10,9 +10,6 @@
 
 namespace gesturegru::train {
 
-// "45s", "3m07s", "2h05m"; "?" for a negative or non-finite duration.
-std::string format_duration(double seconds);
-
 class TrainingReport {
  public:
   using Clock = std::chrono::steady_clock;
