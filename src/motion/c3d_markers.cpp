@@ -77,26 +77,6 @@ int match_label(const std::vector<std::string>& labels, const std::string& wante
 
 namespace {
 
-enum class RootMode { kAbsolute, kVelocity, kNone };
-
-RootMode parse_root_mode(const std::string& s, bool from_config) {
-  if (s == "absolute") return RootMode::kAbsolute;
-  if (s == "velocity") return RootMode::kVelocity;
-  if (s == "none") return RootMode::kNone;
-  const std::string message = "motion.root_position: expected \"absolute\", \"velocity\" or \"none\", found \"" + s + "\"";
-  if (from_config) throw ConfigError(message);
-  throw DataError("motion representation description: " + message);
-}
-
-const char* root_mode_name(RootMode m) {
-  switch (m) {
-    case RootMode::kAbsolute: return "absolute";
-    case RootMode::kVelocity: return "velocity";
-    case RootMode::kNone: return "none";
-  }
-  return "absolute";
-}
-
 // Metres per unit for POINT:UNITS values seen in practice; 0 when unknown.
 double metres_per_unit(std::string units) {
   units = lowercase(units);
@@ -116,7 +96,7 @@ std::string joined(const std::vector<std::string>& labels) {
 class MarkerRepresentation final : public MotionRepresentation {
  public:
   // `markers`: the reference's labels the model sees; `root_marker`: "" for the centroid.
-  MarkerRepresentation(std::vector<std::string> markers, std::string root_marker, RootMode mode, std::string units,
+  MarkerRepresentation(std::vector<std::string> markers, std::string root_marker, RootPosition mode, std::string units,
                        std::string reference)
       : markers_(std::move(markers)), root_marker_(std::move(root_marker)), mode_(mode), units_(std::move(units)),
         reference_(std::move(reference)) {
@@ -124,8 +104,8 @@ class MarkerRepresentation final : public MotionRepresentation {
     for (std::size_t i = 0; i < markers_.size(); ++i) {
       if (!root_marker_.empty() && c3d::same_name(markers_[i], root_marker_)) root_in_markers_ = static_cast<int>(i);
     }
-    if (mode_ == RootMode::kAbsolute) names_ = {"root:x", "root:y", "root:z"};
-    if (mode_ == RootMode::kVelocity) names_ = {"root:dx", "root:dy", "root:dz"};
+    if (mode_ == RootPosition::kAbsolute) names_ = {"root:x", "root:y", "root:z"};
+    if (mode_ == RootPosition::kVelocity) names_ = {"root:dx", "root:dy", "root:dz"};
     for (std::size_t i = 0; i < markers_.size(); ++i) {
       if (static_cast<int>(i) == root_in_markers_) continue;  // always zero relative to itself
       for (const char* axis : {":x", ":y", ":z"}) names_.push_back(markers_[i] + axis);
@@ -192,15 +172,15 @@ class MarkerRepresentation final : public MotionRepresentation {
     }
     const Eigen::Index T = frames.rows();
     const int M = static_cast<int>(markers_.size());
-    const int root_cols = mode_ == RootMode::kNone ? 0 : 3;
+    const int root_cols = mode_ == RootPosition::kNone ? 0 : 3;
     std::vector<std::string> labels = markers_;
     if (!root_marker_.empty() && root_in_markers_ < 0) labels.push_back(root_marker_);
     Eigen::MatrixXd positions(T, 3 * static_cast<Eigen::Index>(labels.size()));  // T x 3L
     Eigen::RowVector3d root = Eigen::RowVector3d::Zero();
     for (Eigen::Index t = 0; t < T; ++t) {
-      if (mode_ == RootMode::kAbsolute) {
+      if (mode_ == RootPosition::kAbsolute) {
         root = frames.block<1, 3>(t, 0).cast<double>();
-      } else if (mode_ == RootMode::kVelocity && t > 0) {
+      } else if (mode_ == RootPosition::kVelocity && t > 0) {
         root += frames.block<1, 3>(t, 0).cast<double>();  // inverts root[t] - root[t-1]; root[0] at the origin
       }
       int column = root_cols;
@@ -219,7 +199,7 @@ class MarkerRepresentation final : public MotionRepresentation {
 
   nlohmann::json to_json() const override {
     return {{"kind", "markers"},   {"markers", markers_}, {"root_marker", root_marker_},
-            {"root_position", root_mode_name(mode_)}, {"units", units_}, {"reference", reference_}};
+            {"root_position", to_string(mode_)}, {"units", units_}, {"reference", reference_}};
   }
 
  private:
@@ -237,10 +217,10 @@ class MarkerRepresentation final : public MotionRepresentation {
     }
     FrameMatrix out(T, dim());
     int column = 0;
-    if (mode_ == RootMode::kAbsolute) {
+    if (mode_ == RootPosition::kAbsolute) {
       out.leftCols(3) = root.cast<float>();
       column = 3;
-    } else if (mode_ == RootMode::kVelocity) {
+    } else if (mode_ == RootPosition::kVelocity) {
       out.block(0, 0, 1, 3).setZero();
       if (T > 1) out.block(1, 0, T - 1, 3) = (root.bottomRows(T - 1) - root.topRows(T - 1)).cast<float>();
       column = 3;
@@ -255,7 +235,7 @@ class MarkerRepresentation final : public MotionRepresentation {
 
   std::vector<std::string> markers_;
   std::string root_marker_;
-  RootMode mode_;
+  RootPosition mode_;
   std::string units_;
   std::string reference_;
   int root_in_markers_ = -1;
@@ -266,7 +246,7 @@ class MarkerRepresentation final : public MotionRepresentation {
 
 std::unique_ptr<MotionRepresentation> make_marker_representation(const std::string& reference_c3d,
                                                                  const RepresentationOptions& options) {
-  const RootMode mode = parse_root_mode(options.root_position, true);
+  const RootPosition mode = parse_root_position(options.root_position);
   const c3d::File file = c3d::read_c3d(reference_c3d);
   std::vector<std::string> markers;
   if (options.markers.empty()) {
@@ -316,7 +296,12 @@ std::unique_ptr<MotionRepresentation> marker_representation_from_json(const nloh
     if (!m.is_string()) throw DataError(where + "\"markers\" must hold strings");
     markers.push_back(m.get<std::string>());
   }
-  const RootMode mode = parse_root_mode(string_field("root_position"), false);
+  RootPosition mode;
+  try {
+    mode = parse_root_position(string_field("root_position"));
+  } catch (const ConfigError& e) {
+    throw DataError(where + e.what());
+  }
   const std::string reference = d.contains("reference") && d["reference"].is_string() ? d["reference"].get<std::string>() : "";
   return std::make_unique<MarkerRepresentation>(std::move(markers), string_field("root_marker"), mode,
                                                 string_field("units"), reference);

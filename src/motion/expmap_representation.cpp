@@ -13,13 +13,6 @@
 
 namespace gesturegru::motion {
 
-RootPosition parse_root_position(const std::string& text) {
-  if (text == "absolute") return RootPosition::kAbsolute;
-  if (text == "velocity") return RootPosition::kVelocity;
-  if (text == "none") return RootPosition::kNone;
-  throw ConfigError("motion.root_position: unknown value '" + text + "' (expected absolute, velocity or none)");
-}
-
 ExpmapRepresentation::ExpmapRepresentation(const BvhMotion& reference, const RepresentationOptions& options,
                                            std::string source)
     : skeleton_(reference.skeleton),

@@ -13,6 +13,19 @@ void RepresentationOptions::register_options(util::OptionRegistry<Representation
   r.field("root_marker", &M::root_marker, "C3D marker positions are relative to (empty: centroid)");
 }
 
+namespace {
+constexpr const char* kRootPositionNames[] = {"absolute", "velocity", "none"};
+}  // namespace
+
+RootPosition parse_root_position(const std::string& text) {
+  for (int i = 0; i < 3; ++i) {
+    if (text == kRootPositionNames[i]) return static_cast<RootPosition>(i);
+  }
+  throw ConfigError("motion.root_position: unknown value '" + text + "' (expected absolute, velocity or none)");
+}
+
+const char* to_string(RootPosition mode) { return kRootPositionNames[static_cast<int>(mode)]; }
+
 std::unique_ptr<MotionRepresentation> create_representation(const std::string& reference_path,
                                                             const RepresentationOptions& options) {
   const std::string ext = lower_extension(reference_path);

@@ -15,11 +15,6 @@
 
 namespace gesturegru::motion {
 
-enum class RootPosition { kAbsolute, kVelocity, kNone };
-
-// "absolute" / "velocity" / "none"; ConfigError naming motion.root_position otherwise.
-RootPosition parse_root_position(const std::string& text);
-
 class ExpmapRepresentation : public MotionRepresentation {
  public:
   // `reference` supplies the skeleton and (its first frame) the reference pose; `source` names it

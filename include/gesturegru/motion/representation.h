@@ -57,6 +57,12 @@ struct RepresentationOptions {
   static void register_options(util::OptionRegistry<RepresentationOptions>& r);
 };
 
+// RepresentationOptions::root_position as a value: "absolute" / "velocity" / "none"; ConfigError
+// naming motion.root_position otherwise.
+enum class RootPosition { kAbsolute, kVelocity, kNone };
+RootPosition parse_root_position(const std::string& text);
+const char* to_string(RootPosition mode);
+
 // Builds the representation from a reference file (its skeleton or marker set): BVH -> "expmap",
 // C3D -> "markers". ConfigError naming the option for unknown joints/markers.
 std::unique_ptr<MotionRepresentation> create_representation(const std::string& reference_path,
