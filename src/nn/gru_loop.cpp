@@ -112,14 +112,19 @@ GruPath Gru<T>::unit_path() const {
 }
 
 template <class T>
-void Gru<T>::bf16_product(int t, int b0, int nb, int block0, int block1, bool round_states) {
+void Gru<T>::round_states_to_bf16(int t, int b0, int nb) {
   if constexpr (std::is_same_v<T, float>) {
     const int H = hidden();
-    const Eigen::Index ldh = 2 * bf16_->gate[0].pairs();
-    std::uint16_t* hb = bf16_->states.data() + b0 * ldh;
-    if (round_states) {
-      detail::round_to_bf16(hb, h_.data() + (static_cast<Eigen::Index>(t) * batch_ + b0) * H, nb, H, H);
-    }
+    std::uint16_t* hb = bf16_->states.data() + b0 * 2 * bf16_->gate[0].pairs();
+    detail::round_to_bf16(hb, h_.data() + (static_cast<Eigen::Index>(t) * batch_ + b0) * H, nb, H, H);
+  }
+}
+
+template <class T>
+void Gru<T>::bf16_product(int b0, int nb, int block0, int block1) {
+  if constexpr (std::is_same_v<T, float>) {
+    const int H = hidden();
+    const std::uint16_t* hb = bf16_->states.data() + b0 * 2 * bf16_->gate[0].pairs();
     for (int g = 0; g < 3; ++g) {
       detail::bf16_product(gh_.data() + static_cast<Eigen::Index>(b0) * 3 * H + static_cast<Eigen::Index>(g) * H,
                            3 * H, hb, nb, bf16_->gate[g], block0, block1);
@@ -134,10 +139,10 @@ void Gru<T>::recurrent_step(int t) {
   if (bf16_) {
     // The states rounded once, then each thread's blocks of 16 units of every gate.
     const int blocks = bf16_->gate[0].blocks();
-    bf16_product(t, 0, B, 0, 0, true);
+    round_states_to_bf16(t, 0, B);
 #pragma omp parallel num_threads(team_) if (team_ > 1)
     for_own_parts(rows_of, blocks, team_, [&](int, int k0, int count) {
-      bf16_product(t, 0, B, k0, k0 + count, false);
+      bf16_product(0, B, k0, k0 + count);
       gates_forward(t, 0, B, 16 * k0, std::min(H, 16 * (k0 + count)) - 16 * k0);
     });
     return;
@@ -163,7 +168,8 @@ void Gru<T>::row_step(int t, int b0, int nb, T* buffer) {
   const int H = hidden();
   const T* h_prev = h_.data() + (static_cast<Eigen::Index>(t) * batch_ + b0) * H;
   if (bf16_) {  // this row thread's rows of h rounded and multiplied (no other thread reads them)
-    bf16_product(t, b0, nb, 0, bf16_->gate[0].blocks(), true);
+    round_states_to_bf16(t, b0, nb);
+    bf16_product(b0, nb, 0, bf16_->gate[0].blocks());
     gates_forward(t, b0, nb, 0, H);
     return;
   }

@@ -229,9 +229,11 @@ class Gru {
   static constexpr int kInferenceChunk = 16;
   int chunk_steps_ = 0;  // > 0 while such a pass runs: step t's gates are chunk row t % chunk_steps_
   Matrix<T> chunk_gates_;  // chunk*B x 4H, the gates_ of those steps
+  // Rows [b0, b0+nb) of h_t rounded to bfloat16 into bf16_->states.
+  void round_states_to_bf16(int t, int b0, int nb);
   // gh rows [b0, b0+nb) = h_t W_hh^T for W_hh's row blocks [block0, block1) of every gate, in
-  // bfloat16 (rounds those rows of h_t first when `round_states`).
-  void bf16_product(int t, int b0, int nb, int block0, int block1, bool round_states);
+  // bfloat16 (from those rows as round_states_to_bf16 left them).
+  void bf16_product(int b0, int nb, int block0, int block1);
 };
 
 }  // namespace gesturegru::nn
