@@ -52,12 +52,12 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const me
   }
   newest_join_ = options_.join == "newest";
   arithmetic_ = nn::parse_gru_arithmetic(options_.arithmetic);
-  if (arithmetic_ != nn::GruArithmetic::kFloat && !nn::cpu_has_bfloat16_arithmetic()) {
-    throw ConfigError("config key 'predict.arithmetic' is '" + options_.arithmetic +
-                      "' but this CPU has no AVX512_BF16 (its bfloat16 dot product); use float");
-  }
   // After the weights are loaded: the bfloat16 copies of the recurrent weights are taken now.
-  model_.model->set_arithmetic(arithmetic_);
+  try {
+    model_.model->set_arithmetic(arithmetic_);
+  } catch (const ConfigError& e) {  // e.g. a CPU without AVX512_BF16
+    throw ConfigError("config key 'predict.arithmetic' is '" + options_.arithmetic + "': " + e.what());
+  }
   if (options_.join_blend < -1) {
     throw ConfigError("config key 'predict.join_blend': expected -1 (the hop) or 0 or more frames, got " +
                       std::to_string(options_.join_blend));
