@@ -4,22 +4,20 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 
 namespace gesturegru::nn {
 
-std::string to_string(OptimizerKind kind) {
-  switch (kind) {
-    case OptimizerKind::kSgd: return "sgd";
-    case OptimizerKind::kMomentum: return "momentum";
-    case OptimizerKind::kAdam: return "adam";
-  }
-  return "unknown";
-}
+namespace {
+constexpr const char* kKindNames[] = {"sgd", "momentum", "adam"};  // in enum order
+}  // namespace
+
+std::string to_string(OptimizerKind kind) { return kKindNames[static_cast<int>(kind)]; }
 
 OptimizerKind parse_optimizer_kind(const std::string& name) {
-  if (name == "sgd") return OptimizerKind::kSgd;
-  if (name == "momentum") return OptimizerKind::kMomentum;
-  if (name == "adam") return OptimizerKind::kAdam;
+  for (int i = 0; i < 3; ++i) {
+    if (name == kKindNames[i]) return static_cast<OptimizerKind>(i);
+  }
   throw ConfigError("optimizer '" + name + "': expected sgd, momentum or adam");
 }
 
@@ -30,7 +28,7 @@ void OptimizerOptions::register_options(util::OptionRegistry<OptimizerOptions>& 
   using util::from_below;
   using O = OptimizerOptions;
   r.named_field(
-      "kind", &O::kind, "optimiser (Martinez: plain SGD)", {"sgd", "momentum", "adam"},
+      "kind", &O::kind, "optimiser (Martinez: plain SGD)", {std::begin(kKindNames), std::end(kKindNames)},
       [](OptimizerKind k) { return to_string(k); }, [](const std::string& s) { return parse_optimizer_kind(s); });
   r.field("learning_rate", &O::learning_rate, "initial learning rate (Martinez: 0.005)", above(0));
   r.field("lr_decay", &O::lr_decay, "learning-rate factor every lr_decay_every steps", above_to(0, 1));

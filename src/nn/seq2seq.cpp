@@ -7,6 +7,7 @@
 #include "gesturegru/util/error.h"
 
 #include <algorithm>
+#include <iterator>
 #include <map>
 
 namespace gesturegru::nn {
@@ -33,35 +34,19 @@ void to_batch_major(const Source& tm, int batch, int steps, Matrix<T>& bm) {
   }
 }
 
+constexpr const char* kArrangementNames[] = {"motion_pretrain", "speech_shallow", "speech_deep"};  // in enum order
+
 }  // namespace
 
-std::string to_string(Arrangement arrangement) {
-  switch (arrangement) {
-    case Arrangement::kMotionPretrain: return "motion_pretrain";
-    case Arrangement::kSpeechShallow: return "speech_shallow";
-    case Arrangement::kSpeechDeep: return "speech_deep";
-  }
-  return "unknown";
-}
+std::string to_string(Arrangement arrangement) { return kArrangementNames[static_cast<int>(arrangement)]; }
 
-namespace {
-constexpr Arrangement kArrangements[] = {Arrangement::kMotionPretrain, Arrangement::kSpeechShallow,
-                                         Arrangement::kSpeechDeep};
-}  // namespace
-
-std::vector<std::string> arrangement_names() {
-  std::vector<std::string> names;
-  for (const Arrangement a : kArrangements) names.push_back(to_string(a));
-  return names;
-}
+std::vector<std::string> arrangement_names() { return {std::begin(kArrangementNames), std::end(kArrangementNames)}; }
 
 Arrangement parse_arrangement(const std::string& name) {
-  std::string accepted;
-  for (const Arrangement a : kArrangements) {
-    if (name == to_string(a)) return a;
-    accepted += (accepted.empty() ? "" : ", ") + to_string(a);
+  for (int i = 0; i < 3; ++i) {
+    if (name == kArrangementNames[i]) return static_cast<Arrangement>(i);
   }
-  throw ConfigError("arrangement '" + name + "': expected one of " + accepted);
+  throw ConfigError("arrangement '" + name + "': expected one of motion_pretrain, speech_shallow, speech_deep");
 }
 
 void Seq2SeqConfig::register_options(util::OptionRegistry<Seq2SeqConfig>& r) {
