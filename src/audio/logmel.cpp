@@ -125,14 +125,7 @@ void LogMelOptions::validate_for_rate(int sample_rate) const {
   }
 }
 
-nlohmann::json LogMelOptions::to_json() const {
-  return nlohmann::json{{"num_bands", num_bands}, {"fps", fps},
-                        {"frame_ms", frame_ms},   {"window", window},
-                        {"fft_size", fft_size},   {"power", power},
-                        {"low_hz", low_hz},       {"high_hz", high_hz},
-                        {"log_floor", log_floor}, {"pre_emphasis", pre_emphasis},
-                        {"padding", padding}};
-}
+nlohmann::json LogMelOptions::to_json() const { return util::options_to_json(*this); }
 
 // ---------------------------------------------------------------------------------------------
 // Mel scale and filterbank

@@ -317,18 +317,11 @@ json gesture_metrics_json(const GestureInputs& in, const GestureMetricsOptions& 
     onset_count += in.onsets[i].size();
     seconds += static_cast<double>(in.truth[i]->rows()) / in.fps;
   }
+  json options_used = util::options_to_json(options);
+  options_used["fgd_clip_frames"] = lengths;
   return {{"skipped", nullptr},
           {"positions", "root-relative joint positions (forward kinematics, world minus root)"},
-          {"options",
-           {{"fgd_clip_frames", lengths},
-            {"clip_stride_share", options.clip_stride_share},
-            {"max_clips", options.max_clips},
-            {"beat_sigma_seconds", options.beat_sigma_seconds},
-            {"beat_window_seconds", options.beat_window_seconds},
-            {"beat_speed_threshold", options.beat_speed_threshold},
-            {"diversity_pairs", options.diversity_pairs},
-            {"diversity_seed", options.diversity_seed},
-            {"diversity_clip_frames", options.diversity_clip_frames}}},
+          {"options", options_used},
           {"mismatched", n >= 2 ? json("beat consistency and CCA: take i with the truth of take i+1 (cyclic, common "
                                        "length); FGD, diversity and kinematics: the truth of the " +
                                        std::string(in.reference.empty() ? "other takes (none given)" : "training takes"))

@@ -145,6 +145,15 @@ void check_options(const S& options) {
   }
 }
 
+// Every registered field of `options` by its name in the section ({"fps": 50, ...}).
+template <class S>
+nlohmann::json options_to_json(const S& options) {
+  const auto registry = registered_options<S>();
+  nlohmann::json out = nlohmann::json::object();
+  for (const auto& spec : registry.specs()) out[spec.key.substr(registry.section().size() + 1)] = spec.get(options);
+  return out;
+}
+
 // The fields named in `object` (a section of a config: {"fps": 50, ...}) over S's defaults, each
 // checked against its registration; ConfigError naming "<section>.<name>" and `source` for an
 // unknown key or a bad value. Checks that span keys are S::validate()'s.
