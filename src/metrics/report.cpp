@@ -302,14 +302,12 @@ std::string summary_markdown(const std::vector<json>& reports, const std::vector
       md << "skipped: " << wt.at("skipped").get<std::string>() << " | | | | | |\n";
       continue;
     }
-    const json &p = wt.at("prediction"), &t = wt.at("truth");
-    md << format_number(p.at("mean_speed"), 3) << " / " << format_number(t.at("mean_speed"), 3) << " | "
-       << format_number(p.at("mean_acceleration"), 3) << " / " << format_number(t.at("mean_acceleration"), 3) << " | "
-       << format_number(p.at("mean_jerk"), 3) << " / " << format_number(t.at("mean_jerk"), 3) << " | "
-       << format_number(wt.at("hellinger_distance"), 3) << " | " << format_number(p.at("energy_speed_correlation"), 3)
-       << " / " << format_number(t.at("energy_speed_correlation"), 3) << " | "
-       << format_number(p.at("best_lag_correlation"), 3) << " / " << format_number(t.at("best_lag_correlation"), 3)
-       << " |\n";
+    auto both = [&](const char* key) {  // prediction / truth
+      return format_number(wt.at("prediction").at(key), 3) + " / " + format_number(wt.at("truth").at(key), 3);
+    };
+    md << both("mean_speed") << " | " << both("mean_acceleration") << " | " << both("mean_jerk") << " | "
+       << format_number(wt.at("hellinger_distance"), 3) << " | " << both("energy_speed_correlation") << " | "
+       << both("best_lag_correlation") << " |\n";
   }
   md << "\n### Whole-take realism (model; root-relative joint positions)\n\n"
         "| model | in range | worst segment | speed ratio | speed Hellinger | best-lag r (truth) | "

@@ -402,8 +402,7 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source) {
 }
 
 BvhMotion read_bvh(const std::string& path) {
-  const std::string text = read_file(path);
-  return parse_bvh(text, path);
+  return parse_bvh(read_file(path), path);
 }
 
 }  // namespace gesturegru::motion

@@ -299,8 +299,7 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
 }
 
 File read_c3d(const std::string& path) {
-  const std::string bytes = read_file(path);
-  return parse_c3d(bytes, path);
+  return parse_c3d(read_file(path), path);
 }
 
 File parse_c3d(std::string_view bytes, const std::string& path, std::ostream& log) {
@@ -310,8 +309,7 @@ File parse_c3d(std::string_view bytes, const std::string& path, std::ostream& lo
 }
 
 File read_c3d(const std::string& path, std::ostream& log) {
-  const std::string bytes = read_file(path);
-  return parse_c3d(bytes, path, log);
+  return parse_c3d(read_file(path), path, log);
 }
 
 namespace {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iomanip>
+#include <numeric>
 #include <ostream>
 #include <sstream>
 
@@ -96,11 +97,13 @@ json euler_error_json(const metrics::EulerAngles& euler, const corpus::Normalize
   const std::vector<double> model_err = error(w.prediction);
   const std::vector<double> zero_err = error(metrics::repeat_known_pose(w.known, To));
   const std::vector<double> mean_err = error(Mat::Zero(w.target.rows(), w.target.cols()));  // training mean
-  auto entry = [&](std::size_t i) {
-    return json{{"model", json_number(model_err[i])},
-                {"zero_velocity", json_number(zero_err[i])},
-                {"mean_pose", json_number(mean_err[i])}};
+  // {"model", "zero_velocity", "mean_pose"}: of_errors of each one's errors.
+  auto three = [&](auto of_errors) {
+    return json{{"model", json_number(of_errors(model_err))},
+                {"zero_velocity", json_number(of_errors(zero_err))},
+                {"mean_pose", json_number(of_errors(mean_err))}};
   };
+  auto entry = [&](std::size_t i) { return three([i](const std::vector<double>& e) { return e[i]; }); };
   json frames = json::array();
   for (int t = 0; t < To; ++t) {
     json f = {{"frame", t + 1}, {"ms", 1000.0 * (t + 1) / fps}};
@@ -116,19 +119,14 @@ json euler_error_json(const metrics::EulerAngles& euler, const corpus::Normalize
     horizons.push_back(h);
   }
   auto average = [](const std::vector<double>& v) {
-    double s = 0;
-    for (double x : v) s += x;
-    return v.empty() ? 0.0 : s / static_cast<double>(v.size());
+    return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
   };
   return {{"units", "radians"},
           {"dims", euler.dims()},
           {"channels", euler.names()},
           {"horizons", horizons},
           {"frames", frames},
-          {"mean_over_frames",
-           {{"model", json_number(average(model_err))},
-            {"zero_velocity", json_number(average(zero_err))},
-            {"mean_pose", json_number(average(mean_err))}}}};
+          {"mean_over_frames", three(average)}};
 }
 
 // One window's true and predicted joint angles (degrees, unwrapped) as TSV, for a Figure 5 style plot.

@@ -192,8 +192,7 @@ NpyArray parse_npy(std::string_view bytes, const std::string& source) {
 }
 
 NpyArray read_npy(const std::string& path) {
-  const std::string bytes = read_file(path);
-  return parse_npy(bytes, path);
+  return parse_npy(read_file(path), path);
 }
 
 std::pair<std::int64_t, std::int64_t> npy_matrix_shape(const NpyArray& a, const std::string& source) {
