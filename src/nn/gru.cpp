@@ -10,6 +10,7 @@
 #include "gesturegru/util/error.h"
 
 #include <cmath>
+#include <iterator>
 #include <string>
 #include <type_traits>
 
@@ -17,17 +18,17 @@ namespace gesturegru::nn {
 
 using detail::shape;
 
-std::string to_string(GruArithmetic arithmetic) {
-  return arithmetic == GruArithmetic::kBfloat16 ? "bfloat16" : "float";
-}
+namespace {
+constexpr const char* kArithmeticNames[] = {"float", "bfloat16"};  // in enum order
+}  // namespace
 
-std::vector<std::string> gru_arithmetic_names() {
-  return {to_string(GruArithmetic::kFloat), to_string(GruArithmetic::kBfloat16)};
-}
+std::string to_string(GruArithmetic arithmetic) { return kArithmeticNames[static_cast<int>(arithmetic)]; }
+
+std::vector<std::string> gru_arithmetic_names() { return {std::begin(kArithmeticNames), std::end(kArithmeticNames)}; }
 
 GruArithmetic parse_gru_arithmetic(const std::string& name) {
-  for (const GruArithmetic a : {GruArithmetic::kFloat, GruArithmetic::kBfloat16}) {
-    if (to_string(a) == name) return a;
+  for (int i = 0; i < 2; ++i) {
+    if (name == kArithmeticNames[i]) return static_cast<GruArithmetic>(i);
   }
   throw ConfigError("GRU arithmetic '" + name + "': expected float or bfloat16");
 }
