@@ -30,6 +30,16 @@ bool same_name(std::string_view a, std::string_view b) {
 }
 
 namespace {
+
+// The element of `items` (parameters or groups) with this name (same_name), or null.
+template <class V>
+auto find_named(V& items, std::string_view name) -> decltype(&items.front()) {
+  for (auto& item : items) {
+    if (same_name(item.name, name)) return &item;
+  }
+  return nullptr;
+}
+
 std::string trim_right(std::string s) {
   while (!s.empty() && (s.back() == ' ' || s.back() == '\0')) s.pop_back();
   return s;
@@ -122,16 +132,8 @@ Parameter Parameter::make_strings(const std::string& name, const std::vector<std
 
 // ---------------------------------------------------------------- Group
 
-const Parameter* Group::find(std::string_view parameter_name) const {
-  for (const auto& p : parameters) {
-    if (same_name(p.name, parameter_name)) return &p;
-  }
-  return nullptr;
-}
-
-Parameter* Group::find(std::string_view parameter_name) {
-  return const_cast<Parameter*>(std::as_const(*this).find(parameter_name));
-}
+const Parameter* Group::find(std::string_view parameter_name) const { return find_named(parameters, parameter_name); }
+Parameter* Group::find(std::string_view parameter_name) { return find_named(parameters, parameter_name); }
 
 void Group::set(Parameter parameter) {
   if (Parameter* existing = find(parameter.name)) {
@@ -151,16 +153,8 @@ void Group::remove(std::string_view parameter_name) {
 
 // ---------------------------------------------------------------- Parameters
 
-const Group* Parameters::find(std::string_view group_name) const {
-  for (const auto& g : groups) {
-    if (same_name(g.name, group_name)) return &g;
-  }
-  return nullptr;
-}
-
-Group* Parameters::find(std::string_view group_name) {
-  return const_cast<Group*>(std::as_const(*this).find(group_name));
-}
+const Group* Parameters::find(std::string_view group_name) const { return find_named(groups, group_name); }
+Group* Parameters::find(std::string_view group_name) { return find_named(groups, group_name); }
 
 const Parameter* Parameters::find(std::string_view group_name, std::string_view parameter) const {
   const Group* g = find(group_name);
