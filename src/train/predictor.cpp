@@ -47,9 +47,6 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const me
     throw ConfigError("config key 'predict.hop' is " + std::to_string(hop_) + " but the model predicts only " +
                       std::to_string(mc.decoder_steps) + " frames per window (frames in between would be missing)");
   }
-  if (options_.join != "crossfade" && options_.join != "newest") {
-    throw ConfigError("config key 'predict.join' is '" + options_.join + "': expected crossfade or newest");
-  }
   newest_join_ = options_.join == "newest";
   arithmetic_ = nn::parse_gru_arithmetic(options_.arithmetic);
   // After the weights are loaded: the bfloat16 copies of the recurrent weights are taken now.
@@ -57,10 +54,6 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const me
     model_.model->set_arithmetic(arithmetic_);
   } catch (const ConfigError& e) {  // e.g. a CPU without AVX512_BF16
     throw ConfigError("config key 'predict.arithmetic' is '" + options_.arithmetic + "': " + e.what());
-  }
-  if (options_.join_blend < -1) {
-    throw ConfigError("config key 'predict.join_blend': expected -1 (the hop) or 0 or more frames, got " +
-                      std::to_string(options_.join_blend));
   }
   join_blend_ = options_.join_blend < 0 ? hop_ : std::min(options_.join_blend, hop_);
   batch_ = predict_batch_rows(options_);
