@@ -2,23 +2,25 @@
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/text.h"
 
+#include <iterator>
+
 namespace gesturegru::motion {
+
+namespace {
+constexpr const char* kRootPositionNames[] = {"absolute", "velocity", "none"};  // in enum order
+}  // namespace
 
 void RepresentationOptions::register_options(util::OptionRegistry<RepresentationOptions>& r) {
   using M = RepresentationOptions;
   r.field("root_position", &M::root_position, "root translation as the model sees it",
-          util::one_of({"absolute", "velocity", "none"}));
+          util::one_of({std::begin(kRootPositionNames), std::end(kRootPositionNames)}));
   r.field("joints", &M::joints, "BVH joints the model sees (empty: all rotating joints)");
   r.field("markers", &M::markers, "C3D markers the model sees (empty: all)");
   r.field("root_marker", &M::root_marker, "C3D marker positions are relative to (empty: centroid)");
 }
 
-namespace {
-constexpr const char* kRootPositionNames[] = {"absolute", "velocity", "none"};
-}  // namespace
-
 RootPosition parse_root_position(const std::string& text) {
-  for (int i = 0; i < 3; ++i) {
+  for (int i = 0; i < static_cast<int>(std::size(kRootPositionNames)); ++i) {
     if (text == kRootPositionNames[i]) return static_cast<RootPosition>(i);
   }
   throw ConfigError("motion.root_position: unknown value '" + text + "' (expected absolute, velocity or none)");

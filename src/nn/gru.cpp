@@ -27,7 +27,7 @@ std::string to_string(GruArithmetic arithmetic) { return kArithmeticNames[static
 std::vector<std::string> gru_arithmetic_names() { return {std::begin(kArithmeticNames), std::end(kArithmeticNames)}; }
 
 GruArithmetic parse_gru_arithmetic(const std::string& name) {
-  for (int i = 0; i < 2; ++i) {
+  for (int i = 0; i < static_cast<int>(std::size(kArithmeticNames)); ++i) {
     if (name == kArithmeticNames[i]) return static_cast<GruArithmetic>(i);
   }
   throw ConfigError("GRU arithmetic '" + name + "': expected float or bfloat16");

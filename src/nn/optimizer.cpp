@@ -15,7 +15,7 @@ constexpr const char* kKindNames[] = {"sgd", "momentum", "adam"};  // in enum or
 std::string to_string(OptimizerKind kind) { return kKindNames[static_cast<int>(kind)]; }
 
 OptimizerKind parse_optimizer_kind(const std::string& name) {
-  for (int i = 0; i < 3; ++i) {
+  for (int i = 0; i < static_cast<int>(std::size(kKindNames)); ++i) {
     if (name == kKindNames[i]) return static_cast<OptimizerKind>(i);
   }
   throw ConfigError("optimizer '" + name + "': expected sgd, momentum or adam");

@@ -43,10 +43,12 @@ std::string to_string(Arrangement arrangement) { return kArrangementNames[static
 std::vector<std::string> arrangement_names() { return {std::begin(kArrangementNames), std::end(kArrangementNames)}; }
 
 Arrangement parse_arrangement(const std::string& name) {
-  for (int i = 0; i < 3; ++i) {
+  std::string accepted;
+  for (int i = 0; i < static_cast<int>(std::size(kArrangementNames)); ++i) {
     if (name == kArrangementNames[i]) return static_cast<Arrangement>(i);
+    accepted += (accepted.empty() ? "" : ", ") + std::string(kArrangementNames[i]);
   }
-  throw ConfigError("arrangement '" + name + "': expected one of motion_pretrain, speech_shallow, speech_deep");
+  throw ConfigError("arrangement '" + name + "': expected one of " + accepted);
 }
 
 void Seq2SeqConfig::register_options(util::OptionRegistry<Seq2SeqConfig>& r) {
