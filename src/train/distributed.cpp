@@ -4,7 +4,6 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdlib>
-#include <limits>
 #include <mutex>
 #include <thread>
 #include <utility>
@@ -45,18 +44,9 @@ class MpiCommunicator final : public Communicator {
   int rank() const override { return rank_; }
   int size() const override { return size_; }
 
-  void allreduce_sum(float* data, std::size_t count) override {
-    if (timeout_ <= 0) return reduce(data, count, MPI_FLOAT);
-    start(data, count, MPI_FLOAT, sizeof(float));
-    wait_all();
-  }
-  void allreduce_sum(double* data, std::size_t count) override {
-    if (timeout_ <= 0) return reduce(data, count, MPI_DOUBLE);
-    // Completes together with the buckets already in flight (one deadline for the step's sums).
-    start(data, count, MPI_DOUBLE, sizeof(double));
-    wait_all();
-  }
-  void start_allreduce_sum(float* data, std::size_t count) override { start(data, count, MPI_FLOAT, sizeof(float)); }
+  void allreduce_sum(float* data, std::size_t count) override { sum(data, count, MPI_FLOAT); }
+  void allreduce_sum(double* data, std::size_t count) override { sum(data, count, MPI_DOUBLE); }
+  void start_allreduce_sum(float* data, std::size_t count) override { start(data, count, MPI_FLOAT); }
 
   void wait_all() override {
     std::unique_lock<std::mutex> lock(mutex_);
@@ -153,38 +143,42 @@ class MpiCommunicator final : public Communicator {
     }
   }
 
-  // Buckets are far below 2^31 elements (train.allreduce_bucket_mb); larger ones are split.
-  void start(void* data, std::size_t count, MPI_Datatype type, std::size_t bytes) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    char* p = static_cast<char*>(data);
+  // f(p, n) over pieces of at most kMaxCount elements: MPI counts are ints. Buckets are far below
+  // 2^31 elements (train.allreduce_bucket_mb); larger buffers are split.
+  template <class T, class F>
+  static void in_pieces(T* data, std::size_t count, F f) {
     while (count > 0) {
       const int n = static_cast<int>(std::min<std::size_t>(count, kMaxCount));
-      requests_.emplace_back();
-      MPI_Iallreduce(MPI_IN_PLACE, p, n, type, MPI_SUM, comm_, &requests_.back());
-      p += static_cast<std::size_t>(n) * bytes;
+      f(data, n);
+      data += n;
       count -= static_cast<std::size_t>(n);
     }
+  }
+
+  template <class T>
+  void sum(T* data, std::size_t count, MPI_Datatype type) {
+    if (timeout_ > 0) {
+      // Completes together with the buckets already in flight (one deadline for the step's sums).
+      start(data, count, type);
+      wait_all();
+      return;
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    in_pieces(data, count, [&](T* p, int n) { MPI_Allreduce(MPI_IN_PLACE, p, n, type, MPI_SUM, comm_); });
+  }
+
+  template <class T>
+  void start(T* data, std::size_t count, MPI_Datatype type) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    in_pieces(data, count, [&](T* p, int n) {
+      requests_.emplace_back();
+      MPI_Iallreduce(MPI_IN_PLACE, p, n, type, MPI_SUM, comm_, &requests_.back());
+    });
     wake_.notify_one();
   }
 
-  void reduce(void* data, std::size_t count, MPI_Datatype type) {
-    const std::size_t bytes = type == MPI_FLOAT ? sizeof(float) : sizeof(double);
-    std::lock_guard<std::mutex> lock(mutex_);
-    char* p = static_cast<char*>(data);
-    while (count > 0) {
-      const int n = static_cast<int>(std::min<std::size_t>(count, kMaxCount));
-      MPI_Allreduce(MPI_IN_PLACE, p, n, type, MPI_SUM, comm_);
-      p += static_cast<std::size_t>(n) * bytes;
-      count -= static_cast<std::size_t>(n);
-    }
-  }
   void bcast_bytes(char* data, std::size_t size, int root = 0) {
-    while (size > 0) {
-      const int n = static_cast<int>(std::min<std::size_t>(size, kMaxCount));
-      MPI_Bcast(data, n, MPI_CHAR, root, comm_);
-      data += n;
-      size -= static_cast<std::size_t>(n);
-    }
+    in_pieces(data, size, [&](char* p, int n) { MPI_Bcast(p, n, MPI_CHAR, root, comm_); });
   }
 
   MPI_Comm comm_ = MPI_COMM_NULL;
@@ -274,15 +268,9 @@ void GradientSum::finish(Communicator& comm, double* scalars, std::size_t count)
   }
 }
 
-std::size_t GradientSum::bytes() const {
-  std::size_t floats = 0;
-  for (const Bucket& b : buckets_) floats += b.buffer.size();
-  return floats * sizeof(float);
-}
-
 std::size_t GradientSum::bytes(const std::string& module) const {
   std::size_t floats = 0;
-  for (const Bucket& b : buckets_) floats += b.module == module ? b.buffer.size() : 0;
+  for (const Bucket& b : buckets_) floats += module.empty() || b.module == module ? b.buffer.size() : 0;
   return floats * sizeof(float);
 }
 

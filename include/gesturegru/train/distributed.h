@@ -6,7 +6,6 @@
 #pragma once
 
 #include <cstddef>
-#include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
@@ -17,56 +16,41 @@
 
 namespace gesturegru::train {
 
+// Its defaults are the job of one process (SingleProcess); MpiCommunicator overrides every call.
 class Communicator {
  public:
   virtual ~Communicator() = default;
-  virtual int rank() const = 0;
-  virtual int size() const = 0;
+  virtual int rank() const { return 0; }
+  virtual int size() const { return 1; }
 
   // Element-wise sum over the ranks, in place; every rank ends with the same values.
-  virtual void allreduce_sum(float* data, std::size_t count) = 0;
-  virtual void allreduce_sum(double* data, std::size_t count) = 0;
+  virtual void allreduce_sum(float* /*data*/, std::size_t /*count*/) {}
+  virtual void allreduce_sum(double* /*data*/, std::size_t /*count*/) {}
   // The same without blocking: start any number of buckets, then wait_all() completes them. The
   // buffers must stay untouched until then. With a timeout set, allreduce_sum() and wait_all()
   // throw RuntimeFailure when the sum has not completed after that many seconds (a peer hangs).
-  virtual void start_allreduce_sum(float* data, std::size_t count) = 0;
-  virtual void wait_all() = 0;
+  virtual void start_allreduce_sum(float* /*data*/, std::size_t /*count*/) {}
+  virtual void wait_all() {}
   // Seconds allreduce_sum() and wait_all() wait for the other ranks; 0 (the default): forever.
-  virtual void set_timeout(double seconds) = 0;
+  virtual void set_timeout(double /*seconds*/) {}
   // Whether started sums proceed while the caller computes. MPI (OpenMPI 4.1 has no progress
   // thread of its own) advances a non-blocking sum only inside MPI calls, so with this on a thread
   // of the communicator polls the sums in flight (MPI_Test every 50 us) until wait_all(); off
   // (the default), they advance in wait_all() only.
-  virtual void set_background_progress(bool on) = 0;
+  virtual void set_background_progress(bool /*on*/) {}
   // Rank 0's `text` on every rank.
-  virtual void broadcast(std::string& text) = 0;
+  virtual void broadcast(std::string& /*text*/) {}
   // Every rank's `text`, in rank order, on every rank.
-  virtual std::vector<std::string> allgather(const std::string& text) = 0;
-  virtual void barrier() = 0;
-  // Ends every rank of the job now with `code` (MPI_Abort). SingleProcess: returns, the caller
+  virtual std::vector<std::string> allgather(const std::string& text) { return {text}; }
+  virtual void barrier() {}
+  // Ends every rank of the job now with `code` (MPI_Abort). One process: returns, the caller
   // exits with `code` itself.
-  virtual void abort(int code) = 0;
+  virtual void abort(int /*code*/) {}
   // "rank 1 of 4" (empty for a single process): the prefix of a rank's messages.
-  virtual std::string name() const = 0;
+  virtual std::string name() const { return ""; }
 };
 
-// The job of one process.
-class SingleProcess final : public Communicator {
- public:
-  int rank() const override { return 0; }
-  int size() const override { return 1; }
-  void allreduce_sum(float*, std::size_t) override {}
-  void allreduce_sum(double*, std::size_t) override {}
-  void start_allreduce_sum(float*, std::size_t) override {}
-  void wait_all() override {}
-  void set_timeout(double) override {}
-  void set_background_progress(bool) override {}
-  void broadcast(std::string&) override {}
-  std::vector<std::string> allgather(const std::string& text) override { return {text}; }
-  void barrier() override {}
-  void abort(int) override {}
-  std::string name() const override { return ""; }
-};
+class SingleProcess final : public Communicator {};
 
 // The gradient exchange of a data-parallel step: `tensors` (views of the gradients, in parameter
 // order) packed into buckets of about `bucket_mb` MB in backward order (last tensor first), a
@@ -85,10 +69,9 @@ class GradientSum {
   // Sums the gradients and `scalars[0..count)` over the ranks of `comm`, in place (without
   // start_module(): every bucket started now, after the backward pass).
   void finish(Communicator& comm, double* scalars, std::size_t count);
-  std::size_t bytes() const;  // gradient bytes each rank sends into the sum per step
+  // Gradient bytes each rank sends into the sum per step: of `module`'s buckets, or of all ("").
+  std::size_t bytes(const std::string& module = "") const;
   std::size_t buckets() const { return buckets_.size(); }
-  // The bytes of `module`'s buckets.
-  std::size_t bytes(const std::string& module) const;
 
  private:
   struct Bucket {
@@ -104,8 +87,7 @@ class GradientSum {
 // An error every rank throws at the same point of the run (agreed through the communicator:
 // a refused start, divergence, an interruption). The executables then end normally with its
 // exit code on every rank; any other error on one rank aborts the job (Communicator::abort).
-class AllRanks {
- public:
+struct AllRanks {
   virtual ~AllRanks() = default;
 };
 template <class Error>
