@@ -35,9 +35,7 @@ CommandLine::CommandLine(const std::string& name, const std::string& description
         ->type_name("RUN");
   }
   // Every key with its default for this executable, after the options.
-  ConfigLayers defaults(task_defaults_);
-  const std::string key_help = config_help_text(defaults.resolve());
-  app_.footer(key_help);
+  app_.footer(config_help_text(ConfigLayers(task_defaults_).resolve()));
 }
 
 void CommandLine::add_key_flag(const std::string& flag, const std::string& key, const std::string& help,
@@ -51,7 +49,7 @@ void CommandLine::add_key_flag(const std::string& flag, const std::string& key, 
       (on ? *on : app_)
           .add_option_function<std::string>(flag, [this, index](const std::string& v) { key_flags_[index].text = v; },
                                             help)
-          ->type_name(key_type_name(spec->type));
+          ->type_name(util::option_type_name(spec->type));
 }
 
 std::optional<int> CommandLine::parse(int argc, const char* const* argv) {
@@ -82,7 +80,7 @@ std::optional<int> CommandLine::parse(int argc, const char* const* argv) {
     return 0;
   }
   if (dump_config_) {
-    std::cout << config_json().dump(2) << "\n";
+    std::cout << config_to_json(config_).dump(2) << "\n";
     return 0;
   }
   return std::nullopt;

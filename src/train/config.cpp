@@ -3,7 +3,6 @@
 #include "gesturegru/train/config.h"
 
 #include <algorithm>
-#include <cmath>
 #include <iomanip>
 #include <sstream>
 
@@ -39,7 +38,9 @@ std::size_t edit_distance(const std::string& a, const std::string& b) {
   return row[b.size()];
 }
 
-[[noreturn]] void unknown_key(const std::string& key, const std::string& source) {
+// The key's spec; ConfigError for an unknown key, with the nearest known one.
+const KeySpec& known_key(const std::string& key, const std::string& source) {
+  if (const KeySpec* spec = find_key(key)) return *spec;
   std::string best;
   std::size_t best_distance = 4;  // suggest only near misses
   for (const auto& spec : config_keys()) {
@@ -55,8 +56,6 @@ std::size_t edit_distance(const std::string& a, const std::string& b) {
   throw ConfigError(message);
 }
 
-std::string range_text(const KeySpec& spec) { return util::bounds_text(spec.type, spec.bounds); }
-
 std::string trim(const std::string& s) {
   const auto begin = s.find_first_not_of(" \t");
   if (begin == std::string::npos) return "";
@@ -69,14 +68,24 @@ void flatten_into(const json& object, const std::string& prefix, const std::stri
   for (auto it = object.begin(); it != object.end(); ++it) {
     const std::string key = prefix.empty() ? it.key() : prefix + "." + it.key();
     if (prefix.empty() && key == "comment") continue;
-    if (const KeySpec* spec = find_key(key)) {
-      out[key] = check_value(*spec, it.value(), source);
-    } else if (it.value().is_object()) {
-      flatten_into(it.value(), key, source, out);
+    if (!find_key(key) && it.value().is_object()) {
+      flatten_into(it.value(), key, source, out);  // a section: {"model": {"hidden": 64}}
     } else {
-      unknown_key(key, source);
+      out[key] = check_value(known_key(key, source), it.value(), source);
     }
   }
+}
+
+struct HelpRow {
+  std::string key, type, value, range, help;
+};
+std::vector<HelpRow> help_rows(const Config& defaults) {
+  std::vector<HelpRow> rows;
+  for (const auto& spec : config_keys()) {
+    rows.push_back({spec.key, util::option_type_name(spec.type), spec.get(defaults).dump(),
+                    util::bounds_text(spec.type, spec.bounds), spec.help});
+  }
+  return rows;
 }
 
 }  // namespace
@@ -88,25 +97,23 @@ json check_value(const KeySpec& spec, const json& value, const std::string& sour
 json parse_value_text(const KeySpec& spec, const std::string& text, const std::string& source) {
   const std::string t = trim(text);
   switch (spec.type) {
-    case KeyType::kBool:
+    case util::OptionType::kBool:
       if (t == "true" || t == "1" || t == "yes" || t == "on") return json(true);
       if (t == "false" || t == "0" || t == "no" || t == "off") return json(false);
       check_value(spec, json(text), source);  // throws: not a bool
       return json();
-    case KeyType::kInt:
-    case KeyType::kNumber: {
+    case util::OptionType::kInt:
+    case util::OptionType::kNumber: {
       // Strict: the whole text must be a number ("12abc" is an error, not 12).
-      json parsed = json::parse(t, nullptr, /*allow_exceptions=*/false);
-      if (!parsed.is_number()) return check_value(spec, json(text), source);  // throws: no number / list
-      return check_value(spec, parsed, source);
+      const json parsed = json::parse(t, nullptr, /*allow_exceptions=*/false);
+      return check_value(spec, parsed.is_number() ? parsed : json(text), source);  // the text throws
     }
-    case KeyType::kString:
+    case util::OptionType::kString:
       return check_value(spec, json(text), source);
-    case KeyType::kStringList: {
+    case util::OptionType::kStringList: {
       if (!t.empty() && t.front() == '[') {
-        json parsed = json::parse(t, nullptr, false);
-        if (parsed.is_discarded()) return check_value(spec, json(text), source);  // throws: no number / list
-        return check_value(spec, parsed, source);
+        const json parsed = json::parse(t, nullptr, false);
+        return check_value(spec, parsed.is_discarded() ? json(text) : parsed, source);  // the text throws
       }
       json list = json::array();
       std::string item;
@@ -165,15 +172,11 @@ void ConfigLayers::add_assignment(const std::string& assignment, const std::stri
     throw ConfigError(source + " '" + assignment + "': expected key=value");
   }
   const std::string key = trim(assignment.substr(0, eq));
-  const KeySpec* spec = find_key(key);
-  if (!spec) unknown_key(key, source);
-  values_[key] = parse_value_text(*spec, assignment.substr(eq + 1), source + " " + key);
+  values_[key] = parse_value_text(known_key(key, source), assignment.substr(eq + 1), source + " " + key);
 }
 
 void ConfigLayers::set(const std::string& key, const json& value, const std::string& source) {
-  const KeySpec* spec = find_key(key);
-  if (!spec) unknown_key(key, source);
-  values_[key] = check_value(*spec, value, source);
+  values_[key] = check_value(known_key(key, source), value, source);
 }
 
 Config ConfigLayers::resolve() const {
@@ -198,19 +201,6 @@ Config config_from_json(const json& object, const std::string& source) {
   layers.add_json(object, source);
   return layers.resolve();
 }
-
-namespace {
-struct HelpRow {
-  std::string key, type, value, range, help;
-};
-std::vector<HelpRow> help_rows(const Config& defaults) {
-  std::vector<HelpRow> rows;
-  for (const auto& spec : config_keys()) {
-    rows.push_back({spec.key, key_type_name(spec.type), spec.get(defaults).dump(), range_text(spec), spec.help});
-  }
-  return rows;
-}
-}  // namespace
 
 std::string config_help_text(const Config& defaults) {
   const auto rows = help_rows(defaults);

@@ -11,54 +11,35 @@ namespace {
 
 using nlohmann::json;
 
-class Registry {
- public:
-  // Every key a module's options struct registers itself (S::register_options), under `section`.
-  template <class S>
-  void section(S Config::*section) {
-    lift(section, util::registered_options<S>());
+// Every key a module's options struct registers itself (S::register_options), under `section`.
+template <class S>
+void lift(std::vector<KeySpec>& keys, S Config::*section) {
+  const auto options = util::registered_options<S>();
+  for (const auto& option : options.specs()) {
+    keys.push_back({option.key, option.type, option.help, option.bounds,
+                    [section, get = option.get](const Config& c) { return get(c.*section); },
+                    [section, set = option.set](Config& c, const json& v) { set(c.*section, v); }});
   }
-
-  std::vector<KeySpec> take() {
-    std::sort(keys_.begin(), keys_.end(), [](const KeySpec& a, const KeySpec& b) { return a.key < b.key; });
-    for (std::size_t i = 1; i < keys_.size(); ++i) {
-      if (keys_[i].key == keys_[i - 1].key) throw RuntimeFailure("config key registered twice: " + keys_[i].key);
-    }
-    return std::move(keys_);
-  }
-
- private:
-  template <class S>
-  void lift(S Config::*section, const util::OptionRegistry<S>& options) {
-    for (const auto& option : options.specs()) {
-      KeySpec spec;
-      spec.key = option.key;
-      spec.type = option.type;
-      spec.help = option.help;
-      spec.bounds = option.bounds;
-      spec.get = [section, get = option.get](const Config& c) { return get(c.*section); };
-      spec.set = [section, set = option.set](Config& c, const json& v) { set(c.*section, v); };
-      keys_.push_back(std::move(spec));
-    }
-  }
-
-  std::vector<KeySpec> keys_;
-};
+}
 
 std::vector<KeySpec> register_keys() {
-  Registry r;
-  r.section(&Config::audio);
-  r.section(&Config::corpus);
-  r.section(&Config::model);
-  r.section(&Config::optim);
-  r.section(&Config::motion);
-  r.section(&Config::train);
-  r.section(&Config::predict);
-  r.section(&Config::numerics);
-  r.section(&Config::evaluate);
-  r.section(&Config::gesture_metrics);
-  r.section(&Config::onset);
-  return r.take();
+  std::vector<KeySpec> keys;
+  lift(keys, &Config::audio);
+  lift(keys, &Config::corpus);
+  lift(keys, &Config::model);
+  lift(keys, &Config::optim);
+  lift(keys, &Config::motion);
+  lift(keys, &Config::train);
+  lift(keys, &Config::predict);
+  lift(keys, &Config::numerics);
+  lift(keys, &Config::evaluate);
+  lift(keys, &Config::gesture_metrics);
+  lift(keys, &Config::onset);
+  std::sort(keys.begin(), keys.end(), [](const KeySpec& a, const KeySpec& b) { return a.key < b.key; });
+  for (std::size_t i = 1; i < keys.size(); ++i) {
+    if (keys[i].key == keys[i - 1].key) throw RuntimeFailure("config key registered twice: " + keys[i].key);
+  }
+  return keys;
 }
 
 }  // namespace

@@ -1,17 +1,17 @@
 #include "gesturegru/train/options.h"
 
-#include "gesturegru/nn/gru.h"
-
 #include <set>
 
+#include "gesturegru/nn/gru.h"
 #include "gesturegru/util/error.h"
 
 namespace gesturegru::train {
 
+using util::at_least;
+using util::between;
+using util::one_of;
+
 void TrainOptions::register_options(util::OptionRegistry<TrainOptions>& r) {
-  using util::at_least;
-  using util::between;
-  using util::one_of;
   using T = TrainOptions;
   r.field("out", &T::out, "run folder (config, log, checkpoints)");
   r.field("iterations", &T::iterations, "training steps", at_least(0));
@@ -51,16 +51,11 @@ void TrainOptions::validate() const {
   util::check_options(*this);
   std::set<std::string> groups;
   for (const auto& group : freeze) {
-    if (!groups.insert(group).second) {
-      throw ConfigError("config key 'train.freeze': \"" + group + "\" listed twice");
-    }
+    if (!groups.insert(group).second) throw ConfigError("config key 'train.freeze': \"" + group + "\" listed twice");
   }
 }
 
 void PredictOptions::register_options(util::OptionRegistry<PredictOptions>& r) {
-  using util::at_least;
-  using util::between;
-  using util::one_of;
   using P = PredictOptions;
   r.field("hop", &P::hop, "motion frames between successive prediction windows (0: the model's decoder_steps)",
           at_least(0));

@@ -42,8 +42,6 @@ class CommandLine {
   std::optional<int> parse(int argc, const char* const* argv);
 
   const Config& config() const { return config_; }
-  // The merged config, every key (what --dump-config prints and config.json holds).
-  nlohmann::json config_json() const { return config_to_json(config_); }
   // --resume RUN ("" when absent). Its config.json is the lowest layer above the task defaults,
   // so a resumed run keeps its settings unless overridden (change only train.iterations to
   // reproduce the uninterrupted curve).

@@ -11,8 +11,6 @@
 // top-level "comment" (any JSON value) documents the file and is ignored.
 #pragma once
 
-#include <functional>
-#include <limits>
 #include <map>
 #include <string>
 #include <vector>
@@ -23,11 +21,6 @@
 #include "gesturegru/util/options.h"
 
 namespace gesturegru::train {
-
-using KeyType = util::OptionType;
-
-// "bool", "int", "number", "string", "string list".
-inline const char* key_type_name(KeyType type) { return util::option_type_name(type); }
 
 // One key ("model.hidden"): its type, help, bounds (util/options.h), and how to read the field
 // from a Config / store an already checked value into it. Each options struct registers its own
@@ -66,8 +59,6 @@ class ConfigLayers {
   // One key (typed flags); `value` is checked.
   void set(const std::string& key, const nlohmann::json& value, const std::string& source);
 
-  // Every key with its resolved value.
-  const std::map<std::string, nlohmann::json>& values() const { return values_; }
   // Fills the typed structs, then checks cross-key constraints (validate_config).
   Config resolve() const;
 
