@@ -1,7 +1,5 @@
 #include "gesturegru/train/trainer.h"
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -61,24 +59,23 @@ bool rank_local_key(const std::string& key) {
 
 // The first key where `mine` differs from `theirs` (flattened "section.key"), "" when none.
 std::string first_difference(const json& mine, const json& theirs, const std::string& prefix = "") {
-  if (mine.is_object() && theirs.is_object()) {
-    for (auto it = mine.begin(); it != mine.end(); ++it) {
-      const std::string key = prefix.empty() ? it.key() : prefix + "." + it.key();
-      if (rank_local_key(key)) continue;
-      if (!theirs.contains(it.key())) return "key '" + key + "' is " + it.value().dump() + " here, absent on rank 0";
-      const std::string d = first_difference(it.value(), theirs[it.key()], key);
-      if (!d.empty()) return d;
-    }
-    for (auto it = theirs.begin(); it != theirs.end(); ++it) {
-      if (!mine.contains(it.key())) {
-        return "key '" + (prefix.empty() ? it.key() : prefix + "." + it.key()) + "' is absent here, " +
-               it.value().dump() + " on rank 0";
-      }
-    }
-    return "";
+  if (!mine.is_object() || !theirs.is_object()) {
+    return mine == theirs ? "" : "key '" + prefix + "' is " + mine.dump() + " here, " + theirs.dump() + " on rank 0";
   }
-  if (mine == theirs) return "";
-  return "key '" + prefix + "' is " + mine.dump() + " here, " + theirs.dump() + " on rank 0";
+  auto key_of = [&](const std::string& name) { return prefix.empty() ? name : prefix + "." + name; };
+  for (auto it = mine.begin(); it != mine.end(); ++it) {
+    const std::string key = key_of(it.key());
+    if (rank_local_key(key)) continue;
+    if (!theirs.contains(it.key())) return "key '" + key + "' is " + it.value().dump() + " here, absent on rank 0";
+    const std::string d = first_difference(it.value(), theirs[it.key()], key);
+    if (!d.empty()) return d;
+  }
+  for (auto it = theirs.begin(); it != theirs.end(); ++it) {
+    if (!mine.contains(it.key())) {
+      return "key '" + key_of(it.key()) + "' is absent here, " + it.value().dump() + " on rank 0";
+    }
+  }
+  return "";
 }
 
 class Session {
@@ -93,16 +90,16 @@ class Session {
                 config.train.iterations) {}
 
   TrainResult run() {
-    together([&] { check_task(); });
-    if (distributed()) together([&] { check_same_config(); });
-    together([&] { if (root()) prepare_run_folder(); });
+    run_together(comm_, [&] { check_task(); });
+    if (distributed()) run_together(comm_, [&] { check_same_config(); });
+    run_together(comm_, [&] { if (root()) prepare_run_folder(); });
     // FTZ + DAZ on this thread and the OpenMP workers for the whole run (nn/float_mode.h).
     const nn::ScopedFloatMode float_mode(config_.numerics.flush_denormals, config_.train.threads);
-    together([&] {
+    run_together(comm_, [&] {
       data_ = prepare_training_data(config_, task_, resume_dir_, root() ? path("normalisation.json") : "", log_);
     });
-    if (distributed()) together([&] { check_same_corpus(); });
-    together([&] {
+    if (distributed()) run_together(comm_, [&] { check_same_corpus(); });
+    run_together(comm_, [&] {
       build_model();
       if (!resume_dir_.empty()) restore();
     });
@@ -114,11 +111,6 @@ class Session {
 
   bool distributed() const { return comm_.size() > 1; }
   bool root() const { return comm_.rank() == 0; }
-
-  template <class Phase>
-  void together(Phase&& phase) {
-    run_together(comm_, phase);
-  }
 
   // Every rank must train the same run: rank 0's resolved config, key for key.
   void check_same_config() {
@@ -149,17 +141,17 @@ class Session {
     std::string theirs = lines;
     comm_.broadcast(theirs);
     if (theirs == lines) return;
+    // The first line that differs (the texts do, so one does).
     std::istringstream a(lines), b(theirs);
     std::string mine_line, their_line;
-    while (true) {
-      const bool more_a = static_cast<bool>(std::getline(a, mine_line));
-      const bool more_b = static_cast<bool>(std::getline(b, their_line));
-      if (!more_a && !more_b) break;
-      if (more_a && more_b && mine_line == their_line) continue;
-      throw DataError("the corpus '" + config_.corpus.folder + "' differs from rank 0's (every rank must read the "
-                      "same files): here " + (more_a ? mine_line : "no further take") + "; on rank 0 " +
-                      (more_b ? their_line : "no further take"));
+    bool more_a = true, more_b = true;
+    while (more_a && more_b && mine_line == their_line) {
+      more_a = static_cast<bool>(std::getline(a, mine_line));
+      more_b = static_cast<bool>(std::getline(b, their_line));
     }
+    throw DataError("the corpus '" + config_.corpus.folder + "' differs from rank 0's (every rank must read the "
+                    "same files): here " + (more_a ? mine_line : "no further take") + "; on rank 0 " +
+                    (more_b ? their_line : "no further take"));
   }
 
   // Rank-equal parameters (the same summed gradients, the same step): a hash per rank, compared
@@ -335,7 +327,9 @@ class Session {
       if (record["iteration"].get<long long>() <= start_iteration_) records_.push_back(record);
     }
     if (root()) {
-      rewrite_log();
+      std::string text;
+      for (const auto& r : records_) text += r.dump() + "\n";
+      write_file_atomically(path("train-log.jsonl"), text);
       write_config();
     }
     report_.info("resuming " + config_.train.out + " at iteration " + std::to_string(start_iteration_));
@@ -425,13 +419,7 @@ class Session {
     if (root() && !fs::exists(path(kBestCheckpoint))) save(kBestCheckpoint, completed);
     comm_.set_background_progress(false);
     comm_.barrier();  // the run folder is complete when any rank returns
-    TrainResult result;
-    result.run_dir = config_.train.out;
-    result.iterations = completed;
-    result.best_validation_mse = state_.best_mse;
-    result.best_iteration = state_.best_iteration;
-    result.records = records_;
-    return result;
+    return TrainResult{config_.train.out, completed, state_.best_mse, state_.best_iteration, records_};
   }
 
   void evaluate_and_record(long long it) {
@@ -506,12 +494,6 @@ class Session {
                                              iteration, elapsed_seconds());
     write_checkpoint(path(name), c);
     if (name == kLatestCheckpoint) last_saved_iteration_ = iteration;
-  }
-
-  void rewrite_log() {
-    std::string text;
-    for (const auto& r : records_) text += r.dump() + "\n";
-    write_file_atomically(path("train-log.jsonl"), text);
   }
 
   double elapsed_seconds() const {

@@ -14,14 +14,12 @@ namespace {
 // options and frame rate (the representation and statistics themselves are taken over).
 void check_pretrained_compatible(const Config& config, const TrainedModel& pretrained) {
   const std::string& from = pretrained.path;
-  const json mine = config_to_json(config), theirs = config_to_json(pretrained.config);
-  for (const char* section : {"motion"}) {
-    for (auto it = mine[section].begin(); it != mine[section].end(); ++it) {
-      if (theirs[section][it.key()] != it.value()) {
-        throw ConfigError(std::string("config key '") + section + "." + it.key() + "' is " + it.value().dump() +
-                          " but the pretrained decoder '" + from + "' was trained with " +
-                          theirs[section][it.key()].dump() + " (the motion vectors would differ)");
-      }
+  const json mine = config_to_json(config)["motion"], theirs = config_to_json(pretrained.config)["motion"];
+  for (auto it = mine.begin(); it != mine.end(); ++it) {
+    if (theirs[it.key()] != it.value()) {
+      throw ConfigError("config key 'motion." + it.key() + "' is " + it.value().dump() + " but the pretrained " +
+                        "decoder '" + from + "' was trained with " + theirs[it.key()].dump() +
+                        " (the motion vectors would differ)");
     }
   }
   if (pretrained.config.corpus.fps != config.corpus.fps) {
@@ -46,14 +44,10 @@ corpus::Normalizer fit_normalizer(const std::vector<const corpus::Take*>& takes,
 TrainingData prepare_training_data(const Config& config, Task task, const std::string& resume_dir,
                                    const std::string& normalisation_file, std::ostream& log) {
   TrainingData d;
-  std::string motion_source;
-  if (!resume_dir.empty()) {
-    motion_source = resolve_checkpoint(resume_dir, kLatestCheckpoint);
-  } else if (!config.train.init_decoder.empty()) {
-    motion_source = resolve_checkpoint(config.train.init_decoder, kBestCheckpoint);
-  }
+  const std::string& motion_source = resume_dir.empty() ? config.train.init_decoder : resume_dir;
   if (!motion_source.empty()) {
-    d.source_model = std::make_unique<TrainedModel>(load_trained_model(motion_source, kBestCheckpoint));
+    d.source_model = std::make_unique<TrainedModel>(
+        load_trained_model(motion_source, resume_dir.empty() ? kBestCheckpoint : kLatestCheckpoint));
     if (resume_dir.empty()) check_pretrained_compatible(config, *d.source_model);
     d.corpus = std::make_unique<corpus::Corpus>(
         corpus::Corpus::load(config.corpus, config.audio, d.source_model->representation, log));
@@ -88,13 +82,10 @@ TrainingData prepare_training_data(const Config& config, Task task, const std::s
   auto prepare = [&](const std::vector<const corpus::Take*>& takes, std::vector<metrics::NormalisedTake>& out,
                      std::vector<int>& lengths, std::vector<std::string>& names) {
     for (const auto* take : takes) {
-      metrics::NormalisedTake data;
-      data.name = take->name;
-      data.motion = d.motion_norm.normalize(take->motion);
-      if (speech) data.audio = d.audio_norm.normalize(take->audio);
+      out.push_back({take->name, d.motion_norm.normalize(take->motion),
+                     speech ? d.audio_norm.normalize(take->audio) : metrics::Mat()});
       lengths.push_back(take->num_frames());
       names.push_back(take->name);
-      out.push_back(std::move(data));
     }
   };
   std::vector<int> train_lengths, val_lengths;

@@ -3,7 +3,6 @@
 #pragma once
 
 #include <limits>
-#include <string>
 
 #include <nlohmann/json.hpp>
 
