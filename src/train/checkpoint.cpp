@@ -158,15 +158,13 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& source
     t.values.resize(entry["count"].get<std::size_t>());
     if (kLittleEndianHost) {
       if (!t.values.empty()) std::memcpy(t.values.data(), bytes.data() + at, 4 * t.values.size());
-      at += 4 * t.values.size();
-      checkpoint.tensors.push_back(std::move(t));
-      continue;
+    } else {
+      for (std::size_t i = 0; i < t.values.size(); ++i) {
+        const auto bits = get_le<std::uint32_t>(bytes, at + 4 * i);
+        std::memcpy(&t.values[i], &bits, 4);
+      }
     }
-    for (float& v : t.values) {
-      const auto bits = get_le<std::uint32_t>(bytes, at);
-      std::memcpy(&v, &bits, 4);
-      at += 4;
-    }
+    at += 4 * t.values.size();
     checkpoint.tensors.push_back(std::move(t));
   }
   checkpoint.header.erase("tensors");
