@@ -1,7 +1,6 @@
 #include "gesturegru/train/motion_stream_writer.h"
 
 #include <cstdio>
-#include <cstring>
 
 #include <nlohmann/json.hpp>
 
@@ -11,9 +10,9 @@
 namespace gesturegru::train {
 
 namespace {
-void append_float(std::string& out, float v) {
+void append_number(std::string& out, double v, const char* format) {
   char buf[32];
-  const int n = std::snprintf(buf, sizeof buf, "%.9g", static_cast<double>(v));
+  const int n = std::snprintf(buf, sizeof buf, format, v);
   out.append(buf, static_cast<std::size_t>(n));
 }
 }  // namespace
@@ -53,12 +52,11 @@ void MotionStreamWriter::write(const motion::FrameMatrix& frames, long long firs
     for (Eigen::Index r = 0; r < frames.rows(); ++r) {
       const long long index = first + r;
       text_ += "{\"frame\":" + std::to_string(index) + ",\"time\":";
-      char buf[32];
-      text_.append(buf, static_cast<std::size_t>(std::snprintf(buf, sizeof buf, "%.10g", index / fps_)));
+      append_number(text_, index / fps_, "%.10g");
       text_ += ",\"values\":[";
       for (Eigen::Index c = 0; c < frames.cols(); ++c) {
         if (c) text_ += ',';
-        append_float(text_, frames(r, c));
+        append_number(text_, frames(r, c), "%.9g");  // a float reads back exactly
       }
       text_ += "]}\n";
     }

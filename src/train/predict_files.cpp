@@ -29,12 +29,6 @@ bool is_sound_file(const fs::path& path) {
   return extensions.count(lower_extension(path.string())) > 0;
 }
 
-// One input in flight: its features and where its result is reported.
-struct Job {
-  std::size_t report_index = 0;  // into PredictReport::files
-  audio::FeatureMatrix features;
-};
-
 // Duration in ms from the sound file's header, by which files are grouped into batches (and
 // shard_inputs cuts the same groups); throws as audio::probe_audio.
 long long header_milliseconds(const std::string& file) {
@@ -210,34 +204,34 @@ PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::
   for (std::size_t start = 0; start < by_length.size(); start += static_cast<std::size_t>(batch_)) {
     const std::size_t end = std::min(by_length.size(), start + static_cast<std::size_t>(batch_));
     const auto group_start = Clock::now();
-    std::vector<Job> jobs(end - start);
-    std::vector<std::string> errors(jobs.size());
-    // Reading and feature extraction are independent per file.
+    // The group's features (or why they could not be had); reading and feature extraction are
+    // independent per file. Group member g is report.files[by_length[start + g].second].
+    std::vector<audio::FeatureMatrix> group(end - start);
+    std::vector<std::string> errors(group.size());
 #pragma omp parallel for schedule(dynamic) num_threads(threads())
-    for (long g = 0; g < static_cast<long>(jobs.size()); ++g) {
-      Job& job = jobs[static_cast<std::size_t>(g)];
-      job.report_index = by_length[start + static_cast<std::size_t>(g)].second;
+    for (long g = 0; g < static_cast<long>(group.size()); ++g) {
+      const auto i = static_cast<std::size_t>(g);
       try {
-        job.features = features(audio::read_audio(report.files[job.report_index].input));
-        if (job.features.rows() == 0) throw DataError("no audio frames (shorter than one 20 ms frame)");
+        group[i] = features(audio::read_audio(report.files[by_length[start + i].second].input));
+        if (group[i].rows() == 0) throw DataError("no audio frames (shorter than one 20 ms frame)");
       } catch (const std::exception& e) {
-        errors[static_cast<std::size_t>(g)] = e.what();
+        errors[i] = e.what();
       }
     }
     std::vector<const audio::FeatureMatrix*> batch;
     std::vector<std::string> names;
     std::vector<std::size_t> batch_entries;
-    for (std::size_t g = 0; g < jobs.size(); ++g) {
-      PredictedFile& entry = report.files[jobs[g].report_index];
+    for (std::size_t g = 0; g < group.size(); ++g) {
+      PredictedFile& entry = report.files[by_length[start + g].second];
       if (!errors[g].empty()) {
         entry.error = errors[g];
         entry.output.clear();
         log << "warning: skipping '" << entry.input << "': " << entry.error << "\n";
         continue;
       }
-      batch.push_back(&jobs[g].features);
+      batch.push_back(&group[g]);
       names.push_back(entry.input);
-      batch_entries.push_back(jobs[g].report_index);
+      batch_entries.push_back(by_length[start + g].second);
     }
     if (batch.empty()) continue;
     const std::vector<motion::FrameMatrix> motion = predict(batch, names);

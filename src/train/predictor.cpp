@@ -8,7 +8,6 @@
 #include <condition_variable>
 #include <exception>
 #include <mutex>
-#include <ostream>
 #include <thread>
 
 #include "gesturegru/audio/audio_file.h"
@@ -22,11 +21,6 @@
 namespace gesturegru::train {
 
 using Mat = nn::Matrix<float>;
-
-namespace {
-
-
-}  // namespace
 
 Predictor::Predictor(TrainedModel model, const PredictOptions& options, const metrics::RealismOptions& realism,
                      const nn::NumericsOptions& numerics, int threads)
@@ -73,8 +67,7 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const me
   if (options_.seed_pose != "mean") {
     const motion::FrameMatrix seed = model_.representation->load(options_.seed_pose, model_fps());
     if (seed.rows() == 0) throw DataError("config key 'predict.seed_pose': '" + options_.seed_pose + "' has no frames");
-    const corpus::Normalizer::Matrix last = seed.bottomRows(1);
-    seed_pose_ = model_.motion_normalizer.normalize(last);
+    seed_pose_ = model_.motion_normalizer.normalize(seed.bottomRows(1));
   }
   // Silence as the extractor computes it: every band at the log floor.
   corpus::Normalizer::Matrix floor_frame(1, model_.audio_normalizer.full_dim());
@@ -105,16 +98,12 @@ float Predictor::window_weight(int j, bool has_previous, bool has_next) const {
 
 void Predictor::join_newest(const Mat& window, const Mat& known, int k, const Mat& previous, int count,
                             Mat& out) const {
-  const int first = newest_offset(k);
-  if (k == 0 || join_blend_ == 0) {
-    for (int r = 0; r < count; ++r) out.row(r) = window.row(first + r);
-    return;
-  }
+  const int first = newest_offset(k), blend = k == 0 ? 0 : join_blend_;  // the first window joins nothing
   // The jump at the join: the frame written last against this window's own pose of that frame.
   const auto before = first > 0 ? window.row(first - 1) : known.row(0);
   for (int r = 0; r < count; ++r) {
-    if (r < join_blend_) {
-      const float c = static_cast<float>(join_blend_ - r) / static_cast<float>(join_blend_ + 1);
+    if (r < blend) {
+      const float c = static_cast<float>(blend - r) / static_cast<float>(blend + 1);
       out.row(r) = window.row(first + r) + c * (previous.row(0) - before);
     } else {
       out.row(r) = window.row(first + r);
@@ -139,8 +128,10 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
   thread_modes_.assign(1, nn::float_mode());
 
   // Per clip: audio normalised and padded with silence, so that padded row p is audio frame
-  // p - (Te - To) and window k reads rows [k hop, k hop + Te).
-  std::vector<Mat> padded(n);
+  // p - (Te - To) and window k reads rows [k hop, k hop + Te); overlap-add sums (normalised
+  // space) and weights over the covered frames; `known`, the next window's step-0 pose (1 x Dm).
+  std::vector<Mat> padded(n), sum(n), known(n, seed_pose_);
+  std::vector<Eigen::VectorXf> weight(n);
   std::vector<int> frames(n), windows(n);
   for (std::size_t i = 0; i < n; ++i) {
     const audio::FeatureMatrix& f = *features[i];
@@ -155,6 +146,9 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     const int rows = (windows[i] - 1) * hop_ + Te;
     padded[i] = silence_.replicate(rows, 1);  // rows x Din
     padded[i].middleRows(Te - To, frames[i]) = model_.audio_normalizer.normalize(f);
+    const int covered = (windows[i] - 1) * hop_ + To;
+    sum[i] = Mat::Zero(covered, Dm);
+    weight[i] = Eigen::VectorXf::Zero(covered);
   }
 
   // Rows in flight sorted by window count (longest first), so the active rows are a prefix and
@@ -163,16 +157,6 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
   for (std::size_t i = 0; i < n; ++i) order[i] = i;
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return windows[a] > windows[b]; });
 
-  // Overlap-add accumulators (normalised space) over the covered frames, and the weight sums.
-  std::vector<Mat> sum(n);
-  std::vector<Eigen::VectorXf> weight(n);
-  std::vector<Mat> known(n);  // 1 x Dm: next window's step-0 input
-  for (std::size_t i = 0; i < n; ++i) {
-    const int covered = (windows[i] - 1) * hop_ + To;
-    sum[i] = Mat::Zero(covered, Dm);
-    weight[i] = Eigen::VectorXf::Zero(covered);
-    known[i] = seed_pose_;
-  }
   if (newest_join_) {  // join "newest" workspaces
     window_.resize(To, Dm);
     joined_.resize(To, Dm);
@@ -283,10 +267,7 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
   // Whether the initial states of window k are all encoded (mutex held).
   auto ready = [&](int k) {
     const int first = offset[static_cast<std::size_t>(k)] / E, last = (offset[static_cast<std::size_t>(k) + 1] - 1) / E;
-    for (int index = first; index <= last; ++index) {
-      if (!encoded[static_cast<std::size_t>(index)]) return false;
-    }
-    return true;
+    return std::all_of(encoded.begin() + first, encoded.begin() + last + 1, [](char done) { return done != 0; });
   };
 
   // The decoders, window after window: window k of every clip still running is one row of the

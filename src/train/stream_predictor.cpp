@@ -1,7 +1,6 @@
 #include "gesturegru/train/stream_predictor.h"
 
 #include <algorithm>
-
 #include <memory>
 #include <ostream>
 
@@ -137,14 +136,9 @@ void StreamPredictor::run_window(MotionSink& sink, bool last, long long end) {
   ++next_window_;
   if (!predictor_.newest_join()) write_frames(sink, last ? end : first_row + hop_, last);
   if (on_window) {
-    StreamWindow w;
-    w.index = k;
-    w.samples_seen = logmel_.samples_received();
-    w.first_frame = before;
-    w.frames = static_cast<int>(frames_written_ - before);
-    w.written = Clock::now();
-    w.compute_seconds = std::chrono::duration<double>(w.written - start).count();
-    on_window(w);
+    const auto written = Clock::now();
+    on_window({k, logmel_.samples_received(), before, static_cast<int>(frames_written_ - before),
+               std::chrono::duration<double>(written - start).count(), written});
   }
 }
 
@@ -175,10 +169,6 @@ void StreamPredictor::write_frames(MotionSink& sink, long long until, bool last_
   sink.write(out_, from);
   frames_written_ = until;
 }
-
-}  // namespace gesturegru::train
-
-namespace gesturegru::train {
 
 StreamSummary predict_stream(Predictor& predictor, audio::PcmStreamReader& reader, MotionSink& sink,
                              const volatile bool* stop, std::ostream& log, bool quiet) {

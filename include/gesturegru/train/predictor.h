@@ -104,8 +104,6 @@ class Predictor {
   int window_count(int frames) const;
   // Output frame count for T model frames (after resampling to output_fps()).
   int output_frame_count(int frames) const;
-  // "bvh", "c3d" or "npy": the extension written.
-  const std::string& format() const { return options_.format; }
   // The float mode of each thread that ran the model's arithmetic in the last predict(), read in
   // that thread while it ran: the calling thread, then the OpenMP workers of its products or the
   // helper encoder thread.

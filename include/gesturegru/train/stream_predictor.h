@@ -20,6 +20,10 @@
 #include "gesturegru/nn/tensor.h"
 #include "gesturegru/train/predictor.h"
 
+namespace gesturegru::audio {
+class PcmStreamReader;
+}
+
 namespace gesturegru::train {
 
 // Receives the motion frames in order: `frames` (F x representation dims, model rate, not
@@ -61,14 +65,13 @@ class StreamPredictor {
   long long frames_written() const { return frames_written_; }
   long long audio_frames() const { return static_cast<long long>(logmel_.frames_taken()); }
   bool finished() const { return finished_; }
-  const Predictor& predictor() const { return predictor_; }
 
  private:
   using Mat = nn::Matrix<float>;
-  // Appends the normalised row `row` as padded audio row next_row_ (moving the kept rows to the
-  // front when the history is full).
   // Normalises every log-mel frame ready and runs every window whose audio is complete.
   void drain_features(MotionSink& sink);
+  // Appends the normalised row `row` as padded audio row next_row_ (moving the kept rows to the
+  // front when the history is full).
   void append_row(const Mat& row);
   // Runs window next_window_ (its padded rows are all in history_) and writes the frames it
   // completes: up to (k + 1) h, or up to `end` when it is the last window.
@@ -100,14 +103,6 @@ class StreamPredictor {
   Mat last_frame_;                    // 1 x Dm  join "newest": the last frame written (normalised)
   motion::FrameMatrix out_;           // F x Dm, denormalised
 };
-
-}  // namespace gesturegru::train
-
-namespace gesturegru::audio {
-class PcmStreamReader;
-}
-
-namespace gesturegru::train {
 
 struct StreamSummary {
   int sample_rate = 0;
