@@ -53,10 +53,8 @@ WindowPredictions predict_windows(const TrainedModel& model, const std::vector<c
   for (const auto* t : takes) {
     lengths.push_back(t->num_frames());
     names.push_back(t->name);
-    metrics::NormalisedTake n;
-    n.motion = model.motion_normalizer.normalize(t->motion);
-    if (speech) n.audio = model.audio_normalizer.normalize(t->audio);
-    normalised.push_back(std::move(n));
+    normalised.push_back({t->name, model.motion_normalizer.normalize(t->motion),
+                          speech ? model.audio_normalizer.normalize(t->audio) : Mat()});
   }
   out.windows = metrics::evaluation_windows(lengths, names, out.shape, options.windows, options.seed, log);
   const int W = options.windows, Te = mc.encoder_steps, To = mc.decoder_steps;
@@ -284,25 +282,21 @@ json realism_report(const std::vector<const corpus::Take*>& takes, const std::ve
   // pose held (the pose predict starts from).
   const corpus::Normalizer::Matrix mean_frame =
       model.motion_normalizer.denormalize(corpus::Normalizer::Matrix::Zero(1, model.motion_normalizer.model_dim()));
-  traces.truth.resize(n);
-  traces.own.resize(n);
-  traces.energy.resize(n);
-  std::vector<MotionTrace> zero(n), &mean = traces.mean;
-  mean.resize(n);
+  std::vector<MotionTrace> zero;
   for (std::size_t i = 0; i < n; ++i) {
     const corpus::Take& take = *takes[i];
     const int F = take.num_frames();
     traces.names.push_back(take.name);
-    traces.truth[i] = metrics::trace_motion(take.motion, rep, fps, range, ro);
-    traces.own[i] = metrics::trace_motion(predicted[i], rep, fps, range, ro);
-    zero[i] = metrics::trace_motion(take.motion.topRows(1).replicate(F, 1), rep, fps, range, ro);
-    mean[i] = metrics::trace_motion(mean_frame.replicate(F, 1), rep, fps, range, ro);
-    traces.energy[i] = metrics::speech_energy(take.audio);
+    traces.truth.push_back(metrics::trace_motion(take.motion, rep, fps, range, ro));
+    traces.own.push_back(metrics::trace_motion(predicted[i], rep, fps, range, ro));
+    zero.push_back(metrics::trace_motion(take.motion.topRows(1).replicate(F, 1), rep, fps, range, ro));
+    traces.mean.push_back(metrics::trace_motion(mean_frame.replicate(F, 1), rep, fps, range, ro));
+    traces.energy.push_back(metrics::speech_energy(take.audio));
   }
   for (const auto& e : traces.energy) traces.energies.push_back(&e);
   traces.truths = pointers(traces.truth);
   const std::vector<std::pair<const char*, const std::vector<MotionTrace>*>> sources = {
-      {"truth", &traces.truth}, {"model", &traces.own}, {"zero_velocity", &zero}, {"mean_pose", &mean}};
+      {"truth", &traces.truth}, {"model", &traces.own}, {"zero_velocity", &zero}, {"mean_pose", &traces.mean}};
   json overall = json::object();
   for (const auto& [who, t] : sources) overall[who] = traces.pooled(*t, ro);
   json per_take = json::array();
@@ -375,8 +369,12 @@ json speech_dependence_report(const std::vector<const corpus::Take*>& takes, Pre
   json dep_takes = json::array();
   bool every = has_other;
   for (std::size_t i = 0; i < n; ++i) {
-    json t = {{"name", names[i]}};
-    t["own"] = variant(traces.own[i], i, &traces.energy[i]);
+    json t = {{"name", names[i]},
+              {"own", variant(traces.own[i], i, &traces.energy[i])},
+              {"other_audio", nullptr},
+              {"other", nullptr},
+              {"own_follows_truth_better", nullptr},
+              {"silence", variant(silence[i], i, nullptr)}};
     if (has_other) {
       const Eigen::VectorXd heard = metrics::speech_energy(inputs[i]);
       t["other_audio"] = names[(i + 1) % n];
@@ -385,18 +383,12 @@ json speech_dependence_report(const std::vector<const corpus::Take*>& takes, Pre
       const bool better = a.is_number() && b.is_number() && a.get<double>() > b.get<double>();
       t["own_follows_truth_better"] = better;
       every = every && better;
-    } else {
-      t["other_audio"] = nullptr;
-      t["other"] = nullptr;
-      t["own_follows_truth_better"] = nullptr;
     }
-    t["silence"] = variant(silence[i], i, nullptr);
     dep_takes.push_back(t);
   }
-  json dep_overall = json::object();
-  dep_overall["own"] = traces.pooled(traces.own, ro);
-  dep_overall["other"] = has_other ? traces.pooled(other, ro) : json(nullptr);
-  dep_overall["silence"] = traces.pooled(silence, ro);
+  json dep_overall = {{"own", traces.pooled(traces.own, ro)},
+                      {"other", has_other ? traces.pooled(other, ro) : json(nullptr)},
+                      {"silence", traces.pooled(silence, ro)}};
   log << "evaluate: speech dependence: envelope r with the truth own " << format_number(dep_overall["own"]["envelope_correlation"], 3)
       << ", other " << format_number(at_path(dep_overall, {"other", "envelope_correlation"}), 3) << ", silence "
       << format_number(dep_overall["silence"]["envelope_correlation"], 3) << "; best-lag energy-speed r own "
@@ -538,9 +530,7 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   else if (!expmap) skipped = "the " + model.representation->kind() + " representation has no skeleton for kinematics";
   else if (!options.whole_takes) skipped = "disabled (--no-whole-takes)";
   if (!skipped.empty()) {
-    report["whole_takes"] = {{"skipped", skipped}};
-    report["realism"] = {{"skipped", skipped}};
-    report["gesture_metrics"] = {{"skipped", skipped}};
+    for (const char* part : {"whole_takes", "realism", "gesture_metrics"}) report[part] = {{"skipped", skipped}};
     return report;
   }
   const std::optional<PoseRange> pose_range = model.pose_range;
