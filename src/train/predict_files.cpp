@@ -157,9 +157,7 @@ PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::
   std::vector<std::string> problems;
   const std::vector<std::string> files = expand_inputs(inputs, problems);
   for (const std::string& p : problems) {
-    PredictedFile bad;
-    bad.error = p;
-    report.files.push_back(bad);
+    report.files.emplace_back().error = p;
     log << "warning: skipping " << p << "\n";
   }
   std::error_code ec;
@@ -174,7 +172,7 @@ PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::
   const std::vector<const std::string*> claimed_by = claim_output_names(files, output_of);
   std::vector<std::size_t> pending;
   for (std::size_t i = 0; i < files.size(); ++i) {
-    PredictedFile entry;
+    PredictedFile& entry = report.files.emplace_back();
     entry.input = files[i];
     const std::string output = output_of(files[i]);
     if (claimed_by[i]) {
@@ -182,9 +180,8 @@ PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::
       log << "warning: skipping " << entry.error << "\n";
     } else {
       entry.output = output;
-      pending.push_back(report.files.size());
+      pending.push_back(report.files.size() - 1);
     }
-    report.files.push_back(entry);
   }
 
   // Groups of similar length (by the header's frame count) so that batch rows finish together.
