@@ -231,8 +231,9 @@ using metrics::MotionTrace;
 using metrics::PoseRange;
 using metrics::RealismOptions;
 
-std::vector<const MotionTrace*> pointers(const std::vector<MotionTrace>& v) {
-  std::vector<const MotionTrace*> p;
+template <class T>
+std::vector<const T*> pointers(const std::vector<T>& v) {
+  std::vector<const T*> p;
   for (const auto& t : v) p.push_back(&t);
   return p;
 }
@@ -243,11 +244,10 @@ struct TakeTraces {
   std::vector<std::string> names;
   std::vector<MotionTrace> truth, own, mean;  // truth, model and the mean-pose baseline
   std::vector<Eigen::VectorXd> energy;
-  std::vector<const Eigen::VectorXd*> energies;
-  std::vector<const MotionTrace*> truths;
   // Realism of `traces` pooled over the takes, against the takes' own speech and truth.
   json pooled(const std::vector<MotionTrace>& traces, const RealismOptions& ro) const {
-    return metrics::realism_json(metrics::pool_realism(pointers(traces), ro, energies, truths), ro, names);
+    const metrics::RealismNumbers all = metrics::pool_realism(pointers(traces), ro, pointers(energy), pointers(truth));
+    return metrics::realism_json(all, ro, names);
   }
 };
 
@@ -293,8 +293,6 @@ json realism_report(const std::vector<const corpus::Take*>& takes, const std::ve
     traces.mean.push_back(metrics::trace_motion(mean_frame.replicate(F, 1), rep, fps, range, ro));
     traces.energy.push_back(metrics::speech_energy(take.audio));
   }
-  for (const auto& e : traces.energy) traces.energies.push_back(&e);
-  traces.truths = pointers(traces.truth);
   const std::vector<std::pair<const char*, const std::vector<MotionTrace>*>> sources = {
       {"truth", &traces.truth}, {"model", &traces.own}, {"zero_velocity", &zero}, {"mean_pose", &traces.mean}};
   json overall = json::object();
@@ -347,10 +345,8 @@ json speech_dependence_report(const std::vector<const corpus::Take*>& takes, Pre
     inputs.push_back(audio::FeatureMatrix::Constant(takes[i]->audio.rows(), bands, floor_value));
     input_names.push_back(names[i] + " with silence");
   }
-  std::vector<const audio::FeatureMatrix*> input_ptrs;
-  for (const auto& f : inputs) input_ptrs.push_back(&f);
   log << "evaluate: speech dependence: predicting " << inputs.size() << " whole take(s) from other audio and silence\n";
-  const std::vector<motion::FrameMatrix> other_pred = predictor.predict(input_ptrs, input_names);
+  const std::vector<motion::FrameMatrix> other_pred = predictor.predict(pointers(inputs), input_names);
   std::vector<MotionTrace> other(has_other ? n : 0), silence(n);
   for (std::size_t i = 0; i < n; ++i) {
     if (has_other) other[i] = metrics::trace_motion(other_pred[i], rep, fps, range, ro);
@@ -430,7 +426,7 @@ json gesture_report(const std::vector<const corpus::Take*>& takes, const corpus:
       other_frames.push_back(&t->motion);
     }
   }
-  for (const auto& r : reference) in.reference.push_back(&r);
+  in.reference = pointers(reference);
   if (const auto* expmap = dynamic_cast<const motion::ExpmapRepresentation*>(model.representation.get())) {
     for (const auto& j : expmap->skeleton().joints) in.joint_names.push_back(j.name);
   }
