@@ -53,16 +53,15 @@ Camera::Camera(const std::vector<const Figure*>& figures, const std::vector<View
     scale_ = std::min(scale_, (pw - 2.0 * margin) / extent(umin[v], umax[v]));
     centre_u_[v] = 0.5 * (umin[v] + umax[v]);
   }
-  margin_ = margin;
   ymin_ = ymin;
-  ground_y_ = header_ + area_height_ - margin_;
+  ground_y_ = header_ + area_height_ - margin;
 }
 
 Eigen::Vector2d Camera::project(int panel, const Eigen::Vector3d& world) const {
   const Panel& p = panels_[panel];
   const int v = p.view == View::kFront ? 0 : 1;
   return {p.x0 + 0.5 * p.width + scale_ * (horizontal(p.view, world) - centre_u_[v]),
-          header_ + area_height_ - margin_ - scale_ * (world.y() - ymin_)};
+          ground_y_ - scale_ * (world.y() - ymin_)};
 }
 
 }  // namespace gesturegru::render

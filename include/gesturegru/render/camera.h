@@ -45,7 +45,6 @@ class Camera {
   int header_ = 0;
   int area_height_ = 0;
   double scale_ = 1.0;
-  int margin_ = 0;
   double ymin_ = 0.0;
   double centre_u_[2] = {0.0, 0.0};  // per view
   double ground_y_ = 0.0;
