@@ -20,15 +20,14 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-
 int find_head(const motion::Skeleton& s) {
+  int first = -1;  // the first whose name contains "head"
   for (std::size_t j = 0; j < s.joints.size(); ++j) {
-    if (lowercase(s.joints[j].name) == "head") return static_cast<int>(j);
+    const std::string name = lowercase(s.joints[j].name);
+    if (name == "head") return static_cast<int>(j);
+    if (first < 0 && name.find("head") != std::string::npos) first = static_cast<int>(j);
   }
-  for (std::size_t j = 0; j < s.joints.size(); ++j) {
-    if (lowercase(s.joints[j].name).find("head") != std::string::npos) return static_cast<int>(j);
-  }
-  return -1;
+  return first;
 }
 
 // True when a strict ancestor of `joint` has "hand" in its name.
@@ -44,16 +43,11 @@ Figure markers_from_npy(const NpyArray& a, const json& side, const FigureLoadOpt
   std::vector<std::string> labels;
   if (side.contains("columns") && side["columns"].is_array() && side["columns"].size() == static_cast<std::size_t>(P)) {
     for (const auto& c : side["columns"]) labels.push_back(c.is_string() ? c.get<std::string>() : std::string());
-  } else {
-    for (std::int64_t p = 0; p < P; ++p) labels.push_back("point" + std::to_string(p));
-  }
+  }  // else figure_from_markers names them "point<p>"
   if (!side.contains("fps") || !side["fps"].is_number()) {
     throw DataError("'" + npy_sidecar_path(path) + "': expected the frame rate as \"fps\" (a number)");
   }
-  Eigen::MatrixXd positions(F, 3 * P);
-  for (std::int64_t f = 0; f < F; ++f) {
-    for (std::int64_t c = 0; c < 3 * P; ++c) positions(f, c) = a.data[static_cast<std::size_t>(f * 3 * P + c)];
-  }
+  const Eigen::MatrixXd positions = Eigen::Map<const motion::FrameMatrix>(a.data.data(), F, 3 * P).cast<double>();
   return figure_from_markers(labels, positions, side["fps"].get<double>(), options.c3d_up, path);
 }
 
@@ -92,15 +86,13 @@ Figure expmap_from_npy(const NpyArray& a, const json& side, const FigureLoadOpti
                     "' with the sidecar's motion options has " + std::to_string(rep.dim()));
   }
   if (rows == 0) throw DataError("'" + path + "': no frames to draw");
-  motion::FrameMatrix frames(rows, cols);
+  const motion::FrameMatrix frames = Eigen::Map<const motion::FrameMatrix>(a.data.data(), rows, cols);
   for (std::int64_t r = 0; r < rows; ++r) {
     for (std::int64_t c = 0; c < cols; ++c) {
-      const float v = a.data[static_cast<std::size_t>(r * cols + c)];
-      if (!std::isfinite(v)) {
+      if (!std::isfinite(frames(r, c))) {
         throw DataError("'" + path + "': row " + std::to_string(r) + ", column " + std::to_string(c) + " ('" +
-                        rep.column_names()[c] + "') is " + std::to_string(v) + ", expected a finite value");
+                        rep.column_names()[c] + "') is " + std::to_string(frames(r, c)) + ", expected a finite value");
       }
-      frames(r, c) = v;
     }
   }
   return figure_from_bvh(rep.decode(frames, fps), path);
@@ -146,7 +138,6 @@ Figure figure_from_bvh(const motion::BvhMotion& m, const std::string& source) {
     }
   }
   Figure fig;
-  fig.source = source;
   fig.title = fs::path(source).stem().string();
   fig.fps = m.fps();
   const int head = find_head(s);
@@ -159,22 +150,20 @@ Figure figure_from_bvh(const motion::BvhMotion& m, const std::string& source) {
   const bool head_uses_end = head >= 0 && s.joints[head].has_end_site;
   // Points: joints 0..J-1, then End Sites (not the head's, which the circle replaces), then the
   // head's centre.
+  auto add_point = [&fig](const std::string& name, Side side) {
+    fig.point_names.push_back(name);
+    fig.sides.push_back(side);
+    return static_cast<int>(fig.point_names.size()) - 1;
+  };
   std::vector<int> end_point(J, -1);
-  for (int j = 0; j < J; ++j) {
-    fig.point_names.push_back(s.joints[j].name);
-    fig.sides.push_back(side_of(s.joints[j].name));
-  }
+  for (int j = 0; j < J; ++j) add_point(s.joints[j].name, side_of(s.joints[j].name));
   for (int j = 0; j < J; ++j) {
     if (s.joints[j].has_end_site && !(head_uses_end && j == head)) {
-      end_point[j] = static_cast<int>(fig.point_names.size());
-      fig.point_names.push_back(s.joints[j].name + " End Site");
-      fig.sides.push_back(side_of(s.joints[j].name));
+      end_point[j] = add_point(s.joints[j].name + " End Site", side_of(s.joints[j].name));
     }
   }
   if (head >= 0 && (head_uses_end || head_child >= 0)) {
-    fig.head = static_cast<int>(fig.point_names.size());
-    fig.point_names.push_back(s.joints[head].name + " centre");
-    fig.sides.push_back(Side::kCentre);
+    fig.head = add_point(s.joints[head].name + " centre", Side::kCentre);
   }
   for (int j = 0; j < J; ++j) {
     const int p = s.joints[j].parent;
@@ -215,7 +204,6 @@ Figure figure_from_markers(const std::vector<std::string>& labels, const Eigen::
   }
   if (up != "z" && up != "y") throw ConfigError("up axis: expected z or y, got '" + up + "'");
   Figure fig;
-  fig.source = source;
   fig.title = fs::path(source).stem().string();
   fig.fps = rate;
   fig.points.resize(F, 3 * P);

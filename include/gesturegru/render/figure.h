@@ -20,7 +20,6 @@ struct Bone {
 };
 
 struct Figure {
-  std::string source;                    // the file it came from (messages)
   std::string title;                     // caption; the file's stem unless set
   double fps = 50.0;                     // frames per second of `points`
   Eigen::MatrixXd points;                // F x 3P: x y z of point 0, 1, ...; Y up; NaN = not drawn
