@@ -21,19 +21,8 @@ struct Timeline {
   double from = 0.0;
   int frames = 0;
   double time(int frame) const { return from + frame / fps; }
+  double seconds() const { return frames / fps; }
 };
-
-// What was written to `out`: `frames` pictures of width x height over the timeline.
-RenderResult result_of(const std::string& out, const Timeline& timeline, int frames, int width, int height) {
-  RenderResult r;
-  r.path = out;
-  r.frames = frames;
-  r.fps = timeline.fps;
-  r.seconds = timeline.frames / timeline.fps;
-  r.width = width;
-  r.height = height;
-  return r;
-}
 
 cairo_status_t append_png(void* closure, const unsigned char* data, unsigned int length) {
   static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
@@ -78,7 +67,7 @@ RenderResult write_contact_sheet(const std::vector<const Figure*>& figures, cons
     throw RuntimeFailure("writing '" + out + "': PNG encoding failed: " + cairo_status_to_string(status));
   }
   write_file_atomically(out, png);
-  return result_of(out, timeline, n, W, H);
+  return {n, timeline.fps, timeline.seconds(), W, H};
 }
 
 Timeline make_timeline(const std::vector<Figure>& figures, const RenderOptions& options) {
@@ -105,7 +94,7 @@ Timeline make_timeline(const std::vector<Figure>& figures, const RenderOptions& 
 std::vector<float> clip_audio(const std::string& path, const Timeline& timeline, std::ostream& log, int* rate) {
   const audio::AudioClip clip = audio::read_audio(path);
   *rate = clip.sample_rate;
-  const double seconds = timeline.frames / timeline.fps;
+  const double seconds = timeline.seconds();
   const auto first = static_cast<std::int64_t>(std::llround(timeline.from * clip.sample_rate));
   const auto count = static_cast<std::int64_t>(std::llround(seconds * clip.sample_rate));
   const auto have = static_cast<std::int64_t>(clip.samples.size());
@@ -143,29 +132,21 @@ RenderResult render(std::vector<Figure> figures, const RenderOptions& requested,
     if (!options.audio.empty()) log << "warning: a contact sheet has no sound; --audio ignored\n";
     return write_contact_sheet(pointers, options, timeline, out);
   }
-  VideoSettings settings;
-  settings.kind = kind;
-  settings.width = options.width;
-  settings.height = options.height;
-  settings.fps = timeline.fps;
-  settings.frames = timeline.frames;
-  settings.threads = options.threads;
-  settings.crf = options.crf;
-  settings.preset = options.preset;
+  std::vector<float> sound;
+  int sound_rate = 0;
   if (!options.audio.empty()) {
     if (kind == OutputKind::kGif) log << "warning: a GIF has no sound; --audio ignored\n";
-    else settings.audio = clip_audio(options.audio, timeline, log, &settings.audio_rate);
+    else sound = clip_audio(options.audio, timeline, log, &sound_rate);
   }
+  options.fps = timeline.fps;
   FramePainter painter(pointers, options);
-  VideoEncoder encoder(out, settings);
+  VideoEncoder encoder(out, kind, options, timeline.frames, sound, sound_rate);
   for (int k = 0; k < timeline.frames; ++k) {
     painter.paint(timeline.time(k), k, timeline.frames);
     encoder.add_frame(painter.data(), painter.stride());
   }
   encoder.finish();
-  RenderResult r = result_of(out, timeline, timeline.frames, options.width, options.height);
-  r.audio_rate = encoder.audio_rate();
-  return r;
+  return {timeline.frames, timeline.fps, timeline.seconds(), options.width, options.height, encoder.audio_rate()};
 }
 
 }  // namespace gesturegru::render

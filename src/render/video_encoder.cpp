@@ -87,7 +87,9 @@ void bgrx_to_yuv420p(const unsigned char* bgrx, int stride, int width, int heigh
 
 struct VideoEncoder::State {
   std::string path, tmp;
-  VideoSettings s;
+  OutputKind kind = OutputKind::kMp4;
+  RenderOptions s;  // s.fps: the resolved rate
+  int frames = 0;
   AVFormatContext* oc = nullptr;
   AVCodecContext* venc = nullptr;
   AVCodecContext* aenc = nullptr;
@@ -150,7 +152,7 @@ struct VideoEncoder::State {
   }
 
   void open_video() {
-    const bool mp4 = s.kind == OutputKind::kMp4;
+    const bool mp4 = kind == OutputKind::kMp4;
     const AVCodec* codec = mp4 ? avcodec_find_encoder_by_name("libx264") : avcodec_find_encoder(AV_CODEC_ID_GIF);
     if (!codec) fail(mp4 ? "libavcodec has no libx264 encoder (Debian's libavcodec59 has)" : "no GIF encoder", 0);
     venc = avcodec_alloc_context3(codec);
@@ -170,18 +172,17 @@ struct VideoEncoder::State {
     }
     if (oc->oformat->flags & AVFMT_GLOBALHEADER) venc->flags |= AV_CODEC_FLAG_GLOBAL_HEADER;
     AVDictionary* opts = nullptr;
-    if (!mp4) {
-      // Every frame whole: with FFmpeg 5.1's inter-frame optimisations (offsetting, transdiff)
-      // our PAL8 frames came out with a transparent background and stale pixels (in ImageMagick
-      // and in ffmpeg's own decoder alike); whole frames are 2.7x larger but right.
-      av_dict_set(&opts, "gifflags", "0", 0);
-    }
     if (mp4) {
       av_dict_set(&opts, "preset", s.preset.c_str(), 0);
       av_dict_set(&opts, "crf", std::to_string(s.crf).c_str(), 0);
       // Diamond motion search, sub-pixel level 1: 18 % less encoder time than veryfast's hex / 2
       // for 9 % larger files on stick figures (measured on the demo take).
       av_dict_set(&opts, "x264-params", "me=dia:subme=1", 0);
+    } else {
+      // Every frame whole: with FFmpeg 5.1's inter-frame optimisations (offsetting, transdiff)
+      // our PAL8 frames came out with a transparent background and stale pixels (in ImageMagick
+      // and in ffmpeg's own decoder alike); whole frames are 2.7x larger but right.
+      av_dict_set(&opts, "gifflags", "0", 0);
     }
     const int rc = avcodec_open2(venc, codec, &opts);
     av_dict_free(&opts);
@@ -198,7 +199,7 @@ struct VideoEncoder::State {
     if (av_frame_get_buffer(vframe, 0) < 0) fail("no memory for a picture", 0);
   }
 
-  void open_audio(int source_rate) {
+  void open_audio(const std::vector<float>& source, int source_rate) {
     const AVCodec* codec = avcodec_find_encoder(AV_CODEC_ID_AAC);
     if (!codec) fail("libavcodec has no AAC encoder", 0);
     aenc = avcodec_alloc_context3(codec);
@@ -230,10 +231,10 @@ struct VideoEncoder::State {
       swr_free(&swr);
       fail("libswresample cannot convert " + std::to_string(source_rate) + " Hz", rc);
     }
-    const int n_in = static_cast<int>(s.audio.size());
+    const int n_in = static_cast<int>(source.size());
     const std::int64_t capacity = av_rescale_rnd(n_in, aenc->sample_rate, source_rate, AV_ROUND_UP) + 256;
     audio.assign(static_cast<std::size_t>(capacity), 0.0f);
-    const std::uint8_t* in[] = {reinterpret_cast<const std::uint8_t*>(s.audio.data())};
+    const std::uint8_t* in[] = {reinterpret_cast<const std::uint8_t*>(source.data())};
     std::uint8_t* out[] = {reinterpret_cast<std::uint8_t*>(audio.data())};
     int got = swr_convert(swr, out, static_cast<int>(capacity), in, n_in);
     if (got >= 0) {
@@ -243,24 +244,26 @@ struct VideoEncoder::State {
     }
     swr_free(&swr);
     if (got < 0) fail("resampling the sound failed", got);
-    const std::int64_t samples = std::llround(s.frames / s.fps * aenc->sample_rate);
+    const std::int64_t samples = std::llround(frames / s.fps * aenc->sample_rate);
     audio.resize(static_cast<std::size_t>(samples), 0.0f);  // pads with silence or cuts
   }
 };
 
-VideoEncoder::VideoEncoder(const std::string& path, const VideoSettings& settings) : state_(std::make_unique<State>()) {
+VideoEncoder::VideoEncoder(const std::string& path, OutputKind kind, const RenderOptions& options, int frames,
+                           const std::vector<float>& audio, int audio_rate)
+    : state_(std::make_unique<State>()) {
   State& st = *state_;
   st.path = path;
-  st.s = settings;
-  if (settings.kind != OutputKind::kMp4 && settings.kind != OutputKind::kGif) {
-    throw ConfigError("VideoEncoder: only MP4 and GIF");
-  }
+  st.kind = kind;
+  st.s = options;
+  st.frames = frames;
+  if (kind != OutputKind::kMp4 && kind != OutputKind::kGif) throw ConfigError("VideoEncoder: only MP4 and GIF");
   st.tmp = path + ".tmp-" + std::to_string(::getpid());
-  const bool mp4 = settings.kind == OutputKind::kMp4;
+  const bool mp4 = kind == OutputKind::kMp4;
   int rc = avformat_alloc_output_context2(&st.oc, nullptr, mp4 ? "mp4" : "gif", st.tmp.c_str());
   if (rc < 0 || !st.oc) st.fail("no muxer", rc);
   st.open_video();
-  if (mp4 && !settings.audio.empty()) st.open_audio(settings.audio_rate);
+  if (mp4 && !audio.empty()) st.open_audio(audio, audio_rate);
   st.pkt = av_packet_alloc();
   rc = avio_open(&st.oc->pb, st.tmp.c_str(), AVIO_FLAG_WRITE);
   if (rc < 0) {
@@ -283,7 +286,7 @@ void VideoEncoder::add_frame(const unsigned char* bgrx, int stride) {
   State& st = *state_;
   const int rc = av_frame_make_writable(st.vframe);
   if (rc < 0) st.fail("no memory for a picture", rc);
-  if (st.s.kind == OutputKind::kMp4) {
+  if (st.kind == OutputKind::kMp4) {
     bgrx_to_yuv420p(bgrx, stride, st.s.width, st.s.height, st.vframe);
   } else {
     auto* palette = reinterpret_cast<std::uint32_t*>(st.vframe->data[1]);

@@ -12,7 +12,6 @@
 namespace gesturegru::render {
 
 struct RenderResult {
-  std::string path;
   int frames = 0;           // pictures encoded (contact sheet: cells)
   double fps = 0.0;
   double seconds = 0.0;     // video duration

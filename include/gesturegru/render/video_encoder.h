@@ -12,24 +12,14 @@
 
 namespace gesturegru::render {
 
-struct VideoSettings {
-  OutputKind kind = OutputKind::kMp4;  // kMp4 or kGif
-  int width = 640;
-  int height = 480;
-  double fps = 50.0;
-  int frames = 0;                      // pictures that will be added (sets the sound's length)
-  int threads = 0;                     // 0 = the encoder's choice
-  int crf = 23;
-  std::string preset = "veryfast";
-  // Mono sound, exactly frames / fps seconds long (MP4 only; empty = no sound track).
-  std::vector<float> audio;
-  int audio_rate = 0;                  // Hz of `audio`
-};
-
 class VideoEncoder {
  public:
-  // RuntimeFailure naming the file when it cannot be created or an encoder is missing.
-  VideoEncoder(const std::string& path, const VideoSettings& settings);
+  // `kind` kMp4 or kGif; the picture size, threads, crf and preset of `options`, options.fps the
+  // resolved rate (> 0); `frames` pictures will be added (sets the sound's length). `audio`: mono
+  // sound at `audio_rate` Hz, cut or padded to frames / fps seconds (MP4 only; empty: no sound
+  // track). RuntimeFailure naming the file when it cannot be created or an encoder is missing.
+  VideoEncoder(const std::string& path, OutputKind kind, const RenderOptions& options, int frames,
+               const std::vector<float>& audio = {}, int audio_rate = 0);
   ~VideoEncoder();
   VideoEncoder(const VideoEncoder&) = delete;
   VideoEncoder& operator=(const VideoEncoder&) = delete;
