@@ -1,13 +1,6 @@
 // bench: times the toolkit at the paper's shapes and prints JSON. Its cases, their keys and the
 // options: docs/nn.md ("Benchmark").
 //
-// Model cases (B 16, H 1024, 27 audio / 54 motion features), keys under "cases", with the same keys
-// as tools/bench/pytorch_bench.py: one training iteration, forward-only inference at batch 16 and
-// 1, the GFLOP/s of the model's matrix products and the case's own peak resident memory; the
-// machine's sgemm rate ("sgemm_gflops"). Pipeline cases, each under its own key: predict, logmel,
-// bvh, stream, render; ranks (data-parallel training under mpirun, docs/cluster.md); subnormal
-// (FTZ + DAZ off and on).
-//
 // Every case runs in its own forked process, so that its "peak_rss_mb" (getrusage ru_maxrss of that
 // process) is its own and not the high-water mark of the cases before it. The parent does no
 // numerical work (no OpenMP thread pool exists when it forks: GNU libgomp does not survive a fork).
@@ -93,21 +86,6 @@ Mat random_matrix(Rng& rng, Eigen::Index rows, Eigen::Index cols) {
   return m;
 }
 
-// Best-of-3 rate of a square single-precision product with Eigen (the machine's practical peak).
-double sgemm_gflops(int n) {
-  Rng rng(7);
-  const Mat a = random_matrix(rng, n, n), b = random_matrix(rng, n, n);
-  Mat c(n, n);
-  c.noalias() = a * b;  // warm-up
-  double best = 1e30;
-  for (int i = 0; i < 3; ++i) {
-    const double t0 = now();
-    c.noalias() = a * b;
-    best = std::min(best, now() - t0);
-  }
-  return 2.0 * n * n * n / best / 1e9;
-}
-
 // Matrix-product FLOPs of one GRU over `steps` steps at batch B (forward; backward adds the state
 // product, the two weight-gradient products and, if `input_grad`, the input-gradient product).
 double gru_flops(double B, double steps, double D, double H, bool backward, bool input_grad) {
@@ -128,40 +106,39 @@ double model_flops(const nn::Seq2SeqConfig& c, int B, bool backward) {
 
 struct Timing {
   double mean = 0;
-  double best = 0;
+  double best = 1e30;
 };
-
-// `before` runs untimed ahead of every run, e.g. to free the previous result so that a read does
-// not hold two copies of a file at once (which would double the case's peak memory).
-template <class F, class Before>
-Timing time_it(int iterations, F&& f, Before&& before) {
-  before();
-  f();  // warm-up: allocates the workspaces
-  Timing t;
-  t.best = 1e30;
-  double total = 0;
-  for (int i = 0; i < iterations; ++i) {
-    before();
-    const double t0 = now();
-    f();
-    const double dt = now() - t0;
-    total += dt;
-    t.best = std::min(t.best, dt);
-  }
-  t.mean = total / iterations;
-  return t;
-}
-
-template <class F>
-Timing time_it(int iterations, F&& f) {
-  return time_it(iterations, std::forward<F>(f), [] {});
-}
 
 template <class F>
 double time_once(F&& f) {
   const double t0 = now();
   f();
   return now() - t0;
+}
+
+// `before` runs untimed ahead of every run, e.g. to free the previous result so that a read does
+// not hold two copies of a file at once (which would double the case's peak memory).
+template <class F, class Before = void (*)()>
+Timing time_it(int iterations, F&& f, Before before = [] {}) {
+  before();
+  f();  // warm-up: allocates the workspaces
+  Timing t;
+  for (int i = 0; i < iterations; ++i) {
+    before();
+    const double dt = time_once(f);
+    t.mean += dt;
+    t.best = std::min(t.best, dt);
+  }
+  t.mean /= iterations;
+  return t;
+}
+
+// Best-of-3 rate of a square single-precision product with Eigen (the machine's practical peak).
+double sgemm_gflops(int n) {
+  Rng rng(7);
+  const Mat a = random_matrix(rng, n, n), b = random_matrix(rng, n, n);
+  Mat c(n, n);
+  return 2.0 * n * n * n / time_it(3, [&] { c.noalias() = a * b; }).best / 1e9;
 }
 
 // Everything until end of file (or an error) from `fd`.
@@ -245,12 +222,10 @@ nlohmann::json run_rank_step(gesturegru::train::Communicator& comm, int global_b
   // The seconds from the decoder's gradients being complete to the end of the backward pass (the
   // encoder's backward: the time the decoder's sum can hide in).
   double decoder_done = 0;
-  const std::function<void(const std::string&)> record_only = [&](const std::string& module) {
+  bool overlap = false;  // each module's sum started as soon as its gradients are complete
+  const std::function<void(const std::string&)> module_done = [&](const std::string& module) {
     if (module == "decoder") decoder_done = now();
-  };
-  const std::function<void(const std::string&)> start_sum = [&](const std::string& module) {
-    if (module == "decoder") decoder_done = now();
-    sum.start_module(comm, module);
+    if (overlap) sum.start_module(comm, module);
   };
   Mat d_pred;
   struct Times {
@@ -259,13 +234,14 @@ nlohmann::json run_rank_step(gesturegru::train::Communicator& comm, int global_b
   for (int i = 0; i <= 2 * iterations + 1; ++i) {  // i < 2: warm-up of each mode
     const int mode = i % 2;
     Times& m = times[mode];
-    comm.set_background_progress(mode == 1);
+    overlap = mode == 1;
+    comm.set_background_progress(overlap);
     comm.barrier();
     const double t0 = now();
     model.zero_grad();
     double loss = nn::mse_loss(model.forward(input, pose), target, &d_pred);
     d_pred *= static_cast<float>(static_cast<double>(B) / global_batch);
-    model.backward(d_pred, mode == 1 ? start_sum : record_only);
+    model.backward(d_pred, module_done);
     const double t1 = now();
     sum.finish(comm, &loss, 1);
     const double t2 = now();
@@ -437,10 +413,9 @@ nlohmann::json run_subnormal_case(int iterations) {
       j["weight_gradient_subnormal_share"] = static_cast<double>(grad_subnormal) / static_cast<double>(grad_total);
     }
   }
-  j["slowdown_subnormal_product"] = j["no_flush"]["subnormal_product_s"].get<double>() /
-                                    j["flush"]["subnormal_product_s"].get<double>();
-  j["slowdown_encoder_backward"] = j["no_flush"]["encoder_backward_s"].get<double>() /
-                                   j["flush"]["encoder_backward_s"].get<double>();
+  for (const std::string part : {"subnormal_product", "encoder_backward"}) {
+    j["slowdown_" + part] = j["no_flush"][part + "_s"].get<double>() / j["flush"][part + "_s"].get<double>();
+  }
   std::cerr << "subnormal: product " << j["slowdown_subnormal_product"].get<double>()
             << "x slower without FTZ/DAZ, encoder backward " << j["slowdown_encoder_backward"].get<double>() << "x\n";
   return j;
@@ -558,7 +533,6 @@ gesturegru::train::TrainedModel make_paper_model(const BenchOptions& o) {
 nlohmann::json run_predict_case(const BenchOptions& o) {
   namespace train = gesturegru::train;
   const std::string wav = wav_path(o);
-  const nn::Seq2SeqConfig model_config = nn::Seq2SeqConfig::paper(nn::Arrangement::kSpeechShallow);
   train::TrainedModel tm = make_paper_model(o);
   const std::int64_t parameters = tm.model->parameter_count();
   const train::PredictOptions predict_options = tm.config.predict;  // defaults: BVH at 50 fps, hop = To
@@ -595,7 +569,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
       {"end_to_end_rtf", audio_s / end_to_end}, {"end_to_end_peak_rss_mb", end_to_end_peak},
       {"read_audio_s", read_s}, {"logmel_s", logmel_s}, {"model_s", model_s}, {"model_rtf", audio_s / model_s},
       {"write_bvh_s", write_s}};
-  j.update(gesturegru::train::model_section_json(model_config));
+  j.update(gesturegru::train::model_section_json(predictor.model().model_config));
   std::cerr << "predict: " << audio_s << " s of audio end to end in " << end_to_end << " s ("
             << audio_s / end_to_end << "x real time); model part " << model_s << " s (" << audio_s / model_s
             << "x), read " << read_s << " s, log-mel " << logmel_s << " s, BVH write " << write_s << " s\n";
@@ -902,25 +876,19 @@ std::string cpu_model_name() {
 }
 
 // A fresh folder under `parent`, removed with everything in it when the run ends.
-class WorkDir {
- public:
-  explicit WorkDir(const std::string& parent) {
-    std::string pattern = (fs::path(parent) / "gesturegru-bench-XXXXXX").string();
-    if (!::mkdtemp(pattern.data())) {
+struct WorkDir {
+  std::string path;
+  explicit WorkDir(const std::string& parent) : path((fs::path(parent) / "gesturegru-bench-XXXXXX").string()) {
+    if (!::mkdtemp(path.data())) {
       throw gesturegru::ConfigError("--temp-dir '" + parent + "': cannot create a folder in it: " + std::strerror(errno));
     }
-    path_ = pattern;
   }
   ~WorkDir() {
     std::error_code ec;
-    fs::remove_all(path_, ec);
+    fs::remove_all(path, ec);
   }
   WorkDir(const WorkDir&) = delete;
   WorkDir& operator=(const WorkDir&) = delete;
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
 };
 
 }  // namespace
@@ -939,9 +907,9 @@ int main(int argc, char** argv) {
   app.add_option("--iterations", o.iterations, "Timed iterations per measurement (after one warm-up)")
       ->check(CLI::PositiveNumber);
   app.add_option("--threads", threads, "Threads for the matrix products (0 = all cores)");
-  app.add_option("--only", only,
-                 "Run only these cases (comma-separated): shallow, pretrain, deep, predict, logmel, bvh, subnormal, render, "
-                 "stream, ranks")
+  std::string listed;
+  for (const auto& name : names) listed += (listed.empty() ? "" : ", ") + name;
+  app.add_option("--only", only, "Run only these cases (comma-separated): " + listed)
       ->delimiter(',')
       ->check(CLI::IsMember(names));
   app.add_option("--skip", skip, "Leave out these cases (comma-separated)")->delimiter(',')->check(CLI::IsMember(names));
@@ -985,7 +953,7 @@ int main(int argc, char** argv) {
   try {
     nn::set_num_threads(threads);
     const WorkDir work(temp_dir.empty() ? fs::temp_directory_path().string() : temp_dir);
-    o.work_dir = work.path();
+    o.work_dir = work.path;
     nlohmann::json result;
     result["implementation"] = "gesturegru-eigen";
     result["threads"] = nn::num_threads();
