@@ -1,7 +1,3 @@
 // libFuzzer target for the checkpoint reader; the body is gesturegru::fuzz::run_checkpoint (fuzz_targets.h).
+#define GESTUREGRU_FUZZ_TARGET run_checkpoint
 #include "fuzz_targets.h"
-
-extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  gesturegru::fuzz::run_checkpoint(data, size);
-  return 0;
-}

@@ -6,8 +6,6 @@
 
 #include <unistd.h>
 
-#include <algorithm>
-#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -33,6 +31,17 @@ class FuzzFinding : public std::logic_error {
   using std::logic_error::logic_error;
 };
 
+// True when `f` ran, false when it threw E: the toolkit rejected the input.
+template <class E = DataError, class F>
+bool accepted(F&& f) {
+  try {
+    f();
+    return true;
+  } catch (const E&) {
+    return false;
+  }
+}
+
 inline std::string_view as_text(const std::uint8_t* data, std::size_t size) {
   return {reinterpret_cast<const char*>(data), size};
 }
@@ -56,11 +65,7 @@ inline void write_scratch(const std::string& path, std::string_view bytes) {
 // skeleton size and values (the writer promises an exact round trip).
 inline void run_bvh(const std::uint8_t* data, std::size_t size) {
   motion::BvhMotion m;
-  try {
-    m = motion::parse_bvh(as_text(data, size), "fuzz.bvh");
-  } catch (const DataError&) {
-    return;
-  }
+  if (!accepted([&] { m = motion::parse_bvh(as_text(data, size), "fuzz.bvh"); })) return;
   if (m.frames.size() > 100000) return;  // round trips of big inputs only slow the search
   motion::BvhMotion again;
   try {
@@ -79,18 +84,10 @@ inline void run_bvh(const std::uint8_t* data, std::size_t size) {
 // with DataError, e.g. a 128-character name) and must then read again with the same counts.
 inline void run_c3d(const std::uint8_t* data, std::size_t size) {
   motion::c3d::File file;
-  try {
-    file = motion::c3d::parse_c3d(as_text(data, size), "fuzz.c3d");
-  } catch (const DataError&) {
-    return;
-  }
+  if (!accepted([&] { file = motion::c3d::parse_c3d(as_text(data, size), "fuzz.c3d"); })) return;
   if (static_cast<long long>(file.num_frames()) * (file.num_points() + 1) > 200000) return;
   std::string bytes;
-  try {
-    bytes = motion::c3d::format_c3d(file);
-  } catch (const DataError&) {
-    return;
-  }
+  if (!accepted([&] { bytes = motion::c3d::format_c3d(file); })) return;
   try {
     const motion::c3d::File again = motion::c3d::parse_c3d(bytes, "fuzz-roundtrip.c3d");
     if (again.num_frames() != file.num_frames() || again.num_points() != file.num_points()) {
@@ -132,13 +129,8 @@ inline void run_config(const std::uint8_t* data, std::size_t size) {
   const std::string path = scratch_path(".json");
   write_scratch(path, as_text(data, size));
   train::Config config;
-  try {
-    train::ConfigLayers layers;
-    layers.add_file(path);
-    config = layers.resolve();
-  } catch (const ConfigError&) {
-    return;
-  }
+  train::ConfigLayers layers;
+  if (!accepted<ConfigError>([&] { layers.add_file(path); config = layers.resolve(); })) return;
   const nlohmann::json j = train::config_to_json(config);
   try {
     if (train::config_to_json(train::config_from_json(j, "fuzz-roundtrip")) != j) {
@@ -159,17 +151,19 @@ inline void run_checkpoint(const std::uint8_t* data, std::size_t size) {
     const std::uint64_t sum = train::fnv1a64(bytes.data(), bytes.size() - 8);
     for (int i = 0; i < 8; ++i) bytes[bytes.size() - 8 + i] = static_cast<char>((sum >> (8 * i)) & 0xff);
   }
-  try {
-    (void)train::decode_checkpoint(bytes, "fuzz.ckpt");
-  } catch (const DataError&) {
-    return;
-  }
+  if (!accepted([&] { (void)train::decode_checkpoint(bytes, "fuzz.ckpt"); })) return;
   const std::string path = scratch_path(".ckpt");
   write_scratch(path, bytes);
-  try {
-    (void)train::load_trained_model(path);
-  } catch (const DataError&) {
-  }
+  accepted([&] { (void)train::load_trained_model(path); });
 }
 
 }  // namespace gesturegru::fuzz
+
+// A target's file defines GESTUREGRU_FUZZ_TARGET (run_bvh, ...) before including this header: the
+// one libFuzzer entry point calls it.
+#ifdef GESTUREGRU_FUZZ_TARGET
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  gesturegru::fuzz::GESTUREGRU_FUZZ_TARGET(data, size);
+  return 0;
+}
+#endif
