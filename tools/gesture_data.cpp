@@ -2,11 +2,10 @@
 // and audio files and NumPy arrays (.npy float32 plus an OUT.json sidecar with the columns, the
 // frame rate and the units). Thin over the library; docs/tools.md.
 #include <CLI/CLI.hpp>
-#include <algorithm>
 #include <fstream>
 #include <iostream>
-#include <limits>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
@@ -84,10 +83,8 @@ json audio_info(const std::string& path) {
 
 int cmd_info(const std::string& path) {
   const std::string e = lower_extension(path);
-  json j;
-  if (e == ".bvh") j = bvh_info(path);
-  else if (e == ".c3d") j = c3d_info(path);
-  else j = audio_info(path);  // libsndfile decides what it can read; DataError otherwise
+  // Not BVH or C3D: libsndfile decides what it can read; DataError otherwise.
+  const json j = e == ".bvh" ? bvh_info(path) : e == ".c3d" ? c3d_info(path) : audio_info(path);
   std::cout << j.dump(2) << "\n";
   return 0;
 }
@@ -116,10 +113,6 @@ int cmd_logmel(const std::string& in, const std::string& out, audio::LogMelOptio
   return 0;
 }
 
-json motion_options_json(const motion::RepresentationOptions& o) {
-  return {{"root_position", o.root_position}, {"joints", o.joints}};
-}
-
 int cmd_bvh2npy(const std::string& in, const std::string& out, double fps, const motion::RepresentationOptions& o) {
   const motion::BvhMotion m = motion::read_bvh(in);
   const motion::ExpmapRepresentation rep(m, o, in);
@@ -132,7 +125,7 @@ int cmd_bvh2npy(const std::string& in, const std::string& out, double fps, const
                                      {"rotation", "radians: exponential map (axis * angle)"}}},
                           {"shape", {frames.rows(), frames.cols()}},
                           {"source", in},
-                          {"motion", motion_options_json(o)}});
+                          {"motion", {{"root_position", o.root_position}, {"joints", o.joints}}}});
   std::cerr << out << ": " << frames.rows() << " frames x " << frames.cols() << " columns at " << rate << " fps\n";
   return 0;
 }
@@ -145,8 +138,7 @@ int cmd_npy2bvh(const std::string& in, const std::string& skeleton, const std::s
   const std::string side_path = npy_sidecar_path(in);
   if (std::ifstream(side_path).good()) side = read_npy_sidecar(in);
   double rate = fps;
-  std::vector<std::string> side_columns;
-  bool has_side_columns = false;
+  std::optional<std::vector<std::string>> side_columns;
   try {
     if (!side.is_object()) throw DataError("'" + side_path + "': expected a JSON object");
     if (!options_given && side.contains("motion") && side["motion"].is_object()) {
@@ -156,7 +148,6 @@ int cmd_npy2bvh(const std::string& in, const std::string& skeleton, const std::s
     if (rate <= 0 && side.contains("fps") && side["fps"].is_number()) rate = side["fps"].get<double>();
     if (side.contains("columns") && side["columns"].is_array()) {
       side_columns = side["columns"].get<std::vector<std::string>>();
-      has_side_columns = true;
     }
   } catch (const json::exception& e) {
     // e.g. "joints": [1, 2] or "columns": [null]
@@ -170,13 +161,11 @@ int cmd_npy2bvh(const std::string& in, const std::string& skeleton, const std::s
     throw DataError("'" + in + "': " + std::to_string(cols) + " columns, but the skeleton '" + skeleton +
                     "' with these options has " + std::to_string(rep.dim()));
   }
-  if (has_side_columns && side_columns != rep.column_names()) {
+  if (side_columns && *side_columns != rep.column_names()) {
     throw DataError("'" + side_path + "': columns differ from those of the skeleton '" + skeleton +
                     "' (different skeleton or --root-position/--joints?)");
   }
-  motion::FrameMatrix frames(rows, cols);
-  std::copy(a.data.begin(), a.data.end(), frames.data());
-  rep.save(frames, rate, out, "bvh");
+  rep.save(Eigen::Map<const motion::FrameMatrix>(a.data.data(), rows, cols), rate, out, "bvh");
   std::cerr << out << ": " << rows << " frames at " << rate << " fps\n";
   return 0;
 }
@@ -184,16 +173,8 @@ int cmd_npy2bvh(const std::string& in, const std::string& skeleton, const std::s
 int cmd_c3d2npy(const std::string& in, const std::string& out) {
   const motion::c3d::File f = motion::c3d::read_c3d(in);
   const int F = f.num_frames(), P = f.num_points();
-  std::vector<float> data(static_cast<std::size_t>(F) * P * 3);
-  for (int fr = 0; fr < F; ++fr) {
-    for (int p = 0; p < P; ++p) {
-      for (int k = 0; k < 3; ++k) {
-        data[(static_cast<std::size_t>(fr) * P + p) * 3 + k] =
-            f.points.valid(fr, p) ? static_cast<float>(f.points.positions(fr, 3 * p + k))
-                                  : std::numeric_limits<float>::quiet_NaN();
-      }
-    }
-  }
+  // Row-major F x 3P is F x P x 3; the reader leaves invalid samples NaN.
+  const motion::FrameMatrix data = f.points.positions.cast<float>();
   write_npy(out, data.data(), {F, P, 3});
   write_npy_sidecar(out, {{"columns", f.point_labels},
                           {"axes", {"x", "y", "z"}},
