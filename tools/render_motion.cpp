@@ -15,21 +15,6 @@ extern "C" {
 #include "gesturegru/train/cli.h"
 #include "gesturegru/util/error.h"
 
-namespace {
-
-// "640x480" -> width, height; ConfigError otherwise.
-void parse_size(const std::string& text, int* width, int* height) {
-  int w = 0, h = 0;
-  char tail = 0;
-  if (std::sscanf(text.c_str(), "%dx%d%c", &w, &h, &tail) != 2) {
-    throw gesturegru::ConfigError("--size: expected WIDTHxHEIGHT (e.g. 640x480), got '" + text + "'");
-  }
-  *width = w;
-  *height = h;
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
   using namespace gesturegru;
   try {
@@ -73,7 +58,10 @@ int main(int argc, char** argv) {
 
     if (out.empty()) throw ConfigError("--out: the output file is required (.mp4, .gif or .png)");
     if (inputs.empty()) throw ConfigError("no MOTION given: name one or more motion files");
-    parse_size(size, &options.width, &options.height);
+    char tail = 0;  // "640x480" and nothing after it
+    if (std::sscanf(size.c_str(), "%dx%d%c", &options.width, &options.height, &tail) != 2) {
+      throw ConfigError("--size: expected WIDTHxHEIGHT (e.g. 640x480), got '" + size + "'");
+    }
     options.validate();
     load.validate();
     render::output_kind(out, options);  // a wrong extension fails before the inputs are read
