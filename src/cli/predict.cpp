@@ -19,7 +19,6 @@ extern "C" {
 #include "gesturegru/render/figure_loader.h"
 #include "gesturegru/render/renderer.h"
 
-#include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/pcm_stream.h"
 #include "gesturegru/train/cli.h"
 #include "gesturegru/train/motion_stream_writer.h"
@@ -62,7 +61,6 @@ void install_stream_signals() {
   struct sigaction action {};
   action.sa_handler = request_stop;
   sigemptyset(&action.sa_mask);
-  action.sa_flags = 0;
   sigaction(SIGINT, &action, nullptr);
   sigaction(SIGTERM, &action, nullptr);
   signal(SIGPIPE, SIG_IGN);
@@ -187,12 +185,12 @@ int main(int argc, char** argv) {
     nn::set_num_threads(cli.config().train.threads);  // the process default, set once here
 
     if (model.empty()) throw ConfigError("--model: the speech-to-motion run folder or checkpoint is required");
+    train::Config config = cli.config();
+    config.train.quiet = config.train.quiet || quiet;
     if (stream) {
       if (!out_dir.empty() || !inputs.empty() || preview || !shard.empty()) {
         throw ConfigError("--stream reads standard input and writes --out: no --out-dir, INPUT, --preview or --shard");
       }
-      train::Config config = cli.config();
-      config.train.quiet = config.train.quiet || quiet;
       install_stream_signals();
       return run_stream(config, model, stream_flags);
     }
@@ -202,15 +200,12 @@ int main(int argc, char** argv) {
     }
     if (out_dir.empty()) throw ConfigError("--out-dir: the output folder is required");
     if (inputs.empty()) throw ConfigError("no INPUT given: name sound files or folders of them");
-    train::Config config = cli.config();
-    config.train.quiet = config.train.quiet || quiet;
     train::InputShare share;
     try {
       share = train::shard_inputs(inputs, shard, train::predict_batch_rows(config.predict), std::cerr);
     } catch (const ConfigError& e) {
       throw ConfigError(std::string("--") + e.what());  // the library's "shard '...'" is the flag --shard
     }
-    inputs = share.inputs;
     const std::string& shard_label = share.label;
     const int shard_skipped = share.skipped;
     if (!shard_label.empty()) {
@@ -220,13 +215,13 @@ int main(int argc, char** argv) {
         tag.replace(tag.find('/'), 1, "-of-");
         config.predict.report = (r.parent_path() / (r.stem().string() + ".shard-" + tag + r.extension().string())).string();
       }
-      if (inputs.empty()) {
+      if (share.inputs.empty()) {
         if (!config.train.quiet) std::cerr << "predict: " << shard_label << ": no input in this share\n";
         return shard_skipped > 0 ? static_cast<int>(ExitCode::kBadData) : 0;
       }
     }
 
-    const train::PredictReport report = train::predict_files(config, model, out_dir, inputs, std::cerr);
+    const train::PredictReport report = train::predict_files(config, model, out_dir, share.inputs, std::cerr);
     if (preview) {
       av_log_set_level(AV_LOG_ERROR);  // no encoder statistics
       write_previews(report, out_dir, config.train.quiet);
