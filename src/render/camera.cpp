@@ -11,7 +11,7 @@ namespace gesturegru::render {
 Camera::Camera(const std::vector<const Figure*>& figures, const std::vector<View>& views, int width, int height,
                int header, int footer)
     : header_(header), area_height_(height - header - footer) {
-  const int P = static_cast<int>(figures.size() * views.size());
+  const int V = static_cast<int>(views.size()), P = static_cast<int>(figures.size()) * V;
   if (P == 0) throw ConfigError("nothing to draw: no figure or no view");
   const int pw = width / P;
   if (pw < 8 || area_height_ < 8) {
@@ -19,11 +19,7 @@ Camera::Camera(const std::vector<const Figure*>& figures, const std::vector<View
                       std::to_string(pw) + "x" + std::to_string(area_height_) + " pixels for " + std::to_string(P) +
                       " panels; give a larger size");
   }
-  for (std::size_t f = 0; f < figures.size(); ++f) {
-    for (std::size_t v = 0; v < views.size(); ++v) {
-      panels_.push_back({static_cast<int>(f), views[v], static_cast<int>(f * views.size() + v) * pw, pw});
-    }
-  }
+  for (int i = 0; i < P; ++i) panels_.push_back({i / V, views[i % V], i * pw, pw});  // figure by figure
   // Bounding box over every frame of every figure: y, and u per view (front, side).
   const double inf = std::numeric_limits<double>::infinity();
   double ymin = inf, ymax = -inf, umin[2] = {inf, inf}, umax[2] = {-inf, -inf};

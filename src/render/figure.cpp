@@ -2,7 +2,6 @@
 #include "gesturegru/util/text.h"
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 
 namespace gesturegru::render {

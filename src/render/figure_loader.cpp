@@ -1,7 +1,5 @@
 #include "gesturegru/render/figure_loader.h"
 
-#include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -236,14 +234,8 @@ Figure load_figure(const std::string& path, const FigureLoadOptions& options) {
   const std::string e = lower_extension(path);
   if (e == ".bvh") return figure_from_bvh(motion::read_bvh(path), path);
   if (e == ".c3d") {
-    const motion::c3d::File f = motion::c3d::read_c3d(path);
-    Eigen::MatrixXd positions = f.points.positions;
-    for (int fr = 0; fr < f.num_frames(); ++fr) {
-      for (int p = 0; p < f.num_points(); ++p) {
-        if (!f.points.valid(fr, p)) positions.block<1, 3>(fr, 3 * p).setConstant(std::numeric_limits<double>::quiet_NaN());
-      }
-    }
-    return figure_from_markers(f.point_labels, positions, f.point_rate, options.c3d_up, path);
+    const motion::c3d::File f = motion::c3d::read_c3d(path);  // positions NaN where invalid
+    return figure_from_markers(f.point_labels, f.points.positions, f.point_rate, options.c3d_up, path);
   }
   if (e == ".npy") return load_npy(path, options);
   throw DataError("'" + path + "': expected a .bvh, .c3d or .npy motion file");

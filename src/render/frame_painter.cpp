@@ -54,9 +54,6 @@ FramePainter::~FramePainter() {
   cairo_surface_destroy(surface_);
 }
 
-const unsigned char* FramePainter::data() const { return cairo_image_surface_get_data(surface_); }
-int FramePainter::stride() const { return cairo_image_surface_get_stride(surface_); }
-
 void FramePainter::draw_text(const std::string& text, double x, double y, double size, bool centred) {
   cairo_set_font_size(cr_, size);
   cairo_text_extents_t ext;

@@ -28,8 +28,8 @@ class FramePainter {
   // Draws the figures at time t (seconds); the counter shows `frame` (0-based) of `frames`.
   void paint(double t, int frame, int frames);
 
-  const unsigned char* data() const;  // height rows of stride() bytes
-  int stride() const;
+  const unsigned char* data() const { return cairo_image_surface_get_data(surface_); }  // height rows of stride() bytes
+  int stride() const { return cairo_image_surface_get_stride(surface_); }
   cairo_surface_t* surface() const { return surface_; }
   const Camera& camera() const { return *camera_; }
 
