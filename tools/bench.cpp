@@ -692,9 +692,8 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
     train::StreamPredictor stream(hop_predictor, kSampleRate);
     train::MotionStreamWriter writer(null_out, "bench", "bvh", hop_predictor.model());
     std::vector<double> lag, compute;
-    const std::size_t windows = static_cast<std::size_t>(o.stream_seconds * fps / hop) + 2;
     lag.reserve(static_cast<std::size_t>(o.stream_seconds * fps) + 2);
-    compute.reserve(windows);
+    compute.reserve(static_cast<std::size_t>(o.stream_seconds * fps / hop) + 2);
     Clock::time_point t0;
     double first_frame = -1;
     stream.on_window = [&](const train::StreamWindow& w) {
