@@ -391,8 +391,7 @@ nlohmann::json run_subnormal_case(int iterations) {
       gru.zero_grad();
       gru.backward_from_final(d_final, &d_x, &d_h0);
     });
-    const std::string key = flush ? "flush" : "no_flush";
-    j[key] = {{"subnormal_product_s", product.mean}, {"encoder_backward_s", backward.mean}};
+    j[flush ? "flush" : "no_flush"] = {{"subnormal_product_s", product.mean}, {"encoder_backward_s", backward.mean}};
     if (!flush) {
       // Share of subnormal input-gradient values by steps before the end (d_x row block t*B).
       nlohmann::json by_distance = nlohmann::json::array();
@@ -953,12 +952,10 @@ int main(int argc, char** argv) {
     nn::set_num_threads(threads);
     const WorkDir work(temp_dir.empty() ? fs::temp_directory_path().string() : temp_dir);
     o.work_dir = work.path;
-    nlohmann::json result;
-    result["implementation"] = "gesturegru-eigen";
-    result["threads"] = nn::num_threads();
     o.flush_denormals = !no_flush;
-    result["cpu"] = cpu_model_name();
-    result["float_mode"] = {{"supported", nn::float_mode_supported()}, {"flush_denormals", o.flush_denormals}};
+    nlohmann::json result = {
+        {"implementation", "gesturegru-eigen"}, {"threads", nn::num_threads()}, {"cpu", cpu_model_name()},
+        {"float_mode", {{"supported", nn::float_mode_supported()}, {"flush_denormals", o.flush_denormals}}}};
     result["sgemm_gflops"] = run_in_child("sgemm", [] { return nlohmann::json{{"gflops", sgemm_gflops(2048)}}; })["gflops"];
     double peak = 0;
     const std::vector<std::pair<std::string, nn::Arrangement>> model_cases = {
