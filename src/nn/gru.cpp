@@ -109,19 +109,14 @@ void Gru<T>::ensure_workspace(int batch, int max_steps) {
 
 template <class T>
 void Gru<T>::forward_sequence(const Matrix<T>& x, const Eigen::Ref<const Matrix<T>>& h0, int batch) {
-  forward_sequence_impl(x.data(), x.rows(), x.cols(), h0, batch);
+  forward_sequence(Eigen::Map<const Matrix<T>>(x.data(), x.rows(), x.cols()), h0, batch);
 }
 
 template <class T>
 void Gru<T>::forward_sequence(const Eigen::Map<const Matrix<T>>& x, const Eigen::Ref<const Matrix<T>>& h0,
                               int batch) {
-  forward_sequence_impl(x.data(), x.rows(), x.cols(), h0, batch);
-}
-
-template <class T>
-void Gru<T>::forward_sequence_impl(const T* x, Eigen::Index rows, Eigen::Index cols,
-                                   const Eigen::Ref<const Matrix<T>>& h0, int batch) {
   const int H = hidden();
+  const Eigen::Index rows = x.rows(), cols = x.cols();
   if (cols != input_dim() || batch <= 0 || rows % batch != 0 || rows == 0) {
     throw ConfigError("GRU forward_sequence: input is " + shape(rows, cols) + ", expected (steps*" +
                       std::to_string(batch) + ") x " + std::to_string(input_dim()));
@@ -134,7 +129,7 @@ void Gru<T>::forward_sequence_impl(const T* x, Eigen::Index rows, Eigen::Index c
   ensure_workspace(batch, steps);
   h_.topRows(batch) = h0;
   steps_ = steps;
-  input_ = x;  // not copied: the caller keeps x until the backward (see gru.h)
+  input_ = x.data();  // not copied: the caller keeps x until the backward (see gru.h)
   sequence_mode_ = true;
   run_sequence();
 }
@@ -284,12 +279,8 @@ void Gru<T>::backward_sequence(const Eigen::Ref<const Matrix<T>>& d_states, Matr
     throw ConfigError("GRU backward_sequence: state gradient is " + shape(d_states.rows(), d_states.cols()) +
                       ", expected " + shape(static_cast<Eigen::Index>(steps_) * batch_, hidden()));
   }
-  if (d_states.outerStride() != hidden()) {
-    Matrix<T> copy = d_states;  // rare: a strided view; keep the kernel on contiguous memory
-    backward_impl(copy.data(), nullptr, d_x, d_h0);
-    return;
-  }
-  backward_impl(d_states.data(), nullptr, d_x, d_h0);
+  Matrix<T> copy;  // rare: a strided view; keep the kernel on contiguous memory
+  backward_impl(d_states.outerStride() == hidden() ? d_states.data() : (copy = d_states).data(), nullptr, d_x, d_h0);
 }
 
 template <class T>
@@ -299,13 +290,8 @@ void Gru<T>::backward_from_final(const Eigen::Ref<const Matrix<T>>& d_final, Mat
     throw ConfigError("GRU backward_from_final: gradient is " + shape(d_final.rows(), d_final.cols()) +
                       ", expected " + shape(batch_, hidden()));
   }
-  Matrix<T> copy;
-  const T* data = d_final.data();
-  if (d_final.outerStride() != hidden()) {
-    copy = d_final;
-    data = copy.data();
-  }
-  backward_impl(nullptr, data, d_x, d_h0);
+  Matrix<T> copy;  // as backward_sequence
+  backward_impl(nullptr, d_final.outerStride() == hidden() ? d_final.data() : (copy = d_final).data(), d_x, d_h0);
 }
 
 template struct GruParams<float>;

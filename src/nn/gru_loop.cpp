@@ -6,8 +6,8 @@
 // The gate arithmetic is in gru_gates.h, the division among threads in gru_schedule.h; this file
 // holds the products around them and the four ways to run the time loop (GruPath): batch 1 on one
 // thread (matrix-vector products on W_hh itself), all rows on one thread, hidden units split per
-// thread (recurrent_step / recurrent_backward), batch rows split per thread (forward_rows /
-// backward_rows for whole sequences, step_rows / backward_step_rows for the decoder).
+// thread (recurrent_step / recurrent_backward), batch rows split per thread (row_step /
+// row_backward_step for whole sequences, step_rows / backward_step_rows for the decoder).
 // W_hh (forward) and W_hh^T (backward) are packed once per pass into GEBP panels, one set per chunk
 // of hidden units (detail::PackedLhs), so a step only packs its small h / dGh block. Eigen's own
 // GEMM threading is not used here.
@@ -195,75 +195,52 @@ void Gru<T>::row_backward_step(int t, Matrix<T>& d_h, int b0, int nb, T* buffer)
 }
 
 template <class T>
-void Gru<T>::forward_rows(int b0, int nb, T* buffer) {
-  for (int t = 0; t < steps_; ++t) row_step(t, b0, nb, buffer);
-}
-
-template <class T>
-void Gru<T>::backward_rows(const T* d_states, const T* d_final, int b0, int nb, T* buffer) {
-  const int B = batch_, H = hidden();
-  auto d_h = d_h_.middleRows(b0, nb);  // nb x H
-  for (int t = steps_ - 1; t >= 0; --t) {
-    const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
-    if (d_states) {
-      const Eigen::Map<const Matrix<T>> external(d_states + row0 * H, nb, H);
-      if (t == steps_ - 1) {
-        d_h = external;
-      } else {
-        d_h += external;
-      }
-    } else if (t == steps_ - 1) {
-      d_h = Eigen::Map<const Matrix<T>>(d_final + static_cast<Eigen::Index>(b0) * H, nb, H);
-    }
-    row_backward_step(t, d_h_, b0, nb, buffer);
+void Gru<T>::take_state_gradient(int t, const T* d_states, const T* d_final, int b0, int nb) {
+  const bool last = t == steps_ - 1;
+  if (!d_states && !last) return;  // only h_T receives gradient
+  const Eigen::Index row0 = static_cast<Eigen::Index>(t) * batch_ + b0, H = hidden();
+  const Eigen::Map<const Matrix<T>> g(d_states ? d_states + row0 * H : d_final + b0 * H, nb, H);
+  if (last) {
+    d_h_.middleRows(b0, nb) = g;
+  } else {
+    d_h_.middleRows(b0, nb) += g;
   }
 }
 
 template <class T>
 void Gru<T>::run_sequence() {
-  const int H = hidden(), batch = batch_, steps = steps_;
+  const int H = hidden(), D = input_dim(), batch = batch_, steps = steps_;
   prepare_forward();
   forward_path_ = batch_split() ? GruPath::kBatchSplit : unit_path();
+  // bfloat16 (inference only: no backward reads the gates): the input projection and the gates of
+  // kInferenceChunk steps at a time in a small buffer, instead of the T*B x 4H of gates_ (105 MB
+  // for an encoder batch of 32 at the paper size, written and read once per batch).
+  const int chunk = bf16_ ? std::min(steps, kInferenceChunk) : steps;
+  Matrix<T>& gates = bf16_ ? chunk_gates_ : gates_;
   if (bf16_) {
-    // Inference only (no backward reads the gates): the input projection and the gates of
-    // kInferenceChunk steps at a time in a small buffer, instead of the T*B x 4H of gates_
-    // (105 MB for an encoder batch of 32 at the paper size, written and read once per batch).
-    chunk_steps_ = std::min(steps, kInferenceChunk);
-    const Eigen::Index chunk_rows = static_cast<Eigen::Index>(chunk_steps_) * batch;
+    chunk_steps_ = chunk;
+    const Eigen::Index chunk_rows = static_cast<Eigen::Index>(chunk) * batch;
     if (chunk_gates_.rows() != chunk_rows || chunk_gates_.cols() != 4 * H) chunk_gates_.resize(chunk_rows, 4 * H);
-    for (int t0 = 0; t0 < steps; t0 += chunk_steps_) {
-      const int t1 = std::min(steps, t0 + chunk_steps_);
-      const Eigen::Index rows = static_cast<Eigen::Index>(t1 - t0) * batch;
-      chunk_gates_.topRows(rows).leftCols(3 * H).rowwise() = gi_bias_;
-      detail::parallel_gemm<T, Eigen::RowMajor, Eigen::ColMajor>(
-          kernels_->sequence, threads(), rows, 3 * H, input_dim(), input_ + static_cast<Eigen::Index>(t0) * batch * input_dim(),
-          input_dim(), params_.W_ih.data(), input_dim(), chunk_gates_.data(), 4 * H, T(1), true);
-      if (batch_split()) {
+  }
+  for (int t0 = 0; t0 < steps; t0 += chunk) {
+    const int t1 = std::min(steps, t0 + chunk);
+    const Eigen::Index rows = static_cast<Eigen::Index>(t1 - t0) * batch;
+    // Input projection of these steps at once: gi (rows x 3H, the left columns of the gates) =
+    // x W_ih^T + b (W_ih row-major is W_ih^T column-major).
+    gates.topRows(rows).leftCols(3 * H).rowwise() = gi_bias_;
+    detail::parallel_gemm<T, Eigen::RowMajor, Eigen::ColMajor>(kernels_->sequence, threads(), rows, 3 * H, D,
+                                                               input_ + static_cast<Eigen::Index>(t0) * batch * D, D,
+                                                               params_.W_ih.data(), D, gates.data(), 4 * H, T(1), true);
+    if (batch_split()) {
 #pragma omp parallel num_threads(team_)
-        for_own_parts(rows_of, batch, team_, [&](int i, int b0, int nb) {
-          for (int t = t0; t < t1; ++t) row_step(t, b0, nb, kernels_->row_buffers[i].data());
-        });
-      } else {
-        for (int t = t0; t < t1; ++t) recurrent_step(t);
-      }
+      for_own_parts(rows_of, batch, team_, [&](int i, int b0, int nb) {
+        for (int t = t0; t < t1; ++t) row_step(t, b0, nb, kernels_->row_buffers[i].data());
+      });
+    } else {
+      for (int t = t0; t < t1; ++t) recurrent_step(t);
     }
-    chunk_steps_ = 0;
-    return;
   }
-  const Eigen::Index rows = static_cast<Eigen::Index>(steps) * batch;
-  // Input projection of all steps at once: gi (T*B x 3H, the left columns of gates_) = x W_ih^T + b
-  // (W_ih row-major is W_ih^T column-major).
-  gates_.topRows(rows).leftCols(3 * H).rowwise() = gi_bias_;
-  detail::parallel_gemm<T, Eigen::RowMajor, Eigen::ColMajor>(kernels_->sequence, threads(), rows, 3 * H,
-                                                             input_dim(), input_, input_dim(), params_.W_ih.data(),
-                                                             input_dim(), gates_.data(), 4 * H, T(1), true);
-  if (batch_split()) {
-#pragma omp parallel num_threads(team_)
-    for_own_parts(rows_of, batch, team_,
-                  [&](int i, int b0, int nb) { forward_rows(b0, nb, kernels_->row_buffers[i].data()); });
-  } else {
-    for (int t = 0; t < steps; ++t) recurrent_step(t);
-  }
+  chunk_steps_ = 0;
 }
 
 template <class T>
@@ -352,27 +329,21 @@ void Gru<T>::input_gradient(Matrix<T>* d_x) {
 
 template <class T>
 void Gru<T>::backward_impl(const T* d_states, const T* d_final, Matrix<T>* d_x, Matrix<T>* d_h0) {
-  const int B = batch_, H = hidden();
-  const Eigen::Index block = static_cast<Eigen::Index>(B) * H;
+  const int B = batch_;
   // The recurrent part of backward_step without the per-step input gradient (done once below).
   start_backward("backward");
   backward_path_ = batch_split() ? GruPath::kBatchSplit : unit_path();
   if (batch_split()) {
 #pragma omp parallel num_threads(team_)
     for_own_parts(rows_of, B, team_, [&](int i, int b0, int nb) {
-      backward_rows(d_states, d_final, b0, nb, kernels_->row_buffers[i].data());
+      for (int t = steps_ - 1; t >= 0; --t) {
+        take_state_gradient(t, d_states, d_final, b0, nb);
+        row_backward_step(t, d_h_, b0, nb, kernels_->row_buffers[i].data());
+      }
     });
   } else {
     for (int t = steps_ - 1; t >= 0; --t) {
-      if (t == steps_ - 1) {
-        if (d_states) {
-          d_h_ = Eigen::Map<const Matrix<T>>(d_states + t * block, B, H);
-        } else {
-          d_h_ = Eigen::Map<const Matrix<T>>(d_final, B, H);
-        }
-      } else if (d_states) {
-        d_h_ += Eigen::Map<const Matrix<T>>(d_states + t * block, B, H);
-      }
+      take_state_gradient(t, d_states, d_final, 0, B);
       recurrent_backward(t, d_h_);
     }
   }
@@ -391,8 +362,7 @@ void Gru<T>::backward_impl(const T* d_states, const T* d_final, Matrix<T>* d_x, 
   template void Gru<T>::recurrent_step(int);                                        \
   template void Gru<T>::row_step(int, int, int, T*);                                \
   template void Gru<T>::row_backward_step(int, Matrix<T>&, int, int, T*);          \
-  template void Gru<T>::forward_rows(int, int, T*);                                 \
-  template void Gru<T>::backward_rows(const T*, const T*, int, int, T*);            \
+  template void Gru<T>::take_state_gradient(int, const T*, const T*, int, int);      \
   template void Gru<T>::run_sequence();                                             \
   template void Gru<T>::step_rows(int, const T*, int, int, int);                    \
   template void Gru<T>::backward_step_rows(int, Matrix<T>&, int, int, T*, int);     \

@@ -174,15 +174,11 @@ class Gru {
   // backward up to the input gradient; `buffer` is the calling row thread's packing buffer.
   void row_step(int t, int b0, int nb, T* buffer);
   void row_backward_step(int t, Matrix<T>& d_h, int b0, int nb, T* buffer);
-  // Whole time loop for rows [b0, b0+nb) (batch split).
-  void forward_rows(int b0, int nb, T* buffer);
-  void backward_rows(const T* d_states, const T* d_final, int b0, int nb, T* buffer);
+  // Rows [b0, b0+nb) of d_h_ before the backward of step t: the external gradient on h_t
+  // (d_states: T*B x H or null, d_final: B x H of the last step) set at t = T-1, added before.
+  void take_state_gradient(int t, const T* d_states, const T* d_final, int b0, int nb);
   // Gate gradients of step t over its gates in gates_, d_h <- gradient w.r.t. the state before step t.
   void recurrent_backward(int t, Matrix<T>& d_h);
-  // Common part of the two forward_sequence overloads (x: rows x cols contiguous, kept by the
-  // caller; checked to be T*B x D).
-  void forward_sequence_impl(const T* x, Eigen::Index rows, Eigen::Index cols, const Eigen::Ref<const Matrix<T>>& h0,
-                             int batch);
   // forward_sequence's loop over the stored input and h_0 (forward, and replay before a 2nd backward).
   void run_sequence();
   // Called when a backward pass starts: replays the forward if an earlier backward consumed the
