@@ -64,10 +64,13 @@ GESTUREGRU_BF16_TARGET void tiles(int count, float* out, long ldo, const std::ui
   tile<R, C>(out, ldo, hb, ldh, w, block_stride, pairs, valid);
 }
 
-// Rows [0, R) of hb times `count` blocks of W starting at block b.
+// Rows [0, rows) of hb (rows <= R) times `count` blocks of W starting at block b.
 template <int R>
-GESTUREGRU_BF16_TARGET void rows_times_blocks(int count, float* out, long ldo, const std::uint16_t* hb, long ldh,
-                                              const PackedBf16& w, int b) {
+GESTUREGRU_BF16_TARGET void rows_times_blocks(int rows, int count, float* out, long ldo, const std::uint16_t* hb,
+                                              long ldh, const PackedBf16& w, int b) {
+  if constexpr (R > 1) {
+    if (rows < R) return rows_times_blocks<R - 1>(rows, count, out, ldo, hb, ldh, w, b);
+  }
   const int end_row = 16 * (b + count);
   const int valid = end_row > w.rows() ? 16 - (end_row - w.rows()) : 16;
   constexpr int kMaxBlocks = R <= 2 ? 6 : 3;  // R * C accumulators: at most 24 of the 32 registers
@@ -107,18 +110,7 @@ void bf16_product(float* out, long ldo, const std::uint16_t* hb, int N, const Pa
     const int count = block1 - b < group ? block1 - b : group;
     for (int n = 0; n < N;) {
       const int R = N - n >= 8 ? 8 : N - n;
-      float* o = out + n * ldo;
-      const std::uint16_t* h = hb + n * ldh;
-      switch (R) {
-        case 8: rows_times_blocks<8>(count, o, ldo, h, ldh, w, b); break;
-        case 7: rows_times_blocks<7>(count, o, ldo, h, ldh, w, b); break;
-        case 6: rows_times_blocks<6>(count, o, ldo, h, ldh, w, b); break;
-        case 5: rows_times_blocks<5>(count, o, ldo, h, ldh, w, b); break;
-        case 4: rows_times_blocks<4>(count, o, ldo, h, ldh, w, b); break;
-        case 3: rows_times_blocks<3>(count, o, ldo, h, ldh, w, b); break;
-        case 2: rows_times_blocks<2>(count, o, ldo, h, ldh, w, b); break;
-        default: rows_times_blocks<1>(count, o, ldo, h, ldh, w, b); break;
-      }
+      rows_times_blocks<8>(R, count, out + n * ldo, ldo, hb + n * ldh, ldh, w, b);
       n += R;
     }
   }
