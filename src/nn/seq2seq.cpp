@@ -16,21 +16,13 @@ using detail::shape;
 
 namespace {
 
-// Batch-major (row b*T + t) -> time-major (row t*B + b).
+// Row o*inner + i of `from` -> row i*outer + o of `to`: batch-major (row b*T + t) -> time-major
+// (row t*B + b) with (outer, inner) = (B, T), and back with (T, B).
 template <class T>
-void to_time_major(const Matrix<T>& bm, int batch, int steps, Matrix<T>& tm) {
-  tm.resize(bm.rows(), bm.cols());
-  for (int b = 0; b < batch; ++b) {
-    for (int t = 0; t < steps; ++t) tm.row(static_cast<Eigen::Index>(t) * batch + b) = bm.row(static_cast<Eigen::Index>(b) * steps + t);
-  }
-}
-
-// Time-major -> batch-major.
-template <class T, class Source>
-void to_batch_major(const Source& tm, int batch, int steps, Matrix<T>& bm) {
-  bm.resize(tm.rows(), tm.cols());
-  for (int b = 0; b < batch; ++b) {
-    for (int t = 0; t < steps; ++t) bm.row(static_cast<Eigen::Index>(b) * steps + t) = tm.row(static_cast<Eigen::Index>(t) * batch + b);
+void reorder_rows(const Matrix<T>& from, int outer, int inner, Matrix<T>& to) {
+  to.resize(from.rows(), from.cols());
+  for (Eigen::Index o = 0; o < outer; ++o) {
+    for (Eigen::Index i = 0; i < inner; ++i) to.row(i * outer + o) = from.row(o * inner + i);
   }
 }
 
@@ -80,17 +72,11 @@ void Seq2SeqConfig::validate() const {
 }
 
 Seq2SeqConfig Seq2SeqConfig::paper(Arrangement arrangement) {
-  Seq2SeqConfig c;
+  Seq2SeqConfig c;  // the defaults are the paper's speech-to-motion sizes
   c.arrangement = arrangement;
-  c.motion_dim = 54;
-  c.hidden = 1024;
-  c.encoder_steps = 200;
   if (arrangement == Arrangement::kMotionPretrain) {
     c.input_dim = 54;
     c.decoder_steps = 15;
-  } else {
-    c.input_dim = 27;
-    c.decoder_steps = 20;
   }
   return c;
 }
@@ -151,7 +137,7 @@ const Matrix<T>& Seq2Seq<T>::encode(const Matrix<T>& encoder_input) {
   check_encoder_input(encoder_input, B);
   encoder_from_forward_ = false;  // the stored activations no longer belong to one forward
   if (zeros_h_.rows() != B) zeros_h_ = Matrix<T>::Zero(B, H);
-  to_time_major(encoder_input, B, Te, x_tm_);
+  reorder_rows(encoder_input, B, Te, x_tm_);
   // Encoder from h0 = 0 over Te steps.
   encoder_.forward_sequence(x_tm_, zeros_h_, B);
   if (middle_) {
@@ -180,7 +166,7 @@ const Matrix<T>& Seq2Seq<T>::decode(const Matrix<T>& initial_state, const Matrix
   }
   decoder_from_forward_ = false;
   decoder_.forward(initial_state, known_pose, To);
-  to_batch_major<T>(decoder_.prediction(), B, To, prediction_bm_);
+  reorder_rows(decoder_.prediction(), To, B, prediction_bm_);
   return prediction_bm_;
 }
 
@@ -209,7 +195,7 @@ void Seq2Seq<T>::backward(const Matrix<T>& d_prediction,
     throw ConfigError("Seq2Seq backward: d_prediction is " + shape(d_prediction.rows(), d_prediction.cols()) +
                       ", expected " + shape(prediction_bm_.rows(), prediction_bm_.cols()));
   }
-  to_time_major(d_prediction, B, To, d_prediction_tm_);
+  reorder_rows(d_prediction, B, To, d_prediction_tm_);
   decoder_.backward(d_prediction_tm_, &d_h0_, &d_known_pose_);
   if (module_done) module_done("decoder");
   if (middle_) {
@@ -223,7 +209,7 @@ void Seq2Seq<T>::backward(const Matrix<T>& d_prediction,
     encoder_.backward_from_final(d_h0_, &d_encoder_input_tm_, nullptr);
   }
   if (module_done) module_done("encoder");
-  to_batch_major<T>(d_encoder_input_tm_, B, Te, d_encoder_input_bm_);
+  reorder_rows(d_encoder_input_tm_, Te, B, d_encoder_input_bm_);
 }
 
 template <class T>
