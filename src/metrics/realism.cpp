@@ -14,15 +14,9 @@ using nlohmann::json;
 
 namespace {
 
-
 // Distances compare after rounding: a frame of the fitted takes is in range exactly, and a joint
 // whose range is 0 (the root) stays in range up to this fraction of the skeleton's size.
 constexpr double kRelativeTolerance = 1e-9;
-
-double tolerance(const PoseRange& range) {
-  const double scale = range.mean.size() ? range.mean.cwiseAbs().maxCoeff() + range.range.maxCoeff() : 0.0;
-  return kRelativeTolerance * (1.0 + scale);
-}
 
 double all_speeds_mean(const std::vector<const MotionTrace*>& traces) {
   double sum = 0, n = 0;
@@ -127,62 +121,36 @@ Eigen::MatrixXd root_relative_positions(const motion::FrameMatrix& frames,
   return positions;
 }
 
-namespace {
-
-// The two passes of a fit: the mean needs every frame before any distance can be taken.
-void add_to_mean(const Eigen::MatrixXd& p, PoseRange& out) {
-  const auto J = static_cast<Eigen::Index>(out.joints.size());
-  if (p.cols() != 3 * J) {
-    throw DataError("pose range: positions have " + std::to_string(p.cols()) + " columns, expected 3 x " +
-                    std::to_string(J) + " joints");
-  }
-  for (Eigen::Index j = 0; j < J; ++j) out.mean.row(j) += p.middleCols(3 * j, 3).colwise().sum();
-  out.frames += p.rows();
-}
-
-void add_to_range(const Eigen::MatrixXd& p, PoseRange& out) {
-  if (p.rows() == 0) return;
-  for (Eigen::Index j = 0; j < out.range.size(); ++j) {
-    const double d = (p.middleCols(3 * j, 3).rowwise() - out.mean.row(j)).rowwise().norm().maxCoeff();
-    out.range[j] = std::max(out.range[j], d);
-  }
-}
-
-PoseRange empty_range(const std::vector<std::string>& joints) {
-  PoseRange out;
-  out.joints = joints;
-  out.mean = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(joints.size()), 3);
-  out.range = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(joints.size()));
-  return out;
-}
-
-void finish_mean(PoseRange& out) {
-  if (out.frames == 0) throw DataError("pose range: the training takes have no frames");
-  out.mean /= static_cast<double>(out.frames);
-}
-
-}  // namespace
-
-PoseRange fit_pose_range(const std::vector<const Eigen::MatrixXd*>& positions, const std::vector<std::string>& joints) {
-  PoseRange out = empty_range(joints);
-  for (const Eigen::MatrixXd* p : positions) add_to_mean(*p, out);
-  finish_mean(out);
-  for (const Eigen::MatrixXd* p : positions) add_to_range(*p, out);
-  return out;
-}
-
 std::optional<PoseRange> fit_pose_range(const std::vector<const motion::FrameMatrix*>& takes,
                                         const motion::MotionRepresentation& representation, double fps) {
   const auto* expmap = dynamic_cast<const motion::ExpmapRepresentation*>(&representation);
   if (!expmap) return std::nullopt;
-  std::vector<std::string> names;
-  for (const auto& joint : expmap->skeleton().joints) names.push_back(joint.name);
-  // One take's positions at a time, computed again for the second pass: hours of motion would
-  // not fit in memory as positions at once.
-  PoseRange out = empty_range(names);
-  for (const motion::FrameMatrix* t : takes) add_to_mean(root_relative_positions(*t, representation, fps), out);
-  finish_mean(out);
-  for (const motion::FrameMatrix* t : takes) add_to_range(root_relative_positions(*t, representation, fps), out);
+  PoseRange out;
+  for (const auto& joint : expmap->skeleton().joints) out.joints.push_back(joint.name);
+  const auto J = static_cast<Eigen::Index>(out.joints.size());
+  out.mean = Eigen::MatrixXd::Zero(J, 3);
+  out.range = Eigen::VectorXd::Zero(J);
+  // Two passes (the mean needs every frame before any distance can be taken), one take's positions
+  // at a time, computed again for the second pass: hours of motion would not fit in memory as
+  // positions at once.
+  for (const motion::FrameMatrix* t : takes) {
+    const Eigen::MatrixXd p = root_relative_positions(*t, representation, fps);
+    if (p.cols() != 3 * J) {
+      throw DataError("pose range: positions have " + std::to_string(p.cols()) + " columns, expected 3 x " +
+                      std::to_string(J) + " joints");
+    }
+    for (Eigen::Index j = 0; j < J; ++j) out.mean.row(j) += p.middleCols(3 * j, 3).colwise().sum();
+    out.frames += p.rows();
+  }
+  if (out.frames == 0) throw DataError("pose range: the training takes have no frames");
+  out.mean /= static_cast<double>(out.frames);
+  for (const motion::FrameMatrix* t : takes) {
+    const Eigen::MatrixXd p = root_relative_positions(*t, representation, fps);
+    for (Eigen::Index j = 0; p.rows() > 0 && j < J; ++j) {
+      const double d = (p.middleCols(3 * j, 3).rowwise() - out.mean.row(j)).rowwise().norm().maxCoeff();
+      out.range[j] = std::max(out.range[j], d);
+    }
+  }
   return out;
 }
 
@@ -192,8 +160,8 @@ std::vector<unsigned char> in_range_frames(const Eigen::MatrixXd& positions, con
     throw DataError("realism: motion has " + std::to_string(positions.cols() / 3) + " joints, the pose range " +
                     std::to_string(J) + " (a different skeleton?)");
   }
-  const double tol = tolerance(range);
-  const Eigen::VectorXd limit = (1.0 + margin) * range.range.array() + tol;
+  const double scale = range.mean.size() ? range.mean.cwiseAbs().maxCoeff() + range.range.maxCoeff() : 0.0;
+  const Eigen::VectorXd limit = (1.0 + margin) * range.range.array() + kRelativeTolerance * (1.0 + scale);
   std::vector<unsigned char> out(static_cast<std::size_t>(positions.rows()), 1);
   for (Eigen::Index f = 0; f < positions.rows(); ++f) {
     for (Eigen::Index j = 0; j < J; ++j) {
@@ -307,13 +275,11 @@ RealismNumbers pool_realism(const std::vector<const MotionTrace*>& motions, cons
                             const std::vector<const Eigen::VectorXd*>& energies,
                             const std::vector<const MotionTrace*>& truths) {
   options.validate();
-  if (!energies.empty() && energies.size() != motions.size()) {
-    throw RuntimeFailure("pool_realism: " + std::to_string(energies.size()) + " energies for " +
-                         std::to_string(motions.size()) + " takes");
-  }
-  if (!truths.empty() && truths.size() != motions.size()) {
-    throw RuntimeFailure("pool_realism: " + std::to_string(truths.size()) + " truths for " +
-                         std::to_string(motions.size()) + " takes");
+  for (const auto& [count, what] : {std::pair(energies.size(), "energies"), std::pair(truths.size(), "truths")}) {
+    if (count != 0 && count != motions.size()) {
+      throw RuntimeFailure("pool_realism: " + std::to_string(count) + " " + what + " for " +
+                           std::to_string(motions.size()) + " takes");
+    }
   }
   RealismNumbers out;
   const int max_lag = static_cast<int>(std::lround(options.max_lag_seconds * (motions.empty() ? 50 : motions[0]->fps)));

@@ -65,8 +65,6 @@ Eigen::MatrixXd root_relative_positions(const motion::FrameMatrix& frames,
 // representation without a skeleton. DataError when no take has frames.
 std::optional<PoseRange> fit_pose_range(const std::vector<const motion::FrameMatrix*>& takes,
                                         const motion::MotionRepresentation& representation, double fps);
-// The same from root-relative positions (F_i x 3J each); `joints` names the J joints.
-PoseRange fit_pose_range(const std::vector<const Eigen::MatrixXd*>& positions, const std::vector<std::string>& joints);
 
 // Per frame: 1 when every joint is within (1 + margin) times its range. DataError when the joint
 // counts differ.
