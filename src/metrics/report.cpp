@@ -4,6 +4,8 @@
 #include <iomanip>
 #include <sstream>
 
+#include "gesturegru/metrics/statistics.h"
+
 namespace gesturegru::metrics {
 
 using nlohmann::json;
@@ -47,12 +49,9 @@ std::string worst_segment_text(const json& r) {
 // The realism and speech-dependence tables of one report ("" when the report has none).
 std::string realism_markdown(const json& report) {
   const json& r = at_path(report, {"realism"});
-  std::ostringstream md;
   if (!r.is_object()) return "";
-  if (!r.at("skipped").is_null()) {
-    md << "\nWhole-take realism skipped: " << r.at("skipped").get<std::string>() << "\n";
-    return md.str();
-  }
+  if (!r.at("skipped").is_null()) return "\nWhole-take realism skipped: " + r.at("skipped").get<std::string>() + "\n";
+  std::ostringstream md;
   const json& o = r.at("options");
   md << "\n## Whole-take realism (root-relative joint positions)\n\n";
   if (!r.at("note").is_null()) md << "Note: " << r.at("note").get<std::string>() << "\n\n";
@@ -77,8 +76,7 @@ std::string realism_markdown(const json& report) {
   }
   const json& d = r.at("speech_dependence");
   if (!d.at("skipped").is_null()) {
-    md << "\nSpeech dependence skipped: " << d.at("skipped").get<std::string>() << "\n";
-    return md.str();
+    return md.str() + "\nSpeech dependence skipped: " + d.at("skipped").get<std::string>() + "\n";
   }
   md << "\n## Speech dependence\n\nEach take predicted from its own audio, from another take's audio ("
      << d.at("pairing").get<std::string>() << ") and from silence; correlations with the take's own speech "
@@ -92,18 +90,14 @@ std::string realism_markdown(const json& report) {
       continue;
     }
     // The pooled block has no heard correlation: the frame-weighted mean of the takes' values.
-    double sum = 0, weight = 0;
+    WeightedMean heard;
     for (const auto& t : d.at("takes")) {
       const json& v = at_path(t, {who, "heard_best_lag_correlation"});
-      if (v.is_number()) {
-        const double w = t.at("own").at("frames").get<double>();
-        sum += v.get<double>() * w;
-        weight += w;
-      }
+      if (v.is_number()) heard.add(v.get<double>(), t.at("own").at("frames").get<double>());
     }
     md << "| " << who << " | " << format_number(x.at("best_lag_correlation"), 3) << " | "
        << format_number(x.at("envelope_correlation"), 3) << " | "
-       << (weight > 0 ? format_number(json(sum / weight), 3) : std::string("–")) << " | "
+       << format_number(json_number(heard.value()), 3) << " | "
        << percent(x.at("in_range_rate")) << " | " << format_number(x.at("speed_ratio"), 3) << " |\n";
   }
   md << "\n| take | other audio | envelope r own | envelope r other | envelope r silence | own better |\n"
@@ -124,11 +118,8 @@ std::string realism_markdown(const json& report) {
 std::string gesture_markdown(const json& report) {
   const json& g = at_path(report, {"gesture_metrics"});
   if (!g.is_object()) return "";
+  if (!g.at("skipped").is_null()) return "\nGesture metrics skipped: " + g.at("skipped").get<std::string>() + "\n";
   std::ostringstream md;
-  if (!g.at("skipped").is_null()) {
-    md << "\nGesture metrics skipped: " << g.at("skipped").get<std::string>() << "\n";
-    return md.str();
-  }
   const json& lengths = g.at("options").at("fgd_clip_frames");
   md << "\n## Gesture metrics (root-relative joint positions)\n\n| |";
   for (const auto& L : lengths) md << " FGD " << L.get<int>() << " |";
