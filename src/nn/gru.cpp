@@ -121,10 +121,7 @@ void Gru<T>::forward_sequence(const Eigen::Map<const Matrix<T>>& x, const Eigen:
     throw ConfigError("GRU forward_sequence: input is " + shape(rows, cols) + ", expected (steps*" +
                       std::to_string(batch) + ") x " + std::to_string(input_dim()));
   }
-  if (h0.rows() != batch || h0.cols() != H) {
-    throw ConfigError("GRU forward_sequence: initial state is " + shape(h0.rows(), h0.cols()) +
-                      ", expected " + shape(batch, H));
-  }
+  detail::check_shape("GRU forward_sequence: initial state", h0, batch, H);
   const int steps = static_cast<int>(rows / batch);
   ensure_workspace(batch, steps);
   h_.topRows(batch) = h0;
@@ -202,10 +199,7 @@ Eigen::Map<const Matrix<T>> Gru<T>::step(const Eigen::Ref<const Matrix<T>>& x_t)
   if (steps_ >= max_steps_) {
     throw ConfigError("GRU step: more than the " + std::to_string(max_steps_) + " steps given to begin()");
   }
-  if (x_t.rows() != B || x_t.cols() != input_dim()) {
-    throw ConfigError("GRU step: input is " + shape(x_t.rows(), x_t.cols()) + ", expected " +
-                      shape(B, input_dim()));
-  }
+  detail::check_shape("GRU step: input", x_t, B, input_dim());
   const int t = steps_;
   x_.middleRows(static_cast<Eigen::Index>(t) * B, B) = x_t;
   auto gi = gates_.middleRows(static_cast<Eigen::Index>(t) * B, B).leftCols(3 * hidden());  // B x 3H
@@ -251,14 +245,8 @@ void Gru<T>::backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x) {
     throw ConfigError("GRU backward_step: step " + std::to_string(t) + " outside [0, " +
                       std::to_string(steps_) + ")");
   }
-  if (d_h.rows() != B || d_h.cols() != H) {
-    throw ConfigError("GRU backward_step: state gradient is " + shape(d_h.rows(), d_h.cols()) +
-                      ", expected " + shape(B, H));
-  }
-  if (d_x.rows() != B || d_x.cols() != input_dim()) {
-    throw ConfigError("GRU backward_step: input gradient is " + shape(d_x.rows(), d_x.cols()) +
-                      ", expected " + shape(B, input_dim()));
-  }
+  detail::check_shape("GRU backward_step: state gradient", d_h, B, H);
+  detail::check_shape("GRU backward_step: input gradient", d_x, B, input_dim());
   if (t == steps_ - 1) {
     start_backward("backward_step");
     backward_path_ = unit_path();
@@ -275,10 +263,8 @@ void Gru<T>::backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x) {
 template <class T>
 void Gru<T>::backward_sequence(const Eigen::Ref<const Matrix<T>>& d_states, Matrix<T>* d_x,
                                Matrix<T>* d_h0) {
-  if (d_states.rows() != static_cast<Eigen::Index>(steps_) * batch_ || d_states.cols() != hidden()) {
-    throw ConfigError("GRU backward_sequence: state gradient is " + shape(d_states.rows(), d_states.cols()) +
-                      ", expected " + shape(static_cast<Eigen::Index>(steps_) * batch_, hidden()));
-  }
+  detail::check_shape("GRU backward_sequence: state gradient", d_states, static_cast<Eigen::Index>(steps_) * batch_,
+                      hidden());
   Matrix<T> copy;  // rare: a strided view; keep the kernel on contiguous memory
   backward_impl(d_states.outerStride() == hidden() ? d_states.data() : (copy = d_states).data(), nullptr, d_x, d_h0);
 }
@@ -286,10 +272,7 @@ void Gru<T>::backward_sequence(const Eigen::Ref<const Matrix<T>>& d_states, Matr
 template <class T>
 void Gru<T>::backward_from_final(const Eigen::Ref<const Matrix<T>>& d_final, Matrix<T>* d_x,
                                  Matrix<T>* d_h0) {
-  if (d_final.rows() != batch_ || d_final.cols() != hidden()) {
-    throw ConfigError("GRU backward_from_final: gradient is " + shape(d_final.rows(), d_final.cols()) +
-                      ", expected " + shape(batch_, hidden()));
-  }
+  detail::check_shape("GRU backward_from_final: gradient", d_final, batch_, hidden());
   Matrix<T> copy;  // as backward_sequence
   backward_impl(nullptr, d_final.outerStride() == hidden() ? d_final.data() : (copy = d_final).data(), d_x, d_h0);
 }

@@ -7,20 +7,13 @@
 
 namespace gesturegru::nn {
 
-namespace {
 template <class T>
-void check_same_shape(const Matrix<T>& prediction, const Matrix<T>& target, const char* what) {
+T mse_loss(const Matrix<T>& prediction, const Matrix<T>& target, Matrix<T>* d_prediction) {
   if (prediction.rows() != target.rows() || prediction.cols() != target.cols() || prediction.size() == 0) {
-    throw ConfigError(std::string(what) + ": prediction is " + std::to_string(prediction.rows()) + " x " +
+    throw ConfigError("mse_loss: prediction is " + std::to_string(prediction.rows()) + " x " +
                       std::to_string(prediction.cols()) + " but target is " + std::to_string(target.rows()) +
                       " x " + std::to_string(target.cols()));
   }
-}
-}  // namespace
-
-template <class T>
-T mse_loss(const Matrix<T>& prediction, const Matrix<T>& target, Matrix<T>* d_prediction) {
-  check_same_shape(prediction, target, "mse_loss");
   const double n = static_cast<double>(prediction.size());
   const auto diff = (prediction - target).array();
   const double loss = diff.template cast<double>().square().sum() / n;

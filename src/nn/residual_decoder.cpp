@@ -118,11 +118,7 @@ void ResidualDecoder<T>::forward(const Matrix<T>& h0, const Matrix<T>& known_pos
 template <class T>
 void ResidualDecoder<T>::backward(const Matrix<T>& d_prediction, Matrix<T>* d_h0, Matrix<T>* d_known_pose) {
   const int B = batch_;
-  if (d_prediction.rows() != y_.rows() || d_prediction.cols() != y_.cols()) {
-    throw ConfigError("residual decoder backward: gradient is " +
-                      shape(d_prediction.rows(), d_prediction.cols()) + ", expected " +
-                      shape(y_.rows(), y_.cols()));
-  }
+  detail::check_shape("residual decoder backward: gradient", d_prediction, y_.rows(), y_.cols());
   const auto& W_o = out_.params().W;  // D x H
   d_y_ = d_prediction;
   d_h_.setZero();  // the last state feeds nothing but y_{T-1}

@@ -160,10 +160,8 @@ const Matrix<T>& Seq2Seq<T>::decode(const Matrix<T>& initial_state, const Matrix
     throw ConfigError("Seq2Seq: known_pose is " + shape(known_pose.rows(), known_pose.cols()) +
                       ", expected B x " + std::to_string(config_.motion_dim));
   }
-  if (initial_state.rows() != B || initial_state.cols() != config_.hidden) {
-    throw ConfigError("Seq2Seq decode: initial_state is " + shape(initial_state.rows(), initial_state.cols()) +
-                      ", expected " + shape(B, config_.hidden) + " (one row per known_pose row)");
-  }
+  detail::check_shape("Seq2Seq decode: initial_state", initial_state, B, config_.hidden,
+                      " (one row per known_pose row)");
   decoder_from_forward_ = false;
   decoder_.forward(initial_state, known_pose, To);
   reorder_rows(decoder_.prediction(), To, B, prediction_bm_);
@@ -191,10 +189,7 @@ void Seq2Seq<T>::backward(const Matrix<T>& d_prediction,
                           const std::function<void(const std::string& module)>& module_done) {
   const int B = batch_, Te = config_.encoder_steps, To = out_steps_;
   if (B == 0 || !encoder_from_forward_ || !decoder_from_forward_) throw ConfigError("Seq2Seq backward: needs a forward() first (encode / decode alone keep no gradient path)");
-  if (d_prediction.rows() != prediction_bm_.rows() || d_prediction.cols() != prediction_bm_.cols()) {
-    throw ConfigError("Seq2Seq backward: d_prediction is " + shape(d_prediction.rows(), d_prediction.cols()) +
-                      ", expected " + shape(prediction_bm_.rows(), prediction_bm_.cols()));
-  }
+  detail::check_shape("Seq2Seq backward: d_prediction", d_prediction, prediction_bm_.rows(), prediction_bm_.cols());
   reorder_rows(d_prediction, B, To, d_prediction_tm_);
   decoder_.backward(d_prediction_tm_, &d_h0_, &d_known_pose_);
   if (module_done) module_done("decoder");
