@@ -80,13 +80,9 @@ Gru<T>::Gru(int input_dim, int hidden) {
 template <class T>
 void Gru<T>::initialize(Rng& rng) {
   const double k = 1.0 / std::sqrt(static_cast<double>(hidden()));
-  auto fill = [&](T* data, Eigen::Index n) {
-    for (Eigen::Index i = 0; i < n; ++i) data[i] = static_cast<T>(rng.uniform(-k, k));
-  };
-  fill(params_.W_ih.data(), params_.W_ih.size());
-  fill(params_.W_hh.data(), params_.W_hh.size());
-  fill(params_.b_ih.data(), params_.b_ih.size());
-  fill(params_.b_hh.data(), params_.b_hh.size());
+  for (const auto& t : params_.named("", "")) {  // W_ih, W_hh, b_ih, b_hh
+    for (Eigen::Index i = 0; i < t.size(); ++i) t.data[i] = static_cast<T>(rng.uniform(-k, k));
+  }
 }
 
 template <class T>

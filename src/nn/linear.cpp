@@ -38,11 +38,8 @@ Linear<T>::Linear(int in, int out) {
 
 template <class T>
 void Linear<T>::initialize_uniform(Rng& rng, double limit) {
-  for (Eigen::Index i = 0; i < params_.W.size(); ++i) {
-    params_.W.data()[i] = static_cast<T>(rng.uniform(-limit, limit));
-  }
-  for (Eigen::Index i = 0; i < params_.b.size(); ++i) {
-    params_.b[i] = static_cast<T>(rng.uniform(-limit, limit));
+  for (const auto& t : params_.named("", "")) {  // W, b
+    for (Eigen::Index i = 0; i < t.size(); ++i) t.data[i] = static_cast<T>(rng.uniform(-limit, limit));
   }
 }
 
