@@ -204,8 +204,8 @@ Eigen::Map<const Matrix<T>> Gru<T>::step(const Eigen::Ref<const Matrix<T>>& x_t)
   if (single_row()) {
     gi.noalias() += x_t * params_.W_ih.transpose();  // matrix-vector product, nothing packed
   } else {
-    kernels_->input_step.run(B, 3 * hidden(), input_dim(), x_t.data(), x_t.outerStride(), params_.W_ih.data(),
-                             params_.W_ih.cols(), gi.data(), gi.outerStride(), T(1));
+    kernels_->row_gemms[0].input_step.run(B, 3 * hidden(), input_dim(), x_t.data(), x_t.outerStride(),
+                                          params_.W_ih.data(), params_.W_ih.cols(), gi.data(), gi.outerStride(), T(1));
   }
   recurrent_step(t);
   forward_path_ = unit_path();
@@ -251,7 +251,7 @@ void Gru<T>::backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x) {
   // gi = W_ih x:  dx = dGi W_ih, with dGi = [dr~, dz~, dn~] (columns H..3H and 0..H of the step's
   // block of gates_).
   const auto dg = gates_.middleRows(static_cast<Eigen::Index>(t) * B, B);
-  auto& gemm = kernels_->input_grad;
+  auto& gemm = kernels_->row_gemms[0].input_grad;
   detail::gemm_rm(gemm, dg.middleCols(H, 2 * H), params_.W_ih.topRows(2 * H), d_x, T(1), false);
   detail::gemm_rm(gemm, dg.leftCols(H), params_.W_ih.bottomRows(H), d_x, T(1), true);
 }

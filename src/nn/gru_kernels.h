@@ -18,15 +18,13 @@ struct GruKernels {
     PackedLhs<T, Eigen::ColMajor> backward;    // rows [j0, j1) of W_hh^T (H x 3H)
   };
   std::vector<PerChunk> chunks;
-  Gemm<T, Eigen::RowMajor, Eigen::ColMajor> input_step;     // x_t (B x D) * W_ih^T (D x 3H)
-  Gemm<T, Eigen::RowMajor, Eigen::RowMajor> input_grad;     // dGi part (B x 2H) * W_ih rows (2H x D)
   std::vector<ThreadGemms<T>> sequence;                      // whole-sequence products, per thread
   // Batch-split time loop: each thread's packed R blocks (the packed weights are shared) and its
-  // small input products.
+  // small input products (the first thread's also serve step() and backward_step()).
   std::vector<std::vector<T, Eigen::aligned_allocator<T>>> row_buffers;
   struct RowGemms {
-    Gemm<T, Eigen::RowMajor, Eigen::ColMajor> input_step;
-    Gemm<T, Eigen::RowMajor, Eigen::RowMajor> input_grad;
+    Gemm<T, Eigen::RowMajor, Eigen::ColMajor> input_step;  // x_t (B x D) * W_ih^T (D x 3H)
+    Gemm<T, Eigen::RowMajor, Eigen::RowMajor> input_grad;  // dGi part (B x 2H) * W_ih rows (2H x D)
   };
   std::vector<RowGemms> row_gemms;
   int batch = 0;
@@ -45,8 +43,6 @@ struct GruKernels {
       for (auto& f : c.forward) f.reserve_rhs(B);
       c.backward.reserve_rhs(B);
     }
-    input_step.reserve(B, 3 * H, D);
-    input_grad.reserve(B, D, 2 * H);
     batch = B;
   }
 };

@@ -16,12 +16,10 @@ using detail::shape;
 namespace detail {
 template <class T>
 struct DecoderKernels {
-  Gemm<T, Eigen::RowMajor, Eigen::ColMajor> output;  // h_t (B x H) * W_o^T (H x D)
-  Gemm<T, Eigen::RowMajor, Eigen::RowMajor> state;   // dy_t (B x D) * W_o (D x H)
-  std::vector<ThreadGemms<T>> sequence;              // dW_o over all steps
-  struct RowGemms {                                  // per row thread (batch-split decoding)
-    Gemm<T, Eigen::RowMajor, Eigen::ColMajor> output;
-    Gemm<T, Eigen::RowMajor, Eigen::RowMajor> state;
+  std::vector<ThreadGemms<T>> sequence;  // dW_o over all steps
+  struct RowGemms {                      // per row thread (batch-split decoding; the first: unsplit)
+    Gemm<T, Eigen::RowMajor, Eigen::ColMajor> output;  // h_t (B x H) * W_o^T (H x D)
+    Gemm<T, Eigen::RowMajor, Eigen::RowMajor> state;   // dy_t (B x D) * W_o (D x H)
   };
   std::vector<RowGemms> rows;
 };
@@ -66,20 +64,18 @@ void ResidualDecoder<T>::forward(const Matrix<T>& h0, const Matrix<T>& known_pos
     d_x_.resize(B, D);
     batch_ = B;
     steps_ = steps;
-    kernels_->output.reserve(B, D, hidden());
-    kernels_->state.reserve(B, hidden(), D);
   }
   const auto& W_o = out_.params().W;  // D x H
   const auto& b_o = out_.params().b;  // 1 x D
   gru_.begin(h0, steps);
   const int row_threads = gru_.row_threads();
+  if (static_cast<int>(kernels_->rows.size()) < row_threads) kernels_->rows.resize(row_threads);
+  for (auto& g : kernels_->rows) {
+    g.output.reserve(B, D, hidden());
+    g.state.reserve(B, hidden(), D);
+  }
   if (row_threads > 1) {
     // Rows of the batch are independent sequences: each thread decodes its rows through all steps.
-    if (static_cast<int>(kernels_->rows.size()) < row_threads) kernels_->rows.resize(row_threads);
-    for (auto& g : kernels_->rows) {
-      g.output.reserve(B, D, hidden());
-      g.state.reserve(B, hidden(), D);
-    }
 #pragma omp parallel num_threads(row_threads)
     detail::for_own_parts(detail::rows_of, B, row_threads, [&](int i, int b0, int nb) {
       for (int t = 0; t < steps; ++t) {
@@ -110,7 +106,7 @@ void ResidualDecoder<T>::forward(const Matrix<T>& h0, const Matrix<T>& known_pos
     if (B == 1) {
       y_t.noalias() += h_t * W_o.transpose();  // matrix-vector product: no packing per step
     } else {
-      kernels_->output.run(B, D, hidden(), h_t.data(), hidden(), W_o.data(), W_o.cols(), y_t.data(), D, T(1));
+      kernels_->rows[0].output.run(B, D, hidden(), h_t.data(), hidden(), W_o.data(), W_o.cols(), y_t.data(), D, T(1));
     }
   }
 }
@@ -147,7 +143,7 @@ void ResidualDecoder<T>::backward(const Matrix<T>& d_prediction, Matrix<T>* d_h0
       // x_{t+1} = y_t: the gradient of the next step's input flows back into y_t (feedback path).
       if (t + 1 < steps_) g_y += d_x_;
       // y_t = x_t + W_o h_t + b_o:  dh_t += dy_t W_o
-      detail::gemm_rm(kernels_->state, g_y, W_o, d_h_, T(1), true);
+      detail::gemm_rm(kernels_->rows[0].state, g_y, W_o, d_h_, T(1), true);
       // Through the GRU step: d_h_ becomes dL/dh_{t-1}, d_x_ = dL/dx_t via the gates.
       gru_.backward_step(t, d_h_, d_x_);
       // y_t = x_t + ...: the residual path adds dy_t to dx_t.
