@@ -27,12 +27,6 @@ constexpr int kChunkAlign = 16;
 // Below this many hidden units the fork/join costs more than it saves.
 constexpr int kMinParallelHidden = 256;
 
-// Threads of the time loop of a layer with `hidden` units at batch `batch`, given `threads`
-// available: all of them when the batch can be split by rows (>= 2 rows per thread), else 1.
-inline int gru_team_size(int hidden, int batch, int threads) {
-  return hidden >= kMinParallelHidden && batch >= 2 * threads ? threads : 1;
-}
-
 struct GruPlan {
   GruPath path = GruPath::kSerial;  // never kAuto
   int team = 1;                     // threads of the time loop
@@ -46,11 +40,10 @@ inline GruPlan gru_plan(int hidden, int batch, int threads, GruPath asked) {
                       std::to_string(threads) + " threads");
   };
   switch (asked) {
-    case GruPath::kAuto: {
-      const int team = gru_team_size(hidden, batch, threads);  // > 1 only with >= 2 rows per thread
-      if (team > 1) return {GruPath::kBatchSplit, team};
+    case GruPath::kAuto:
+      // Every thread when the batch can be split by rows (>= 2 rows per thread), else one.
+      if (threads > 1 && hidden >= kMinParallelHidden && batch >= 2 * threads) return {GruPath::kBatchSplit, threads};
       return {batch == 1 ? GruPath::kSingleRow : GruPath::kSerial, 1};
-    }
     case GruPath::kSingleRow:
       if (batch != 1) refuse("the single-row path needs batch 1");
       return {asked, 1};
