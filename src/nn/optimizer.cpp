@@ -57,11 +57,9 @@ Optimizer<T>::Optimizer(const OptimizerOptions& options, std::vector<NamedTensor
                         grads_[i].name + "'");
     }
   }
-  if (options_.kind != OptimizerKind::kSgd) {
-    for (const auto& p : params_) slot1_.push_back(Matrix<T>::Zero(p.rows, p.cols));
-  }
-  if (options_.kind == OptimizerKind::kAdam) {
-    for (const auto& p : params_) slot2_.push_back(Matrix<T>::Zero(p.rows, p.cols));
+  for (const auto& p : params_) {
+    if (options_.kind != OptimizerKind::kSgd) slot1_.push_back(Matrix<T>::Zero(p.rows, p.cols));
+    if (options_.kind == OptimizerKind::kAdam) slot2_.push_back(Matrix<T>::Zero(p.rows, p.cols));
   }
 }
 
