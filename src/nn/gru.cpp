@@ -80,13 +80,9 @@ Gru<T>::Gru(int input_dim, int hidden) {
 template <class T>
 void Gru<T>::initialize(Rng& rng) {
   const double k = 1.0 / std::sqrt(static_cast<double>(hidden()));
-  auto fill = [&](T* data, Eigen::Index n) {
-    for (Eigen::Index i = 0; i < n; ++i) data[i] = static_cast<T>(rng.uniform(-k, k));
-  };
-  fill(params_.W_ih.data(), params_.W_ih.size());
-  fill(params_.W_hh.data(), params_.W_hh.size());
-  fill(params_.b_ih.data(), params_.b_ih.size());
-  fill(params_.b_hh.data(), params_.b_hh.size());
+  for (const auto& t : params_.named("", "")) {  // W_ih, W_hh, b_ih, b_hh
+    for (Eigen::Index i = 0; i < t.size(); ++i) t.data[i] = static_cast<T>(rng.uniform(-k, k));
+  }
 }
 
 template <class T>
@@ -109,32 +105,24 @@ void Gru<T>::ensure_workspace(int batch, int max_steps) {
 
 template <class T>
 void Gru<T>::forward_sequence(const Matrix<T>& x, const Eigen::Ref<const Matrix<T>>& h0, int batch) {
-  forward_sequence_impl(x.data(), x.rows(), x.cols(), h0, batch);
+  forward_sequence(Eigen::Map<const Matrix<T>>(x.data(), x.rows(), x.cols()), h0, batch);
 }
 
 template <class T>
 void Gru<T>::forward_sequence(const Eigen::Map<const Matrix<T>>& x, const Eigen::Ref<const Matrix<T>>& h0,
                               int batch) {
-  forward_sequence_impl(x.data(), x.rows(), x.cols(), h0, batch);
-}
-
-template <class T>
-void Gru<T>::forward_sequence_impl(const T* x, Eigen::Index rows, Eigen::Index cols,
-                                   const Eigen::Ref<const Matrix<T>>& h0, int batch) {
   const int H = hidden();
+  const Eigen::Index rows = x.rows(), cols = x.cols();
   if (cols != input_dim() || batch <= 0 || rows % batch != 0 || rows == 0) {
     throw ConfigError("GRU forward_sequence: input is " + shape(rows, cols) + ", expected (steps*" +
                       std::to_string(batch) + ") x " + std::to_string(input_dim()));
   }
-  if (h0.rows() != batch || h0.cols() != H) {
-    throw ConfigError("GRU forward_sequence: initial state is " + shape(h0.rows(), h0.cols()) +
-                      ", expected " + shape(batch, H));
-  }
+  detail::check_shape("GRU forward_sequence: initial state", h0, batch, H);
   const int steps = static_cast<int>(rows / batch);
   ensure_workspace(batch, steps);
   h_.topRows(batch) = h0;
   steps_ = steps;
-  input_ = x;  // not copied: the caller keeps x until the backward (see gru.h)
+  input_ = x.data();  // not copied: the caller keeps x until the backward (see gru.h)
   sequence_mode_ = true;
   run_sequence();
 }
@@ -207,10 +195,7 @@ Eigen::Map<const Matrix<T>> Gru<T>::step(const Eigen::Ref<const Matrix<T>>& x_t)
   if (steps_ >= max_steps_) {
     throw ConfigError("GRU step: more than the " + std::to_string(max_steps_) + " steps given to begin()");
   }
-  if (x_t.rows() != B || x_t.cols() != input_dim()) {
-    throw ConfigError("GRU step: input is " + shape(x_t.rows(), x_t.cols()) + ", expected " +
-                      shape(B, input_dim()));
-  }
+  detail::check_shape("GRU step: input", x_t, B, input_dim());
   const int t = steps_;
   x_.middleRows(static_cast<Eigen::Index>(t) * B, B) = x_t;
   auto gi = gates_.middleRows(static_cast<Eigen::Index>(t) * B, B).leftCols(3 * hidden());  // B x 3H
@@ -219,8 +204,8 @@ Eigen::Map<const Matrix<T>> Gru<T>::step(const Eigen::Ref<const Matrix<T>>& x_t)
   if (single_row()) {
     gi.noalias() += x_t * params_.W_ih.transpose();  // matrix-vector product, nothing packed
   } else {
-    kernels_->input_step.run(B, 3 * hidden(), input_dim(), x_t.data(), x_t.outerStride(), params_.W_ih.data(),
-                             params_.W_ih.cols(), gi.data(), gi.outerStride(), T(1));
+    kernels_->row_gemms[0].input_step.run(B, 3 * hidden(), input_dim(), x_t.data(), x_t.outerStride(),
+                                          params_.W_ih.data(), params_.W_ih.cols(), gi.data(), gi.outerStride(), T(1));
   }
   recurrent_step(t);
   forward_path_ = unit_path();
@@ -256,14 +241,8 @@ void Gru<T>::backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x) {
     throw ConfigError("GRU backward_step: step " + std::to_string(t) + " outside [0, " +
                       std::to_string(steps_) + ")");
   }
-  if (d_h.rows() != B || d_h.cols() != H) {
-    throw ConfigError("GRU backward_step: state gradient is " + shape(d_h.rows(), d_h.cols()) +
-                      ", expected " + shape(B, H));
-  }
-  if (d_x.rows() != B || d_x.cols() != input_dim()) {
-    throw ConfigError("GRU backward_step: input gradient is " + shape(d_x.rows(), d_x.cols()) +
-                      ", expected " + shape(B, input_dim()));
-  }
+  detail::check_shape("GRU backward_step: state gradient", d_h, B, H);
+  detail::check_shape("GRU backward_step: input gradient", d_x, B, input_dim());
   if (t == steps_ - 1) {
     start_backward("backward_step");
     backward_path_ = unit_path();
@@ -272,7 +251,7 @@ void Gru<T>::backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x) {
   // gi = W_ih x:  dx = dGi W_ih, with dGi = [dr~, dz~, dn~] (columns H..3H and 0..H of the step's
   // block of gates_).
   const auto dg = gates_.middleRows(static_cast<Eigen::Index>(t) * B, B);
-  auto& gemm = kernels_->input_grad;
+  auto& gemm = kernels_->row_gemms[0].input_grad;
   detail::gemm_rm(gemm, dg.middleCols(H, 2 * H), params_.W_ih.topRows(2 * H), d_x, T(1), false);
   detail::gemm_rm(gemm, dg.leftCols(H), params_.W_ih.bottomRows(H), d_x, T(1), true);
 }
@@ -280,32 +259,18 @@ void Gru<T>::backward_step(int t, Matrix<T>& d_h, Eigen::Ref<Matrix<T>> d_x) {
 template <class T>
 void Gru<T>::backward_sequence(const Eigen::Ref<const Matrix<T>>& d_states, Matrix<T>* d_x,
                                Matrix<T>* d_h0) {
-  if (d_states.rows() != static_cast<Eigen::Index>(steps_) * batch_ || d_states.cols() != hidden()) {
-    throw ConfigError("GRU backward_sequence: state gradient is " + shape(d_states.rows(), d_states.cols()) +
-                      ", expected " + shape(static_cast<Eigen::Index>(steps_) * batch_, hidden()));
-  }
-  if (d_states.outerStride() != hidden()) {
-    Matrix<T> copy = d_states;  // rare: a strided view; keep the kernel on contiguous memory
-    backward_impl(copy.data(), nullptr, d_x, d_h0);
-    return;
-  }
-  backward_impl(d_states.data(), nullptr, d_x, d_h0);
+  detail::check_shape("GRU backward_sequence: state gradient", d_states, static_cast<Eigen::Index>(steps_) * batch_,
+                      hidden());
+  Matrix<T> copy;  // rare: a strided view; keep the kernel on contiguous memory
+  backward_impl(d_states.outerStride() == hidden() ? d_states.data() : (copy = d_states).data(), nullptr, d_x, d_h0);
 }
 
 template <class T>
 void Gru<T>::backward_from_final(const Eigen::Ref<const Matrix<T>>& d_final, Matrix<T>* d_x,
                                  Matrix<T>* d_h0) {
-  if (d_final.rows() != batch_ || d_final.cols() != hidden()) {
-    throw ConfigError("GRU backward_from_final: gradient is " + shape(d_final.rows(), d_final.cols()) +
-                      ", expected " + shape(batch_, hidden()));
-  }
-  Matrix<T> copy;
-  const T* data = d_final.data();
-  if (d_final.outerStride() != hidden()) {
-    copy = d_final;
-    data = copy.data();
-  }
-  backward_impl(nullptr, data, d_x, d_h0);
+  detail::check_shape("GRU backward_from_final: gradient", d_final, batch_, hidden());
+  Matrix<T> copy;  // as backward_sequence
+  backward_impl(nullptr, d_final.outerStride() == hidden() ? d_final.data() : (copy = d_final).data(), d_x, d_h0);
 }
 
 template struct GruParams<float>;
