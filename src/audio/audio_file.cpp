@@ -10,6 +10,7 @@
 #include <limits>
 #include <memory>
 #include <system_error>
+#include <type_traits>
 
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -144,12 +145,7 @@ float mix_to_mono(const float* frame, int channels) {
 AudioInfo probe_audio(const std::string& path) {
   SF_INFO info;
   SndfileHandle file = open_for_reading(path, info);
-  AudioInfo out;
-  out.sample_rate = info.samplerate;
-  out.channels = info.channels;
-  out.frames = static_cast<long long>(info.frames);
-  out.format = format_name(info.format);
-  return out;
+  return {info.samplerate, info.channels, static_cast<long long>(info.frames), format_name(info.format)};
 }
 
 AudioClip read_audio(const std::string& path) {
@@ -208,8 +204,13 @@ AudioClip read_audio(const std::string& path) {
   return clip;
 }
 
-void write_audio(const std::string& path, const std::vector<float>& interleaved, int channels,
-                 int sample_rate, AudioEncoding encoding) {
+namespace {
+
+// write_audio for float samples (quantised here for 16-bit PCM) and for 16-bit integers (written
+// as they are).
+template <class Sample>
+void encode_audio(const std::string& path, const std::vector<Sample>& interleaved, int channels, int sample_rate,
+                  AudioEncoding encoding) {
   if (channels < 1) {
     throw ConfigError("write_audio " + quoted(path) + ": channels = " + std::to_string(channels) +
                       ", expected >= 1");
@@ -244,7 +245,9 @@ void write_audio(const std::string& path, const std::vector<float>& interleaved,
     SndfileHandle file(raw);
     const sf_count_t frames = static_cast<sf_count_t>(interleaved.size() / channels);
     sf_count_t written = 0;
-    if ((info.format & SF_FORMAT_SUBMASK) == SF_FORMAT_PCM_16) {
+    if constexpr (std::is_same_v<Sample, std::int16_t>) {
+      if (frames > 0) written = sf_writef_short(file.get(), interleaved.data(), frames);
+    } else if ((info.format & SF_FORMAT_SUBMASK) == SF_FORMAT_PCM_16) {
       // Quantised here rather than by libsndfile: its clipping float-to-short path rounds down
       // (libsndfile issue #362, fixed only after 1.2.2), and without clipping it wraps around.
       // round(x * 32768) clipped to the int16 range is exactly undone by the reader's q / 32768.
@@ -268,6 +271,18 @@ void write_audio(const std::string& path, const std::vector<float>& interleaved,
     }
   }
   write_file_atomically(path, memory.bytes);
+}
+
+}  // namespace
+
+void write_audio(const std::string& path, const std::vector<float>& interleaved, int channels,
+                 int sample_rate, AudioEncoding encoding) {
+  encode_audio(path, interleaved, channels, sample_rate, encoding);
+}
+
+void write_audio(const std::string& path, const std::vector<std::int16_t>& interleaved, int channels,
+                 int sample_rate, AudioEncoding encoding) {
+  encode_audio(path, interleaved, channels, sample_rate, encoding);
 }
 
 void write_wav(const std::string& path, const std::vector<float>& mono, int sample_rate,

@@ -1,14 +1,12 @@
 #include "gesturegru/corpus/synthetic.h"
 
-#include <sndfile.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "gesturegru/audio/audio_file.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 
@@ -77,21 +75,6 @@ float sample_at(const std::vector<float>& x, double rate, double t) {
   if (i + 1 >= x.size()) return x.back();
   const double frac = pos - static_cast<double>(i);
   return static_cast<float>(x[i] + (x[i + 1] - x[i]) * frac);
-}
-
-motion::Joint make_joint(const std::string& name, int parent, double x, double y, double z, bool root) {
-  motion::Joint j;
-  j.name = name;
-  j.parent = parent;
-  j.offset = Eigen::Vector3d(x, y, z);
-  using motion::Channel;
-  if (root) {
-    j.channels = {Channel::kXposition, Channel::kYposition, Channel::kZposition,
-                  Channel::kZrotation, Channel::kXrotation, Channel::kYrotation};
-  } else {
-    j.channels = {Channel::kZrotation, Channel::kXrotation, Channel::kYrotation};
-  }
-  return j;
 }
 
 // Audio-only state that the public drive does not need.
@@ -327,58 +310,14 @@ motion::BvhMotion render_motion(const SyntheticCorpusOptions& o, Rng& rng, const
   return m;
 }
 
-// WAV, 16-bit PCM, mono, built in memory with libsndfile's virtual I/O so it can be written
-// atomically like every other output.
-struct MemoryFile {
-  std::string bytes;
-  sf_count_t pos = 0;
-};
-sf_count_t mem_length(void* user) { return static_cast<sf_count_t>(static_cast<MemoryFile*>(user)->bytes.size()); }
-sf_count_t mem_seek(sf_count_t offset, int whence, void* user) {
-  auto* m = static_cast<MemoryFile*>(user);
-  sf_count_t base = whence == SEEK_SET ? 0 : whence == SEEK_CUR ? m->pos : static_cast<sf_count_t>(m->bytes.size());
-  m->pos = base + offset;
-  return m->pos;
-}
-sf_count_t mem_read(void* ptr, sf_count_t count, void* user) {
-  auto* m = static_cast<MemoryFile*>(user);
-  const sf_count_t avail = std::max<sf_count_t>(0, static_cast<sf_count_t>(m->bytes.size()) - m->pos);
-  const sf_count_t n = std::min(count, avail);
-  if (n > 0) std::memcpy(ptr, m->bytes.data() + m->pos, static_cast<std::size_t>(n));
-  m->pos += n;
-  return n;
-}
-sf_count_t mem_write(const void* ptr, sf_count_t count, void* user) {
-  auto* m = static_cast<MemoryFile*>(user);
-  const std::size_t end = static_cast<std::size_t>(m->pos + count);
-  if (m->bytes.size() < end) m->bytes.resize(end);
-  std::memcpy(m->bytes.data() + m->pos, ptr, static_cast<std::size_t>(count));
-  m->pos += count;
-  return count;
-}
-sf_count_t mem_tell(void* user) { return static_cast<MemoryFile*>(user)->pos; }
-
+// WAV, 16-bit PCM, mono, written atomically like every other output.
 void write_wav16(const std::string& path, const std::vector<float>& samples, int sample_rate) {
-  SF_VIRTUAL_IO io{mem_length, mem_seek, mem_read, mem_write, mem_tell};
-  MemoryFile mem;
-  SF_INFO info{};
-  info.samplerate = sample_rate;
-  info.channels = 1;
-  info.format = SF_FORMAT_WAV | SF_FORMAT_PCM_16;
-  SNDFILE* f = sf_open_virtual(&io, SFM_WRITE, &info, &mem);
-  if (!f) throw RuntimeFailure("'" + path + "': cannot encode WAV: " + sf_strerror(nullptr));
   // Plain scaling without libsndfile's float->int clipping heuristics: exact and deterministic.
-  std::vector<short> pcm(samples.size());
+  std::vector<std::int16_t> pcm(samples.size());
   for (std::size_t i = 0; i < samples.size(); ++i) {
-    pcm[i] = static_cast<short>(std::lround(std::clamp(samples[i], -1.0f, 1.0f) * 32767.0f));
+    pcm[i] = static_cast<std::int16_t>(std::lround(std::clamp(samples[i], -1.0f, 1.0f) * 32767.0f));
   }
-  const sf_count_t written = sf_write_short(f, pcm.data(), static_cast<sf_count_t>(pcm.size()));
-  sf_close(f);
-  if (written != static_cast<sf_count_t>(pcm.size())) {
-    throw RuntimeFailure("'" + path + "': WAV encoding wrote " + std::to_string(written) + " of " +
-                         std::to_string(pcm.size()) + " samples");
-  }
-  write_file_atomically(path, mem.bytes);
+  audio::write_audio(path, pcm, 1, sample_rate, audio::AudioEncoding::kWavPcm16);
 }
 
 }  // namespace
@@ -407,8 +346,18 @@ void SyntheticCorpusOptions::validate() const {
 
 motion::Skeleton synthetic_skeleton() {
   motion::Skeleton s;
+  using motion::Channel;
   auto add = [&](const std::string& name, const std::string& parent, double x, double y, double z) {
-    s.joints.push_back(make_joint(name, parent.empty() ? -1 : s.find(parent), x, y, z, parent.empty()));
+    motion::Joint j;
+    j.name = name;
+    j.parent = parent.empty() ? -1 : s.find(parent);
+    j.offset = Eigen::Vector3d(x, y, z);
+    j.channels = {Channel::kZrotation, Channel::kXrotation, Channel::kYrotation};
+    if (parent.empty()) {  // the root also moves
+      j.channels.insert(j.channels.begin(), {Channel::kXposition, Channel::kYposition, Channel::kZposition});
+    }
+    j.first_channel = s.num_channels();
+    s.joints.push_back(j);
   };
   // Offsets in cm for an adult of about 1.75 m; the character faces +Z, its left is +X.
   add("Hips", "", 0, 0, 0);
@@ -431,11 +380,6 @@ motion::Skeleton synthetic_skeleton() {
   add("RightHand", "RightForeArm", -25, 0, 0);
   s.joints.back().has_end_site = true;
   s.joints.back().end_site = Eigen::Vector3d(-18, 0, 0);
-  int column = 0;
-  for (auto& j : s.joints) {
-    j.first_channel = column;
-    column += static_cast<int>(j.channels.size());
-  }
   return s;
 }
 

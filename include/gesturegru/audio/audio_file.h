@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -60,6 +61,10 @@ enum class AudioEncoding {
 // ConfigError for channels < 1, sample_rate < 1 or a sample count that is not a multiple of
 // `channels`; RuntimeFailure naming the path when encoding or writing fails.
 void write_audio(const std::string& path, const std::vector<float>& interleaved, int channels,
+                 int sample_rate, AudioEncoding encoding);
+// Same for samples already quantised to 16 bits (written through libsndfile's short interface),
+// for a caller with its own rounding.
+void write_audio(const std::string& path, const std::vector<std::int16_t>& interleaved, int channels,
                  int sample_rate, AudioEncoding encoding);
 
 // Mono WAV, 16-bit PCM (default) or 32-bit float; atomic as write_audio.
