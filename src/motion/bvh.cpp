@@ -11,6 +11,7 @@
 #include "bvh_syntax.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
+#include "gesturegru/util/text.h"
 
 namespace gesturegru::motion {
 
@@ -55,22 +56,10 @@ namespace {
 
 using detail::is_space;
 
-bool iequals(std::string_view a, std::string_view b) {
-  if (a.size() != b.size()) return false;
-  for (size_t i = 0; i < a.size(); ++i) {
-    char x = a[i], y = b[i];
-    if (x >= 'A' && x <= 'Z') x = static_cast<char>(x - 'A' + 'a');
-    if (y >= 'A' && y <= 'Z') y = static_cast<char>(y - 'A' + 'a');
-    if (x != y) return false;
-  }
-  return true;
-}
-
 std::string quoted(std::string_view token) {
   if (token.empty()) return "end of file";
   constexpr size_t kMax = 40;  // long garbage (a binary file) should not flood the message
-  std::string s = "'" + std::string(token.substr(0, kMax)) + (token.size() > kMax ? "...'" : "'");
-  return s;
+  return "'" + std::string(token.substr(0, kMax)) + (token.size() > kMax ? "...'" : "'");
 }
 
 // Whitespace-separated tokens with the line each starts on.
@@ -86,22 +75,9 @@ class Tokenizer {
     while (pos_ < text_.size() && !is_space(text_[pos_])) ++pos_;
     return text_.substr(start, pos_ - start);
   }
-  std::string_view peek() {
-    size_t save_pos = pos_;
-    int save_line = line_;
-    std::string_view t = next();
-    pos_ = save_pos;
-    line_ = save_line;
-    return t;
-  }
   int line() const { return token_line_; }
   size_t pos() const { return pos_; }
   int current_line() const { return line_; }
-  std::string_view text() const { return text_; }
-  void set(size_t pos, int line) {
-    pos_ = pos;
-    line_ = line;
-  }
 
   [[noreturn]] void fail(int line, const std::string& what) const {
     throw DataError("'" + source_ + "' line " + std::to_string(line) + ": " + what);
@@ -157,11 +133,9 @@ class Tokenizer {
 };
 
 bool parse_channel(std::string_view t, Channel* c) {
-  static const Channel all[] = {Channel::kXposition, Channel::kYposition, Channel::kZposition,
-                                Channel::kXrotation, Channel::kYrotation, Channel::kZrotation};
-  for (Channel x : all) {
-    if (iequals(t, channel_name(x))) {
-      *c = x;
+  for (int k = 0; k < 6; ++k) {  // the six channels in enum order
+    if (iequals(t, channel_name(static_cast<Channel>(k)))) {
+      *c = static_cast<Channel>(k);
       return true;
     }
   }
@@ -261,10 +235,7 @@ std::string channel_name_of(const Skeleton& skel, int column) {
 
 BvhMotion parse_bvh(std::string_view text, const std::string& source) {
   // A UTF-8 byte order mark is harmless; skip it.
-  if (text.size() >= 3 && static_cast<unsigned char>(text[0]) == 0xEF &&
-      static_cast<unsigned char>(text[1]) == 0xBB && static_cast<unsigned char>(text[2]) == 0xBF) {
-    text.remove_prefix(3);
-  }
+  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
   Tokenizer tok(text, source);
   BvhMotion motion;
   tok.expect("HIERARCHY", "at the start of a BVH file");
