@@ -48,14 +48,17 @@ int count_value(const ByteReader& in, const Parameter& p, const std::string& gro
   return static_cast<int>(v);
 }
 
-// LABELS, then LABELS2, LABELS3, ... concatenated: a char array dimension is at most 255, so
-// software with more than 255 points (Vicon Nexus, Qualisys) continues in numbered parameters.
+// Part k of a list continued in numbered parameters: LABELS, LABELS2, LABELS3, ...
+std::string numbered(const std::string& base, int k) { return k == 1 ? base : base + std::to_string(k); }
+
+// The parts concatenated: a char array dimension is at most 255, so software with more than 255
+// points (Vicon Nexus, Qualisys) continues in numbered parameters.
 std::vector<std::string> numbered_strings(const Parameters& params, const std::string& group, const std::string& base) {
   std::vector<std::string> out;
   const Group* g = params.find(group);
   if (!g) return out;
   for (int k = 1;; ++k) {
-    const Parameter* p = g->find(k == 1 ? base : base + std::to_string(k));
+    const Parameter* p = g->find(numbered(base, k));
     if (!p || p->type != ParameterType::kChar) break;
     for (auto& s : p->strings()) out.push_back(std::move(s));
   }
@@ -181,11 +184,9 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
     if (!std::isfinite(r) || r < 0.0) in.fail(rate->file_offset, "expected POINT:RATE >= 0, found " + std::to_string(r));
     if (r > 0.0) file.point_rate = r;  // 0 appears in analog-only files; the header rate stands
   }
-  {
-    const Parameter* units = params.find("POINT", "UNITS");
-    // Optotrak writes POINT:UNITS as one "mm" per point; the first entry is the unit.
-    if (units && units->type == ParameterType::kChar) file.point_units = units->string();
-  }
+  // Optotrak writes POINT:UNITS as one "mm" per point; the first entry is the unit.
+  const Parameter* units = params.find("POINT", "UNITS");
+  if (units && units->type == ParameterType::kChar) file.point_units = units->string();
   file.point_labels = first_n(numbered_strings(params, "POINT", "LABELS"), num_points, "POINT");
   file.point_descriptions = first_n(numbered_strings(params, "POINT", "DESCRIPTIONS"), num_points, "");
 
@@ -316,21 +317,15 @@ namespace {
 
 // Writes LABELS, LABELS2, ... in chunks of at most 255 strings (the limit of one dimension).
 void set_numbered_strings(Group& g, const std::string& base, const std::vector<std::string>& values) {
-  for (int k = 1;; ++k) {  // drop what the source file had, however many parts
-    const std::string name = k == 1 ? base : base + std::to_string(k);
-    if (!g.find(name)) {
-      if (k > 1) break;
-      continue;
-    }
-    g.remove(name);
-  }
+  // Drop what the source file had, however many parts.
+  for (int k = 1; k == 1 || g.find(numbered(base, k)); ++k) g.remove(numbered(base, k));
   constexpr std::size_t kChunk = 255;
   std::size_t done = 0;
   int part = 1;
   do {
     const std::size_t n = std::min(kChunk, values.size() - done);
     std::vector<std::string> chunk(values.begin() + done, values.begin() + done + n);
-    g.set(Parameter::make_strings(part == 1 ? base : base + std::to_string(part), chunk));
+    g.set(Parameter::make_strings(numbered(base, part), chunk));
     done += n;
     ++part;
   } while (done < values.size());
@@ -371,9 +366,7 @@ Parameters writer_parameters(const File& file, int data_block, int frames) {
   point.set(Parameter::make_int16("DATA_START", {data_block}));
   point.set(Parameter::make_string("UNITS", file.point_units));
   set_numbered_strings(point, "LABELS", file.point_labels);
-  std::vector<std::string> descriptions = file.point_descriptions;
-  descriptions.resize(P);
-  set_numbered_strings(point, "DESCRIPTIONS", descriptions);
+  set_numbered_strings(point, "DESCRIPTIONS", first_n(file.point_descriptions, P, ""));
 
   Group& analog = params.group("ANALOG", "analog data parameters");
   analog.set(Parameter::make_int16("USED", {C}));
@@ -391,12 +384,8 @@ Parameters writer_parameters(const File& file, int data_block, int frames) {
   }
   analog.remove("FORMAT");  // float storage has no signed/unsigned integers
   set_numbered_strings(analog, "LABELS", file.analog_labels);
-  std::vector<std::string> analog_descriptions = file.analog_descriptions;
-  analog_descriptions.resize(C);
-  set_numbered_strings(analog, "DESCRIPTIONS", analog_descriptions);
-  std::vector<std::string> analog_units = file.analog_units;
-  analog_units.resize(C);
-  set_numbered_strings(analog, "UNITS", analog_units);
+  set_numbered_strings(analog, "DESCRIPTIONS", first_n(file.analog_descriptions, C, ""));
+  set_numbered_strings(analog, "UNITS", first_n(file.analog_units, C, ""));
 
   const long long last = static_cast<long long>(file.first_frame) + frames - 1;
   if (last > 65535) {

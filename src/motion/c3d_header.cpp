@@ -4,13 +4,6 @@
 
 namespace gesturegru::motion::c3d {
 
-namespace {
-std::string trim_label(std::string s) {
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\0')) s.pop_back();
-  return s;
-}
-}  // namespace
-
 Header Header::read(const ByteReader& in) {
   in.require(0, kBlockSize, "the 512-byte header");
   Header h;
@@ -52,7 +45,7 @@ Header Header::read(const ByteReader& in) {
     HeaderEvent event;
     event.time = in.f32(kEventTimesByte + 4 * e, "header event time");
     event.displayed = in.u8(kEventFlagsByte + e, "header event display flag") != 0;
-    event.label = trim_label(in.chars(kEventLabelsByte + label_chars * e, label_chars, "header event label"));
+    event.label = trim_padding(in.chars(kEventLabelsByte + label_chars * e, label_chars, "header event label"));
     if (!std::isfinite(event.time)) in.fail(kEventTimesByte + 4 * e, "expected a finite event time");
     h.events.push_back(std::move(event));
   }

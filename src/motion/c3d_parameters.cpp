@@ -1,13 +1,13 @@
 #include "gesturegru/motion/c3d_parameters.h"
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <cstdlib>
 #include <map>
 #include <utility>
 
 #include "gesturegru/util/error.h"
+#include "gesturegru/util/text.h"
 
 namespace gesturegru::motion::c3d {
 
@@ -21,13 +21,7 @@ const char* parameter_type_name(ParameterType t) {
   return "unknown";
 }
 
-bool same_name(std::string_view a, std::string_view b) {
-  if (a.size() != b.size()) return false;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    if (std::toupper(static_cast<unsigned char>(a[i])) != std::toupper(static_cast<unsigned char>(b[i]))) return false;
-  }
-  return true;
-}
+bool same_name(std::string_view a, std::string_view b) { return iequals(a, b); }
 
 namespace {
 
@@ -40,9 +34,15 @@ auto find_named(V& items, std::string_view name) -> decltype(&items.front()) {
   return nullptr;
 }
 
-std::string trim_right(std::string s) {
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\0')) s.pop_back();
-  return s;
+// A numeric parameter: a scalar for one value unless `as_array`.
+template <class V>
+Parameter numeric_parameter(const std::string& name, ParameterType type, const std::vector<V>& values, bool as_array) {
+  Parameter p;
+  p.name = name;
+  p.type = type;
+  if (as_array || values.size() != 1) p.dimensions = {static_cast<int>(values.size())};
+  p.numbers.assign(values.begin(), values.end());
+  return p;
 }
 }  // namespace
 
@@ -58,7 +58,7 @@ std::vector<std::string> Parameter::strings() const {
   std::vector<std::string> out;
   if (type != ParameterType::kChar) return out;
   if (dimensions.size() <= 1) {
-    out.push_back(trim_right(chars));
+    out.push_back(trim_padding(chars));
     return out;
   }
   const std::size_t length = static_cast<std::size_t>(dimensions[0]);
@@ -71,7 +71,7 @@ std::vector<std::string> Parameter::strings() const {
   if (length == 0) declared = std::min<std::size_t>(declared, 65535);
   out.reserve(declared);
   for (std::size_t i = 0; i < declared; ++i) {
-    out.push_back(i < count ? trim_right(chars.substr(i * length, length)) : std::string());
+    out.push_back(i < count ? trim_padding(chars.substr(i * length, length)) : std::string());
   }
   return out;
 }
@@ -89,29 +89,16 @@ std::vector<int> Parameter::ints() const {
 }
 
 Parameter Parameter::make_int16(const std::string& name, const std::vector<int>& values, bool as_array) {
-  Parameter p;
-  p.name = name;
-  p.type = ParameterType::kInt16;
-  if (as_array || values.size() != 1) p.dimensions = {static_cast<int>(values.size())};
-  p.numbers.assign(values.begin(), values.end());
-  return p;
+  return numeric_parameter(name, ParameterType::kInt16, values, as_array);
 }
 
 Parameter Parameter::make_float(const std::string& name, const std::vector<double>& values, bool as_array) {
-  Parameter p;
-  p.name = name;
-  p.type = ParameterType::kFloat;
-  if (as_array || values.size() != 1) p.dimensions = {static_cast<int>(values.size())};
-  p.numbers = values;
-  return p;
+  return numeric_parameter(name, ParameterType::kFloat, values, as_array);
 }
 
 Parameter Parameter::make_string(const std::string& name, const std::string& value) {
-  Parameter p;
-  p.name = name;
-  p.type = ParameterType::kChar;
-  p.dimensions = {static_cast<int>(value.size())};
-  p.chars = value;
+  Parameter p = make_strings(name, {value});
+  p.dimensions.pop_back();  // one string: dimensions [length]
   return p;
 }
 
@@ -122,11 +109,7 @@ Parameter Parameter::make_strings(const std::string& name, const std::vector<std
   std::size_t length = 0;
   for (const auto& v : values) length = std::max(length, v.size());
   p.dimensions = {static_cast<int>(length), static_cast<int>(values.size())};
-  for (const auto& v : values) {
-    std::string padded = v;
-    padded.resize(length, ' ');
-    p.chars += padded;
-  }
+  for (const auto& v : values) p.chars += v + std::string(length - v.size(), ' ');
   return p;
 }
 

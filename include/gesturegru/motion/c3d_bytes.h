@@ -79,4 +79,10 @@ class ByteWriter {
 
 constexpr std::size_t kBlockSize = 512;
 
+// `s` without the trailing spaces and NULs that pad C3D strings.
+inline std::string trim_padding(std::string s) {
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\0')) s.pop_back();
+  return s;
+}
+
 }  // namespace gesturegru::motion::c3d
