@@ -1,5 +1,6 @@
 #include "gesturegru/motion/rotation.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -36,11 +37,7 @@ std::string AxisOrder::to_string() const {
 }
 
 bool AxisOrder::operator==(const AxisOrder& o) const {
-  if (size != o.size) return false;
-  for (int i = 0; i < size; ++i) {
-    if (axes[i] != o.axes[i]) return false;
-  }
-  return true;
+  return size == o.size && std::equal(axes.begin(), axes.begin() + size, o.axes.begin());
 }
 
 JointChannelLayout JointChannelLayout::of_joint(const Joint& joint) {
@@ -48,19 +45,13 @@ JointChannelLayout JointChannelLayout::of_joint(const Joint& joint) {
   l.order.size = 0;
   for (size_t k = 0; k < joint.channels.size(); ++k) {
     const Channel c = joint.channels[k];
-    switch (c) {
-      case Channel::kXposition: l.position_column[0] = static_cast<int>(k); break;
-      case Channel::kYposition: l.position_column[1] = static_cast<int>(k); break;
-      case Channel::kZposition: l.position_column[2] = static_cast<int>(k); break;
-      case Channel::kXrotation:
-      case Channel::kYrotation:
-      case Channel::kZrotation: {
-        const int axis = c == Channel::kXrotation ? 0 : c == Channel::kYrotation ? 1 : 2;
-        l.rotation_column[l.order.size] = static_cast<int>(k);
-        l.order.axes[l.order.size++] = axis;
-        break;
-      }
+    const int axis = static_cast<int>(c) % 3;  // Channel lists X, Y, Z positions, then X, Y, Z rotations
+    if (!is_rotation(c)) {
+      l.position_column[axis] = static_cast<int>(k);
+      continue;
     }
+    l.rotation_column[l.order.size] = static_cast<int>(k);
+    l.order.axes[l.order.size++] = axis;
   }
   return l;
 }
