@@ -14,12 +14,12 @@ namespace gesturegru::corpus {
 namespace {
 // Bump when the meaning of cached values changes without a config change.
 constexpr const char* kCacheFormat = "gesturegru-feature-cache-1";
+}  // namespace
 
 void warn(std::ostream& log, std::vector<std::string>* warnings, const std::string& message) {
   log << "warning: " << message << "\n";
   if (warnings) warnings->push_back(message);
 }
-}  // namespace
 
 std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t hash) {
   const auto* p = static_cast<const unsigned char*>(data);

@@ -30,9 +30,14 @@ bool is_audio_extension(const std::string& ext) {
 }
 bool is_motion_extension(const std::string& ext) { return ext == ".bvh" || ext == ".c3d"; }
 
-void warn(std::ostream& log, std::vector<std::string>& warnings, const std::string& message) {
-  log << "warning: " << message << "\n";
-  warnings.push_back(message);
+// f(), with `prefix` before the message of a DataError it throws.
+template <class F>
+auto with_context(const std::string& prefix, F f) {
+  try {
+    return f();
+  } catch (const DataError& e) {
+    throw DataError(prefix + e.what());
+  }
 }
 
 std::string join(const std::vector<std::string>& names) {
@@ -67,21 +72,18 @@ std::vector<TakeFiles> pair_folder(const CorpusOptions& options, std::ostream& l
   for (const std::string& stem : stems) {
     auto a = audio.find(stem);
     auto m = motion.find(stem);
-    auto names = [](const std::vector<fs::path>& ps) {
-      std::vector<std::string> n;
-      for (const auto& p : ps) n.push_back(p.filename().string());
-      return join(n);
+    auto require_one = [&](const auto& found, const auto& files, const char* kind) {
+      if (found == files.end() || found->second.size() < 2) return;
+      std::vector<std::string> names;
+      for (const auto& p : found->second) names.push_back(p.filename().string());
+      throw DataError("corpus folder '" + options.folder + "': take '" + stem + "' has several " + kind + " files (" +
+                      join(names) + "); keep one or list the takes in a manifest");
     };
-    if (a != audio.end() && a->second.size() > 1) {
-      throw DataError("corpus folder '" + options.folder + "': take '" + stem + "' has several sound files (" +
-                      names(a->second) + "); keep one or list the takes in a manifest");
-    }
-    if (m != motion.end() && m->second.size() > 1) {
-      throw DataError("corpus folder '" + options.folder + "': take '" + stem + "' has several motion files (" +
-                      names(m->second) + "); keep one or list the takes in a manifest");
-    }
+    require_one(a, audio, "sound");
+    require_one(m, motion, "motion");
     if (m == motion.end()) {
-      warn(log, warnings, "'" + a->second[0].string() + "' has no motion file with the same stem (.bvh or .c3d): skipped");
+      warn(log, &warnings,
+           "'" + a->second[0].string() + "' has no motion file with the same stem (.bvh or .c3d): skipped");
       continue;
     }
     TakeFiles t;
@@ -90,7 +92,7 @@ std::vector<TakeFiles> pair_folder(const CorpusOptions& options, std::ostream& l
     if (a != audio.end()) {
       if (options.audio) t.audio_path = a->second[0].string();
     } else if (options.audio) {
-      warn(log, warnings, "'" + t.motion_path + "' has no sound file with the same stem (.wav, .flac, ...): skipped" +
+      warn(log, &warnings, "'" + t.motion_path + "' has no sound file with the same stem (.wav, .flac, ...): skipped" +
                               " (set corpus.audio=false to train on motion only)");
       continue;
     }
@@ -153,7 +155,7 @@ std::vector<ManifestTake> read_manifest(const std::string& path, const CorpusOpt
         throw bad(where + ".audio", "take '" + m.files.name + "': file '" + m.files.audio_path + "' does not exist");
       }
     } else if (options.audio) {
-      warn(log, warnings, "corpus manifest '" + path + "', " + where + ": take '" + m.files.name +
+      warn(log, &warnings, "corpus manifest '" + path + "', " + where + ": take '" + m.files.name +
                               "' has no \"audio\": skipped (set corpus.audio=false to train on motion only)");
       continue;
     }
@@ -275,8 +277,7 @@ int reconcile_lengths(const std::string& take, audio::FeatureMatrix& audio, moti
                   "corpus.max_length_difference); both trimmed to %.2f s",
                   take.c_str(), audio.rows() / fps, motion.rows() / fps, difference, max_difference_seconds,
                   common / fps);
-    log << "warning: " << buf << "\n";
-    if (warnings) warnings->push_back(buf);
+    warn(log, warnings, buf);
   }
   if (audio.rows() > common) audio.conservativeResize(common, audio.cols());
   if (motion.rows() > common) motion.conservativeResize(common, motion.cols());
@@ -316,11 +317,9 @@ struct CorpusLoader {
     if (!representation) {
       const auto first = std::find_if(listing.takes.begin(), listing.takes.end(),
                                       [](const TakeFiles& t) { return !t.validation; });
-      try {
-        representation = motion::create_representation(first->motion_path, *representation_options);
-      } catch (const DataError& e) {
-        throw DataError("take '" + first->name + "' (reference skeleton of the corpus): " + e.what());
-      }
+      representation = with_context("take '" + first->name + "' (reference skeleton of the corpus): ", [&] {
+        return motion::create_representation(first->motion_path, *representation_options);
+      });
     }
     corpus.representation_ = representation;
 
@@ -347,11 +346,8 @@ struct CorpusLoader {
       if (cache.lookup(files.name, "motion", motion_key, representation->dim(), take.motion, log, &corpus.warnings_)) {
         ++corpus.stats_.motion_cached;
       } else {
-        try {
-          take.motion = representation->load(files.motion_path, options.fps);
-        } catch (const DataError& e) {
-          throw DataError("take '" + files.name + "': " + e.what());
-        }
+        take.motion = with_context("take '" + files.name + "': ",
+                                   [&] { return representation->load(files.motion_path, options.fps); });
         check_finite(take.motion.data(), take.motion.rows(), take.motion.cols(), files.name,
                      "motion ('" + files.motion_path + "' at " + std::to_string(options.fps) + " fps)", motion_columns);
         if (take.motion.rows() == 0) throw DataError("take '" + files.name + "': the motion file gives no frames");
@@ -366,19 +362,12 @@ struct CorpusLoader {
                          &corpus.warnings_)) {
           ++corpus.stats_.audio_cached;
         } else {
-          audio::AudioClip clip;
-          try {
-            clip = audio::read_audio(files.audio_path);
-          } catch (const DataError& e) {
-            throw DataError("take '" + files.name + "': " + e.what());
-          }
+          const audio::AudioClip clip =
+              with_context("take '" + files.name + "': ", [&] { return audio::read_audio(files.audio_path); });
           auto& extractor = extractors[clip.sample_rate];
           if (!extractor) extractor = std::make_unique<audio::LogMelExtractor>(audio_options, clip.sample_rate);
-          try {
-            take.audio = extractor->compute(clip.samples);
-          } catch (const DataError& e) {
-            throw DataError("take '" + files.name + "' ('" + files.audio_path + "'): " + e.what());
-          }
+          take.audio = with_context("take '" + files.name + "' ('" + files.audio_path + "'): ",
+                                    [&] { return extractor->compute(clip.samples); });
           check_finite(take.audio.data(), take.audio.rows(), take.audio.cols(), files.name,
                        "log-mel audio ('" + files.audio_path + "')", audio_columns);
           if (take.audio.rows() > 0) cache.store(files.name, "logmel", audio_key, take.audio, log, &corpus.warnings_);
@@ -408,21 +397,18 @@ Corpus Corpus::load(const CorpusOptions& options, const audio::LogMelOptions& au
   return CorpusLoader::load(options, audio_options, std::move(representation), nullptr, log);
 }
 
-std::vector<const Take*> Corpus::training_takes() const {
+namespace {
+std::vector<const Take*> takes_of_split(const std::vector<Take>& takes, bool validation) {
   std::vector<const Take*> out;
-  for (const auto& t : takes_) {
-    if (!t.validation) out.push_back(&t);
+  for (const auto& t : takes) {
+    if (t.validation == validation) out.push_back(&t);
   }
   return out;
 }
+}  // namespace
 
-std::vector<const Take*> Corpus::validation_takes() const {
-  std::vector<const Take*> out;
-  for (const auto& t : takes_) {
-    if (t.validation) out.push_back(&t);
-  }
-  return out;
-}
+std::vector<const Take*> Corpus::training_takes() const { return takes_of_split(takes_, false); }
+std::vector<const Take*> Corpus::validation_takes() const { return takes_of_split(takes_, true); }
 
 std::vector<std::string> Corpus::audio_columns() const {
   std::vector<std::string> names;

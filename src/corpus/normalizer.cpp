@@ -91,12 +91,10 @@ Normalizer::Matrix Normalizer::denormalize(const Matrix& model_frames) const {
 }
 
 nlohmann::json Normalizer::to_json() const {
-  nlohmann::json j;
-  j["mean"] = std::vector<double>(mean_.data(), mean_.data() + mean_.size());
-  j["std"] = std::vector<double>(std_.data(), std_.data() + std_.size());
-  j["kept"] = kept_;
-  j["min_std"] = min_std_;
-  return j;
+  return {{"mean", std::vector<double>(mean_.data(), mean_.data() + mean_.size())},
+          {"std", std::vector<double>(std_.data(), std_.data() + std_.size())},
+          {"kept", kept_},
+          {"min_std", min_std_}};
 }
 
 Normalizer Normalizer::from_json(const nlohmann::json& j, const std::string& source) {

@@ -14,6 +14,10 @@
 
 namespace gesturegru::corpus {
 
+// Writes "warning: <message>" to `log` and keeps the message in `warnings` (when given): how the
+// corpus reports what does not stop loading.
+void warn(std::ostream& log, std::vector<std::string>* warnings, const std::string& message);
+
 constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ull;
 // FNV-1a 64-bit, continuing from `hash`.
 std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t hash = kFnvOffset);
