@@ -28,15 +28,8 @@ std::uint16_t le16(const unsigned char* p) {
 }
 
 int sample_bytes(PcmEncoding e) {
-  switch (e) {
-    case PcmEncoding::kU8: return 1;
-    case PcmEncoding::kS16le: return 2;
-    case PcmEncoding::kS24le: return 3;
-    case PcmEncoding::kS32le: return 4;
-    case PcmEncoding::kF32le: return 4;
-    case PcmEncoding::kF64le: return 8;
-  }
-  return 0;
+  constexpr int kBytes[] = {1, 2, 3, 4, 4, 8};  // in PcmEncoding order
+  return kBytes[static_cast<int>(e)];
 }
 
 // One sample as libsndfile returns it with SFC_SET_NORM_FLOAT: integers times 2^-(bits-1) (exact

@@ -6,6 +6,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -20,13 +21,6 @@ void fsync_path(const std::string& path) {
   if (fd < 0) return;
   ::fsync(fd);
   ::close(fd);
-}
-
-std::string parent_dir(const std::string& path) {
-  auto slash = path.find_last_of('/');
-  if (slash == std::string::npos) return ".";
-  if (slash == 0) return "/";
-  return path.substr(0, slash);
 }
 
 }  // namespace
@@ -48,7 +42,8 @@ void write_file_atomically(const std::string& path,
     if (std::rename(tmp.c_str(), path.c_str()) != 0) {
       throw RuntimeFailure("cannot rename '" + tmp + "' to '" + path + "': " + std::strerror(errno));
     }
-    fsync_path(parent_dir(path));
+    const std::string parent = std::filesystem::path(path).parent_path().string();
+    fsync_path(parent.empty() ? "." : parent);
   } catch (...) {
     std::remove(tmp.c_str());
     throw;

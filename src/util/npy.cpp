@@ -37,14 +37,9 @@ bool host_is_little_endian() {
 
 // The header is a Python dict literal; we only need three keys and accept any order and spacing.
 std::string_view header_value(std::string_view header, std::string_view key, const std::string& source) {
-  const std::string quoted1 = "'" + std::string(key) + "'";
-  const std::string quoted2 = "\"" + std::string(key) + "\"";
-  auto pos = header.find(quoted1);
-  std::size_t klen = quoted1.size();
-  if (pos == std::string_view::npos) {
-    pos = header.find(quoted2);
-    klen = quoted2.size();
-  }
+  auto pos = header.find("'" + std::string(key) + "'");
+  if (pos == std::string_view::npos) pos = header.find("\"" + std::string(key) + "\"");
+  const std::size_t klen = key.size() + 2;  // with its quotes
   if (pos == std::string_view::npos) {
     throw DataError("'" + source + "': .npy header lacks the key '" + std::string(key) + "'");
   }
@@ -98,12 +93,7 @@ std::string format_npy(const float* data, const std::vector<std::int64_t>& shape
   out.append(kMagic, kMagicLength);
   out += static_cast<char>(v2 ? 2 : 1);
   out += static_cast<char>(0);
-  out += static_cast<char>(header_len & 0xff);
-  out += static_cast<char>((header_len >> 8) & 0xff);
-  if (v2) {
-    out += static_cast<char>((header_len >> 16) & 0xff);
-    out += static_cast<char>((header_len >> 24) & 0xff);
-  }
+  for (int i = 0; i < (v2 ? 4 : 2); ++i) out += static_cast<char>((header_len >> (8 * i)) & 0xff);  // little-endian
   out += dict;
   out.append(reinterpret_cast<const char*>(data), static_cast<std::size_t>(n) * sizeof(float));
   return out;

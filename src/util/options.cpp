@@ -12,14 +12,8 @@ namespace gesturegru::util {
 using nlohmann::json;
 
 const char* option_type_name(OptionType type) {
-  switch (type) {
-    case OptionType::kBool: return "bool";
-    case OptionType::kInt: return "int";
-    case OptionType::kNumber: return "number";
-    case OptionType::kString: return "string";
-    case OptionType::kStringList: return "string list";
-  }
-  return "?";
+  constexpr const char* kNames[] = {"bool", "int", "number", "string", "string list"};  // in OptionType order
+  return kNames[static_cast<int>(type)];
 }
 
 void throw_config_error(const std::string& message) { throw ConfigError(message); }
@@ -36,14 +30,9 @@ std::string format_number(double v) {
 bool numeric(OptionType type) { return type == OptionType::kInt || type == OptionType::kNumber; }
 
 std::string expectation(OptionType type, const OptionBounds& bounds) {
-  std::string text;
-  switch (type) {
-    case OptionType::kBool: text = "true or false"; break;
-    case OptionType::kInt: text = "an integer"; break;
-    case OptionType::kNumber: text = "a finite number"; break;
-    case OptionType::kString: text = "a string"; break;
-    case OptionType::kStringList: text = "an array of strings"; break;
-  }
+  constexpr const char* kValues[] = {"true or false", "an integer", "a finite number", "a string",
+                                     "an array of strings"};  // in OptionType order
+  std::string text = kValues[static_cast<int>(type)];
   const std::string range = bounds_text(type, bounds);
   if (!range.empty()) text += (numeric(type) ? " in " : " out of ") + range;
   return text;

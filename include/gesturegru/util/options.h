@@ -86,10 +86,7 @@ class OptionRegistry {
   // A plain field; the key is "<section>.<name>". Integer fields are also bounded by their type.
   template <class F>
   void field(const std::string& name, F S::*member, const std::string& help, OptionBounds bounds = {}) {
-    OptionSpec<S> spec;
-    spec.key = section_ + "." + name;
-    spec.type = option_type_of<F>();
-    spec.help = help;
+    OptionSpec<S>& spec = add(name, option_type_of<F>(), help);
     if constexpr (std::is_integral_v<F> && !std::is_same_v<F, bool>) {
       if (bounds.min <= static_cast<double>(std::numeric_limits<F>::min())) {
         bounds.min = static_cast<double>(std::numeric_limits<F>::min());
@@ -103,27 +100,27 @@ class OptionRegistry {
     spec.bounds = std::move(bounds);
     spec.get = [member](const S& s) { return nlohmann::json(s.*member); };
     spec.set = [member](S& s, const nlohmann::json& v) { s.*member = v.get<F>(); };
-    specs_.push_back(std::move(spec));
   }
 
   // An enum stored by name: `names` lists the accepted strings, to_name/from_name convert.
   template <class E, class ToName, class FromName>
   void named_field(const std::string& name, E S::*member, const std::string& help, std::vector<std::string> names,
                    ToName to_name, FromName from_name) {
-    OptionSpec<S> spec;
-    spec.key = section_ + "." + name;
-    spec.type = OptionType::kString;
-    spec.help = help;
+    OptionSpec<S>& spec = add(name, OptionType::kString, help);
     spec.bounds.choices = std::move(names);
     spec.get = [member, to_name](const S& s) { return nlohmann::json(to_name(s.*member)); };
     spec.set = [member, from_name](S& s, const nlohmann::json& v) { s.*member = from_name(v.get<std::string>()); };
-    specs_.push_back(std::move(spec));
   }
 
   const std::string& section() const { return section_; }
   const std::vector<OptionSpec<S>>& specs() const { return specs_; }
 
  private:
+  OptionSpec<S>& add(const std::string& name, OptionType type, const std::string& help) {
+    specs_.push_back({section_ + "." + name, type, help, {}, {}, {}});
+    return specs_.back();
+  }
+
   std::string section_;
   std::vector<OptionSpec<S>> specs_;
 };
