@@ -239,51 +239,41 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source) {
   Tokenizer tok(text, source);
   BvhMotion motion;
   tok.expect("HIERARCHY", "at the start of a BVH file");
-  {
-    std::string_view t = tok.next();
-    if (t != "ROOT") tok.fail(tok.line(), "expected 'ROOT' after HIERARCHY, found " + quoted(t));
-    std::string_view name = tok.next();
-    if (name.empty() || name == "{") tok.fail(tok.line(), "expected a joint name after ROOT, found " + quoted(name));
-    int cursor = 0;
-    parse_joint(tok, motion.skeleton, std::string(name), -1, 0, &cursor);
+  std::string_view t = tok.next();
+  if (t != "ROOT") tok.fail(tok.line(), "expected 'ROOT' after HIERARCHY, found " + quoted(t));
+  const std::string_view name = tok.next();
+  if (name.empty() || name == "{") tok.fail(tok.line(), "expected a joint name after ROOT, found " + quoted(name));
+  int cursor = 0;
+  parse_joint(tok, motion.skeleton, std::string(name), -1, 0, &cursor);
+  t = tok.next();
+  if (t == "ROOT") {
+    tok.fail(tok.line(), "a second ROOT: files with several skeletons are not supported (expected MOTION)");
   }
-  {
-    std::string_view t = tok.next();
-    if (t == "ROOT") {
-      tok.fail(tok.line(), "a second ROOT: files with several skeletons are not supported (expected MOTION)");
-    }
-    if (t != "MOTION") {
-      tok.fail(tok.line(), "expected 'MOTION' after the hierarchy of '" + motion.skeleton.joints[0].name +
-                               "', found " + quoted(t));
-    }
+  if (t != "MOTION") {
+    tok.fail(tok.line(), "expected 'MOTION' after the hierarchy of '" + motion.skeleton.joints[0].name +
+                             "', found " + quoted(t));
   }
   // "Frames: N" (also "Frames : N").
-  long long declared = 0;
-  int frames_line = 0;
-  {
-    std::string_view t = tok.next();
-    frames_line = tok.line();
-    if (t == "Frames") {
-      tok.expect(":", "after 'Frames'");
-    } else if (t != "Frames:") {
-      tok.fail(frames_line, "expected 'Frames:' after MOTION, found " + quoted(t));
-    }
-    declared = tok.integer("the frame count");
-    if (declared < 0) tok.fail(tok.line(), "negative frame count " + std::to_string(declared));
+  t = tok.next();
+  const int frames_line = tok.line();
+  if (t == "Frames") {
+    tok.expect(":", "after 'Frames'");
+  } else if (t != "Frames:") {
+    tok.fail(frames_line, "expected 'Frames:' after MOTION, found " + quoted(t));
   }
-  {
-    std::string_view t = tok.next();
-    if (t != "Frame") tok.fail(tok.line(), "expected 'Frame Time:' after the frame count, found " + quoted(t));
-    t = tok.next();
-    if (t == "Time") {
-      tok.expect(":", "after 'Frame Time'");
-    } else if (t != "Time:") {
-      tok.fail(tok.line(), "expected 'Frame Time:', found 'Frame' " + quoted(t));
-    }
-    motion.frame_time = tok.number("the frame time");
-    if (!(motion.frame_time > 0)) {
-      tok.fail(tok.line(), "frame time must be positive, found " + std::to_string(motion.frame_time));
-    }
+  const long long declared = tok.integer("the frame count");
+  if (declared < 0) tok.fail(tok.line(), "negative frame count " + std::to_string(declared));
+  t = tok.next();
+  if (t != "Frame") tok.fail(tok.line(), "expected 'Frame Time:' after the frame count, found " + quoted(t));
+  t = tok.next();
+  if (t == "Time") {
+    tok.expect(":", "after 'Frame Time'");
+  } else if (t != "Time:") {
+    tok.fail(tok.line(), "expected 'Frame Time:', found 'Frame' " + quoted(t));
+  }
+  motion.frame_time = tok.number("the frame time");
+  if (!(motion.frame_time > 0)) {
+    tok.fail(tok.line(), "frame time must be positive, found " + std::to_string(motion.frame_time));
   }
 
   const int C = motion.skeleton.num_channels();
