@@ -22,11 +22,8 @@ ExpmapRepresentation::ExpmapRepresentation(const BvhMotion& reference, const Rep
       root_mode_(parse_root_position(options.root_position)) {
   if (skeleton_.joints.empty()) throw DataError("'" + source_ + "': reference skeleton has no joints");
   const int C = skeleton_.num_channels();
-  if (reference.num_frames() > 0) {
-    reference_pose_ = reference.frames.row(0).transpose();
-  } else {
-    reference_pose_ = Eigen::VectorXd::Zero(C);
-  }
+  reference_pose_ = reference.num_frames() > 0 ? Eigen::VectorXd(reference.frames.row(0).transpose())
+                                               : Eigen::VectorXd(Eigen::VectorXd::Zero(C));
   if (reference_pose_.size() != C) {
     throw DataError("'" + source_ + "': reference pose has " + std::to_string(reference_pose_.size()) +
                     " values for " + std::to_string(C) + " channels");
@@ -317,18 +314,14 @@ std::unique_ptr<ExpmapRepresentation> ExpmapRepresentation::from_json(const nloh
     const nlohmann::json& channels = member(jj, "channels", where);
     if (!channels.is_array() || channels.size() > 6) bad_description(where + ".channels: expected an array of up to 6 names");
     for (const auto& c : channels) {
-      bool found = false;
-      for (int k = 0; k < 6; ++k) {
-        const Channel ch = static_cast<Channel>(k);
-        if (c.is_string() && c.get<std::string>() == channel_name(ch)) {
-          if (std::find(joint.channels.begin(), joint.channels.end(), ch) != joint.channels.end()) {
-            bad_description(where + ".channels: " + channel_name(ch) + " listed twice");
-          }
-          joint.channels.push_back(ch);
-          found = true;
-        }
+      int k = 0;  // the channel's index in the Channel enum
+      while (k < 6 && !(c.is_string() && c.get<std::string>() == channel_name(static_cast<Channel>(k)))) ++k;
+      if (k == 6) bad_description(where + ".channels: unknown channel " + c.dump());
+      const Channel ch = static_cast<Channel>(k);
+      if (std::find(joint.channels.begin(), joint.channels.end(), ch) != joint.channels.end()) {
+        bad_description(where + ".channels: " + channel_name(ch) + " listed twice");
       }
-      if (!found) bad_description(where + ".channels: unknown channel " + c.dump());
+      joint.channels.push_back(ch);
     }
     joint.first_channel = cursor;
     cursor += static_cast<int>(joint.channels.size());
