@@ -100,7 +100,6 @@ class MarkerRepresentation final : public MotionRepresentation {
                        std::string reference)
       : markers_(std::move(markers)), root_marker_(std::move(root_marker)), mode_(mode), units_(std::move(units)),
         reference_(std::move(reference)) {
-    root_in_markers_ = -1;
     for (std::size_t i = 0; i < markers_.size(); ++i) {
       if (!root_marker_.empty() && c3d::same_name(markers_[i], root_marker_)) root_in_markers_ = static_cast<int>(i);
     }
@@ -216,14 +215,12 @@ class MarkerRepresentation final : public MotionRepresentation {
       root = positions.middleCols(3 * (root_in_markers_ >= 0 ? root_in_markers_ : M), 3);
     }
     FrameMatrix out(T, dim());
-    int column = 0;
+    int column = mode_ == RootPosition::kNone ? 0 : 3;
     if (mode_ == RootPosition::kAbsolute) {
       out.leftCols(3) = root.cast<float>();
-      column = 3;
     } else if (mode_ == RootPosition::kVelocity) {
       out.block(0, 0, 1, 3).setZero();
       if (T > 1) out.block(1, 0, T - 1, 3) = (root.bottomRows(T - 1) - root.topRows(T - 1)).cast<float>();
-      column = 3;
     }
     for (int m = 0; m < M; ++m) {
       if (m == root_in_markers_) continue;

@@ -323,17 +323,11 @@ int Parameters::write(ByteWriter& out) const {
       out.i8(static_cast<std::int8_t>(p.type));
       out.u8(static_cast<std::uint8_t>(p.dimensions.size()));
       for (int d : p.dimensions) out.u8(static_cast<std::uint8_t>(d));
-      switch (p.type) {
-        case ParameterType::kChar: out.chars(p.chars); break;
-        case ParameterType::kByte:
-          for (double v : p.numbers) out.i8(static_cast<std::int8_t>(std::lround(v)));
-          break;
-        case ParameterType::kInt16:
-          for (double v : p.numbers) out.i16(static_cast<std::int16_t>(std::lround(v)));
-          break;
-        case ParameterType::kFloat:
-          for (double v : p.numbers) out.f32(static_cast<float>(v));
-          break;
+      if (p.type == ParameterType::kChar) out.chars(p.chars);
+      for (double v : p.numbers) {  // (a char parameter's numbers, if any, are not written)
+        if (p.type == ParameterType::kByte) out.i8(static_cast<std::int8_t>(std::lround(v)));
+        else if (p.type == ParameterType::kInt16) out.i16(static_cast<std::int16_t>(std::lround(v)));
+        else if (p.type == ParameterType::kFloat) out.f32(static_cast<float>(v));
       }
       out.u8(static_cast<std::uint8_t>(p.description.size()));
       out.chars(p.description);
