@@ -205,8 +205,7 @@ bool PcmStreamReader::read(std::vector<float>& mono, std::size_t max_frames) {
   buffer_.erase(buffer_.begin(), buffer_.begin() + static_cast<std::ptrdiff_t>(consumed));
   frames_read_ += static_cast<long long>(frames);
   if (data_left_ >= 0) data_left_ -= static_cast<long long>(consumed);
-  if (frames > 0) return true;
-  if (!at_end) return true;
+  if (frames > 0 || !at_end) return true;
   ended_ = true;
   if (data_left_ > 0) {
     fail("truncated: the WAV header announces " + std::to_string(data_left_ + frames_read_ * static_cast<long long>(frame_bytes)) +

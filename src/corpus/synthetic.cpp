@@ -323,25 +323,23 @@ void write_wav16(const std::string& path, const std::vector<float>& samples, int
 }  // namespace
 
 void SyntheticCorpusOptions::validate() const {
-  if (out_dir.empty()) throw ConfigError("synthetic.out_dir: an output folder is required");
-  if (takes < 1) throw ConfigError("synthetic.takes: expected at least 1, got " + std::to_string(takes));
-  if (!(seconds >= 2.0) || seconds > 24 * 3600.0) {
-    throw ConfigError("synthetic.seconds: expected 2 .. 86400 seconds per take, got " + std::to_string(seconds));
-  }
-  if (sample_rate < 8000 || sample_rate > 192000) {
-    throw ConfigError("synthetic.sample_rate: expected 8000 .. 192000 Hz, got " + std::to_string(sample_rate));
-  }
-  if (!(motion_fps >= 10.0 && motion_fps <= 240.0)) {
-    throw ConfigError("synthetic.motion_fps: expected 10 .. 240, got " + std::to_string(motion_fps));
-  }
-  if (!(lag_seconds >= 0.0 && lag_seconds <= 1.0)) {
-    throw ConfigError("synthetic.lag_seconds: expected 0 .. 1 s, got " + std::to_string(lag_seconds));
-  }
-  if (validation_takes < 0 || (validation_takes > 0 && validation_takes >= takes)) {
-    throw ConfigError("synthetic.validation_takes: expected 0 .. takes-1 (" + std::to_string(takes - 1) +
-                      "), got " + std::to_string(validation_takes));
-  }
-  if (manifest_name.empty()) throw ConfigError("synthetic.manifest_name: must not be empty");
+  auto require = [](bool ok, const std::string& message) {
+    if (!ok) throw ConfigError("synthetic." + message);
+  };
+  require(!out_dir.empty(), "out_dir: an output folder is required");
+  require(takes >= 1, "takes: expected at least 1, got " + std::to_string(takes));
+  require(seconds >= 2.0 && seconds <= 24 * 3600.0,
+          "seconds: expected 2 .. 86400 seconds per take, got " + std::to_string(seconds));
+  require(sample_rate >= 8000 && sample_rate <= 192000,
+          "sample_rate: expected 8000 .. 192000 Hz, got " + std::to_string(sample_rate));
+  require(motion_fps >= 10.0 && motion_fps <= 240.0,
+          "motion_fps: expected 10 .. 240, got " + std::to_string(motion_fps));
+  require(lag_seconds >= 0.0 && lag_seconds <= 1.0,
+          "lag_seconds: expected 0 .. 1 s, got " + std::to_string(lag_seconds));
+  require(validation_takes >= 0 && (validation_takes == 0 || validation_takes < takes),
+          "validation_takes: expected 0 .. takes-1 (" + std::to_string(takes - 1) + "), got " +
+              std::to_string(validation_takes));
+  require(!manifest_name.empty(), "manifest_name: must not be empty");
 }
 
 motion::Skeleton synthetic_skeleton() {

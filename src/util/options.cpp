@@ -89,11 +89,9 @@ json check_option_value(const std::string& key, OptionType type, const OptionBou
       if (!std::isfinite(v) || std::floor(v) != v || !in_bounds(v, bounds)) bad_value(key, type, bounds, value, source);
       return json(static_cast<std::int64_t>(v));
     }
-    case OptionType::kNumber: {
-      if (!value.is_number()) bad_value(key, type, bounds, value, source);
-      if (!in_bounds(value.get<double>(), bounds)) bad_value(key, type, bounds, value, source);
+    case OptionType::kNumber:
+      if (!value.is_number() || !in_bounds(value.get<double>(), bounds)) bad_value(key, type, bounds, value, source);
       return value;
-    }
     case OptionType::kString:
       if (!value.is_string()) bad_value(key, type, bounds, value, source);
       check_choice(key, type, bounds, value.get<std::string>(), value, source);
