@@ -280,8 +280,8 @@ void write_audio(const std::string& path, const std::vector<float>& interleaved,
   encode_audio(path, interleaved, channels, sample_rate, encoding);
 }
 
-void write_audio(const std::string& path, const std::vector<std::int16_t>& interleaved, int channels,
-                 int sample_rate, AudioEncoding encoding) {
+void write_audio_pcm16(const std::string& path, const std::vector<std::int16_t>& interleaved, int channels,
+                       int sample_rate, AudioEncoding encoding) {
   encode_audio(path, interleaved, channels, sample_rate, encoding);
 }
 

@@ -317,7 +317,7 @@ void write_wav16(const std::string& path, const std::vector<float>& samples, int
   for (std::size_t i = 0; i < samples.size(); ++i) {
     pcm[i] = static_cast<std::int16_t>(std::lround(std::clamp(samples[i], -1.0f, 1.0f) * 32767.0f));
   }
-  audio::write_audio(path, pcm, 1, sample_rate, audio::AudioEncoding::kWavPcm16);
+  audio::write_audio_pcm16(path, pcm, 1, sample_rate, audio::AudioEncoding::kWavPcm16);
 }
 
 }  // namespace

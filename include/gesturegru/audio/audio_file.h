@@ -62,10 +62,10 @@ enum class AudioEncoding {
 // `channels`; RuntimeFailure naming the path when encoding or writing fails.
 void write_audio(const std::string& path, const std::vector<float>& interleaved, int channels,
                  int sample_rate, AudioEncoding encoding);
-// Same for samples already quantised to 16 bits (written through libsndfile's short interface),
-// for a caller with its own rounding.
-void write_audio(const std::string& path, const std::vector<std::int16_t>& interleaved, int channels,
-                 int sample_rate, AudioEncoding encoding);
+// write_audio for samples already quantised to 16 bits (written through libsndfile's short
+// interface), for a caller with its own rounding.
+void write_audio_pcm16(const std::string& path, const std::vector<std::int16_t>& interleaved, int channels,
+                       int sample_rate, AudioEncoding encoding);
 
 // Mono WAV, 16-bit PCM (default) or 32-bit float; atomic as write_audio.
 void write_wav(const std::string& path, const std::vector<float>& mono, int sample_rate,
