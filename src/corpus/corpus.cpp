@@ -255,9 +255,7 @@ CorpusListing list_corpus(const CorpusOptions& options, std::ostream& log) {
     }
     for (int i = n - options.num_validation_takes; i < n; ++i) listing.takes[i].validation = true;
   }
-  const int training = static_cast<int>(
-      std::count_if(listing.takes.begin(), listing.takes.end(), [](const TakeFiles& t) { return !t.validation; }));
-  if (training == 0) {
+  if (std::all_of(listing.takes.begin(), listing.takes.end(), [](const TakeFiles& t) { return t.validation; })) {
     throw ConfigError(std::string(options.validation_takes.empty() ? "corpus manifest split" : "corpus.validation_takes") +
                       ": every take is a validation take; at least one must remain for training");
   }

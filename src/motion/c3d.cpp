@@ -34,12 +34,6 @@ double scalar_value(const ByteReader& in, const Parameter& p, const std::string&
   return p.numbers[0];
 }
 
-double optional_scalar(const ByteReader& in, const Parameters& params, const std::string& group,
-                       const std::string& name, double fallback) {
-  const Parameter* p = params.find(group, name);
-  return p ? scalar_value(in, *p, group) : fallback;
-}
-
 // Count parameters (USED) are int16 but counts above 32767 only make sense unsigned.
 int count_value(const ByteReader& in, const Parameter& p, const std::string& group) {
   double v = scalar_value(in, p, group);
@@ -211,7 +205,7 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
   scaling.samples_per_frame = samples_per_frame;
   scaling.scales = per_channel(in, params, "SCALE", analog_channels, 1.0);
   scaling.offsets = per_channel(in, params, "OFFSET", analog_channels, 0.0);
-  scaling.gen_scale = optional_scalar(in, params, "ANALOG", "GEN_SCALE", 1.0);
+  if (const Parameter* gen = params.find("ANALOG", "GEN_SCALE")) scaling.gen_scale = scalar_value(in, *gen, "ANALOG");
   if (const Parameter* format = params.find("ANALOG", "FORMAT")) {
     scaling.unsigned_integers = same_name(format->string(), "UNSIGNED");
   }
