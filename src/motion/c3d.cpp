@@ -92,13 +92,10 @@ long long trial_field(const Parameter* p) {
 
 std::vector<Event> parameter_events(const ByteReader& in, const Parameters& params) {
   std::vector<Event> events;
-  const Group* g = params.find("EVENT");
-  if (!g) return events;
-  const Parameter* used = g->find("USED");
-  if (!used) return events;
-  const int n = count_value(in, *used, "EVENT");
+  const Parameter* used = params.find("EVENT", "USED");
+  const int n = used ? count_value(in, *used, "EVENT") : 0;
   if (n == 0) return events;
-  const Parameter* times = g->find("TIMES");
+  const Parameter* times = params.find("EVENT", "TIMES");
   if (!times || !is_numeric(*times) || times->numbers.size() < 2 * static_cast<std::size_t>(n)) {
     in.fail(times ? times->file_offset : used->file_offset,
             "expected EVENT:TIMES with 2 x " + std::to_string(n) + " values (minutes, seconds) for EVENT:USED = " +
@@ -107,11 +104,7 @@ std::vector<Event> parameter_events(const ByteReader& in, const Parameters& para
   const auto labels = first_n(numbered_strings(params, "EVENT", "LABELS"), n, "");
   const auto contexts = first_n(numbered_strings(params, "EVENT", "CONTEXTS"), n, "");
   for (int e = 0; e < n; ++e) {
-    Event ev;
-    ev.label = labels[e];
-    ev.context = contexts[e];
-    ev.time = 60.0 * times->numbers[2 * e] + times->numbers[2 * e + 1];
-    events.push_back(std::move(ev));
+    events.push_back({labels[e], contexts[e], 60.0 * times->numbers[2 * e] + times->numbers[2 * e + 1]});
   }
   return events;
 }
