@@ -28,15 +28,8 @@ std::uint16_t le16(const unsigned char* p) {
 }
 
 int sample_bytes(PcmEncoding e) {
-  switch (e) {
-    case PcmEncoding::kU8: return 1;
-    case PcmEncoding::kS16le: return 2;
-    case PcmEncoding::kS24le: return 3;
-    case PcmEncoding::kS32le: return 4;
-    case PcmEncoding::kF32le: return 4;
-    case PcmEncoding::kF64le: return 8;
-  }
-  return 0;
+  constexpr int kBytes[] = {1, 2, 3, 4, 4, 8};  // in PcmEncoding order
+  return kBytes[static_cast<int>(e)];
 }
 
 // One sample as libsndfile returns it with SFC_SET_NORM_FLOAT: integers times 2^-(bits-1) (exact
@@ -212,8 +205,7 @@ bool PcmStreamReader::read(std::vector<float>& mono, std::size_t max_frames) {
   buffer_.erase(buffer_.begin(), buffer_.begin() + static_cast<std::ptrdiff_t>(consumed));
   frames_read_ += static_cast<long long>(frames);
   if (data_left_ >= 0) data_left_ -= static_cast<long long>(consumed);
-  if (frames > 0) return true;
-  if (!at_end) return true;
+  if (frames > 0 || !at_end) return true;
   ended_ = true;
   if (data_left_ > 0) {
     fail("truncated: the WAV header announces " + std::to_string(data_left_ + frames_read_ * static_cast<long long>(frame_bytes)) +

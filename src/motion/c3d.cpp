@@ -34,12 +34,6 @@ double scalar_value(const ByteReader& in, const Parameter& p, const std::string&
   return p.numbers[0];
 }
 
-double optional_scalar(const ByteReader& in, const Parameters& params, const std::string& group,
-                       const std::string& name, double fallback) {
-  const Parameter* p = params.find(group, name);
-  return p ? scalar_value(in, *p, group) : fallback;
-}
-
 // Count parameters (USED) are int16 but counts above 32767 only make sense unsigned.
 int count_value(const ByteReader& in, const Parameter& p, const std::string& group) {
   double v = scalar_value(in, p, group);
@@ -48,14 +42,17 @@ int count_value(const ByteReader& in, const Parameter& p, const std::string& gro
   return static_cast<int>(v);
 }
 
-// LABELS, then LABELS2, LABELS3, ... concatenated: a char array dimension is at most 255, so
-// software with more than 255 points (Vicon Nexus, Qualisys) continues in numbered parameters.
+// Part k of a list continued in numbered parameters: LABELS, LABELS2, LABELS3, ...
+std::string numbered(const std::string& base, int k) { return k == 1 ? base : base + std::to_string(k); }
+
+// The parts concatenated: a char array dimension is at most 255, so software with more than 255
+// points (Vicon Nexus, Qualisys) continues in numbered parameters.
 std::vector<std::string> numbered_strings(const Parameters& params, const std::string& group, const std::string& base) {
   std::vector<std::string> out;
   const Group* g = params.find(group);
   if (!g) return out;
   for (int k = 1;; ++k) {
-    const Parameter* p = g->find(k == 1 ? base : base + std::to_string(k));
+    const Parameter* p = g->find(numbered(base, k));
     if (!p || p->type != ParameterType::kChar) break;
     for (auto& s : p->strings()) out.push_back(std::move(s));
   }
@@ -95,13 +92,10 @@ long long trial_field(const Parameter* p) {
 
 std::vector<Event> parameter_events(const ByteReader& in, const Parameters& params) {
   std::vector<Event> events;
-  const Group* g = params.find("EVENT");
-  if (!g) return events;
-  const Parameter* used = g->find("USED");
-  if (!used) return events;
-  const int n = count_value(in, *used, "EVENT");
+  const Parameter* used = params.find("EVENT", "USED");
+  const int n = used ? count_value(in, *used, "EVENT") : 0;
   if (n == 0) return events;
-  const Parameter* times = g->find("TIMES");
+  const Parameter* times = params.find("EVENT", "TIMES");
   if (!times || !is_numeric(*times) || times->numbers.size() < 2 * static_cast<std::size_t>(n)) {
     in.fail(times ? times->file_offset : used->file_offset,
             "expected EVENT:TIMES with 2 x " + std::to_string(n) + " values (minutes, seconds) for EVENT:USED = " +
@@ -110,11 +104,7 @@ std::vector<Event> parameter_events(const ByteReader& in, const Parameters& para
   const auto labels = first_n(numbered_strings(params, "EVENT", "LABELS"), n, "");
   const auto contexts = first_n(numbered_strings(params, "EVENT", "CONTEXTS"), n, "");
   for (int e = 0; e < n; ++e) {
-    Event ev;
-    ev.label = labels[e];
-    ev.context = contexts[e];
-    ev.time = 60.0 * times->numbers[2 * e] + times->numbers[2 * e + 1];
-    events.push_back(std::move(ev));
+    events.push_back({labels[e], contexts[e], 60.0 * times->numbers[2 * e] + times->numbers[2 * e + 1]});
   }
   return events;
 }
@@ -181,11 +171,9 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
     if (!std::isfinite(r) || r < 0.0) in.fail(rate->file_offset, "expected POINT:RATE >= 0, found " + std::to_string(r));
     if (r > 0.0) file.point_rate = r;  // 0 appears in analog-only files; the header rate stands
   }
-  {
-    const Parameter* units = params.find("POINT", "UNITS");
-    // Optotrak writes POINT:UNITS as one "mm" per point; the first entry is the unit.
-    if (units && units->type == ParameterType::kChar) file.point_units = units->string();
-  }
+  // Optotrak writes POINT:UNITS as one "mm" per point; the first entry is the unit.
+  const Parameter* units = params.find("POINT", "UNITS");
+  if (units && units->type == ParameterType::kChar) file.point_units = units->string();
   file.point_labels = first_n(numbered_strings(params, "POINT", "LABELS"), num_points, "POINT");
   file.point_descriptions = first_n(numbered_strings(params, "POINT", "DESCRIPTIONS"), num_points, "");
 
@@ -210,7 +198,7 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
   scaling.samples_per_frame = samples_per_frame;
   scaling.scales = per_channel(in, params, "SCALE", analog_channels, 1.0);
   scaling.offsets = per_channel(in, params, "OFFSET", analog_channels, 0.0);
-  scaling.gen_scale = optional_scalar(in, params, "ANALOG", "GEN_SCALE", 1.0);
+  if (const Parameter* gen = params.find("ANALOG", "GEN_SCALE")) scaling.gen_scale = scalar_value(in, *gen, "ANALOG");
   if (const Parameter* format = params.find("ANALOG", "FORMAT")) {
     scaling.unsigned_integers = same_name(format->string(), "UNSIGNED");
   }
@@ -316,21 +304,15 @@ namespace {
 
 // Writes LABELS, LABELS2, ... in chunks of at most 255 strings (the limit of one dimension).
 void set_numbered_strings(Group& g, const std::string& base, const std::vector<std::string>& values) {
-  for (int k = 1;; ++k) {  // drop what the source file had, however many parts
-    const std::string name = k == 1 ? base : base + std::to_string(k);
-    if (!g.find(name)) {
-      if (k > 1) break;
-      continue;
-    }
-    g.remove(name);
-  }
+  // Drop what the source file had, however many parts.
+  for (int k = 1; k == 1 || g.find(numbered(base, k)); ++k) g.remove(numbered(base, k));
   constexpr std::size_t kChunk = 255;
   std::size_t done = 0;
   int part = 1;
   do {
     const std::size_t n = std::min(kChunk, values.size() - done);
     std::vector<std::string> chunk(values.begin() + done, values.begin() + done + n);
-    g.set(Parameter::make_strings(part == 1 ? base : base + std::to_string(part), chunk));
+    g.set(Parameter::make_strings(numbered(base, part), chunk));
     done += n;
     ++part;
   } while (done < values.size());
@@ -371,9 +353,7 @@ Parameters writer_parameters(const File& file, int data_block, int frames) {
   point.set(Parameter::make_int16("DATA_START", {data_block}));
   point.set(Parameter::make_string("UNITS", file.point_units));
   set_numbered_strings(point, "LABELS", file.point_labels);
-  std::vector<std::string> descriptions = file.point_descriptions;
-  descriptions.resize(P);
-  set_numbered_strings(point, "DESCRIPTIONS", descriptions);
+  set_numbered_strings(point, "DESCRIPTIONS", first_n(file.point_descriptions, P, ""));
 
   Group& analog = params.group("ANALOG", "analog data parameters");
   analog.set(Parameter::make_int16("USED", {C}));
@@ -391,12 +371,8 @@ Parameters writer_parameters(const File& file, int data_block, int frames) {
   }
   analog.remove("FORMAT");  // float storage has no signed/unsigned integers
   set_numbered_strings(analog, "LABELS", file.analog_labels);
-  std::vector<std::string> analog_descriptions = file.analog_descriptions;
-  analog_descriptions.resize(C);
-  set_numbered_strings(analog, "DESCRIPTIONS", analog_descriptions);
-  std::vector<std::string> analog_units = file.analog_units;
-  analog_units.resize(C);
-  set_numbered_strings(analog, "UNITS", analog_units);
+  set_numbered_strings(analog, "DESCRIPTIONS", first_n(file.analog_descriptions, C, ""));
+  set_numbered_strings(analog, "UNITS", first_n(file.analog_units, C, ""));
 
   const long long last = static_cast<long long>(file.first_frame) + frames - 1;
   if (last > 65535) {
