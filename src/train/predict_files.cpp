@@ -103,7 +103,7 @@ InputShare shard_inputs(const std::vector<std::string>& inputs, const std::strin
       index = std::stoi(spec.substr(0, slash), &used_i);
       count = std::stoi(spec.substr(slash + 1), &used_n);
     } catch (const std::exception&) {
-      used_i = 0;
+      used_i = std::string::npos;  // "/" must not pass as the default 0/1
     }
     if (slash == std::string::npos || used_i != slash || used_n != spec.size() - slash - 1 || count < 1 ||
         index < 0 || index >= count) {

@@ -78,7 +78,7 @@ TEST(ShardInputs, OneShareOrNoneKeepsTheInputsAsGiven) {
 
 TEST(ShardInputs, MalformedSpecIsAConfigError) {
   std::ostringstream log;
-  for (const char* spec : {"1", "a/b", "2/2", "-1/2", "0/0", "1/2x", "/2"}) {
+  for (const char* spec : {"1", "a/b", "2/2", "-1/2", "0/0", "1/2x", "/2", "/", "0/"}) {
     EXPECT_THROW(shard_inputs({"x.wav"}, spec, 8, log), ConfigError) << spec;
   }
 }
