@@ -233,6 +233,10 @@ void encode_audio(const std::string& path, const std::vector<Sample>& interleave
                       format_name(info.format) + " with " + std::to_string(channels) +
                       " channels at " + std::to_string(sample_rate) + " Hz");
   }
+  if (std::is_same_v<Sample, std::int16_t> && (info.format & SF_FORMAT_SUBMASK) != SF_FORMAT_PCM_16) {
+    throw ConfigError("write_audio_pcm16 " + quoted(path) + ": " + format_name(info.format) +
+                      " is not a 16-bit PCM encoding");
+  }
   MemoryFile memory;
   SF_VIRTUAL_IO io{&MemoryFile::get_length, &MemoryFile::seek, &MemoryFile::read,
                    &MemoryFile::write, &MemoryFile::tell};

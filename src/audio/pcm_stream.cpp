@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/util/error.h"
@@ -29,6 +30,7 @@ std::uint16_t le16(const unsigned char* p) {
 
 int sample_bytes(PcmEncoding e) {
   constexpr int kBytes[] = {1, 2, 3, 4, 4, 8};  // in PcmEncoding order
+  static_assert(std::size(kBytes) == static_cast<std::size_t>(PcmEncoding::kF64le) + 1, "one size per encoding");
   return kBytes[static_cast<int>(e)];
 }
 

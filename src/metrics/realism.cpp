@@ -146,7 +146,8 @@ std::optional<PoseRange> fit_pose_range(const std::vector<const motion::FrameMat
   out.mean /= static_cast<double>(out.frames);
   for (const motion::FrameMatrix* t : takes) {
     const Eigen::MatrixXd p = root_relative_positions(*t, representation, fps);
-    for (Eigen::Index j = 0; p.rows() > 0 && j < J; ++j) {
+    if (p.rows() == 0) continue;  // no distances (maxCoeff needs a row)
+    for (Eigen::Index j = 0; j < J; ++j) {
       const double d = (p.middleCols(3 * j, 3).rowwise() - out.mean.row(j)).rowwise().norm().maxCoeff();
       out.range[j] = std::max(out.range[j], d);
     }

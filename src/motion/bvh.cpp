@@ -133,7 +133,7 @@ class Tokenizer {
 };
 
 bool parse_channel(std::string_view t, Channel* c) {
-  for (int k = 0; k < 6; ++k) {  // the six channels in enum order
+  for (int k = 0; k < kChannelCount; ++k) {
     if (iequals(t, channel_name(static_cast<Channel>(k)))) {
       *c = static_cast<Channel>(k);
       return true;

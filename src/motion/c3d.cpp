@@ -305,7 +305,8 @@ namespace {
 // Writes LABELS, LABELS2, ... in chunks of at most 255 strings (the limit of one dimension).
 void set_numbered_strings(Group& g, const std::string& base, const std::vector<std::string>& values) {
   // Drop what the source file had, however many parts.
-  for (int k = 1; k == 1 || g.find(numbered(base, k)); ++k) g.remove(numbered(base, k));
+  g.remove(base);
+  for (int k = 2; g.find(numbered(base, k)); ++k) g.remove(numbered(base, k));
   constexpr std::size_t kChunk = 255;
   std::size_t done = 0;
   int part = 1;

@@ -315,8 +315,10 @@ std::unique_ptr<ExpmapRepresentation> ExpmapRepresentation::from_json(const nloh
     if (!channels.is_array() || channels.size() > 6) bad_description(where + ".channels: expected an array of up to 6 names");
     for (const auto& c : channels) {
       int k = 0;  // the channel's index in the Channel enum
-      while (k < 6 && !(c.is_string() && c.get<std::string>() == channel_name(static_cast<Channel>(k)))) ++k;
-      if (k == 6) bad_description(where + ".channels: unknown channel " + c.dump());
+      while (k < kChannelCount && !(c.is_string() && c.get<std::string>() == channel_name(static_cast<Channel>(k)))) {
+        ++k;
+      }
+      if (k == kChannelCount) bad_description(where + ".channels: unknown channel " + c.dump());
       const Channel ch = static_cast<Channel>(k);
       if (std::find(joint.channels.begin(), joint.channels.end(), ch) != joint.channels.end()) {
         bad_description(where + ".channels: " + channel_name(ch) + " listed twice");

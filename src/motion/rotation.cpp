@@ -40,6 +40,8 @@ bool AxisOrder::operator==(const AxisOrder& o) const {
   return size == o.size && std::equal(axes.begin(), axes.begin() + size, o.axes.begin());
 }
 
+static_assert(static_cast<int>(Channel::kXrotation) == 3 && kChannelCount == 6, "of_joint: axis = value % 3");
+
 JointChannelLayout JointChannelLayout::of_joint(const Joint& joint) {
   JointChannelLayout l;
   l.order.size = 0;

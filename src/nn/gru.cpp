@@ -20,6 +20,15 @@ using detail::shape;
 
 namespace {
 constexpr const char* kArithmeticNames[] = {"float", "bfloat16"};  // in enum order
+
+// m's data, or for a strided view (rare) a contiguous copy of it in `copy`: the backward kernels
+// read whole rows.
+template <class T>
+const T* contiguous(const Eigen::Ref<const Matrix<T>>& m, Matrix<T>& copy) {
+  if (m.outerStride() == m.cols()) return m.data();
+  copy = m;
+  return copy.data();
+}
 }  // namespace
 
 std::string to_string(GruArithmetic arithmetic) { return kArithmeticNames[static_cast<int>(arithmetic)]; }
@@ -261,16 +270,16 @@ void Gru<T>::backward_sequence(const Eigen::Ref<const Matrix<T>>& d_states, Matr
                                Matrix<T>* d_h0) {
   detail::check_shape("GRU backward_sequence: state gradient", d_states, static_cast<Eigen::Index>(steps_) * batch_,
                       hidden());
-  Matrix<T> copy;  // rare: a strided view; keep the kernel on contiguous memory
-  backward_impl(d_states.outerStride() == hidden() ? d_states.data() : (copy = d_states).data(), nullptr, d_x, d_h0);
+  Matrix<T> copy;
+  backward_impl(contiguous(d_states, copy), nullptr, d_x, d_h0);
 }
 
 template <class T>
 void Gru<T>::backward_from_final(const Eigen::Ref<const Matrix<T>>& d_final, Matrix<T>* d_x,
                                  Matrix<T>* d_h0) {
   detail::check_shape("GRU backward_from_final: gradient", d_final, batch_, hidden());
-  Matrix<T> copy;  // as backward_sequence
-  backward_impl(nullptr, d_final.outerStride() == hidden() ? d_final.data() : (copy = d_final).data(), d_x, d_h0);
+  Matrix<T> copy;
+  backward_impl(nullptr, contiguous(d_final, copy), d_x, d_h0);
 }
 
 template struct GruParams<float>;

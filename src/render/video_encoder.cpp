@@ -257,6 +257,7 @@ VideoEncoder::VideoEncoder(const std::string& path, OutputKind kind, const Rende
   st.s = options;
   st.frames = frames;
   if (kind != OutputKind::kMp4 && kind != OutputKind::kGif) throw ConfigError("VideoEncoder: only MP4 and GIF");
+  if (!(options.fps > 0)) throw ConfigError("VideoEncoder: options.fps must be the resolved frame rate (> 0)");
   st.tmp = path + ".tmp-" + std::to_string(::getpid());
   const bool mp4 = kind == OutputKind::kMp4;
   int rc = avformat_alloc_output_context2(&st.oc, nullptr, mp4 ? "mp4" : "gif", st.tmp.c_str());

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iomanip>
+#include <iterator>
 #include <sstream>
 
 #include "gesturegru/util/error.h"
@@ -13,6 +14,7 @@ using nlohmann::json;
 
 const char* option_type_name(OptionType type) {
   constexpr const char* kNames[] = {"bool", "int", "number", "string", "string list"};  // in OptionType order
+  static_assert(std::size(kNames) == static_cast<std::size_t>(OptionType::kStringList) + 1, "one name per type");
   return kNames[static_cast<int>(type)];
 }
 
@@ -32,6 +34,7 @@ bool numeric(OptionType type) { return type == OptionType::kInt || type == Optio
 std::string expectation(OptionType type, const OptionBounds& bounds) {
   constexpr const char* kValues[] = {"true or false", "an integer", "a finite number", "a string",
                                      "an array of strings"};  // in OptionType order
+  static_assert(std::size(kValues) == static_cast<std::size_t>(OptionType::kStringList) + 1, "one text per type");
   std::string text = kValues[static_cast<int>(type)];
   const std::string range = bounds_text(type, bounds);
   if (!range.empty()) text += (numeric(type) ? " in " : " out of ") + range;

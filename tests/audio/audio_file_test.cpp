@@ -120,6 +120,20 @@ TEST(AudioFile, Pcm16WavRoundTrip) {
   EXPECT_NE(info.format.find("16 bit"), std::string::npos) << info.format;
 }
 
+TEST(AudioFile, QuantisedSamplesAreWrittenAsTheyAre) {
+  testing::TempDir dir;
+  const auto path = dir.file("q.wav");
+  const std::vector<std::int16_t> q = {0, 1, -1, 16384, -32768, 32767};
+  write_audio_pcm16(path, q, 1, 8000, AudioEncoding::kWavPcm16);
+  const AudioClip clip = read_audio(path);
+  ASSERT_EQ(clip.samples.size(), q.size());
+  for (size_t i = 0; i < q.size(); ++i) EXPECT_EQ(clip.samples[i], q[i] / 32768.0f) << i;
+  // 16-bit samples into a float or lossy format would be converted, not written as they are.
+  EXPECT_THROW(write_audio_pcm16(dir.file("f.wav"), q, 1, 8000, AudioEncoding::kWavFloat32), ConfigError);
+  EXPECT_THROW(write_audio_pcm16(dir.file("o.ogg"), q, 1, 8000, AudioEncoding::kOggVorbis), ConfigError);
+  EXPECT_FALSE(std::filesystem::exists(dir.file("f.wav")));
+}
+
 TEST(AudioFile, Pcm16ClipsInsteadOfWrapping) {
   testing::TempDir dir;
   const auto path = dir.file("loud.wav");

@@ -63,7 +63,8 @@ enum class AudioEncoding {
 void write_audio(const std::string& path, const std::vector<float>& interleaved, int channels,
                  int sample_rate, AudioEncoding encoding);
 // write_audio for samples already quantised to 16 bits (written through libsndfile's short
-// interface), for a caller with its own rounding.
+// interface), for a caller with its own rounding; ConfigError for an encoding that is not 16-bit
+// PCM (kWavPcm16, kFlacPcm16, kAiffPcm16).
 void write_audio_pcm16(const std::string& path, const std::vector<std::int16_t>& interleaved, int channels,
                        int sample_rate, AudioEncoding encoding);
 

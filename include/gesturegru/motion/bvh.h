@@ -10,6 +10,8 @@
 namespace gesturegru::motion {
 
 enum class Channel { kXposition, kYposition, kZposition, kXrotation, kYrotation, kZrotation };
+// Channel's values (0 .. kChannelCount-1): X, Y, Z positions, then X, Y, Z rotations.
+constexpr int kChannelCount = static_cast<int>(Channel::kZrotation) + 1;
 
 // "Xposition" ... "Zrotation".
 const char* channel_name(Channel c);

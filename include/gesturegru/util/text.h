@@ -1,6 +1,7 @@
 // Small text helpers shared by the modules.
 #pragma once
 
+#include <algorithm>
 #include <cctype>
 #include <filesystem>
 #include <string>
@@ -14,13 +15,11 @@ inline std::string lowercase(std::string s) {
   return s;
 }
 
-// ASCII case-insensitive equality (channel, parameter and marker names).
+// ASCII case-insensitive equality (channel, parameter and marker names), whatever the locale.
 inline bool iequals(std::string_view a, std::string_view b) {
-  if (a.size() != b.size()) return false;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    if (std::tolower(static_cast<unsigned char>(a[i])) != std::tolower(static_cast<unsigned char>(b[i]))) return false;
-  }
-  return true;
+  auto fold = [](char c) { return c >= 'A' && c <= 'Z' ? static_cast<char>(c - 'A' + 'a') : c; };
+  return a.size() == b.size() &&
+         std::equal(a.begin(), a.end(), b.begin(), [&](char x, char y) { return fold(x) == fold(y); });
 }
 
 // A file name's extension with its dot, in lower case (".bvh"; "" when it has none).
