@@ -10,7 +10,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 
-option(GESTUREGRU_NATIVE "Compile for this machine's CPU (-march=native)" OFF)
+option(GESTUREGRU_NATIVE "Compile everything for this machine's CPU (-march=native) instead of run-time kernel levels" OFF)
 option(GESTUREGRU_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(GESTUREGRU_OPENMP "Use OpenMP threads in Eigen and batch loops" ON)
 option(GESTUREGRU_MPI "Data-parallel training and sharded prediction under mpirun (used when MPI is found)" ON)
@@ -95,11 +95,57 @@ if(GESTUREGRU_OPENMP)
 endif()
 gesturegru_module(util nlohmann_json::nlohmann_json)
 gesturegru_module(nn gesturegru_util Eigen3::Eigen ${GESTUREGRU_OMP_TARGET})
+# The nn kernels (src/nn/kernels.h) for each x86-64 level, chosen at run time by CPU features: the
+# default build runs its products at AVX2 or AVX-512 speed wherever it runs. Each level's object is
+# linked partially with every symbol but its table made local, so that its AVX2 / AVX-512
+# instantiations of Eigen and standard-library templates are never merged with the baseline's.
+# A -DGESTUREGRU_NATIVE=ON build has one level, the module itself.
+set(GESTUREGRU_KERNEL_LEVELS)
+if(NOT GESTUREGRU_NATIVE AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  set(GESTUREGRU_KERNEL_LEVELS v2 v3 v4)
+endif()
+foreach(level ${GESTUREGRU_KERNEL_LEVELS})
+  set(objects gesturegru_nn_kernels_${level})
+  add_library(${objects} OBJECT src/nn/kernels_impl.cpp)
+  # -fno-gnu-unique: function-local statics of inline functions (Eigen's cache sizes) as weak
+  # symbols, which objcopy can make local (STB_GNU_UNIQUE ones stay global).
+  target_compile_options(${objects} PRIVATE -march=x86-64-${level} -fvisibility=hidden -fvisibility-inlines-hidden)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${objects} PRIVATE -fno-gnu-unique)
+  endif()
+  target_compile_definitions(${objects} PRIVATE GESTUREGRU_KERNEL_LEVEL=${level})
+  if(level STREQUAL "v4" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # GCC 12 warns inside its own avx512fintrin.h (_mm512_undefined_ps as a pass-through operand of
+    # the masked intrinsics that Eigen calls): a false positive in the compiler's header.
+    target_compile_options(${objects} PRIVATE -Wno-maybe-uninitialized)
+  endif()
+  target_link_libraries(${objects} PRIVATE gesturegru_util Eigen3::Eigen ${GESTUREGRU_OMP_TARGET})
+  set_target_properties(${objects} PROPERTIES UNITY_BUILD OFF)
+  set(merged ${PROJECT_BINARY_DIR}/kernels/kernels_x86_64_${level}.o)
+  add_custom_command(
+    OUTPUT ${merged}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${PROJECT_BINARY_DIR}/kernels
+    COMMAND ${CMAKE_LINKER} -r --force-group-allocation -o ${merged}.partial $<TARGET_OBJECTS:${objects}>
+    COMMAND ${CMAKE_OBJCOPY} --keep-global-symbol=gesturegru_kernels_x86_64_${level} ${merged}.partial ${merged}
+    DEPENDS $<TARGET_OBJECTS:${objects}> ${objects}
+    COMMAND_EXPAND_LISTS VERBATIM
+    COMMENT "Kernels for x86-64-${level}: one global symbol")
+  set_source_files_properties(${merged} PROPERTIES EXTERNAL_OBJECT TRUE GENERATED TRUE)
+  target_sources(gesturegru_nn PRIVATE ${merged})
+endforeach()
+if(GESTUREGRU_KERNEL_LEVELS)
+  target_compile_definitions(gesturegru_nn PRIVATE GESTUREGRU_KERNEL_LEVELS=1)
+  message(STATUS "nn kernels: x86-64 (SSE2) and ${GESTUREGRU_KERNEL_LEVELS}, chosen at run time")
+endif()
+if(GESTUREGRU_NATIVE)
+  target_compile_definitions(gesturegru_nn PRIVATE GESTUREGRU_NATIVE_BUILD=1)
+endif()
 gesturegru_module(motion gesturegru_util Eigen3::Eigen)
 gesturegru_module(audio gesturegru_util Eigen3::Eigen PkgConfig::SNDFILE PkgConfig::FFTW3F)
 gesturegru_module(corpus gesturegru_motion gesturegru_audio)
 gesturegru_module(metrics gesturegru_nn gesturegru_corpus)
 gesturegru_module(train gesturegru_metrics CLI11::CLI11)
+target_compile_definitions(gesturegru_train PRIVATE GESTUREGRU_VERSION="${PROJECT_VERSION}")
 if(GESTUREGRU_WITH_MPI)
   target_link_libraries(gesturegru_train PRIVATE MPI::MPI_CXX)
   target_compile_definitions(gesturegru_train PRIVATE GESTUREGRU_WITH_MPI=1)
@@ -112,6 +158,8 @@ set_source_files_properties(src/metrics/gesture_statistics.cpp PROPERTIES SKIP_U
 # The bfloat16 kernels are compiled for AVX512_BF16 (a target attribute on their functions, chosen
 # at run time): kept out of the unity groups so that no other file's code shares that translation unit.
 set_source_files_properties(src/nn/bf16_product.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+# The baseline kernels (anonymous-namespace functions with generic names) keep a translation unit of their own.
+set_source_files_properties(src/nn/kernels_impl.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 
 add_library(gesturegru INTERFACE)
 target_link_libraries(gesturegru INTERFACE gesturegru_train gesturegru_render)

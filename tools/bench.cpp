@@ -11,6 +11,7 @@
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/nn/float_mode.h"
+#include "gesturegru/nn/kernel_level.h"
 #include "gesturegru/nn/gru.h"
 #include "gesturegru/nn/loss.h"
 #include "gesturegru/nn/optimizer.h"
@@ -133,12 +134,13 @@ Timing time_it(int iterations, F&& f, Before before = [] {}) {
   return t;
 }
 
-// Best-of-3 rate of a square single-precision product with Eigen (the machine's practical peak).
+// Best-of-3 rate of a square single-precision product through the model's GEMM kernel at the
+// chosen level (the machine's practical peak for this build).
 double sgemm_gflops(int n) {
   Rng rng(7);
   const Mat a = random_matrix(rng, n, n), b = random_matrix(rng, n, n);
   Mat c(n, n);
-  return 2.0 * n * n * n / time_it(3, [&] { c.noalias() = a * b; }).best / 1e9;
+  return 2.0 * n * n * n / time_it(3, [&] { nn::matrix_product(a, b, &c); }).best / 1e9;
 }
 
 // Everything until end of file (or an error) from `fd`.
@@ -955,6 +957,7 @@ int main(int argc, char** argv) {
     o.flush_denormals = !no_flush;
     nlohmann::json result = {
         {"implementation", "gesturegru-eigen"}, {"threads", nn::num_threads()}, {"cpu", cpu_model_name()},
+        {"kernel_level", nn::kernel_level()}, {"kernels", nn::kernel_level_summary()},
         {"float_mode", {{"supported", nn::float_mode_supported()}, {"flush_denormals", o.flush_denormals}}}};
     result["sgemm_gflops"] = run_in_child("sgemm", [] { return nlohmann::json{{"gflops", sgemm_gflops(2048)}}; })["gflops"];
     double peak = 0;

@@ -3,27 +3,20 @@
 // Eigen's `C.noalias() = A * B` allocates its packing buffers on every call when they exceed
 // EIGEN_STACK_ALLOCATION_LIMIT (128 KiB) and starts its own OpenMP team when it thinks the product
 // is large enough. Inside the recurrent time loop both are unwanted: the loop's products are small
-// (B = 16 rows), split across threads by us, and run once per step. This wrapper calls Eigen 3.4's
-// GEMM kernel (internal::general_matrix_matrix_product) directly with a blocking object whose
-// buffers are allocated by reserve(), so run() never allocates and never forks.
-//
-// Eigen version: this file uses Eigen 3.4's internal (undocumented) GEMM interface:
-// general_matrix_matrix_product, gemm_blocking_space, gebp_traits, gebp_kernel, gemm_pack_lhs /
-// gemm_pack_rhs and the blas_data_mapper types. They change between Eigen versions, so the build
-// accepts only Eigen 3.4.x: CMakeLists.txt stops at configure time with any other version, and the
-// static_assert below repeats the check for a build that bypasses it.
+// (B = 16 rows), split across threads by us, and run once per step. This wrapper runs Eigen 3.4's
+// GEMM kernel (general_matrix_matrix_product) through the chosen instruction-set level's kernel
+// table (kernels.h) with a blocking object allocated by reserve(), so run() never allocates and
+// never forks.
 #pragma once
 
 #include "common.h"
+#include "kernels.h"
 
 #include <Eigen/Core>
 
 #include <algorithm>
 #include <memory>
 #include <vector>
-
-static_assert(EIGEN_WORLD_VERSION == 3 && EIGEN_MAJOR_VERSION == 4,
-              "src/nn/gemm.h uses Eigen 3.4's internal GEMM interface; adapt it to this Eigen version");
 
 namespace gesturegru::nn::detail {
 
@@ -32,29 +25,41 @@ namespace gesturegru::nn::detail {
 template <class T, int LhsOrder, int RhsOrder>
 class Gemm {
  public:
+  Gemm() = default;
+  Gemm(Gemm&& o) noexcept { *this = std::move(o); }
+  Gemm& operator=(Gemm&& o) noexcept {
+    std::swap(plan_, o.plan_);
+    std::swap(kernels_, o.kernels_);
+    std::swap(m_, o.m_);
+    std::swap(n_, o.n_);
+    std::swap(k_, o.k_);
+    return *this;
+  }
+  ~Gemm() {
+    if (plan_) kernels_->gemm_destroy(plan_);
+  }
+
   // Sizes the packing buffers for products up to m x n x k (smaller ones reuse them).
   void reserve(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
-    if (blocking_ && m <= m_ && n <= n_ && k <= k_) return;
+    if (plan_ && m <= m_ && n <= n_ && k <= k_) return;
     m_ = std::max(m, m_);
     n_ = std::max(n, n_);
     k_ = std::max(k, k_);
-    blocking_ = std::make_unique<Blocking>(m_, n_, k_, 1, true);
-    blocking_->allocateAll();
+    if (plan_) kernels_->gemm_destroy(plan_);
+    plan_ = nullptr;
+    plan_ = kernels_->gemm_create(m_, n_, k_);
   }
 
   void run(Eigen::Index m, Eigen::Index n, Eigen::Index k, const T* a, Eigen::Index lda, const T* b,
            Eigen::Index ldb, T* c, Eigen::Index ldc, T alpha) {
     if (m == 0 || n == 0 || k == 0) return;
-    eigen_assert(blocking_ && m <= m_ && n <= n_ && k <= k_);
-    Eigen::internal::general_matrix_matrix_product<Eigen::Index, T, LhsOrder, false, T, RhsOrder, false,
-                                                   Eigen::RowMajor, 1>::run(m, n, k, a, lda, b, ldb, c, 1, ldc,
-                                                                            alpha, *blocking_, nullptr);
+    eigen_assert(plan_ && m <= m_ && n <= n_ && k <= k_);
+    kernels_->gemm_run(plan_, gemm_order<LhsOrder, RhsOrder>(), m, n, k, a, lda, b, ldb, c, ldc, alpha);
   }
 
  private:
-  using Blocking = Eigen::internal::gemm_blocking_space<Eigen::RowMajor, T, T, Eigen::Dynamic, Eigen::Dynamic,
-                                                        Eigen::Dynamic, 1, false>;
-  std::unique_ptr<Blocking> blocking_;
+  void* plan_ = nullptr;  // the level's blocking object (its packing buffers)
+  const KernelTable<T>* kernels_ = &kernels<T>();
   Eigen::Index m_ = 0, n_ = 0, k_ = 0;
 };
 
@@ -161,12 +166,10 @@ class PackedLhs {
     }
     if (static_cast<Eigen::Index>(packed_.size()) < total) packed_.resize(total);
     if (nr == 0) return;
-    LhsMapper lhs(l, ldl);
-    PackLhs pack_lhs;
     for (size_t b = 0; b < offsets_.size(); ++b) {
       const Eigen::Index k2 = static_cast<Eigen::Index>(b) * kDepthBlock;
-      const Eigen::Index kc = std::min(kDepthBlock, depth - k2);
-      pack_lhs(packed_.data() + offsets_[b], lhs.getSubMapper(r0, k2), kc, nr);
+      kernels_->pack_lhs(packed_.data() + offsets_[b], LhsOrder == Eigen::RowMajor, l, ldl, r0, nr, k2,
+                         std::min(kDepthBlock, depth - k2));
     }
   }
 
@@ -189,30 +192,15 @@ class PackedLhs {
       eigen_assert(static_cast<Eigen::Index>(rhs_.size()) >= kDepthBlock * cols);
       block_b = rhs_.data();
     }
-    RhsMapper rhs(r, ldr);
-    ResMapper res(out, ldo, 1);
-    PackRhs pack_rhs;
-    Kernel gebp;
-    for (size_t b = 0; b < offsets_.size(); ++b) {
-      const Eigen::Index k2 = static_cast<Eigen::Index>(b) * kDepthBlock;
-      const Eigen::Index kc = std::min(kDepthBlock, depth_ - k2);
-      pack_rhs(block_b, rhs.getSubMapper(k2, 0), kc, cols);
-      gebp(res.getSubMapper(r0_, 0), packed_.data() + offsets_[b], block_b, nr_, kc, cols, alpha);
-    }
+    kernels_->packed_product(out, ldo, r0_, nr_, packed_.data(), offsets_.data(),
+                             static_cast<Eigen::Index>(offsets_.size()), depth_, kDepthBlock, r, ldr, cols, alpha,
+                             block_b);
   }
 
  private:
-  using Traits = Eigen::internal::gebp_traits<T, T>;
-  using LhsMapper = Eigen::internal::const_blas_data_mapper<T, Eigen::Index, LhsOrder>;
-  using RhsMapper = Eigen::internal::const_blas_data_mapper<T, Eigen::Index, Eigen::ColMajor>;
-  using ResMapper = Eigen::internal::blas_data_mapper<T, Eigen::Index, Eigen::ColMajor, Eigen::Unaligned, 1>;
-  using PackLhs = Eigen::internal::gemm_pack_lhs<T, Eigen::Index, LhsMapper, Traits::mr, Traits::LhsProgress,
-                                                 typename Traits::LhsPacket4Packing, LhsOrder>;
-  using PackRhs = Eigen::internal::gemm_pack_rhs<T, Eigen::Index, RhsMapper, Traits::nr, Eigen::ColMajor>;
-  using Kernel = Eigen::internal::gebp_kernel<T, T, Eigen::Index, ResMapper, Traits::mr, Traits::nr, false, false>;
-
-  std::vector<T, Eigen::aligned_allocator<T>> packed_;
-  std::vector<T, Eigen::aligned_allocator<T>> rhs_;
+  const KernelTable<T>* kernels_ = &kernels<T>();  // the level that lays out packed_
+  PacketBuffer<T> packed_;
+  PacketBuffer<T> rhs_;
   std::vector<Eigen::Index> offsets_;
   Eigen::Index r0_ = 0, nr_ = 0, depth_ = 0;
 };

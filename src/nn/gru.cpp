@@ -211,7 +211,9 @@ Eigen::Map<const Matrix<T>> Gru<T>::step(const Eigen::Ref<const Matrix<T>>& x_t)
   // gi = x_t W_ih^T + b (W_ih row-major is W_ih^T column-major).
   gi.rowwise() = gi_bias_;
   if (single_row()) {
-    gi.noalias() += x_t * params_.W_ih.transpose();  // matrix-vector product, nothing packed
+    // matrix-vector product, nothing packed (x_t and gi are one contiguous row)
+    detail::kernels<T>().row_times_transpose(gi.data(), x_t.data(), params_.W_ih.data(), 3 * hidden(), input_dim(),
+                                             true);
   } else {
     kernels_->row_gemms[0].input_step.run(B, 3 * hidden(), input_dim(), x_t.data(), x_t.outerStride(),
                                           params_.W_ih.data(), params_.W_ih.cols(), gi.data(), gi.outerStride(), T(1));

@@ -21,7 +21,7 @@ struct GruKernels {
   std::vector<ThreadGemms<T>> sequence;                      // whole-sequence products, per thread
   // Batch-split time loop: each thread's packed R blocks (the packed weights are shared) and its
   // small input products (the first thread's also serve step() and backward_step()).
-  std::vector<std::vector<T, Eigen::aligned_allocator<T>>> row_buffers;
+  std::vector<PacketBuffer<T>> row_buffers;
   struct RowGemms {
     Gemm<T, Eigen::RowMajor, Eigen::ColMajor> input_step;  // x_t (B x D) * W_ih^T (D x 3H)
     Gemm<T, Eigen::RowMajor, Eigen::RowMajor> input_grad;  // dGi part (B x 2H) * W_ih rows (2H x D)

@@ -3,7 +3,7 @@
 // are time-major (row t*B + b). gates_ (T*B x 4H, its three contents per step in gru.h) lets the
 // weight gradients of all steps be single large products in finish_backward().
 //
-// The gate arithmetic is in gru_gates.h, the division among threads in gru_schedule.h; this file
+// The gate arithmetic is in gru_gates.h (run through the kernel table, kernels.h), the division among threads in gru_schedule.h; this file
 // holds the products around them and the four ways to run the time loop (GruPath): batch 1 on one
 // thread (matrix-vector products on W_hh itself), all rows on one thread, hidden units split per
 // thread (recurrent_step / recurrent_backward), batch rows split per thread (row_step /
@@ -16,7 +16,6 @@
 #include "bf16_product.h"
 #include "common.h"
 #include "gemm.h"
-#include "gru_gates.h"
 #include "gru_kernels.h"
 #include "gru_schedule.h"
 
@@ -93,7 +92,7 @@ void Gru<T>::gates_forward(int t, int b0, int nb, int j0, int c) {
   // The gates of step t: in gates_, or in the bfloat16 pass's chunk of steps (run_sequence).
   T* gates = chunk_steps_ > 0 ? chunk_gates_.data() + (static_cast<Eigen::Index>(t % chunk_steps_) * B + b0) * 4 * H
                               : gates_.data() + row0 * 4 * H;
-  detail::gru_gates_forward(gates + j0, h_.data() + (row0 + B) * H + j0,
+  detail::kernels<T>().gates_forward(gates + j0, h_.data() + (row0 + B) * H + j0,
                             h_.data() + row0 * H + j0, gh_.data() + static_cast<Eigen::Index>(b0) * 3 * H + j0,
                             params_.b_hh.data() + 2 * H + j0, nb, c, H);
 }
@@ -102,7 +101,7 @@ template <class T>
 void Gru<T>::gates_backward(int t, Matrix<T>& d_h, int b0, int nb, int j0, int c) {
   const int B = batch_, H = hidden();
   const Eigen::Index row0 = static_cast<Eigen::Index>(t) * B + b0;
-  detail::gru_gates_backward(gates_.data() + row0 * 4 * H + j0, d_h.data() + static_cast<Eigen::Index>(b0) * H + j0,
+  detail::kernels<T>().gates_backward(gates_.data() + row0 * 4 * H + j0, d_h.data() + static_cast<Eigen::Index>(b0) * H + j0,
                              dn_.data() + static_cast<Eigen::Index>(b0) * H + j0, h_.data() + row0 * H + j0, nb, c, H);
 }
 
@@ -150,7 +149,7 @@ void Gru<T>::recurrent_step(int t) {
   if (single_row()) {
     // gh = h W_hh^T as one matrix-vector product (row-major W_hh: a dot product per output; faster
     // than a one-column GEBP over packed panels, and nothing is packed per forward: docs/nn.md).
-    gh_.noalias() = h_prev * params_.W_hh.transpose();
+    detail::kernels<T>().row_times_transpose(gh_.data(), h_prev.data(), params_.W_hh.data(), 3 * H, H, false);
     gates_forward(t, 0, 1, 0, H);
     return;
   }

@@ -104,7 +104,8 @@ void ResidualDecoder<T>::forward(const Matrix<T>& h0, const Matrix<T>& known_pos
     y_t = x_t;
     y_t.rowwise() += b_o;
     if (B == 1) {
-      y_t.noalias() += h_t * W_o.transpose();  // matrix-vector product: no packing per step
+      // matrix-vector product: no packing per step
+      detail::kernels<T>().row_times_transpose(y_t.data(), h_t.data(), W_o.data(), D, hidden(), true);
     } else {
       kernels_->rows[0].output.run(B, D, hidden(), h_t.data(), hidden(), W_o.data(), W_o.cols(), y_t.data(), D, T(1));
     }

@@ -7,11 +7,16 @@
 
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
+#include "gesturegru/nn/kernel_level.h"
 #include "gesturegru/nn/tensor.h"
 
 namespace gesturegru::train {
 
 using nlohmann::json;
+
+std::string version_text(const std::string& program) {
+  return program + " (gesturegru " GESTUREGRU_VERSION "), " + nn::kernel_level_summary();
+}
 
 CommandLine::CommandLine(const std::string& name, const std::string& description, const json& task_defaults,
                          bool training_flags)
@@ -21,6 +26,8 @@ CommandLine::CommandLine(const std::string& name, const std::string& description
   app_.add_option("--set", assignments_, "config override key=value (repeatable; over --config)")
       ->type_name("KEY=VALUE");
   app_.add_flag("--dump-config", dump_config_, "print the merged config as JSON and exit");
+  app_.set_version_flag("--version", [name] { return version_text(name); },
+                        "print the version and the kernel level this CPU runs, and exit");
   // Hidden (empty group): regenerates the key table of docs/training.md.
   app_.add_flag("--config-markdown", markdown_, "print the config keys as a Markdown table and exit")->group("");
   if (training_flags) {

@@ -12,6 +12,7 @@
 #include "gesturegru/corpus/cache.h"
 #include "gesturegru/metrics/window_metrics.h"
 #include "gesturegru/nn/float_mode.h"
+#include "gesturegru/nn/kernel_level.h"
 #include "gesturegru/nn/loss.h"
 #include "gesturegru/nn/optimizer.h"
 #include "gesturegru/util/rng.h"
@@ -243,6 +244,7 @@ class Session {
   std::string path(const std::string& name) const { return (fs::path(config_.train.out) / name).string(); }
 
   void build_model() {
+    report_.info(nn::kernel_level_summary());  // a slow run explained in one line
     model_config_ = config_.model;
     model_config_.motion_dim = data_.motion_norm.model_dim();
     model_config_.input_dim = task_ == Task::kMotion ? data_.motion_norm.model_dim() : data_.audio_norm.model_dim();

@@ -7,9 +7,11 @@
 // Tolerance: |value - golden| <= 1e-3 + 2% of |golden|, per field and record. Training is
 // deterministic from the seed (same binary, same machine: identical logs), and the runs use
 // --threads 1 so that the order of float sums does not depend on the core count; what may still
-// differ on another machine is the compiler's and Eigen's choice of SIMD kernels (SSE vs AVX/FMA
-// change the rounding of the matrix products), which moves these 300-step curves by far less than
-// 2% but is not zero. The absolute term covers values near 0 (late learning rates, small MSEs).
+// differ on another machine is the kernel level chosen at run time (x86-64-v3 on an AVX2 Xeon,
+// x86-64-v4 with AVX-512: other summation orders and FMA) and Eigen's cache-dependent blocking.
+// Measured spread between the four levels (GESTUREGRU_KERNELS, docs/nn.md "Kernel levels"): at
+// most 1.2e-7 relative over every logged value, far inside 2%. The absolute term covers values
+// near 0 (late learning rates, small MSEs).
 //
 // Re-bless on purpose (after a change that is meant to move the curves) with
 // tools/bless_golden_curves.sh, which runs this test with GESTUREGRU_BLESS_GOLDEN=1: the curves

@@ -41,7 +41,7 @@ LD_LIBRARY_PATH=$openblas_dir LD_PRELOAD=$tcmalloc \
 /usr/bin/python3 - "$out/cpp.json" "$out/torch.json" <<'PY'
 import json, sys
 cpp, torch = (json.load(open(p)) for p in sys.argv[1:3])
-print(f"CPU: {cpp.get('cpu', '?')}")
+print(f"CPU: {cpp.get('cpu', '?')}; C++ {cpp.get('kernels', 'kernels ?')}")
 print(f"threads: C++ {cpp['threads']}, PyTorch {torch['threads']}; FTZ+DAZ: C++ "
       f"{cpp['float_mode']['flush_denormals']}, PyTorch {torch['float_mode']['flush_denormals']}")
 print(f"sgemm peak GFLOP/s (2048^3, best of 3, same run): C++/Eigen {cpp['sgemm_gflops']:.0f}, "

@@ -44,6 +44,12 @@ template <class T>
 const NamedTensor<T>& find_tensor(const std::vector<NamedTensor<T>>& tensors, const std::string& name,
                                   const std::string& what);
 
+// c (m x n) = a (m x k) * b (k x n) through the model's GEMM kernel at the chosen instruction-set
+// level (kernel_level.h), on `threads` threads (0: num_threads()); c is resized. For measuring and
+// for callers outside the layers (the layers run their products on their own workspaces).
+template <class T>
+void matrix_product(const Matrix<T>& a, const Matrix<T>& b, Matrix<T>* c, int threads = 0);
+
 // The process's default thread count of the matrix products and the split recurrent kernels
 // (Eigen::setNbThreads and the OpenMP team size of the nn kernels), used by every layer whose own
 // count is not set (Gru / ResidualDecoder / Seq2Seq::set_threads). n <= 0 means "all cores".

@@ -78,6 +78,9 @@ class CommandLine {
 int run_training_main(Task task, CommandLine& cli, int argc, const char* const* argv,
                       Communicator* ranks = nullptr);
 
+// "<program> (gesturegru <version>), kernels <level> (...)": what --version prints.
+std::string version_text(const std::string& program);
+
 // Reads a run folder's resolved config.json (as written by the trainer); DataError naming it.
 nlohmann::json read_run_config(const std::string& run_dir);
 
