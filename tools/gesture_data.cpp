@@ -9,9 +9,11 @@
 
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
+#include "gesturegru/corpus/cut.h"
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/motion/c3d.h"
 #include "gesturegru/motion/expmap_representation.h"
+#include "gesturegru/motion/pose_import.h"
 #include "gesturegru/motion/resample.h"
 #include "gesturegru/train/cli.h"
 #include "gesturegru/util/error.h"
@@ -197,6 +199,23 @@ int cmd_resample(const std::string& in, double fps, const std::string& out) {
   return 0;
 }
 
+int cmd_pose2bvh(const std::string& in, const std::string& out, const motion::PoseImportOptions& o) {
+  const motion::BvhMotion m = motion::read_pose_array(in, o);
+  motion::write_bvh(out, m);
+  std::cerr << out << ": " << m.num_frames() << " frames of " << m.skeleton.joints.size() << " joints at " << o.fps
+            << " fps\n";
+  return 0;
+}
+
+int cmd_cut(const std::string& wav, const std::string& motion_path, const std::string& out_dir,
+            const corpus::CutOptions& o) {
+  const corpus::CutResult r = corpus::cut_paired_take(wav, motion_path, out_dir, o);
+  std::cerr << out_dir << ": " << r.pieces.size() << " takes of " << r.pieces.front().seconds << " s (" << r.source_seconds
+            << " s cut: " << r.pieces.front().name << " .. " << r.pieces.back().name << "); " << o.manifest_name << " lists "
+            << r.manifest_takes.size() << " takes, the last " << r.validation << " for validation\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -251,6 +270,30 @@ int main(int argc, char** argv) {
     resample->add_option("--fps", fps, "Output frame rate")->required();
     resample->add_option("OUT", out, "Output BVH")->required();
 
+    motion::PoseImportOptions pose;
+    std::string quaternion_order = "xyzw";
+    auto* pose2bvh = app.add_subcommand("pose2bvh", "T x J x 7 .npy of global positions + quaternions -> BVH");
+    pose2bvh->add_option("IN", in, "Input .npy (frames x joints x 7: x y z, then the quaternion; float32/64)")->required();
+    pose2bvh->add_option("OUT", out, "Output BVH")->required();
+    pose2bvh->add_option("--parents", pose.parents, "Parent of each joint, -1 or itself for the root (0,0,1,2,...)")
+        ->required()
+        ->delimiter(',');
+    pose2bvh->add_option("--fps", pose.fps, "Frame rate of IN")->required();
+    pose2bvh->add_option("--names", pose.names, "Joint names (default joint_0, joint_1, ...)")->delimiter(',');
+    pose2bvh->add_option("--position-scale", pose.position_scale, "Multiply positions by this (m -> cm: 100)");
+    pose2bvh->add_option("--quaternion-order", quaternion_order, "xyzw (SciPy, ZEGGS) or wxyz");
+    pose2bvh->add_option("--euler-order", pose.euler_order, "Rotation channels written for every joint");
+
+    corpus::CutOptions cut_options;
+    std::string motion_in;
+    auto* cut = app.add_subcommand("cut", "Paired WAV + BVH of one take -> OUTDIR/<stem>_<k>.wav/.bvh + corpus.json");
+    cut->add_option("WAV", in, "Sound file of the take")->required();
+    cut->add_option("MOTION", motion_in, "BVH of the same take")->required();
+    cut->add_option("OUTDIR", out, "Corpus folder (created; its corpus.json is merged into)")->required();
+    cut->add_option("--min-seconds", cut_options.min_seconds, "Shortest piece");
+    cut->add_option("--max-seconds", cut_options.max_seconds, "Longest piece");
+    cut->add_option("--validation", cut_options.validation_takes, "The last N takes of the manifest are validation");
+
     if (auto code = cli.parse(argc, argv)) return *code;
     const train::Config& config = cli.config();
     if (*info) return cmd_info(in);
@@ -262,6 +305,14 @@ int main(int argc, char** argv) {
     }
     if (*c3d2npy) return cmd_c3d2npy(in, out);
     if (*resample) return cmd_resample(in, fps, out);
+    if (*cut) {
+      cut_options.max_length_difference = config.corpus.max_length_difference;
+      return cmd_cut(in, motion_in, out, cut_options);
+    }
+    if (*pose2bvh) {
+      pose.quaternion_order = motion::parse_quaternion_order(quaternion_order, "--quaternion-order");
+      return cmd_pose2bvh(in, out, pose);
+    }
     std::cerr << app.help() << "gesture-data: a subcommand is required\n";
     return static_cast<int>(ExitCode::kUsage);
   } catch (const std::exception& e) {
