@@ -1,6 +1,7 @@
 // gesture-data: shows what the toolkit's loaders see in a file, and converts between the motion
 // and audio files and NumPy arrays (.npy float32 plus an OUT.json sidecar with the columns, the
-// frame rate and the units). Thin over the library; docs/tools.md.
+// frame rate and the units), imports pose arrays (global positions + quaternions) to BVH and cuts
+// paired recordings into corpus takes. Thin over the library; docs/tools.md.
 #include <CLI/CLI.hpp>
 #include <fstream>
 #include <iostream>

@@ -7,6 +7,7 @@
 
 #include "common/process.h"
 #include "common/test_util.h"
+#include "corpus/corpus_test_util.h"
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/npy.h"
@@ -126,6 +127,63 @@ TEST(Tools, GestureDataC3dToNpyMarksInvalidPointsAsNan) {
   const nlohmann::json info = nlohmann::json::parse(read_file(dir.file("i.json")));
   EXPECT_EQ(info["invalid_samples"].get<long>(), nan_points);
   EXPECT_EQ(info["frames"].get<long>(), a.shape[0]);
+}
+
+// pose2bvh and cut as a user runs them: a 3-joint chain (30 s at 20 fps), then its cut; exit codes.
+TEST(Tools, GestureDataPose2bvhAndCut) {
+  REQUIRE_TOOL("gesture-data");
+  testing::TempDir dir;
+  const int T = 600, J = 3;
+  std::vector<float> poses;
+  for (int f = 0; f < T; ++f) {
+    const double a = 0.01 * f;  // every joint turns about z by a more than its parent
+    for (int j = 0; j < J; ++j) {
+      // Global rotation about z by (j + 1) a; each bone 0.3 m along its parent's y.
+      double x = 0.1 * std::sin(0.02 * f), y = 1.0;
+      for (int k = 1; k <= j; ++k) {
+        x += -0.3 * std::sin(k * a);
+        y += 0.3 * std::cos(k * a);
+      }
+      const double h = 0.5 * (j + 1) * a;
+      for (double v : {x, y, 0.0, 0.0, 0.0, std::sin(h), std::cos(h)}) poses.push_back(static_cast<float>(v));
+    }
+  }
+  write_npy(dir.file("take.npy"), poses.data(), {T, J, 7});
+  const std::string gd = tool("gesture-data");
+  ASSERT_EQ(run(gd + " pose2bvh " + dir.file("take.npy") + " " + dir.file("take.bvh") +
+                " --parents -1,0,1 --fps 20 --names root,mid,tip --position-scale 100"),
+            0);
+  const motion::BvhMotion m = motion::read_bvh(dir.file("take.bvh"));
+  ASSERT_EQ(m.num_frames(), T);
+  EXPECT_NEAR(m.fps(), 20.0, 1e-12);
+  EXPECT_NEAR((m.skeleton.joints[2].offset - Eigen::Vector3d(0, 30, 0)).norm(), 0, 1e-4);
+  EXPECT_NEAR(m.frames(100, 3), 180.0 / M_PI, 1e-4);  // the root's Zrotation: 1 rad at frame 100
+
+  testing::write_test_wav(dir.file("take.wav"), 30.0);
+  ASSERT_EQ(run(gd + " cut " + dir.file("take.wav") + " " + dir.file("take.bvh") + " " + dir.file("corpus") +
+                " --min-seconds 10 --max-seconds 20 --validation 1"),
+            0);
+  const nlohmann::json manifest = nlohmann::json::parse(read_file(dir.file("corpus/corpus.json")));
+  ASSERT_EQ(manifest["takes"].size(), 2u);
+  EXPECT_EQ(manifest["takes"][1]["name"], "take_01");
+  EXPECT_EQ(manifest["takes"][1]["split"], "validation");
+  EXPECT_EQ(motion::read_bvh(dir.file("corpus/take_00.bvh")).num_frames(), 300);
+
+  const std::string err = dir.file("err.txt");
+  auto code = [&](const std::string& args) { return testing::run_shell(gd + " " + args, "/dev/null", err).exit_code; };
+  EXPECT_EQ(code("pose2bvh " + dir.file("take.npy") + " " + dir.file("x.bvh") + " --parents 0,0 --fps 20"), 2);
+  EXPECT_NE(read_file(err).find("take.npy': 3 joints, but --parents lists 2"), std::string::npos) << read_file(err);
+  EXPECT_EQ(code("pose2bvh " + dir.file("take.npy") + " " + dir.file("x.bvh") + " --parents 0,2,1 --fps 20"), 1);
+  EXPECT_EQ(code("pose2bvh " + dir.file("take.npy") + " " + dir.file("x.bvh") + " --parents 0,0,1 --fps 20 --quaternion-order abc"), 1);
+  EXPECT_EQ(code("pose2bvh " + dir.file("take.npy") + " " + dir.file("x.bvh") + " --fps 20"), 1) << "--parents is required";
+  EXPECT_FALSE(fs::exists(dir.file("x.bvh")));
+  testing::write_test_wav(dir.file("short.wav"), 25.0);
+  EXPECT_EQ(code("cut " + dir.file("short.wav") + " " + dir.file("take.bvh") + " " + dir.file("c2")), 2);
+  EXPECT_NE(read_file(err).find("more than corpus.max_length_difference"), std::string::npos) << read_file(err);
+  EXPECT_EQ(code("cut " + dir.file("short.wav") + " " + dir.file("take.bvh") + " " + dir.file("c2") +
+                 " --set corpus.max_length_difference=6"),
+            0);
+  EXPECT_EQ(code("cut " + dir.file("take.wav") + " " + dir.file("take.bvh") + " " + dir.file("c3") + " --max-seconds 5"), 1);
 }
 
 }  // namespace
