@@ -1,6 +1,8 @@
 #include "gesturegru/motion/pose_import.h"
 
 #include <algorithm>
+#include <array>
+#include <cctype>
 #include <cmath>
 #include <functional>
 #include <set>
