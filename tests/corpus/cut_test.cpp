@@ -179,6 +179,16 @@ TEST(Cut, RealZeggsPairsMakeOneCorpus) {
   ASSERT_EQ(listing.takes.size(), 17u);
   EXPECT_EQ(listing.takes[15].name, "003_Neutral_2_x_1_0_07");
   EXPECT_TRUE(listing.takes[15].validation && listing.takes[16].validation && !listing.takes[14].validation);
+  // The loader takes the corpus as it is: model-rate frames of audio and motion, no warning.
+  co.cache = false;
+  const Corpus corpus = Corpus::load(co, audio::LogMelOptions{}, motion::RepresentationOptions{}, log);
+  EXPECT_EQ(corpus.training_takes().size(), 15u);
+  EXPECT_EQ(corpus.validation_takes().size(), 2u);
+  EXPECT_TRUE(corpus.warnings().empty()) << corpus.warnings().front();
+  for (const Take& t : corpus.takes()) {
+    const double seconds = t.name.rfind("001", 0) == 0 ? r1.pieces[0].seconds : r3.pieces[0].seconds;
+    EXPECT_NEAR(t.num_frames(), 50 * seconds, 2) << t.name;
+  }
   std::cout << "001: " << r1.pieces.size() << " takes of " << r1.pieces[0].seconds << " s; 003: " << r3.pieces.size()
             << " takes of " << r3.pieces[0].seconds << " s (" << r3.source_seconds << " s)\n";
 }
