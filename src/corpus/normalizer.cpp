@@ -1,6 +1,7 @@
 #include "gesturegru/corpus/normalizer.h"
 
 #include <cmath>
+#include <limits>
 
 #include "gesturegru/util/error.h"
 
@@ -35,6 +36,13 @@ Normalizer Normalizer::fit(const std::vector<const Matrix*>& parts, double min_s
     sq += d.array().square().colwise().sum().matrix().transpose();
   }
   n.std_ = (sq / static_cast<double>(rows)).array().sqrt();
+  n.min_ = Eigen::VectorXd::Constant(cols, std::numeric_limits<double>::infinity());
+  n.max_ = Eigen::VectorXd::Constant(cols, -std::numeric_limits<double>::infinity());
+  for (const Matrix* p : parts) {
+    if (p->rows() == 0) continue;
+    n.min_ = n.min_.cwiseMin(p->cast<double>().colwise().minCoeff().transpose());
+    n.max_ = n.max_.cwiseMax(p->cast<double>().colwise().maxCoeff().transpose());
+  }
   for (long c = 0; c < cols; ++c) {
     if (n.std_(c) >= min_std) n.kept_.push_back(static_cast<int>(c));
   }
@@ -78,6 +86,18 @@ void Normalizer::denormalize_into(const Matrix& model_frames, Matrix& out) const
   }
 }
 
+void Normalizer::model_range(double margin, Eigen::VectorXf* low, Eigen::VectorXf* high) const {
+  if (!has_range()) throw DataError("normaliser: no training range stored (statistics written before ranges were)");
+  low->resize(model_dim());
+  high->resize(model_dim());
+  for (int i = 0; i < model_dim(); ++i) {
+    const int c = kept_[i];
+    const double pad = margin * (max_(c) - min_(c));
+    (*low)(i) = static_cast<float>((min_(c) - pad - mean_(c)) / std_(c));
+    (*high)(i) = static_cast<float>((max_(c) + pad - mean_(c)) / std_(c));
+  }
+}
+
 Normalizer::Matrix Normalizer::normalize(const Matrix& frames) const {
   Matrix out;
   normalize_into(frames, out);
@@ -91,10 +111,15 @@ Normalizer::Matrix Normalizer::denormalize(const Matrix& model_frames) const {
 }
 
 nlohmann::json Normalizer::to_json() const {
-  return {{"mean", std::vector<double>(mean_.data(), mean_.data() + mean_.size())},
-          {"std", std::vector<double>(std_.data(), std_.data() + std_.size())},
-          {"kept", kept_},
-          {"min_std", min_std_}};
+  nlohmann::json j = {{"mean", std::vector<double>(mean_.data(), mean_.data() + mean_.size())},
+                      {"std", std::vector<double>(std_.data(), std_.data() + std_.size())},
+                      {"kept", kept_},
+                      {"min_std", min_std_}};
+  if (has_range()) {
+    j["min"] = std::vector<double>(min_.data(), min_.data() + min_.size());
+    j["max"] = std::vector<double>(max_.data(), max_.data() + max_.size());
+  }
+  return j;
 }
 
 Normalizer Normalizer::from_json(const nlohmann::json& j, const std::string& source) {
@@ -114,6 +139,25 @@ Normalizer Normalizer::from_json(const nlohmann::json& j, const std::string& sou
     }
     n.mean_ = Eigen::Map<const Eigen::VectorXd>(mean.data(), static_cast<long>(mean.size()));
     n.std_ = Eigen::Map<const Eigen::VectorXd>(std.data(), static_cast<long>(std.size()));
+    // The training range: optional (statistics written before it existed have none).
+    if (j.contains("min") || j.contains("max")) {
+      for (const char* key : {"min", "max"}) {
+        if (!j.contains(key) || !j[key].is_array() || j[key].size() != mean.size()) {
+          throw bad(std::string("key \"") + key + "\": expected an array of " + std::to_string(mean.size()) +
+                    " numbers (with \"min\" and \"max\" both present)");
+        }
+      }
+      const auto low = j["min"].get<std::vector<double>>();
+      const auto high = j["max"].get<std::vector<double>>();
+      n.min_ = Eigen::Map<const Eigen::VectorXd>(low.data(), static_cast<long>(low.size()));
+      n.max_ = Eigen::Map<const Eigen::VectorXd>(high.data(), static_cast<long>(high.size()));
+      for (std::size_t c = 0; c < low.size(); ++c) {
+        if (!std::isfinite(low[c]) || !std::isfinite(high[c]) || low[c] > high[c]) {
+          throw bad("\"min\"[" + std::to_string(c) + "] and \"max\"[" + std::to_string(c) +
+                    "] must be finite with min <= max");
+        }
+      }
+    }
   } catch (const nlohmann::json::exception& e) {
     throw bad(std::string("expected numbers: ") + e.what());
   }

@@ -34,6 +34,15 @@ void TrainOptions::register_options(util::OptionRegistry<TrainOptions>& r) {
   r.field("seed_noise", &T::seed_noise,
           "std of Gaussian noise on each training window's known pose, normalised units (0: exact seed)",
           between(0, 10));
+  r.field("rest_windows", &T::rest_windows,
+          "expected share of training windows with silence or noise as audio and the known pose held as "
+          "target (0: none)",
+          between(0, 1));
+  r.field("velocity_loss", &T::velocity_loss,
+          "weight of the frame-difference (velocity) term added to the pose MSE (0: the paper's loss)",
+          between(0, 1e6));
+  r.field("fixed_validation", &T::fixed_validation,
+          "draw the validation windows once and reuse them at every evaluation (false: anew each time)");
   r.field("rank_batch_size", &T::rank_batch_size,
           "windows per rank and step under mpirun (0: train.batch_size split across the ranks, same run for "
           "any number of ranks)",
@@ -72,6 +81,13 @@ void PredictOptions::register_options(util::OptionRegistry<PredictOptions>& r) {
           "recurrent products in float, or bfloat16 (about 2x faster per file; needs AVX512_BF16; poses within ~1e-3 rad)",
           one_of(nn::gru_arithmetic_names()));
   r.field("report", &P::report, "JSON file of the realism numbers of every output (empty: none)");
+  r.field("clamp_features", &P::clamp_features,
+          "clamp the audio features to the training corpus's per-band range (inputs unlike the corpus "
+          "look like its nearest sound)");
+  r.field("clamp_margin", &P::clamp_margin,
+          "clamp every predicted motion column to the training range widened by this fraction of its width "
+          "(the chained take cannot drift out of it); -1: no clamp",
+          between(-1, 10));
   r.field("join", &P::join,
           "overlapping windows: crossfade (lag = the window) or newest (each window's newest hop frames; "
           "lag = the hop)",

@@ -277,7 +277,16 @@ void Predictor::file_realism(PredictedFile& entry, const motion::FrameMatrix& fr
     log << "warning: no realism numbers for '" << entry.input << "': " << entry.realism_error << "\n";
     return;
   }
+  entry.input_features = input_features_json(features, model_.audio_normalizer, model_.config.audio.power);
   if (quiet) return;
+  if (!entry.input_features.is_null()) {
+    const nlohmann::json& in = entry.input_features;
+    std::ostringstream line;
+    line << std::setprecision(3) << "predict: input " << entry.input << ": "
+         << 100 * in["frames_outside_range"].get<double>() << " % of frames outside the training features, level "
+         << in["level_difference_db"].get<double>() << " dB against the corpus";
+    log << line.str() << "\n";
+  }
   const nlohmann::json& r = entry.realism;
   std::ostringstream line;
   line << std::setprecision(3) << "predict: realism of " << entry.output << ": in range ";
@@ -294,6 +303,30 @@ void Predictor::file_realism(PredictedFile& entry, const motion::FrameMatrix& fr
   log << line.str() << "\n";
 }
 
+nlohmann::json input_features_json(const audio::FeatureMatrix& features, const corpus::Normalizer& audio_norm,
+                                   double power) {
+  if (!audio_norm.has_range() || features.rows() == 0 || features.cols() != audio_norm.full_dim()) return nullptr;
+  const Eigen::VectorXd& low = audio_norm.minimum();
+  const Eigen::VectorXd& high = audio_norm.maximum();
+  long long frames_outside = 0, values_outside = 0;
+  double difference = 0;
+  for (Eigen::Index f = 0; f < features.rows(); ++f) {
+    bool outside = false;
+    for (Eigen::Index b = 0; b < features.cols(); ++b) {
+      const double v = features(f, b);
+      const bool out = v < low(b) || v > high(b);
+      values_outside += out;
+      outside = outside || out;
+      difference += v - audio_norm.mean()(b);
+    }
+    frames_outside += outside;
+  }
+  const double values = static_cast<double>(features.size());
+  return {{"frames_outside_range", static_cast<double>(frames_outside) / static_cast<double>(features.rows())},
+          {"bands_outside_range", static_cast<double>(values_outside) / values},
+          {"level_difference_db", 20.0 / power * std::log10(std::exp(1.0)) * difference / values}};
+}
+
 nlohmann::json predict_report_json(const PredictReport& report, const TrainedModel& model,
                                    const metrics::RealismOptions& realism) {
   nlohmann::json files = nlohmann::json::array();
@@ -303,6 +336,7 @@ nlohmann::json predict_report_json(const PredictReport& report, const TrainedMod
                      {"ok", f.ok},
                      {"error", f.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(f.error)},
                      {"realism", f.realism},
+                     {"input_features", f.input_features},
                      {"realism_error", f.realism_error.empty() ? nlohmann::json(nullptr) : nlohmann::json(f.realism_error)}});
   }
   const bool ranged = model.pose_range.has_value();

@@ -73,6 +73,32 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const me
   corpus::Normalizer::Matrix floor_frame(1, model_.audio_normalizer.full_dim());
   floor_frame.setConstant(static_cast<float>(std::log(model_.config.audio.log_floor)));
   silence_ = model_.audio_normalizer.normalize(floor_frame);
+  // Clamp bounds from the training range stored with the statistics (a model trained before the
+  // range was stored has none: no clamp).
+  Eigen::VectorXf low, high;
+  if (options_.clamp_features && model_.audio_normalizer.has_range()) {
+    model_.audio_normalizer.model_range(0.0, &low, &high);
+    feature_low_ = low.transpose();
+    feature_high_ = high.transpose();
+  }
+  if (options_.clamp_margin >= 0 && model_.motion_normalizer.has_range()) {
+    model_.motion_normalizer.model_range(options_.clamp_margin, &low, &high);
+    motion_low_ = low.transpose();
+    motion_high_ = high.transpose();
+  }
+  bound_features(silence_);
+}
+
+void Predictor::bound_features(Mat& rows) const {
+  if (feature_low_.size() == 0) return;
+  for (Eigen::Index r = 0; r < rows.rows(); ++r) rows.row(r) = rows.row(r).cwiseMax(feature_low_).cwiseMin(feature_high_);
+}
+
+void Predictor::bound_motion(Mat& frames) const {
+  if (motion_low_.size() == 0) return;
+  for (Eigen::Index r = 0; r < frames.rows(); ++r) {
+    frames.row(r) = frames.row(r).cwiseMax(motion_low_).cwiseMin(motion_high_);
+  }
 }
 
 audio::FeatureMatrix Predictor::features(const audio::AudioClip& clip) const {
@@ -145,7 +171,9 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     windows[i] = window_count(frames[i]);
     const int rows = (windows[i] - 1) * hop_ + Te;
     padded[i] = silence_.replicate(rows, 1);  // rows x Din
-    padded[i].middleRows(Te - To, frames[i]) = model_.audio_normalizer.normalize(f);
+    Mat normalised = model_.audio_normalizer.normalize(f);
+    bound_features(normalised);
+    padded[i].middleRows(Te - To, frames[i]) = normalised;
     const int covered = (windows[i] - 1) * hop_ + To;
     sum[i] = Mat::Zero(covered, Dm);
     weight[i] = Eigen::VectorXf::Zero(covered);
@@ -292,7 +320,9 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     decoder_state_ = initial_states_.middleRows(offset[static_cast<std::size_t>(k)], B);  // B x H
     if (known_pose_.rows() != B) known_pose_.resize(B, Dm);                             // B x Dm
     for (int b = 0; b < B; ++b) known_pose_.row(b) = known[order[static_cast<std::size_t>(b)]].row(0);
-    const Mat& prediction = model_.model->decode(decoder_state_, known_pose_);  // B*To x Dm
+    bounded_ = model_.model->decode(decoder_state_, known_pose_);  // B*To x Dm
+    bound_motion(bounded_);
+    const Mat& prediction = bounded_;
     for (int b = 0; b < B; ++b) {
       const std::size_t i = order[static_cast<std::size_t>(b)];
       if (newest_join_) {

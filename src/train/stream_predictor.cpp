@@ -74,6 +74,7 @@ void StreamPredictor::drain_features(MotionSink& sink) {
   while (logmel_.available() > 0) {
     logmel_.next(feature_row_.data());
     normalizer.normalize_into(feature_row_, normalised_row_);
+    predictor_.bound_features(normalised_row_);
     append_row(normalised_row_);
     // Window k needs padded rows up to k h + Te - 1.
     while (next_row_ >= static_cast<long long>(next_window_) * hop_ + Te_) run_window(sink, false, 0);
@@ -112,9 +113,10 @@ void StreamPredictor::run_window(MotionSink& sink, bool last, long long end) {
   // The stream's arithmetic runs on the calling thread alone (predict() sets its own count again).
   network.set_threads(1);
   decoder_state_ = network.encode(encoder_input_);                       // 1 x H
-  const Mat& prediction = network.decode(decoder_state_, known_pose_);   // To x Dm
   Mat& slot = recent_[static_cast<std::size_t>(k) % recent_.size()];
-  slot = prediction;
+  slot = network.decode(decoder_state_, known_pose_);  // To x Dm
+  predictor_.bound_motion(slot);
+  const Mat& prediction = slot;
   newest_ = k;
   const long long before = frames_written_;
   if (predictor_.newest_join()) {

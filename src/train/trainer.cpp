@@ -51,7 +51,7 @@ std::uint64_t stream_seed(int seed, std::uint64_t stream) {
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
   return z ^ (z >> 31);
 }
-constexpr std::uint64_t kInitStream = 0, kTrainStream = 1, kValidationStream = 2;
+constexpr std::uint64_t kInitStream = 0, kTrainStream = 1, kValidationStream = 2, kFixedValidationStream = 3;
 
 // Keys ranks may set differently (their own machine's threads, their own progress line).
 bool rank_local_key(const std::string& key) {
@@ -296,6 +296,11 @@ class Session {
                    std::to_string(gradient_sum_->buckets()) + " buckets");
     }
     if (config_.train.seed_noise > 0) noise_.resize(global_batch_, model_config_.motion_dim);  // G x D
+    if (!data_.rest_audio.empty()) rest_.resize(static_cast<std::size_t>(global_batch_));          // G
+    if (config_.train.fixed_validation) {
+      nn::Rng rng(stream_seed(config_.train.seed, kFixedValidationStream));
+      fixed_validation_ = data_.validation_sampler->draw(rng, config_.train.eval_windows);
+    }
     const int Te = model_config_.encoder_steps, To = model_config_.decoder_steps;
     enc_in_.resize(static_cast<Eigen::Index>(B) * Te, model_config_.input_dim);    // B*Te x Din
     known_.resize(B, model_config_.motion_dim);                                     // B x D
@@ -374,9 +379,11 @@ class Session {
       const double share = static_cast<double>(known_.rows()) / global_batch_;
       double mse = 0, angle = 0;
       model_->zero_grad();
+      if (!rest_.empty()) draw_rest_windows();
       for (int k = 0; k < K; ++k) {
         metrics::fill_batch(windows, data_.train, data_.shape, task_ == Task::kSpeech, enc_in_, known_, target_);
         if (k > 0) known_ = chain_seed_;  // the model's own last frame of the window before (detached)
+        if (!rest_.empty()) replace_rest_windows();
         if (config_.train.seed_noise > 0) {
           // The whole batch's noise on every rank, so that the random stream is rank-independent.
           for (Eigen::Index i = 0; i < noise_.size(); ++i) {
@@ -386,6 +393,9 @@ class Session {
         }
         const Mat& prediction = model_->forward(enc_in_, known_);
         const double window_mse = nn::mse_loss(prediction, target_, &d_pred_);
+        if (config_.train.velocity_loss > 0) {
+          nn::velocity_loss(prediction, target_, To, static_cast<float>(config_.train.velocity_loss), &d_pred_);
+        }
         mse += share * window_mse / K;
         angle += share * data_.angle_loss(prediction, target_) / K;
         if (k + 1 < K) {
@@ -424,8 +434,34 @@ class Session {
     return TrainResult{config_.train.out, completed, state_.best_mse, state_.best_iteration, records_};
   }
 
+  // train.rest_windows: which of the global batch's windows rest this step, and on which stretch
+  // of the pool (drawn for the whole batch on every rank: the random stream is rank-independent).
+  void draw_rest_windows() {
+    const auto pool = static_cast<std::uint64_t>(data_.rest_audio.size());
+    for (RestWindow& r : rest_) {
+      r.source = state_.train_rng.uniform01() < config_.train.rest_windows ? static_cast<int>(state_.train_rng.uniform_int(pool)) : -1;
+      if (r.source >= 0) {
+        const auto stretch = data_.rest_audio[static_cast<std::size_t>(r.source)].rows() - model_config_.encoder_steps;
+        r.offset = static_cast<int>(state_.train_rng.uniform_int(static_cast<std::uint64_t>(stretch) + 1));
+      }
+    }
+  }
+
+  // This rank's rest windows: the audio from the pool, the target the known pose held still.
+  void replace_rest_windows() {
+    const int Te = model_config_.encoder_steps, To = model_config_.decoder_steps;
+    for (Eigen::Index b = 0; b < known_.rows(); ++b) {
+      const RestWindow& r = rest_[static_cast<std::size_t>(local_begin_ + b)];
+      if (r.source < 0) continue;
+      enc_in_.middleRows(b * Te, Te) = data_.rest_audio[static_cast<std::size_t>(r.source)].middleRows(r.offset, Te);
+      target_.middleRows(b * To, To).rowwise() = known_.row(b);
+    }
+  }
+
   void evaluate_and_record(long long it) {
-    const auto windows = data_.validation_sampler->draw(state_.validation_rng, config_.train.eval_windows);
+    const auto windows = config_.train.fixed_validation
+                             ? fixed_validation_
+                             : data_.validation_sampler->draw(state_.validation_rng, config_.train.eval_windows);
     metrics::fill_batch(windows, data_.validation, data_.shape, task_ == Task::kSpeech, val_enc_in_, val_known_,
                         val_target_);
     const Mat& prediction = model_->forward(val_enc_in_, val_known_);
@@ -524,6 +560,12 @@ class Session {
 
   // Batch buffers, allocated once.
   Mat enc_in_, known_, target_, d_pred_;                   // B*Te x Din, B x D, B*To x D, B*To x D
+  struct RestWindow {
+    int source = -1;  // index into data_.rest_audio, -1: the window as recorded
+    int offset = 0;   // first audio frame of the stretch
+  };
+  std::vector<RestWindow> rest_;                           // G (train.rest_windows)
+  std::vector<corpus::Window> fixed_validation_;           // V (train.fixed_validation)
   Mat chain_seed_;                                         // B x D: next chained window's known pose
   Mat val_enc_in_, val_known_, val_target_, baseline_;     // same with V validation windows
 

@@ -1,6 +1,9 @@
 #include "gesturegru/train/training_data.h"
 
+#include <cmath>
+
 #include "gesturegru/train/checkpoint.h"
+#include "gesturegru/util/rng.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 
@@ -100,7 +103,57 @@ TrainingData prepare_training_data(const Config& config, Task task, const std::s
   d.validation_sampler =
       std::make_unique<corpus::WindowSampler>(val_lengths, val_names, d.shape, log, "validation takes");
   d.angle_loss = metrics::AngleLoss(d.corpus->representation(), d.motion_norm);
+  if (speech && config.train.rest_windows > 0) {
+    d.rest_audio = rest_audio_pool(config.audio, d.audio_norm, d.shape.context_frames + 100);
+  }
   return d;
+}
+
+std::vector<metrics::Mat> rest_audio_pool(const audio::LogMelOptions& options, const corpus::Normalizer& audio_norm,
+                                          int frames) {
+  constexpr int kRate = 16000;
+  const audio::LogMelExtractor extractor(options, kRate);
+  const auto samples = static_cast<std::size_t>(std::ceil((frames + 2) * kRate / options.fps));
+  Rng rng(20181105);  // fixed: the pool is part of the recipe, not of the run's random streams
+  std::vector<std::vector<float>> signals;
+  signals.emplace_back(samples, 0.0f);  // digital silence
+  std::vector<float> dither(samples);   // +-1 LSB of 16-bit PCM
+  for (auto& x : dither) x = static_cast<float>(static_cast<int>(rng.uniform_int(3)) - 1) / 32768.0f;
+  signals.push_back(dither);
+  auto white = [&](double dbfs) {
+    // Uniform samples of RMS 10^(dBFS / 20): amplitude sqrt(3) times the RMS.
+    const double a = std::sqrt(3.0) * std::pow(10.0, dbfs / 20.0);
+    std::vector<float> s(samples);
+    for (auto& x : s) x = static_cast<float>(rng.uniform(-a, a));
+    return s;
+  };
+  for (double dbfs : {-70.0, -60.0, -50.0, -40.0, -30.0}) signals.push_back(white(dbfs));
+  for (double dbfs : {-60.0, -50.0, -40.0, -30.0}) {
+    // Pink noise: white noise through Paul Kellet's economy 1/f filter, scaled to the RMS.
+    std::vector<float> s = white(0.0);
+    double b0 = 0, b1 = 0, b2 = 0, sum_sq = 0;
+    for (auto& x : s) {
+      b0 = 0.99765 * b0 + x * 0.0990460;
+      b1 = 0.96300 * b1 + x * 0.2965164;
+      b2 = 0.57000 * b2 + x * 1.0526913;
+      x = static_cast<float>(b0 + b1 + b2 + x * 0.1848);
+      sum_sq += static_cast<double>(x) * x;
+    }
+    const double gain = std::pow(10.0, dbfs / 20.0) / std::sqrt(sum_sq / static_cast<double>(s.size()));
+    for (auto& x : s) x = static_cast<float>(x * gain);
+    signals.push_back(s);
+  }
+  Eigen::VectorXf low, high;
+  if (audio_norm.has_range()) audio_norm.model_range(0.0, &low, &high);
+  std::vector<metrics::Mat> pool;
+  for (const auto& s : signals) {
+    metrics::Mat f = audio_norm.normalize(extractor.compute(s));
+    if (low.size() > 0) {
+      for (Eigen::Index r = 0; r < f.rows(); ++r) f.row(r) = f.row(r).cwiseMax(low.transpose()).cwiseMin(high.transpose());
+    }
+    pool.push_back(std::move(f));
+  }
+  return pool;
 }
 
 }  // namespace gesturegru::train

@@ -87,5 +87,53 @@ TEST(Normalizer, JsonRoundTripAndRejection) {
   EXPECT_THROW(Normalizer::fit_matrix(Matrix(0, 3)), DataError);
 }
 
+TEST(Normalizer, TrainingRangeIsFittedStoredAndWidened) {
+  Matrix a(2, 3), b(2, 3);
+  a << 1, 10, 5,
+       2, -20, 5;
+  b << -3, 30, 5,
+       4, 40, 5;
+  const Normalizer n = Normalizer::fit({&a, &b});
+  ASSERT_TRUE(n.has_range());
+  EXPECT_EQ(n.minimum()(0), -3.0);
+  EXPECT_EQ(n.maximum()(0), 4.0);
+  EXPECT_EQ(n.minimum()(1), -20.0);
+  EXPECT_EQ(n.maximum()(1), 40.0);
+  EXPECT_EQ(n.minimum()(2), 5.0);
+  // Normalised bounds of the kept columns 0 and 1, widened by 10 % of each column's width.
+  Eigen::VectorXf low, high;
+  n.model_range(0.1, &low, &high);
+  ASSERT_EQ(low.size(), 2);
+  EXPECT_NEAR(low(0), (-3.0 - 0.7 - n.mean()(0)) / n.std()(0), 1e-6);
+  EXPECT_NEAR(high(1), (40.0 + 6.0 - n.mean()(1)) / n.std()(1), 1e-6);
+  // The range survives JSON; statistics without it read as having none.
+  const Normalizer back = Normalizer::from_json(n.to_json(), "test");
+  ASSERT_TRUE(back.has_range());
+  EXPECT_EQ(back.minimum(), n.minimum());
+  EXPECT_EQ(back.maximum(), n.maximum());
+  nlohmann::json old = n.to_json();
+  old.erase("min");
+  old.erase("max");
+  const Normalizer without = Normalizer::from_json(old, "old.json");
+  EXPECT_FALSE(without.has_range());
+  EXPECT_THROW(without.model_range(0.1, &low, &high), DataError);
+  // One of the two, a wrong length or min > max: errors naming the source and the key.
+  nlohmann::json half = n.to_json();
+  half.erase("max");
+  try {
+    Normalizer::from_json(half, "half.json");
+    FAIL() << "a range with only \"min\" was accepted";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("half.json"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("\"max\""), std::string::npos) << e.what();
+  }
+  nlohmann::json inverted = n.to_json();
+  inverted["min"][1] = 100.0;
+  EXPECT_THROW(Normalizer::from_json(inverted, "inverted.json"), DataError);
+  nlohmann::json short_min = n.to_json();
+  short_min["min"].erase(2);
+  EXPECT_THROW(Normalizer::from_json(short_min, "short.json"), DataError);
+}
+
 }  // namespace
 }  // namespace gesturegru::corpus

@@ -52,6 +52,12 @@ class PredictTest : public ::testing::Test {
   static std::string motion_run() { return *root_ + "/motion"; }
 
   static Predictor predictor(PredictOptions options = {}) { return Predictor(load_trained_model(speech_run()), options); }
+  // Options without the training-range clamps, for tests that replay the chaining with forward().
+  static PredictOptions unclamped(PredictOptions options = {}) {
+    options.clamp_features = false;
+    options.clamp_margin = -1;
+    return options;
+  }
 
   // A speech-like mono WAV of `seconds` (the audio module's test signal).
   static std::string wav(const testing::TempDir& dir, const std::string& name, double seconds, unsigned seed = 1) {
@@ -193,7 +199,7 @@ TEST_F(PredictTest, NpyFormatHoldsTheRepresentationColumnsWithASidecar) {
 // The documented window semantics, rebuilt by hand with the model: window 0 reads silence then the
 // first To audio frames, starting from the mean pose; window 1 starts from window 0's last pose.
 TEST_F(PredictTest, WindowsArePaddedWithSilenceAndChainedThroughTheLastPose) {
-  Predictor p = predictor();
+  Predictor p = predictor(unclamped());
   TrainedModel m = load_trained_model(speech_run());
   const int Te = m.model_config.encoder_steps, To = m.model_config.decoder_steps;
   const audio::FeatureMatrix f = p.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(1.0, kRate, 7)});
@@ -215,13 +221,59 @@ TEST_F(PredictTest, WindowsArePaddedWithSilenceAndChainedThroughTheLastPose) {
   EXPECT_LT((predicted.middleRows(To, To) - expected1).cwiseAbs().maxCoeff(), 1e-5);
 }
 
+// predict.clamp_features / predict.clamp_margin: inputs far outside the corpus (full-scale noise,
+// a DC offset, digital silence) give features inside the training range, and every predicted
+// column stays inside the training takes' range (margin 0 here) over a whole chained take.
+TEST_F(PredictTest, ClampsKeepFeaturesAndMotionInsideTheTrainingRange) {
+  PredictOptions options;
+  options.clamp_margin = 0.0;
+  Predictor p = predictor(options);
+  const TrainedModel m = load_trained_model(speech_run());
+  ASSERT_TRUE(m.motion_normalizer.has_range());
+  ASSERT_TRUE(m.audio_normalizer.has_range());
+  // The bounds themselves: a row far outside comes back exactly on them.
+  Eigen::VectorXf low, high;
+  m.motion_normalizer.model_range(0.0, &low, &high);
+  Mat far = Mat::Constant(2, m.model_config.motion_dim, 1e6f);
+  far.row(1).setConstant(-1e6f);
+  p.bound_motion(far);
+  EXPECT_EQ(Eigen::VectorXf(far.row(0).transpose()), high);
+  EXPECT_EQ(Eigen::VectorXf(far.row(1).transpose()), low);
+  m.audio_normalizer.model_range(0.0, &low, &high);
+  Mat loud = Mat::Constant(1, m.model_config.input_dim, 1e6f);
+  p.bound_features(loud);
+  EXPECT_EQ(Eigen::VectorXf(loud.row(0).transpose()), high);
+  // Whole takes from audio unlike the corpus.
+  const int samples = 4 * kRate;
+  std::vector<float> noise(samples), dc(samples, 0.5f), zeros(samples, 0.0f);
+  Rng rng(3);
+  for (auto& x : noise) x = static_cast<float>(rng.uniform(-0.9, 0.9));
+  const Eigen::VectorXd& lo = m.motion_normalizer.minimum();
+  const Eigen::VectorXd& hi = m.motion_normalizer.maximum();
+  for (const auto& [name, signal] : {std::pair{"noise", &noise}, std::pair{"dc", &dc}, std::pair{"zeros", &zeros}}) {
+    const audio::FeatureMatrix f = p.features(audio::AudioClip{name, kRate, 1, *signal});
+    const motion::FrameMatrix out = p.predict(f, name);
+    ASSERT_GT(out.rows(), 100);
+    for (Eigen::Index c = 0; c < out.cols(); ++c) {
+      const double slack = 1e-4 * (hi(c) - lo(c)) + 1e-5;
+      EXPECT_GE(out.col(c).minCoeff(), lo(c) - slack) << name << " column " << c;
+      EXPECT_LE(out.col(c).maxCoeff(), hi(c) + slack) << name << " column " << c;
+    }
+  }
+  // Off: the options that switch the clamps off leave rows as they are.
+  Predictor free = predictor(unclamped());
+  Mat untouched = Mat::Constant(1, m.model_config.motion_dim, 1e6f);
+  free.bound_motion(untouched);
+  EXPECT_EQ(untouched.maxCoeff(), 1e6f);
+}
+
 // The batched path (encoders of many windows and files as batches, the last batch padded; then the
 // chained decoders with files as rows) gives what forward() window after window gives, per file.
 TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
   PredictOptions options;
   options.encode_batch = 5;  // 67 + 42 + 17 windows: batches cross files, the last one is padded
   options.batch = 3;
-  Predictor p = predictor(options);
+  Predictor p = predictor(unclamped(options));
   TrainedModel m = load_trained_model(speech_run());
   const int Te = m.model_config.encoder_steps, To = m.model_config.decoder_steps;
   std::vector<audio::FeatureMatrix> features;

@@ -27,6 +27,14 @@ class Normalizer {
   const Eigen::VectorXd& mean() const { return mean_; }  // full_dim
   const Eigen::VectorXd& std() const { return std_; }    // full_dim (population, ddof 0)
   const std::vector<int>& kept() const { return kept_; } // full-dim indices the model sees
+  // The training frames' per-column minimum and maximum (full_dim); absent (empty) in statistics
+  // read from JSON written without them.
+  bool has_range() const { return min_.size() == mean_.size() && mean_.size() > 0; }
+  const Eigen::VectorXd& minimum() const { return min_; }
+  const Eigen::VectorXd& maximum() const { return max_; }
+  // The training range of the model's columns in normalised units, widened by `margin` times each
+  // column's width on both sides (low, high: model_dim). DataError without a stored range.
+  void model_range(double margin, Eigen::VectorXf* low, Eigen::VectorXf* high) const;
 
   // T x full_dim -> T x model_dim: (x - mean) / std on the kept columns. ConfigError-free:
   // DataError when the width is not full_dim.
@@ -37,13 +45,14 @@ class Normalizer {
   void normalize_into(const Matrix& frames, Matrix& out) const;
   void denormalize_into(const Matrix& model_frames, Matrix& out) const;
 
-  // {"mean": [...], "std": [...], "kept": [...], "min_std": x} (goes into checkpoints).
+  // {"mean": [...], "std": [...], "kept": [...], "min_std": x, "min": [...], "max": [...]} (goes
+  // into checkpoints).
   nlohmann::json to_json() const;
   // DataError naming `source` and the key for a malformed description.
   static Normalizer from_json(const nlohmann::json& j, const std::string& source);
 
  private:
-  Eigen::VectorXd mean_, std_;
+  Eigen::VectorXd mean_, std_, min_, max_;
   std::vector<int> kept_;
   Eigen::VectorXf kept_mean_, kept_inv_std_, kept_std_;  // float copies for the hot paths
   double min_std_ = 1e-4;

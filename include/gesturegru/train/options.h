@@ -45,6 +45,21 @@ struct TrainOptions {
   // normalised space, where each column has unit variance): teaches the decoder to recover from a
   // seed that is off, as its own chained predictions are; 0 = the paper's exact seed.
   double seed_noise = 0;
+  // Expected share of training windows whose audio is replaced by a stretch of silence or noise
+  // (digital zeros, 1-LSB dither, white and pink noise from -70 to -30 dBFS, computed by the
+  // corpus's own log-mel extractor and clamped to the corpus's range as predict clamps them) and
+  // whose target is the known pose held still: the model learns to come to rest when nobody
+  // speaks. 0: the paper (every window as recorded).
+  double rest_windows = 0;
+  // Weight of the velocity term added to the MSE: the mean squared difference between the
+  // predicted and the recorded frame-to-frame differences inside each window (normalised units).
+  // MSE on poses alone rewards the mean of what might happen, which moves less than any of it;
+  // matching the differences asks for the recording's speed. 0: the paper's loss.
+  double velocity_loss = 0;
+  // Validation windows drawn once (from their own seeded stream) and reused at every evaluation,
+  // so the best checkpoint is chosen by the model, not by which windows an evaluation drew.
+  // false: drawn anew each time (the paper's evaluation).
+  bool fixed_validation = false;
   // Data-parallel runs (mpirun, docs/cluster.md). Windows each rank takes per step; 0 splits the
   // global batch train.batch_size across the ranks, so the run does not depend on their number.
   int rank_batch_size = 0;
@@ -100,6 +115,15 @@ struct PredictOptions {
   // (W_hh and each step's state rounded to bfloat16, float accumulation: about 2x faster per file
   // where the CPU has AVX512_BF16, which it needs; poses within about 1e-3 of float, docs/predict.md).
   std::string arithmetic = "float";
+  // Audio features clamped to the training corpus's per-band range before the encoder reads
+  // them: a louder, quieter or noisier input than any training take (digital silence, a
+  // clipping microphone, a DC offset) then looks like the nearest sound the model was trained on.
+  bool clamp_features = true;
+  // Every predicted frame's model columns (root position and rotation, joint rotations) clamped to
+  // the training takes' range, widened by clamp_margin times each column's width on both sides,
+  // before the frame is written or seeds the next window: the hard guarantee that a chained
+  // prediction cannot drift out of the training range however long it runs. -1: no clamp.
+  double clamp_margin = 0.1;
   // JSON file with the realism numbers of every output (metrics/realism.h; empty: none). Written
   // atomically after the outputs.
   std::string report;

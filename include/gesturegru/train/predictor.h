@@ -38,7 +38,17 @@ struct PredictedFile {
   // null otherwise or when it could not be computed (realism_error says why).
   nlohmann::json realism;
   std::string realism_error;
+  // With predict.report: how far the input's features lie from the training corpus's
+  // (input_features_json); null when the model stores no feature range.
+  nlohmann::json input_features;
 };
+
+// How unlike the training corpus an input is: {"frames_outside_range": share of frames with a band
+// outside the training range, "bands_outside_range": share of (frame, band) values outside it,
+// "level_difference_db": mean over frames and bands of the feature minus the training mean, in
+// dB of the signal (20 / audio.power log10(e) per log unit)}. null without a stored range.
+nlohmann::json input_features_json(const audio::FeatureMatrix& features, const corpus::Normalizer& audio_norm,
+                                   double power);
 
 struct PredictReport {
   std::vector<PredictedFile> files;  // in the order the inputs were given (folders: sorted names)
@@ -116,6 +126,10 @@ class Predictor {
   const nn::Matrix<float>& seed_pose() const { return seed_pose_; }
   const nn::Matrix<float>& silence_frame() const { return silence_; }
   const nn::NumericsOptions& numerics() const { return numerics_; }
+  // predict.clamp_features / predict.clamp_margin on normalised rows (in place; no-ops when off or
+  // when the model's statistics carry no training range).
+  void bound_features(nn::Matrix<float>& rows) const;
+  void bound_motion(nn::Matrix<float>& frames) const;
   // The threads predict() uses (the constructor's `threads`, or the process default).
   int threads() const { return threads_ > 0 ? threads_ : nn::num_threads(); }
   float window_weight(int j, bool has_previous, bool has_next) const;
@@ -151,6 +165,10 @@ class Predictor {
   int batch_ = 8;
   nn::Matrix<float> seed_pose_;         // 1 x Dm, normalised
   nn::Matrix<float> silence_;           // 1 x Din, normalised log-floor frame
+  // Clamp bounds in normalised units (empty: no clamp): the audio bands' and the motion columns'.
+  Eigen::RowVectorXf feature_low_, feature_high_;    // 1 x Din
+  Eigen::RowVectorXf motion_low_, motion_high_;      // 1 x Dm
+  nn::Matrix<float> bounded_;           // B*To x Dm   a decoder batch's windows, clamped
   int encode_batch_ = 32;
   // A second copy of the encoder (and middle GRU) for the helper thread of predict().
   std::unique_ptr<nn::Seq2Seq<float>> helper_model_;

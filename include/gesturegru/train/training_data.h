@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "gesturegru/audio/logmel.h"
 #include "gesturegru/corpus/corpus.h"
 #include "gesturegru/corpus/normalizer.h"
 #include "gesturegru/corpus/windows.h"
@@ -33,7 +34,17 @@ struct TrainingData {
   // Training samples chains of train.chain_windows windows; validation single windows.
   std::unique_ptr<corpus::WindowSampler> train_sampler, validation_sampler;
   metrics::AngleLoss angle_loss;  // in the representation's units (radians for exponential maps)
+  // train.rest_windows: stretches of silence and noise as normalised (and range-clamped) audio
+  // features, each at least Te + 100 frames (empty when the key is 0 or for motion pretraining).
+  std::vector<metrics::Mat> rest_audio;
 };
+
+// The rest windows' audio (train.rest_windows): digital zeros, 1-LSB dither, white noise at -70 to
+// -30 dBFS and pink noise at -60 to -30 dBFS, `frames` audio frames each, through the corpus's
+// log-mel options at 16 kHz, normalised by `audio_norm` and clamped to its training range (as
+// predict.clamp_features does) when it has one.
+std::vector<metrics::Mat> rest_audio_pool(const audio::LogMelOptions& options, const corpus::Normalizer& audio_norm,
+                                          int frames);
 
 // Loads the corpus (the motion side from <resume_dir>/checkpoint-latest when resuming, from the
 // train.init_decoder checkpoint when pretrained, so that columns and statistics match the
