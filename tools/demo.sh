@@ -7,10 +7,11 @@
 # (configs/mini/recommended-speech-shallow.json, docs/realism.md), predicts the held-out takes'
 # speech as whole BVH takes, draws them (an MP4 with the speech per take, and a contact sheet of
 # truth against prediction) and prints the whole-take realism numbers of what it predicted.
-# CORPUS: a folder of paired WAV + BVH takes (same file stem), the last two (by name) held out;
-# without it, the synthetic mini-corpus (8 takes of 60 s, with pauses as live speech has them:
-# --varied-pauses). It also predicts a minute of digital silence and fails (exit 1) when that
-# motion leaves the pose range instead of coming to rest (docs/realism.md). Everything goes to
+# CORPUS: a folder of paired WAV + BVH takes (same file stem, or a corpus.json manifest), the last
+# two (by name) held out, e.g. the real ZEGGS corpus of tools/make-real-corpus.sh; without it, the
+# synthetic mini-corpus (8 takes of 60 s, with pauses as live speech has them: --varied-pauses).
+# It also predicts a minute of digital silence and 30 s of full-scale white noise and fails (exit
+# 1) when either motion leaves the pose range (docs/realism.md). Everything goes to
 # ${GESTUREGRU_DEMO_DIR:-runs/demo}; the build folder is ${GESTUREGRU_BUILD_DIR:-build} (only the
 # executables are built).
 set -euo pipefail
@@ -55,28 +56,37 @@ for wav in "${held_out[@]}"; do
   fi
 done
 
-# A minute of digital silence (16 kHz 16-bit mono WAV of zeros): the speaker must come to rest.
+# A minute of digital silence (16 kHz 16-bit mono WAV of zeros): the speaker must come to rest; 30 s
+# of full-scale white noise (random 16-bit samples): the body must stay in range.
 le16() { printf "\\x$(printf %02x $(($1 & 255)))\\x$(printf %02x $((($1 >> 8) & 255)))"; }
 le32() { le16 $(($1 & 65535)); le16 $((($1 >> 16) & 65535)); }
-silent=$out/silence.wav
-bytes=$((60 * 16000 * 2))
-{ printf 'RIFF'; le32 $((36 + bytes)); printf 'WAVEfmt '; le32 16; le16 1; le16 1; le32 16000; le32 32000
-  le16 2; le16 16; printf 'data'; le32 $bytes; head -c $bytes /dev/zero; } > "$silent"
-mkdir -p "$out/silence"
-echo "== predict (a minute of silence) -> $out/silence"
-"$bin/predict" --model "$out/speech" --out-dir "$out/silence" --report "$out/silence/report.json" "$silent" \
-  2> "$out/silence/predict.log"
-silence_line=$(grep 'realism of' "$out/silence/predict.log")
-echo "$silence_line"
-"$bin/render-motion" --out "$out/silence/sheet.png" --contact-sheet 6 --size 560x320 --title "from silence" \
-  "$out/silence/silence.bvh"
-# "in range A % (worst 10 s segment B % ...": at least 99 % and 97 %, as for speech.
-if ! echo "$silence_line" | awk '{ for (i = 1; i <= NF; i++) { if ($i == "range") a = $(i + 1); if ($i == "segment") b = $(i + 1) } }
-                                   END { exit !(a >= 99 && b >= 97) }'; then
-  echo "demo: predicted from silence the motion leaves the pose range (targets: 99 % of frames, 97 % in the" \
-    "worst 10 s): the model drifts when the speech stops (docs/realism.md)" >&2
-  exit 1
-fi
+wav16k() {  # wav16k SECONDS SOURCE OUT: a 16 kHz 16-bit mono WAV of SECONDS s of bytes from SOURCE
+  local bytes=$(($1 * 16000 * 2))
+  { printf 'RIFF'; le32 $((36 + bytes)); printf 'WAVEfmt '; le32 16; le16 1; le16 1; le32 16000; le32 32000
+    le16 2; le16 16; printf 'data'; le32 $bytes; head -c $bytes "$2"; } > "$3"
+}
+wav16k 60 /dev/zero "$out/silence.wav"
+wav16k 30 /dev/urandom "$out/noise.wav"
+failed=0
+for input in silence noise; do
+  mkdir -p "$out/$input"
+  echo "== predict ($input) -> $out/$input"
+  "$bin/predict" --model "$out/speech" --out-dir "$out/$input" --report "$out/$input/report.json" "$out/$input.wav" \
+    2> "$out/$input/predict.log"
+  line=$(grep 'realism of' "$out/$input/predict.log")
+  echo "$line"
+  grep 'predict: input' "$out/$input/predict.log" || true
+  "$bin/render-motion" --out "$out/$input/sheet.png" --contact-sheet 6 --size 560x320 --title "from $input" \
+    "$out/$input/$input.bvh"
+  # "in range A % (worst 10 s segment B % ...": at least 99 % and 97 %, as for speech.
+  if ! echo "$line" | awk '{ for (i = 1; i <= NF; i++) { if ($i == "range") a = $(i + 1); if ($i == "segment") b = $(i + 1) } }
+                           END { exit !(a >= 99 && b >= 97) }'; then
+    echo "demo: predicted from $input the motion leaves the pose range (targets: 99 % of frames, 97 % in the" \
+      "worst 10 s; docs/realism.md)" >&2
+    failed=1
+  fi
+done
+[ "$failed" = 0 ] || exit 1
 
 echo "== evaluate (held-out takes: window metrics, whole-take realism) -> $out/evaluation.md"
 "$bin/evaluate" --model "$out/speech" --corpus "$corpus" --quiet --out "$out/evaluation.json" \

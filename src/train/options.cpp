@@ -43,6 +43,10 @@ void TrainOptions::register_options(util::OptionRegistry<TrainOptions>& r) {
           between(0, 1e6));
   r.field("fixed_validation", &T::fixed_validation,
           "draw the validation windows once and reuse them at every evaluation (false: anew each time)");
+  r.field("best_by", &T::best_by,
+          "what chooses checkpoint-best: validation_mse (the windows) or whole_takes (the validation takes "
+          "predicted whole: speed Hellinger + 10 x share of frames out of range)",
+          one_of({"validation_mse", "whole_takes"}));
   r.field("rank_batch_size", &T::rank_batch_size,
           "windows per rank and step under mpirun (0: train.batch_size split across the ranks, same run for "
           "any number of ranks)",

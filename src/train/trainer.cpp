@@ -6,6 +6,7 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <iostream>
 #include <sstream>
 
@@ -18,6 +19,7 @@
 #include "gesturegru/util/rng.h"
 #include "gesturegru/nn/seq2seq.h"
 #include "gesturegru/train/checkpoint.h"
+#include "gesturegru/train/predictor.h"
 #include "gesturegru/train/run_state.h"
 #include "gesturegru/train/trained_model.h"
 #include "gesturegru/train/training_data.h"
@@ -279,6 +281,10 @@ class Session {
     const Share share = share_of(static_cast<std::size_t>(global_batch_), comm_.rank(), N);
     local_begin_ = static_cast<int>(share.begin);
     const int B = static_cast<int>(share.end - share.begin);  // this rank's windows
+    if (distributed() && config_.train.best_by == "whole_takes") {
+      throw ConfigError("config key 'train.best_by': whole_takes is not supported under mpirun (every rank would "
+                        "predict the validation takes); use validation_mse");
+    }
     if (distributed()) {
       std::vector<nn::NamedTensor<float>> stepped;  // frozen modules' gradients are not used
       for (const auto& g : model_->gradients()) {
@@ -434,6 +440,35 @@ class Session {
     return TrainResult{config_.train.out, completed, state_.best_mse, state_.best_iteration, records_};
   }
 
+  // train.best_by "whole_takes": the model of this iteration (written as checkpoint-latest, read
+  // back as predict reads a checkpoint) predicts every validation take whole; returns the pooled
+  // realism numbers and sets *score = speed_hellinger + 10 (1 - in_range_rate).
+  nlohmann::json whole_take_score(long long it, double* score) {
+    save(kLatestCheckpoint, it);
+    Predictor predictor(load_trained_model(path(kLatestCheckpoint)), config_.predict, config_.evaluate,
+                        config_.numerics, config_.train.threads);
+    const auto takes = data_.corpus->validation_takes();
+    const auto& rep = data_.corpus->representation();
+    const double fps = config_.corpus.fps;
+    const metrics::PoseRange* range = data_.pose_range ? &*data_.pose_range : nullptr;
+    std::vector<metrics::MotionTrace> predicted, truth;
+    for (const corpus::Take* take : takes) {
+      predicted.push_back(metrics::trace_motion(predictor.predict(take->audio, take->name), rep, fps, range,
+                                                config_.evaluate));
+      truth.push_back(metrics::trace_motion(take->motion, rep, fps, range, config_.evaluate));
+    }
+    std::vector<const metrics::MotionTrace*> p, t;
+    for (std::size_t i = 0; i < predicted.size(); ++i) {
+      p.push_back(&predicted[i]);
+      t.push_back(&truth[i]);
+    }
+    const metrics::RealismNumbers n = metrics::pool_realism(p, config_.evaluate, {}, t);
+    *score = n.speed_hellinger + 10.0 * (1.0 - n.in_range_rate);
+    if (!std::isfinite(*score)) *score = std::numeric_limits<double>::infinity();  // no pose range or no motion
+    return {{"in_range_rate", n.in_range_rate}, {"speed_ratio", n.speed_ratio}, {"speed_hellinger", n.speed_hellinger},
+            {"score", *score}};
+  }
+
   // train.rest_windows: which of the global batch's windows rest this step, and on which stretch
   // of the pool (drawn for the whole batch on every rank: the random stream is rank-independent).
   void draw_rest_windows() {
@@ -473,7 +508,11 @@ class Session {
     period_start_ = now;
     Period& period = state_.period;
     const double steps = static_cast<double>(std::max<long long>(period.steps, 1));
-    const bool best = !std::isfinite(val_mse) ? false : (state_.best_iteration == 0 || val_mse < state_.best_mse);
+    // The criterion of checkpoint-best (train.best_by): the windows' MSE or the whole takes' score.
+    double criterion = val_mse;
+    nlohmann::json whole;
+    if (config_.train.best_by == "whole_takes" && std::isfinite(val_mse)) whole = whole_take_score(it, &criterion);
+    const bool best = !std::isfinite(criterion) ? false : (state_.best_iteration == 0 || criterion < state_.best_mse);
     json record = {
         {"iteration", it},
         {"learning_rate", last_lr_},
@@ -488,6 +527,7 @@ class Session {
         {"mean_pose_mse", losses.mean_pose.mse},
         {"mean_pose_angle_loss", losses.mean_pose.angle},
         {"best", best},
+        {"best_criterion", criterion},
         {"seconds", elapsed_seconds()},
         {"sequences_per_second",
          period_seconds > 0 ? static_cast<double>(period.steps) * global_batch_ / period_seconds : 0.0},
@@ -496,8 +536,9 @@ class Session {
     if (!std::isfinite(val_mse)) diverged(it, "validation loss", val_mse);
     if (distributed()) check_same_parameters(it);
     period = Period{};
+    if (!whole.is_null()) record["validation_whole_takes"] = whole;
     if (best) {
-      state_.best_mse = val_mse;
+      state_.best_mse = criterion;
       state_.best_iteration = it;
     }
     records_.push_back(record);

@@ -32,6 +32,7 @@
 #include "common/process.h"
 #include "common/test_util.h"
 #include "gesturegru/audio/audio_file.h"
+#include "gesturegru/util/rng.h"
 
 namespace gesturegru {
 namespace {
@@ -251,12 +252,14 @@ std::vector<std::string> realism_guard_failures(const json& report) {
 // Prediction from a minute of digital silence (what a silent file, a muted microphone and the
 // padding before every stream give) must stay in range as well: a model that never heard silence
 // drifts when the speech stops. Every problem found, "" when none.
-std::vector<std::string> silence_guard_failures(const std::string& bin, const std::string& root, const std::string& run) {
+std::vector<std::string> silence_guard_failures(const std::string& bin, const std::string& root, const std::string& run,
+                                                const std::string& predict_args = "") {
   const std::string wav = root + "/silence.wav";
   if (!fs::exists(wav)) audio::write_wav(wav, std::vector<float>(60 * 44100, 0.0f), 44100);
   const std::string report = root + "/" + run + "-silence.json";
   const std::string error = run_command(bin + "/predict --model " + root + "/" + run + " --out-dir " + root + "/" + run +
-                                            "-silence --report " + report + " --quiet --threads 1 " + wav,
+                                            "-silence --report " + report + " --quiet --threads 1 " + predict_args +
+                                            " " + wav,
                                         root + "/" + run + ".silence.err");
   if (!error.empty()) return {error};
   std::ifstream in(report);
@@ -276,7 +279,11 @@ std::vector<std::string> silence_guard_failures(const std::string& bin, const st
 // them (--varied-pauses), keeps whole predicted takes human and speech-driven, and comes to rest
 // in silence. The paper's scheme (every training window seeded with the true pose) drifts out of
 // range, and the recommended config trained on the corpus without silent pauses (the golden
-// curves' corpus) drifts in silence, so the guard fails for both.
+// curves' corpus) drifts in silence, so the guard fails for both. The two controls run without
+// predict's training-range clamps (kNoClamps), which would hide a drifting training scheme: the
+// guard measures what the training taught.
+constexpr const char* kNoClamps = " --set predict.clamp_margin=-1 --set predict.clamp_features=false";
+
 TEST(RealismGuard, RecommendedMiniConfigMeetsTheWholeTakeTargetsAndThePaperSchemeDoesNot) {
   const testing::TempDir dir;
   const std::string root = dir.path().string(), bin = testing::bin_dir(), configs = testing::source_dir() + "/configs/mini/";
@@ -297,8 +304,8 @@ TEST(RealismGuard, RecommendedMiniConfigMeetsTheWholeTakeTargetsAndThePaperSchem
   });
   auto unpaused = std::async(std::launch::async, [&] {
     return run_command(bin + "/train-speech2motion --config " + configs + "recommended-speech-shallow.json" +
-                           " --set corpus.folder=" + root + "/plain-corpus --quiet --threads 1 --out " + root +
-                           "/unpaused",
+                           " --set corpus.folder=" + root + "/plain-corpus --quiet --threads 1" + kNoClamps +
+                           " --out " + root + "/unpaused",
                        root + "/unpaused.err");
   });
   auto paper = std::async(std::launch::async, [&] {
@@ -307,7 +314,7 @@ TEST(RealismGuard, RecommendedMiniConfigMeetsTheWholeTakeTargetsAndThePaperSchem
                                         root + "/pretrain.err");
     if (!pre.empty()) return pre;
     return run_command(bin + "/train-speech2motion --config " + configs + "speech-shallow-pretrained.json" + corpus +
-                           " --init-decoder " + root + "/pretrain --out " + root + "/paper",
+                           kNoClamps + " --init-decoder " + root + "/pretrain --out " + root + "/paper",
                        root + "/paper.err");
   });
   ASSERT_EQ(recommended.get(), "");
@@ -321,16 +328,98 @@ TEST(RealismGuard, RecommendedMiniConfigMeetsTheWholeTakeTargetsAndThePaperSchem
               "");
     std::ifstream in(root + "/" + run + ".json");
     failures[run] = realism_guard_failures(json::parse(in));
-    for (const std::string& f : silence_guard_failures(bin, root, run)) failures[run].push_back(f);
+    for (const std::string& f : silence_guard_failures(bin, root, run, run == "paper" ? kNoClamps : ""))
+      failures[run].push_back(f);
   }
   for (const std::string& f : failures["recommended"]) ADD_FAILURE() << "recommended mini config: " << f;
-  const std::vector<std::string> unpaused_silence = silence_guard_failures(bin, root, "unpaused");
+  const std::vector<std::string> unpaused_silence = silence_guard_failures(bin, root, "unpaused", kNoClamps);
   EXPECT_FALSE(unpaused_silence.empty()) << "the guard did not notice the drift in silence of a model trained "
                                             "without silent pauses";
   EXPECT_FALSE(failures["paper"].empty()) << "the guard did not notice the paper scheme's drift";
   bool drift_noticed = false;
   for (const std::string& f : failures["paper"]) drift_noticed |= f.find("in-range") != std::string::npos;
   EXPECT_TRUE(drift_noticed) << "the paper scheme's failures do not include the in-range rate";
+}
+
+// Real motion capture: the recommended mini config trained on the ZEGGS development corpus
+// (tools/make-real-corpus.sh: 15 takes of 14-15 s of one speaker, 2 held out) keeps the held-out
+// takes human (in range >= 99 %, worst 10 s >= 97 %) and as lively as the recording within
+// 0.5-1.5x its speed, and from a minute of digital silence and from white noise stays in range,
+// silence at <= 0.3x of its speed on the held-out speech. The recipe before it (2000 steps,
+// checkpoint-best by the windows' MSE) stands still (speed 0.12x) and must fail, so the guard can.
+TEST(RealDataGuard, RecommendedMiniConfigStaysHumanAndLivelyOnRealSpeech) {
+  GESTUREGRU_REALDATA_FILE(npy1, "pairs/001_Neutral_0_x_1_0.npy");
+  GESTUREGRU_REALDATA_FILE(npy3, "pairs/003_Neutral_2_x_1_0.npy");
+  const testing::TempDir dir;
+  const std::string root = dir.path().string(), bin = testing::bin_dir();
+  const std::string config = testing::source_dir() + "/configs/mini/recommended-speech-shallow.json";
+  ASSERT_EQ(run_command("bash " + testing::source_dir() + "/tools/make-real-corpus.sh " + testing::realdata_dir() + " " +
+                            root + "/corpus " + bin,
+                        root + "/corpus.err"),
+            "");
+  const std::string train = bin + "/train-speech2motion --config " + config + " --set corpus.folder=" + root +
+                            "/corpus --quiet --threads 1";
+  auto recommended = std::async(std::launch::async, [&] {
+    return run_command(train + " --out " + root + "/recommended", root + "/recommended.err");
+  });
+  auto before = std::async(std::launch::async, [&] {
+    return run_command(train + " --set train.iterations=2000 --set optim.lr_decay_every=100 --set train.eval_every=250"
+                               " --set train.fixed_validation=false --set train.best_by=validation_mse --out " +
+                           root + "/before",
+                       root + "/before.err");
+  });
+  ASSERT_EQ(recommended.get(), "");
+  ASSERT_EQ(before.get(), "");
+  const std::string silence = root + "/silence.wav", noise = root + "/noise.wav";
+  audio::write_wav(silence, std::vector<float>(60 * 16000, 0.0f), 16000);
+  std::vector<float> white(30 * 16000);
+  Rng rng(1);
+  for (auto& x : white) x = static_cast<float>(rng.uniform(-0.0173, 0.0173));  // RMS 0.01 = -40 dBFS
+  audio::write_wav(noise, white, 16000);
+  std::map<std::string, std::vector<std::string>> failures;
+  for (const std::string run : {"recommended", "before"}) {
+    ASSERT_EQ(run_command(bin + "/evaluate --model " + root + "/" + run + " --quiet --threads 1 --out " + root + "/" +
+                              run + ".json",
+                          root + "/" + run + ".eval.err"),
+              "");
+    std::ifstream in(root + "/" + run + ".json");
+    const json model = json::parse(in).at("realism").at("overall").at("model");
+    auto& f = failures[run];
+    auto in_bounds = [&](const std::string& what, const json& value, double low, double high) {
+      if (value.is_null() || value.get<double>() < low || value.get<double>() > high) {
+        f.push_back(what + " is " + value.dump() + ", the target is " + std::to_string(low) + " .. " +
+                    std::to_string(high));
+      }
+    };
+    in_bounds("held-out in-range rate", model.at("in_range_rate"), 0.99, 1.0);
+    in_bounds("held-out worst 10 s segment", model.at("worst_segment").at("in_range_rate"), 0.97, 1.0);
+    in_bounds("held-out speed ratio", model.at("speed_ratio"), 0.5, 1.5);
+    const double speech_speed = model.at("mean_speed").get<double>();
+    for (const auto& [name, wav] : {std::pair{"silence", silence}, std::pair{"noise", noise}}) {
+      const std::string report = root + "/" + run + "-" + name + ".json";
+      const std::string error = run_command(bin + "/predict --model " + root + "/" + run + " --out-dir " + root + "/" +
+                                                run + "-" + name + " --report " + report + " --quiet --threads 1 " + wav,
+                                            root + "/" + run + "-" + name + ".err");
+      if (!error.empty()) {
+        f.push_back(error);
+        continue;
+      }
+      std::ifstream rin(report);
+      const json realism = json::parse(rin).at("files").at(0).at("realism");
+      in_bounds(std::string("in-range rate from ") + name, realism.at("in_range_rate"), 0.99, 1.0);
+      in_bounds(std::string("worst 10 s segment from ") + name, realism.at("worst_segment").at("in_range_rate"), 0.97,
+                1.0);
+      if (std::string(name) == "silence") {
+        in_bounds("speed in silence / speed on speech", json(realism.at("mean_speed").get<double>() / speech_speed), 0.0,
+                  0.3);
+      }
+    }
+  }
+  for (const std::string& f : failures["recommended"]) ADD_FAILURE() << "recommended mini config on real speech: " << f;
+  bool statue_noticed = false;
+  for (const std::string& f : failures["before"]) statue_noticed |= f.find("speed ratio") != std::string::npos;
+  EXPECT_TRUE(statue_noticed) << "the guard did not notice that the recipe before (best by the windows' MSE) stands "
+                                 "still on real speech";
 }
 
 }  // namespace

@@ -60,6 +60,12 @@ struct TrainOptions {
   // so the best checkpoint is chosen by the model, not by which windows an evaluation drew.
   // false: drawn anew each time (the paper's evaluation).
   bool fixed_validation = false;
+  // What chooses checkpoint-best at each evaluation: "validation_mse" (the paper: the windows'
+  // MSE) or "whole_takes": the validation takes predicted whole and chained as predict does, the
+  // lowest speed_hellinger + 10 (1 - in_range_rate) of the pooled realism (metrics/realism.h). On
+  // a small corpus the windows' MSE is lowest for a model that barely moves (the mean of what
+  // might follow), which is not what a user wants to keep.
+  std::string best_by = "validation_mse";
   // Data-parallel runs (mpirun, docs/cluster.md). Windows each rank takes per step; 0 splits the
   // global batch train.batch_size across the ranks, so the run does not depend on their number.
   int rank_batch_size = 0;
