@@ -42,8 +42,15 @@ void TrainingReport::record(const nlohmann::json& r) {
        << r["train_angle_loss"].get<double>() << "  val mse " << r["validation_mse"].get<double>() << " angle "
        << r["validation_angle_loss"].get<double>() << "  (zero-velocity " << r["zero_velocity_mse"].get<double>()
        << "/" << r["zero_velocity_angle_loss"].get<double>() << ", mean pose " << r["mean_pose_mse"].get<double>()
-       << "/" << r["mean_pose_angle_loss"].get<double>() << ")  " << std::setprecision(3)
-       << r["sequences_per_second"].get<double>() << " seq/s" << (r["best"].get<bool>() ? "  *best" : "");
+       << "/" << r["mean_pose_angle_loss"].get<double>() << ")  ";
+  if (r.contains("validation_whole_takes")) {  // train.best_by whole_takes
+    const nlohmann::json& w = r["validation_whole_takes"];
+    auto number = [](const nlohmann::json& v) { return v.is_number() ? v.get<double>() : std::nan(""); };
+    line << "whole takes: in range " << 100 * number(w["in_range_rate"]) << " %, speed "
+         << number(w["speed_ratio"]) << "x, Hellinger " << number(w["speed_hellinger"]) << "  ";
+  }
+  line << std::setprecision(3) << r["sequences_per_second"].get<double>() << " seq/s"
+       << (r["best"].get<bool>() ? "  *best" : "");
   info(line.str());
 }
 
