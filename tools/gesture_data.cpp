@@ -3,6 +3,7 @@
 // frame rate and the units), imports pose arrays (global positions + quaternions) to BVH and cuts
 // paired recordings into corpus takes. Thin over the library; docs/tools.md.
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -191,6 +192,22 @@ int cmd_c3d2npy(const std::string& in, const std::string& out) {
   return 0;
 }
 
+// A BVH whose MOTION header lies (BEAT caches: "Frames: 7669", "Frame Time: 0.008333" over 957 rows
+// kept at 15 fps): every frame line the file holds, written with the frame rate the user knows.
+int cmd_fixbvh(const std::string& in, double fps, const std::string& out) {
+  if (!(fps > 0) || !std::isfinite(fps)) throw ConfigError("fixbvh --fps: expected a positive frame rate");
+  motion::BvhReadOptions options;
+  options.frames_as_found = true;
+  motion::BvhMotion m = motion::read_bvh(in, options);
+  const double declared_fps = m.fps();
+  m.frame_time = 1.0 / fps;
+  motion::write_bvh(out, m);
+  std::cerr << in << ": the header declares " << m.declared_frames << " frames at " << declared_fps
+            << " fps; the file holds " << m.num_frames() << " frame lines\n"
+            << out << ": " << m.num_frames() << " frames at " << fps << " fps (" << m.num_frames() / fps << " s)\n";
+  return 0;
+}
+
 int cmd_resample(const std::string& in, double fps, const std::string& out) {
   const motion::BvhMotion m = motion::read_bvh(in);
   const motion::BvhMotion r = motion::resample_bvh(m, fps);
@@ -266,6 +283,11 @@ int main(int argc, char** argv) {
     c3d2npy->add_option("IN", in, "C3D file")->required();
     c3d2npy->add_option("OUT", out, "Output .npy")->required();
 
+    auto* fixbvh = app.add_subcommand("fixbvh", "BVH whose header lies -> every frame line it holds at --fps");
+    fixbvh->add_option("IN", in, "BVH file")->required();
+    fixbvh->add_option("--fps", fps, "The rows' true frame rate")->required();
+    fixbvh->add_option("OUT", out, "Output BVH")->required();
+
     auto* resample = app.add_subcommand("resample", "BVH at another frame rate (rotations by slerp)");
     resample->add_option("IN", in, "BVH file")->required();
     resample->add_option("--fps", fps, "Output frame rate")->required();
@@ -306,6 +328,7 @@ int main(int argc, char** argv) {
     }
     if (*c3d2npy) return cmd_c3d2npy(in, out);
     if (*resample) return cmd_resample(in, fps, out);
+    if (*fixbvh) return cmd_fixbvh(in, fps, out);
     if (*cut) {
       cut_options.max_length_difference = config.corpus.max_length_difference;
       return cmd_cut(in, motion_in, out, cut_options);

@@ -39,8 +39,9 @@ if [ "$stage" != 0 ]; then
   export LSAN_OPTIONS=suppressions=$root/tools/lsan-suppressions.txt  # system-library leaks only
   if [ "$stage" = all ]; then
     cmake --build "$asan" -j"$(nproc)"
-    # GoldenCurves (21 s in Release, 227 s under the sanitizers: the longest test of the stage)
-    # and RealismGuard (41 s, 3-4x that) are numerical guards of whole training runs; every code
+    # GoldenCurves (21 s in Release, 227 s under the sanitizers: the longest test of the stage),
+    # RealismGuard (78 s) and RealDataGuard (70 s; more than 8 minutes under the sanitizers) are
+    # numerical guards of whole training runs; every code
     # path they run (each arrangement, pretrained and frozen decoders, chained prediction) is also
     # run by the sanitized trainer, predictor and evaluation tests, so they run in the Release
     # stage only.
@@ -49,7 +50,7 @@ if [ "$stage" != 0 ]; then
     # MpiTest starts OpenMPI ranks: MPI_Init + MPI_Finalize alone leave ~120 kB that LeakSanitizer
     # reports (libmpi linked but not initialised, as in every other test, reports nothing), so the
     # rank exchange is tested in the Release stage only; the one-process trainer paths run here.
-    (cd "$asan" && ctest --output-on-failure -j"$(nproc)" -E '^(RealismGuard|GoldenCurves|MpiTest)\.')
+    (cd "$asan" && ctest --output-on-failure -j"$(nproc)" -E '^(RealismGuard|RealDataGuard|GoldenCurves|MpiTest)\.')
   elif [ "$stage" = reliability ]; then
     cmake --build "$asan" -j"$(nproc)" --target test-reliability pretrain-motion train-speech2motion predict \
       make-synthetic-corpus gesture-data

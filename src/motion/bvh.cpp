@@ -233,7 +233,7 @@ std::string channel_name_of(const Skeleton& skel, int column) {
 
 }  // namespace
 
-BvhMotion parse_bvh(std::string_view text, const std::string& source) {
+BvhMotion parse_bvh(std::string_view text, const std::string& source, const BvhReadOptions& options) {
   // A UTF-8 byte order mark is harmless; skip it.
   if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
   Tokenizer tok(text, source);
@@ -263,6 +263,7 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source) {
   }
   const long long declared = tok.integer("the frame count");
   if (declared < 0) tok.fail(tok.line(), "negative frame count " + std::to_string(declared));
+  motion.declared_frames = declared;
   t = tok.next();
   if (t != "Frame") tok.fail(tok.line(), "expected 'Frame Time:' after the frame count, found " + quoted(t));
   t = tok.next();
@@ -277,22 +278,40 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source) {
   }
 
   const int C = motion.skeleton.num_channels();
+  const size_t remaining = text.size() - tok.pos();
+  long long frame_lines = declared;
+  if (options.frames_as_found) {
+    // The lines after the Frame Time line that hold anything: the frames the file really has.
+    frame_lines = 0;
+    const std::string_view rest = std::string_view(text).substr(tok.pos());
+    const std::size_t first_break = rest.find('\n');
+    bool content = false;
+    for (std::size_t i = first_break == std::string_view::npos ? rest.size() : first_break + 1; i < rest.size(); ++i) {
+      if (rest[i] == '\n') {
+        frame_lines += content;
+        content = false;
+      } else if (!is_space(rest[i])) {
+        content = true;
+      }
+    }
+    frame_lines += content;
+    if (C == 0) frame_lines = declared;  // frames without channels are empty lines
+  }
   // Bound memory by the input: each value needs at least one character and one separator, so a
   // frame count the rest of the file cannot hold is rejected before anything is allocated.
-  const size_t remaining = text.size() - tok.pos();
-  if (C > 0 && static_cast<unsigned long long>(declared) > remaining / (2 * static_cast<size_t>(C)) + 1) {
-    tok.fail(frames_line, "declares " + std::to_string(declared) + " frames of " + std::to_string(C) +
+  if (C > 0 && static_cast<unsigned long long>(frame_lines) > remaining / (2 * static_cast<size_t>(C)) + 1) {
+    tok.fail(frames_line, "declares " + std::to_string(frame_lines) + " frames of " + std::to_string(C) +
                               " channels, but the remaining " + std::to_string(remaining) +
                               " bytes can hold at most " + std::to_string(remaining / (2 * C) + 1));
   }
-  if (C == 0 && static_cast<unsigned long long>(declared) > remaining + 1) {
-    tok.fail(frames_line, "declares " + std::to_string(declared) + " frames but only " +
+  if (C == 0 && static_cast<unsigned long long>(frame_lines) > remaining + 1) {
+    tok.fail(frames_line, "declares " + std::to_string(frame_lines) + " frames but only " +
                               std::to_string(remaining) + " bytes follow");
   }
-  if (declared > 0x7fffffff) {
-    tok.fail(frames_line, "frame count " + std::to_string(declared) + " exceeds the supported 2^31 - 1");
+  if (frame_lines > 0x7fffffff) {
+    tok.fail(frames_line, "frame count " + std::to_string(frame_lines) + " exceeds the supported 2^31 - 1");
   }
-  const long long F = declared;
+  const long long F = frame_lines;
 
   // Frames are parsed row by row into a small block, then copied into the column-major matrix a
   // block at a time (writing each value straight to c * F + f would touch C pages per line).
@@ -362,8 +381,8 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source) {
   return motion;
 }
 
-BvhMotion read_bvh(const std::string& path) {
-  return parse_bvh(read_file(path), path);
+BvhMotion read_bvh(const std::string& path, const BvhReadOptions& options) {
+  return parse_bvh(read_file(path), path, options);
 }
 
 }  // namespace gesturegru::motion

@@ -219,13 +219,7 @@ TEST(LogMel, ReflectPaddingNeedsEnoughSamples) {
 // Text of the DataError that `f` throws ("" and a test failure when it throws none).
 template <typename F>
 std::string data_error_of(F&& f) {
-  try {
-    f();
-  } catch (const DataError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected DataError";
-  return "";
+  return testing::error_of<DataError>(std::forward<F>(f));
 }
 
 TEST(LogMel, NonFiniteSampleInAWindowIsRejectedNamingTheSample) {

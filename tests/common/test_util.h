@@ -68,6 +68,18 @@ inline std::string bin_dir() {
   return std::string(GESTUREGRU_BINARY_DIR) + "/bin";
 }
 
+// The message of the E that f() must throw ("" and a test failure when it throws nothing).
+template <class E, class F>
+std::string error_of(F f) {
+  try {
+    f();
+  } catch (const E& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no exception";
+  return "";
+}
+
 }  // namespace gesturegru::testing
 
 // Resolves a real-data file into `var`: skips the test (visibly) when no real-data folder is set,

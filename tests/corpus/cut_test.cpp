@@ -19,16 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-template <class E, class F>
-std::string error_of(F f) {
-  try {
-    f();
-  } catch (const E& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no exception";
-  return "";
-}
+using testing::error_of;
 
 TEST(Cut, PieceCountIsTheOneNearestTheMiddleOfTheRange) {
   const CutOptions o;  // 10 to 20 s

@@ -249,6 +249,20 @@ std::vector<std::string> realism_guard_failures(const json& report) {
   return failures;
 }
 
+// `evaluate` of the run folder root/run at one thread: its JSON report, null (and a test failure
+// naming the command's error) when it fails.
+json evaluate_run(const std::string& bin, const std::string& root, const std::string& run) {
+  const std::string error = run_command(bin + "/evaluate --model " + root + "/" + run + " --quiet --threads 1 --out " +
+                                            root + "/" + run + ".json",
+                                        root + "/" + run + ".eval.err");
+  if (!error.empty()) {
+    ADD_FAILURE() << error;
+    return nullptr;
+  }
+  std::ifstream in(root + "/" + run + ".json");
+  return json::parse(in);
+}
+
 // Prediction from a minute of digital silence (what a silent file, a muted microphone and the
 // padding before every stream give) must stay in range as well: a model that never heard silence
 // drifts when the speech stops. Every problem found, "" when none.
@@ -322,12 +336,9 @@ TEST(RealismGuard, RecommendedMiniConfigMeetsTheWholeTakeTargetsAndThePaperSchem
   ASSERT_EQ(unpaused.get(), "");
   std::map<std::string, std::vector<std::string>> failures;
   for (const std::string run : {"recommended", "paper"}) {
-    ASSERT_EQ(run_command(bin + "/evaluate --model " + root + "/" + run + " --quiet --threads 1 --out " + root + "/" +
-                              run + ".json",
-                          root + "/" + run + ".eval.err"),
-              "");
-    std::ifstream in(root + "/" + run + ".json");
-    failures[run] = realism_guard_failures(json::parse(in));
+    const json report = evaluate_run(bin, root, run);
+    ASSERT_FALSE(report.is_null()) << run << ": evaluate failed";
+    failures[run] = realism_guard_failures(report);
     for (const std::string& f : silence_guard_failures(bin, root, run, run == "paper" ? kNoClamps : ""))
       failures[run].push_back(f);
   }
@@ -378,12 +389,9 @@ TEST(RealDataGuard, RecommendedMiniConfigStaysHumanAndLivelyOnRealSpeech) {
   audio::write_wav(noise, white, 16000);
   std::map<std::string, std::vector<std::string>> failures;
   for (const std::string run : {"recommended", "before"}) {
-    ASSERT_EQ(run_command(bin + "/evaluate --model " + root + "/" + run + " --quiet --threads 1 --out " + root + "/" +
-                              run + ".json",
-                          root + "/" + run + ".eval.err"),
-              "");
-    std::ifstream in(root + "/" + run + ".json");
-    const json model = json::parse(in).at("realism").at("overall").at("model");
+    const json report = evaluate_run(bin, root, run);
+    ASSERT_FALSE(report.is_null()) << run << ": evaluate failed";
+    const json model = report.at("realism").at("overall").at("model");
     auto& f = failures[run];
     auto in_bounds = [&](const std::string& what, const json& value, double low, double high) {
       if (value.is_null() || value.get<double>() < low || value.get<double>() > high) {

@@ -271,6 +271,49 @@ std::string parse_error(const std::string& text) {
   return "";
 }
 
+// A MOTION header that lies: strict reading refuses it naming both counts; frames_as_found reads
+// every frame line the file holds and keeps the declared count for the caller's report.
+TEST(BvhParse, HeaderThatLiesIsRefusedOrReadAsFound) {
+  const std::string fewer = replace(kSmall, "Frames: 2", "Frames: 3");  // 2 lines follow
+  const std::string error = parse_error(fewer);
+  EXPECT_NE(error.find("broken.bvh"), std::string::npos) << error;
+  EXPECT_NE(error.find("after 2 frame lines"), std::string::npos) << error;
+  EXPECT_NE(error.find("declared 3"), std::string::npos) << error;
+  BvhReadOptions as_found;
+  as_found.frames_as_found = true;
+  const BvhMotion a = parse_bvh(fewer, "fewer.bvh", as_found);
+  EXPECT_EQ(a.num_frames(), 2);
+  EXPECT_EQ(a.declared_frames, 3);
+  EXPECT_TRUE(a.frames == parse_bvh(kSmall, "small.bvh").frames);
+  const std::string more = replace(kSmall, "Frames: 2", "Frames: 1");
+  EXPECT_NE(parse_error(more).find("more frame lines than the 1 declared"), std::string::npos) << parse_error(more);
+  const BvhMotion b = parse_bvh(more + "\n\n", "more.bvh", as_found);  // trailing blank lines are not frames
+  EXPECT_EQ(b.num_frames(), 2);
+  EXPECT_EQ(b.declared_frames, 1);
+  EXPECT_EQ(parse_bvh(kSmall, "small.bvh").declared_frames, 2);
+}
+
+TEST(BvhRealData, BeatCacheWithALyingHeader) {
+  GESTUREGRU_REALDATA_FILE(path, "bvh/2_scott_0_1_1_lying_header.bvh");
+  // MANIFEST.md: "Frames: 7669" and "Frame Time: 0.008333" over 957 frame lines of 228 channels.
+  try {
+    read_bvh(path);
+    FAIL() << "the lying header was accepted";
+  } catch (const DataError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(path), std::string::npos) << what;
+    EXPECT_NE(what.find("7669"), std::string::npos) << what;
+  }
+  BvhReadOptions as_found;
+  as_found.frames_as_found = true;
+  const BvhMotion m = read_bvh(path, as_found);
+  EXPECT_EQ(m.declared_frames, 7669);
+  EXPECT_EQ(m.num_frames(), 957);
+  EXPECT_EQ(m.skeleton.joints.size(), 75u);
+  EXPECT_EQ(m.frames.cols(), 228);
+  EXPECT_NEAR(m.frame_time, 0.008333, 1e-9);
+}
+
 TEST(BvhParse, SmallFileAndQuirks) {
   const BvhMotion m = parse_bvh(kSmall, "small.bvh");
   ASSERT_EQ(m.skeleton.joints.size(), 2u);

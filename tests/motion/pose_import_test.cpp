@@ -193,17 +193,7 @@ TEST(PoseImport, RealZeggsArrayMatchesItsPositions) {
   for (auto [p, c] : rigid) EXPECT_LE(worst_rigid[c], exact) << "bone " << p << "-" << c;
 }
 
-// The error message of f(), which must throw E.
-template <class E, class F>
-std::string error_of(F f) {
-  try {
-    f();
-  } catch (const E& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no exception";
-  return "";
-}
+using testing::error_of;
 
 TEST(PoseImport, BadInputErrorsNameTheFileAndThePlace) {
   std::vector<int> parents;

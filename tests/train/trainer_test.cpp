@@ -2,9 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <sstream>
 
 #include "common/test_util.h"
@@ -409,6 +411,58 @@ TEST_F(TrainerTest, ChainedWindowsNeedSpeechAndTakesLongEnoughForTheChain) {
     } else {
       EXPECT_THROW(run(layers.resolve(), Task::kSpeech), DataError) << "a chain longer than every take";
     }
+  }
+}
+
+// The training keys beyond the paper (docs/realism.md): train.best_by whole_takes chooses
+// checkpoint-best by the validation takes predicted whole (every record carries their numbers and
+// the criterion), train.fixed_validation evaluates the same windows every time, and
+// train.rest_windows / train.velocity_loss change the training (not the validation windows).
+TEST_F(TrainerTest, WholeTakeChoiceFixedValidationRestWindowsAndVelocityLoss) {
+  const testing::TempDir dir;
+  auto config = [&](const std::string& name, const json& overrides) {
+    ConfigLayers layers(task_defaults(Task::kSpeech));
+    layers.add_json(config_to_json(tiny_config(Task::kSpeech, dir.file(name), 40)), "tiny");
+    for (auto it = overrides.begin(); it != overrides.end(); ++it) layers.set(it.key(), it.value(), "test");
+    return layers.resolve();
+  };
+  const TrainResult whole = run(config("whole", {{"train.best_by", "whole_takes"}, {"train.fixed_validation", true}}),
+                                Task::kSpeech);
+  ASSERT_EQ(whole.records.size(), 4u);
+  double lowest = std::numeric_limits<double>::infinity();
+  long long lowest_at = 0;
+  for (const json& r : whole.records) {
+    ASSERT_TRUE(r.contains("validation_whole_takes")) << r.dump();
+    const json& w = r["validation_whole_takes"];
+    const double score = w["score"].get<double>();
+    EXPECT_NEAR(score, w["speed_hellinger"].get<double>() + 10 * (1 - w["in_range_rate"].get<double>()), 1e-12);
+    EXPECT_EQ(r["best_criterion"].get<double>(), score);
+    if (score < lowest) {
+      lowest = score;
+      lowest_at = r["iteration"].get<long long>();
+    }
+  }
+  EXPECT_EQ(whole.best_iteration, lowest_at);
+  EXPECT_EQ(load_trained_model(dir.file("whole")).iteration, lowest_at);
+  // Fixed validation: a model that does not change (learning rate 1e-30) scores the same windows alike.
+  const TrainResult still = run(config("still", {{"train.fixed_validation", true}, {"optim.learning_rate", 1e-30}}),
+                                Task::kSpeech);
+  ASSERT_EQ(still.records.size(), 4u);
+  for (const json& r : still.records) {
+    EXPECT_EQ(r["validation_mse"].get<double>(), still.records[0]["validation_mse"].get<double>());
+    EXPECT_FALSE(r.contains("validation_whole_takes"));
+  }
+  const TrainResult drawn = run(config("drawn", {{"optim.learning_rate", 1e-30}}), Task::kSpeech);
+  EXPECT_NE(drawn.records[0]["validation_mse"].get<double>(), drawn.records[1]["validation_mse"].get<double>())
+      << "windows drawn anew should differ between evaluations";
+  // Rest windows and the velocity term change the training curve, not the first validation.
+  const TrainResult plain = run(config("plain", {}), Task::kSpeech);
+  const TrainResult rest = run(config("rest", {{"train.rest_windows", 0.5}}), Task::kSpeech);
+  const TrainResult velocity = run(config("velocity", {{"train.velocity_loss", 50.0}}), Task::kSpeech);
+  for (const TrainResult* other : {&rest, &velocity}) {
+    ASSERT_EQ(other->records.size(), plain.records.size());
+    EXPECT_NE(other->records.back()["train_mse"].get<double>(), plain.records.back()["train_mse"].get<double>());
+    EXPECT_TRUE(std::isfinite(other->records.back()["train_mse"].get<double>()));
   }
 }
 

@@ -39,13 +39,23 @@ struct BvhMotion {
   Skeleton skeleton;
   double frame_time = 1.0 / 50.0;  // seconds
   Eigen::MatrixXd frames;          // F x C: channel values in file order; degrees, file units
+  long long declared_frames = -1;  // "Frames:" as read (-1: not read from a file)
   double fps() const { return 1.0 / frame_time; }
   int num_frames() const { return static_cast<int>(frames.rows()); }
 };
 
+// How strictly the MOTION header is taken.
+struct BvhReadOptions {
+  // Read as many frame lines as the file holds whatever "Frames:" says (a header that lies, as
+  // BEAT caches written at a lower rate than declared have); the declared count is then kept in
+  // BvhMotion::declared_frames for the caller to report. false: a count that does not match the
+  // lines is a DataError.
+  bool frames_as_found = false;
+};
+
 // Parse errors are DataError naming `source` (the path), the line and what was expected.
-BvhMotion parse_bvh(std::string_view text, const std::string& source);
-BvhMotion read_bvh(const std::string& path);
+BvhMotion parse_bvh(std::string_view text, const std::string& source, const BvhReadOptions& options = {});
+BvhMotion read_bvh(const std::string& path, const BvhReadOptions& options = {});
 
 // Writes with enough digits for an exact read -> write -> read round trip; atomically.
 std::string format_bvh(const BvhMotion& motion);
