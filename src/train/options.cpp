@@ -92,6 +92,12 @@ void PredictOptions::register_options(util::OptionRegistry<PredictOptions>& r) {
           "clamp every predicted motion column to the training range widened by this fraction of its width "
           "(the chained take cannot drift out of it); -1: no clamp",
           between(-1, 10));
+  r.field("rest_seconds", &P::rest_seconds,
+          "a window whose last this many seconds of audio are quiet holds its seed pose (0: no rest gate)",
+          between(0, 60));
+  r.field("rest_threshold", &P::rest_threshold,
+          "quiet: a frame's mean normalised band below the floor plus this share of the way to the corpus mean",
+          between(0, 1));
   r.field("join", &P::join,
           "overlapping windows: crossfade (lag = the window) or newest (each window's newest hop frames; "
           "lag = the hop)",

@@ -87,6 +87,20 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const me
     motion_high_ = high.transpose();
   }
   bound_features(silence_);
+  if (options_.rest_seconds > 0 && model_.audio_normalizer.has_range()) {
+    model_.audio_normalizer.model_range(0.0, &low, &high);
+    rest_frames_ = std::max(1, static_cast<int>(std::lround(options_.rest_seconds * model_.config.audio.fps)));
+    // The corpus mean is 0 in normalised units; the floor is the mean of the bands' minima.
+    quiet_energy_ = static_cast<float>((1.0 - options_.rest_threshold) * low.mean());
+  }
+}
+
+bool Predictor::window_rests(const Mat& rows, Eigen::Index end) const {
+  if (rest_frames_ == 0 || end < rest_frames_) return false;
+  for (Eigen::Index r = end - rest_frames_; r < end; ++r) {
+    if (rows.row(r).mean() >= quiet_energy_) return false;
+  }
+  return true;
 }
 
 void Predictor::bound_features(Mat& rows) const {
@@ -322,6 +336,13 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     for (int b = 0; b < B; ++b) known_pose_.row(b) = known[order[static_cast<std::size_t>(b)]].row(0);
     bounded_ = model_.model->decode(decoder_state_, known_pose_);  // B*To x Dm
     bound_motion(bounded_);
+    for (int b = 0; b < B; ++b) {
+      // The rest gate: the window's audio ends at padded row k hop + Te.
+      const std::size_t i = order[static_cast<std::size_t>(b)];
+      if (window_rests(padded[i], static_cast<Eigen::Index>(k) * hop_ + Te)) {
+        bounded_.middleRows(static_cast<Eigen::Index>(b) * To, To).rowwise() = known_pose_.row(b);
+      }
+    }
     const Mat& prediction = bounded_;
     for (int b = 0; b < B; ++b) {
       const std::size_t i = order[static_cast<std::size_t>(b)];

@@ -294,9 +294,10 @@ std::vector<std::string> silence_guard_failures(const std::string& bin, const st
 // in silence. The paper's scheme (every training window seeded with the true pose) drifts out of
 // range, and the recommended config trained on the corpus without silent pauses (the golden
 // curves' corpus) drifts in silence, so the guard fails for both. The two controls run without
-// predict's training-range clamps (kNoClamps), which would hide a drifting training scheme: the
-// guard measures what the training taught.
-constexpr const char* kNoClamps = " --set predict.clamp_margin=-1 --set predict.clamp_features=false";
+// predict's training-range clamps and rest gate (kNoClamps), which would hide a drifting training
+// scheme: the guard measures what the training taught.
+constexpr const char* kNoClamps =
+    " --set predict.clamp_margin=-1 --set predict.clamp_features=false --set predict.rest_seconds=0";
 
 TEST(RealismGuard, RecommendedMiniConfigMeetsTheWholeTakeTargetsAndThePaperSchemeDoesNot) {
   const testing::TempDir dir;

@@ -52,10 +52,12 @@ class PredictTest : public ::testing::Test {
   static std::string motion_run() { return *root_ + "/motion"; }
 
   static Predictor predictor(PredictOptions options = {}) { return Predictor(load_trained_model(speech_run()), options); }
-  // Options without the training-range clamps, for tests that replay the chaining with forward().
+  // Options without the training-range clamps and the rest gate, for tests that replay the
+  // chaining with forward().
   static PredictOptions unclamped(PredictOptions options = {}) {
     options.clamp_features = false;
     options.clamp_margin = -1;
+    options.rest_seconds = 0;
     return options;
   }
 
@@ -265,6 +267,30 @@ TEST_F(PredictTest, ClampsKeepFeaturesAndMotionInsideTheTrainingRange) {
   Mat untouched = Mat::Constant(1, m.model_config.motion_dim, 1e6f);
   free.bound_motion(untouched);
   EXPECT_EQ(untouched.maxCoeff(), 1e6f);
+}
+
+// predict.rest_seconds: once a second of digital silence has passed, every window holds the pose
+// it was seeded with (the frames stop changing); without the gate the same model keeps moving.
+TEST_F(PredictTest, RestGateHoldsThePoseInSilence) {
+  std::vector<float> signal = audio::make_test_signal(3.0, kRate, 4);
+  signal.resize(signal.size() + 5 * kRate, 0.0f);  // 3 s of speech, then 5 s of digital silence
+  Predictor gated = predictor();
+  const audio::FeatureMatrix f = gated.features(audio::AudioClip{"x", kRate, 1, signal});
+  PredictOptions off;
+  off.rest_seconds = 0;
+  const motion::FrameMatrix held = gated.predict(f), moving = predictor(off).predict(f);
+  ASSERT_EQ(held.rows(), moving.rows());
+  // From 3 s + 1 s (the gate's second) + one window (0.4 s) on, every frame equals the one before.
+  const Eigen::Index still_from = static_cast<Eigen::Index>((3.0 + 1.0 + 0.4) * 50) + 1;
+  ASSERT_LT(still_from + 20, held.rows());
+  const double held_change = (held.bottomRows(held.rows() - still_from) -
+                              held.middleRows(still_from - 1, held.rows() - still_from)).cwiseAbs().maxCoeff();
+  const double moving_change = (moving.bottomRows(moving.rows() - still_from) -
+                                moving.middleRows(still_from - 1, moving.rows() - still_from)).cwiseAbs().maxCoeff();
+  EXPECT_EQ(held_change, 0.0);
+  EXPECT_GT(moving_change, 1e-4) << "the model without the gate stands still too: the test shows nothing";
+  // The speech before the silence is predicted alike.
+  EXPECT_TRUE(held.topRows(100) == moving.topRows(100));
 }
 
 // The batched path (encoders of many windows and files as batches, the last batch padded; then the

@@ -130,6 +130,13 @@ struct PredictOptions {
   // before the frame is written or seeds the next window: the hard guarantee that a chained
   // prediction cannot drift out of the training range however long it runs. -1: no clamp.
   double clamp_margin = 0.1;
+  // The rest gate: a window whose last rest_seconds of audio are all quiet holds the pose it was
+  // seeded with (the speaker stops when the speech stops) instead of running its decoder. A frame is
+  // quiet when the mean of its normalised bands lies below the floor (the training range's lowest
+  // mean) plus rest_threshold times the distance from that floor to the corpus mean: digital
+  // silence and dither are quiet, speech is not. 0 seconds: no gate.
+  double rest_seconds = 1.0;
+  double rest_threshold = 0.05;
   // JSON file with the realism numbers of every output (metrics/realism.h; empty: none). Written
   // atomically after the outputs.
   std::string report;

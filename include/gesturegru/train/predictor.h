@@ -130,6 +130,10 @@ class Predictor {
   // when the model's statistics carry no training range).
   void bound_features(nn::Matrix<float>& rows) const;
   void bound_motion(nn::Matrix<float>& frames) const;
+  // predict.rest_seconds / rest_threshold: whether the window whose normalised audio rows end just
+  // before row `end` of `rows` rests (its last rest frames all quiet; false when the gate is off or
+  // the model's statistics hold no range).
+  bool window_rests(const nn::Matrix<float>& rows, Eigen::Index end) const;
   // The threads predict() uses (the constructor's `threads`, or the process default).
   int threads() const { return threads_ > 0 ? threads_ : nn::num_threads(); }
   float window_weight(int j, bool has_previous, bool has_next) const;
@@ -168,6 +172,8 @@ class Predictor {
   // Clamp bounds in normalised units (empty: no clamp): the audio bands' and the motion columns'.
   Eigen::RowVectorXf feature_low_, feature_high_;    // 1 x Din
   Eigen::RowVectorXf motion_low_, motion_high_;      // 1 x Dm
+  int rest_frames_ = 0;                 // the rest gate's frames (0: off)
+  float quiet_energy_ = 0;              // a frame's mean normalised band below this is quiet
   nn::Matrix<float> bounded_;           // B*To x Dm   a decoder batch's windows, clamped
   int encode_batch_ = 32;
   // A second copy of the encoder (and middle GRU) for the helper thread of predict().
