@@ -92,6 +92,10 @@ void PredictOptions::register_options(util::OptionRegistry<PredictOptions>& r) {
           "clamp every predicted motion column to the training range widened by this fraction of its width "
           "(the chained take cannot drift out of it); -1: no clamp",
           between(-1, 10));
+  r.field("pose_margin", &P::pose_margin,
+          "pull a predicted frame whose joints leave the training pose range widened by this fraction back "
+          "towards the mean pose (-1: no guarantee)",
+          between(-1, 10));
   r.field("rest_seconds", &P::rest_seconds,
           "a window whose last this many seconds of audio are quiet holds its seed pose (0: no rest gate)",
           between(0, 60));

@@ -87,11 +87,42 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const me
     motion_high_ = high.transpose();
   }
   bound_features(silence_);
+  if (options_.pose_margin >= 0 && model_.pose_range) {
+    pose_guard_ = true;  // on only when the mean pose itself is in range, so that a blend can reach it
+    const Mat mean = Mat::Zero(1, mc.motion_dim);
+    pose_guard_ = metrics::in_range_frames(metrics::root_relative_positions(model_.motion_normalizer.denormalize(mean),
+                                                                          *model_.representation, model_fps()),
+                                           *model_.pose_range, options_.pose_margin)[0] != 0;
+  }
   if (options_.rest_seconds > 0 && model_.audio_normalizer.has_range()) {
     model_.audio_normalizer.model_range(0.0, &low, &high);
     rest_frames_ = std::max(1, static_cast<int>(std::lround(options_.rest_seconds * model_.config.audio.fps)));
     // The corpus mean is 0 in normalised units; the floor is the mean of the bands' minima.
     quiet_energy_ = static_cast<float>((1.0 - options_.rest_threshold) * low.mean());
+  }
+}
+
+void Predictor::keep_in_pose_range(Mat& frames) const {
+  if (!pose_guard_ || frames.rows() == 0) return;
+  const motion::MotionRepresentation& rep = *model_.representation;
+  const double margin = options_.pose_margin;
+  auto in_range = [&](const Mat& normalised) {
+    return metrics::in_range_frames(
+        metrics::root_relative_positions(model_.motion_normalizer.denormalize(normalised), rep, model_fps()),
+        *model_.pose_range, margin);
+  };
+  const std::vector<unsigned char> inside = in_range(frames);
+  Mat row(1, frames.cols());
+  for (Eigen::Index r = 0; r < frames.rows(); ++r) {
+    if (inside[static_cast<std::size_t>(r)]) continue;
+    // Bisection on the blend towards the mean pose (0 in normalised units, in range: checked once).
+    double keep = 0, out = 1;
+    for (int step = 0; step < 8; ++step) {
+      const double mid = 0.5 * (keep + out);
+      row = static_cast<float>(mid) * frames.row(r);
+      (in_range(row)[0] ? keep : out) = mid;
+    }
+    frames.row(r) *= static_cast<float>(keep);
   }
 }
 
@@ -336,6 +367,7 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     for (int b = 0; b < B; ++b) known_pose_.row(b) = known[order[static_cast<std::size_t>(b)]].row(0);
     bounded_ = model_.model->decode(decoder_state_, known_pose_);  // B*To x Dm
     bound_motion(bounded_);
+    keep_in_pose_range(bounded_);
     for (int b = 0; b < B; ++b) {
       // The rest gate: the window's audio ends at padded row k hop + Te.
       const std::size_t i = order[static_cast<std::size_t>(b)];

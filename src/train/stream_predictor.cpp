@@ -116,6 +116,7 @@ void StreamPredictor::run_window(MotionSink& sink, bool last, long long end) {
   Mat& slot = recent_[static_cast<std::size_t>(k) % recent_.size()];
   slot = network.decode(decoder_state_, known_pose_);  // To x Dm
   predictor_.bound_motion(slot);
+  predictor_.keep_in_pose_range(slot);
   if (predictor_.window_rests(encoder_input_, Te_)) slot.rowwise() = known_pose_.row(0);  // the rest gate
   const Mat& prediction = slot;
   newest_ = k;

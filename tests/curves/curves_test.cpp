@@ -297,7 +297,8 @@ std::vector<std::string> silence_guard_failures(const std::string& bin, const st
 // predict's training-range clamps and rest gate (kNoClamps), which would hide a drifting training
 // scheme: the guard measures what the training taught.
 constexpr const char* kNoClamps =
-    " --set predict.clamp_margin=-1 --set predict.clamp_features=false --set predict.rest_seconds=0";
+    " --set predict.clamp_margin=-1 --set predict.clamp_features=false --set predict.rest_seconds=0"
+    " --set predict.pose_margin=-1";
 
 TEST(RealismGuard, RecommendedMiniConfigMeetsTheWholeTakeTargetsAndThePaperSchemeDoesNot) {
   const testing::TempDir dir;

@@ -17,6 +17,7 @@
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/motion/bvh.h"
+#include "gesturegru/metrics/realism.h"
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/train/trainer.h"
 #include "gesturegru/util/atomic_file.h"
@@ -58,6 +59,7 @@ class PredictTest : public ::testing::Test {
     options.clamp_features = false;
     options.clamp_margin = -1;
     options.rest_seconds = 0;
+    options.pose_margin = -1;
     return options;
   }
 
@@ -267,6 +269,35 @@ TEST_F(PredictTest, ClampsKeepFeaturesAndMotionInsideTheTrainingRange) {
   Mat untouched = Mat::Constant(1, m.model_config.motion_dim, 1e6f);
   free.bound_motion(untouched);
   EXPECT_EQ(untouched.maxCoeff(), 1e6f);
+}
+
+// predict.pose_margin: a frame whose joints leave the training pose range is pulled back into it
+// (towards the mean pose, as little as the bisection finds), a frame inside is left alone.
+TEST_F(PredictTest, PoseGuaranteePullsFramesBackIntoThePoseRange) {
+  Predictor p = predictor();
+  const TrainedModel m = load_trained_model(speech_run());
+  ASSERT_TRUE(m.pose_range.has_value());
+  const PredictOptions defaults;
+  auto inside = [&](const Mat& normalised) {
+    return metrics::in_range_frames(metrics::root_relative_positions(m.motion_normalizer.denormalize(normalised),
+                                                                     *m.representation, m.config.corpus.fps),
+                                    *m.pose_range, defaults.pose_margin);
+  };
+  Rng rng(8);
+  Mat frames(2, m.model_config.motion_dim);
+  for (Eigen::Index i = 0; i < frames.size(); ++i) frames.data()[i] = static_cast<float>(rng.uniform(-1, 1));
+  frames.row(0) *= 0.01f;  // next to the mean pose: inside
+  frames.row(1) *= 40.0f;  // every angle far out: the body folds through itself
+  ASSERT_EQ(inside(frames), (std::vector<unsigned char>{1, 0}));
+  const Mat before = frames;
+  p.keep_in_pose_range(frames);
+  EXPECT_TRUE(frames.row(0) == before.row(0));
+  EXPECT_EQ(inside(frames), (std::vector<unsigned char>{1, 1}));
+  EXPECT_GT(frames.row(1).norm(), 0.0f) << "pulled all the way to the mean pose";
+  Predictor off = predictor(unclamped());
+  Mat untouched = before;
+  off.keep_in_pose_range(untouched);
+  EXPECT_TRUE(untouched == before);
 }
 
 // predict.rest_seconds: once a second of digital silence has passed, every window holds the pose

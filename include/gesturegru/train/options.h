@@ -130,6 +130,11 @@ struct PredictOptions {
   // before the frame is written or seeds the next window: the hard guarantee that a chained
   // prediction cannot drift out of the training range however long it runs. -1: no clamp.
   double clamp_margin = 0.1;
+  // The pose guarantee: a predicted frame whose root-relative joint positions leave the training
+  // takes' pose range widened by pose_margin (metrics/realism.h, as evaluate's in-range rate with
+  // its 0.25) is pulled towards the training mean pose, by the least blend that brings it back;
+  // the column clamps alone bound every angle but not their combination. -1: no guarantee.
+  double pose_margin = 0.2;
   // The rest gate: a window whose last rest_seconds of audio are all quiet holds the pose it was
   // seeded with (the speaker stops when the speech stops) instead of running its decoder. A frame is
   // quiet when the mean of its normalised bands lies below the floor (the training range's lowest

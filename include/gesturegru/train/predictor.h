@@ -134,6 +134,10 @@ class Predictor {
   // before row `end` of `rows` rests (its last rest frames all quiet; false when the gate is off or
   // the model's statistics hold no range).
   bool window_rests(const nn::Matrix<float>& rows, Eigen::Index end) const;
+  // predict.pose_margin on normalised frames (in place): each frame out of the pose range is scaled
+  // towards 0 (the training mean pose) by the largest factor in [0, 1] (to 1/256) that is in range.
+  // No-op when off, without a stored pose range, or when the mean pose itself is out of it.
+  void keep_in_pose_range(nn::Matrix<float>& frames) const;
   // The threads predict() uses (the constructor's `threads`, or the process default).
   int threads() const { return threads_ > 0 ? threads_ : nn::num_threads(); }
   float window_weight(int j, bool has_previous, bool has_next) const;
@@ -173,6 +177,7 @@ class Predictor {
   Eigen::RowVectorXf feature_low_, feature_high_;    // 1 x Din
   Eigen::RowVectorXf motion_low_, motion_high_;      // 1 x Dm
   int rest_frames_ = 0;                 // the rest gate's frames (0: off)
+  bool pose_guard_ = false;             // predict.pose_margin in force
   float quiet_energy_ = 0;              // a frame's mean normalised band below this is quiet
   nn::Matrix<float> bounded_;           // B*To x Dm   a decoder batch's windows, clamped
   int encode_batch_ = 32;
