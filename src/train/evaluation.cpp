@@ -533,7 +533,10 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   const PoseRange* range = pose_range ? &*pose_range : nullptr;
   log << "evaluate: predicting " << takes.size() << " whole take(s)\n";
   const std::shared_ptr<const motion::MotionRepresentation> representation = model.representation;  // keeps expmap
-  Predictor predictor(std::move(model), PredictOptions{}, options.realism, options.numerics, options.threads);
+  // Whole takes as the run predicts them: its predict.* keys (the clamps, the pose guarantee and
+  // the rest gate as trained with; one prediction per file, so the output keys do not matter).
+  const PredictOptions predict_options = model.config.predict;
+  Predictor predictor(std::move(model), predict_options, options.realism, options.numerics, options.threads);
   std::vector<const audio::FeatureMatrix*> features;
   std::vector<std::string> take_names;
   for (const auto* t : takes) {

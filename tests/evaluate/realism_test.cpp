@@ -342,6 +342,8 @@ TEST_F(RealismModelTest, SpeechDependenceSeparatesAListeningModelFromADeafOne) {
     }
   }
   ASSERT_TRUE(found);
+  // predict's rest gate hears digital silence whatever the network does: off for the deaf model.
+  c.header["config"]["predict"]["rest_seconds"] = 0.0;
   const std::string deaf = tmp.file("deaf.ckpt");
   write_checkpoint(deaf, c);
   const json dd = evaluate(deaf).at("realism").at("speech_dependence");
