@@ -15,6 +15,12 @@ pairs=$1/pairs
 out=$2
 bin=${3:-$root/build/bin}
 [ -d "$pairs" ] || { echo "make-real-corpus: no folder '$pairs'" >&2; exit 1; }
+if [ ! -x "$bin/gesture-data" ] && [ $# -lt 3 ]; then
+  # A fresh clone: set up and build the one executable this needs (as tools/demo.sh does its own).
+  bash "$root/tools/setup.sh"
+  cmake -S "$root" -B "$root/build" -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake --build "$root/build" -j"$(nproc)" --target gesture-data
+fi
 # The layout MANIFEST.md documents: hips, spine, chest, then each arm from the chest; metres.
 pose=(--parents 0,0,1,2,3,4,2,6,7 --fps 60 --position-scale 100
       --names hips,spine,chest,right_upper_arm,right_forearm,right_hand,left_upper_arm,left_forearm,left_hand)
