@@ -76,29 +76,30 @@ Predictor::Predictor(TrainedModel model, const PredictOptions& options, const me
   // Clamp bounds from the training range stored with the statistics (a model trained before the
   // range was stored has none: no clamp).
   Eigen::VectorXf low, high;
-  if (options_.clamp_features && model_.audio_normalizer.has_range()) {
-    model_.audio_normalizer.model_range(0.0, &low, &high);
+  if (model_.audio_normalizer.has_range()) model_.audio_normalizer.model_range(0.0, &low, &high);
+  if (options_.clamp_features && low.size() > 0) {
     feature_low_ = low.transpose();
     feature_high_ = high.transpose();
   }
+  // The rest gate's floor: the mean of the bands' minima (the corpus mean is 0 in normalised units).
+  const float floor_energy = low.size() > 0 ? low.mean() : 0.0f;
   if (options_.clamp_margin >= 0 && model_.motion_normalizer.has_range()) {
-    model_.motion_normalizer.model_range(options_.clamp_margin, &low, &high);
-    motion_low_ = low.transpose();
-    motion_high_ = high.transpose();
+    Eigen::VectorXf motion_low, motion_high;
+    model_.motion_normalizer.model_range(options_.clamp_margin, &motion_low, &motion_high);
+    motion_low_ = motion_low.transpose();
+    motion_high_ = motion_high.transpose();
   }
   bound_features(silence_);
   if (options_.pose_margin >= 0 && model_.pose_range) {
-    pose_guard_ = true;  // on only when the mean pose itself is in range, so that a blend can reach it
+    // On only when the mean pose itself is in range, so that a blend can reach it.
     const Mat mean = Mat::Zero(1, mc.motion_dim);
     pose_guard_ = metrics::in_range_frames(metrics::root_relative_positions(model_.motion_normalizer.denormalize(mean),
                                                                           *model_.representation, model_fps()),
                                            *model_.pose_range, options_.pose_margin)[0] != 0;
   }
-  if (options_.rest_seconds > 0 && model_.audio_normalizer.has_range()) {
-    model_.audio_normalizer.model_range(0.0, &low, &high);
+  if (options_.rest_seconds > 0 && low.size() > 0) {
     rest_frames_ = std::max(1, static_cast<int>(std::lround(options_.rest_seconds * model_.config.audio.fps)));
-    // The corpus mean is 0 in normalised units; the floor is the mean of the bands' minima.
-    quiet_energy_ = static_cast<float>((1.0 - options_.rest_threshold) * low.mean());
+    quiet_energy_ = static_cast<float>((1.0 - options_.rest_threshold) * floor_energy);
   }
 }
 
@@ -366,15 +367,10 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
     if (known_pose_.rows() != B) known_pose_.resize(B, Dm);                             // B x Dm
     for (int b = 0; b < B; ++b) known_pose_.row(b) = known[order[static_cast<std::size_t>(b)]].row(0);
     bounded_ = model_.model->decode(decoder_state_, known_pose_);  // B*To x Dm
-    bound_motion(bounded_);
-    keep_in_pose_range(bounded_);
-    for (int b = 0; b < B; ++b) {
-      // The rest gate: the window's audio ends at padded row k hop + Te.
-      const std::size_t i = order[static_cast<std::size_t>(b)];
-      if (window_rests(padded[i], static_cast<Eigen::Index>(k) * hop_ + Te)) {
-        bounded_.middleRows(static_cast<Eigen::Index>(b) * To, To).rowwise() = known_pose_.row(b);
-      }
-    }
+    // Window k's audio ends at padded row k hop + Te.
+    safeguard_windows(bounded_, known_pose_, [&](int b) {
+      return window_rests(padded[order[static_cast<std::size_t>(b)]], static_cast<Eigen::Index>(k) * hop_ + Te);
+    });
     const Mat& prediction = bounded_;
     for (int b = 0; b < B; ++b) {
       const std::size_t i = order[static_cast<std::size_t>(b)];

@@ -115,9 +115,7 @@ void StreamPredictor::run_window(MotionSink& sink, bool last, long long end) {
   decoder_state_ = network.encode(encoder_input_);                       // 1 x H
   Mat& slot = recent_[static_cast<std::size_t>(k) % recent_.size()];
   slot = network.decode(decoder_state_, known_pose_);  // To x Dm
-  predictor_.bound_motion(slot);
-  predictor_.keep_in_pose_range(slot);
-  if (predictor_.window_rests(encoder_input_, Te_)) slot.rowwise() = known_pose_.row(0);  // the rest gate
+  predictor_.safeguard_windows(slot, known_pose_, [&](int) { return predictor_.window_rests(encoder_input_, Te_); });
   const Mat& prediction = slot;
   newest_ = k;
   const long long before = frames_written_;

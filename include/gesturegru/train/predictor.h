@@ -138,6 +138,11 @@ class Predictor {
   // towards 0 (the training mean pose) by the largest factor in [0, 1] (to 1/256) that is in range.
   // No-op when off, without a stored pose range, or when the mean pose itself is out of it.
   void keep_in_pose_range(nn::Matrix<float>& frames) const;
+  // All of them on B decoded windows (B*To x Dm, normalised, in place; window b's seed pose is row b
+  // of `known`): the column clamps, the pose guarantee, then the rest gate where rests(b) says
+  // window b's audio is quiet (window_rests). What predict() and StreamPredictor run per window.
+  template <class Rests>
+  void safeguard_windows(nn::Matrix<float>& windows, const nn::Matrix<float>& known, Rests rests) const;
   // The threads predict() uses (the constructor's `threads`, or the process default).
   int threads() const { return threads_ > 0 ? threads_ : nn::num_threads(); }
   float window_weight(int j, bool has_previous, bool has_next) const;
@@ -205,5 +210,15 @@ nlohmann::json predict_report_json(const PredictReport& report, const TrainedMod
 // Errors loading the model or creating out_dir propagate (DataError / ConfigError).
 PredictReport predict_files(const Config& config, const std::string& model, const std::string& out_dir,
                             const std::vector<std::string>& inputs, std::ostream& log);
+
+template <class Rests>
+void Predictor::safeguard_windows(nn::Matrix<float>& windows, const nn::Matrix<float>& known, Rests rests) const {
+  bound_motion(windows);
+  keep_in_pose_range(windows);
+  const Eigen::Index To = windows.rows() / known.rows();
+  for (Eigen::Index b = 0; b < known.rows(); ++b) {
+    if (rests(static_cast<int>(b))) windows.middleRows(b * To, To).rowwise() = known.row(b);
+  }
+}
 
 }  // namespace gesturegru::train
