@@ -1,0 +1,124 @@
+// The motion critic (nn/critic.h): finite-difference checks (double) of every parameter and the
+// motion gradient, with and without a condition, and of the least-squares score loss; shape errors.
+#include "grad_check.h"
+
+#include "gesturegru/nn/critic.h"
+#include "gesturegru/util/error.h"
+#include "gesturegru/util/rng.h"
+
+#include <gtest/gtest.h>
+
+#include <iostream>
+#include <string>
+
+namespace gesturegru::nn {
+namespace critic_test {
+
+using testing::check_gradients;
+using testing::CheckedTensor;
+using testing::describe;
+using testing::pair_tensors;
+using testing::worst_relative_error;
+using M = Matrix<double>;
+
+constexpr double kGradientTolerance = 1e-6;
+
+M random_matrix(Rng& rng, Eigen::Index rows, Eigen::Index cols) {
+  M m(rows, cols);
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = rng.uniform(-1.0, 1.0);
+  return m;
+}
+
+// The adversarial training loss through the critic: the least-squares loss of the scores against
+// a label, so the check covers the loss's gradient too.
+struct CriticCase {
+  int condition_dim;
+  int clips;
+  const char* name;
+};
+class CriticGradient : public ::testing::TestWithParam<CriticCase> {};
+
+TEST_P(CriticGradient, AllParametersAndMotion) {
+  const int Dm = 3, Dc = GetParam().condition_dim, H = 4, S = 4, W = GetParam().clips;
+  Rng rng(7);
+  MotionCritic<double> critic(Dm, Dc, H);
+  critic.initialize(rng);
+  for (auto& p : critic.parameters()) p.map() *= 2.0;  // out of the gates' linear regime
+  M motion = random_matrix(rng, W * S, Dm);
+  M previous = random_matrix(rng, W, Dm);
+  const M condition = random_matrix(rng, W * S, Dc);
+  const double label = 0.7, weight = 1.3;
+
+  M scores, d_scores;
+  critic.zero_grad();
+  critic.forward(&scores, motion, previous, condition, S);
+  least_squares_score_loss(scores, label, &d_scores);
+  M d_motion = M::Zero(W * S, Dm);
+  critic.backward(&d_motion, d_scores, 1.0);
+  // The weight scales only the motion gradient, and it accumulates (+=).
+  M d_weighted = M::Constant(W * S, Dm, 0.5);
+  critic.forward(&scores, motion, previous, condition, S);
+  critic.backward(&d_weighted, d_scores, weight);
+  EXPECT_LT((d_weighted - (M::Constant(W * S, Dm, 0.5) + weight * d_motion)).cwiseAbs().maxCoeff(), 1e-12);
+  for (auto& g : critic.gradients()) g.map() *= 0.5;  // two backward passes accumulated
+
+  auto loss = [&] {
+    M s;
+    critic.forward(&s, motion, previous, condition, S);
+    return least_squares_score_loss<double>(s, label, nullptr);
+  };
+  auto tensors = pair_tensors(critic.parameters(), critic.gradients());
+  EXPECT_EQ(tensors.size(), 6u);
+  tensors.push_back({"motion", motion.data(), d_motion.data(), motion.size()});
+  const auto checks = check_gradients(tensors, loss);
+  for (const auto& c : checks) EXPECT_GT(c.analytic_norm, 1e-6) << c.name;
+  EXPECT_LT(worst_relative_error(checks), kGradientTolerance) << describe(checks);
+  std::cout << describe(checks);
+}
+
+INSTANTIATE_TEST_SUITE_P(Conditions, CriticGradient,
+                         ::testing::Values(CriticCase{0, 1, "unconditioned_one_clip"},
+                                           CriticCase{2, 3, "conditioned_three_clips"}),
+                         [](const auto& info) { return std::string(info.param.name); });
+
+// The jump from the previous frame into the clip is part of what the critic reads: moving only the
+// previous frame changes the score.
+TEST(Critic, ReadsTheJumpFromThePreviousFrame) {
+  Rng rng(3);
+  MotionCritic<double> critic(2, 0, 3);
+  critic.initialize(rng);
+  const M motion = random_matrix(rng, 5, 2);
+  M previous = random_matrix(rng, 1, 2);
+  M a, b;
+  critic.forward(&a, motion, previous, M(), 5);
+  previous.array() += 0.5;
+  critic.forward(&b, motion, previous, M(), 5);
+  EXPECT_GT(std::abs(a(0, 0) - b(0, 0)), 1e-6);
+}
+
+TEST(Critic, LeastSquaresScoreLoss) {
+  M s(2, 1);
+  s << 1.0, -1.0;
+  M d;
+  EXPECT_NEAR(least_squares_score_loss(s, 1.0, &d), (0.0 + 4.0) / 2.0, 1e-12);
+  EXPECT_NEAR(d(0, 0), 0.0, 1e-12);
+  EXPECT_NEAR(d(1, 0), 2.0 * (-2.0) / 2.0, 1e-12);
+  EXPECT_THROW(least_squares_score_loss(M(0, 1), 1.0, &d), ConfigError);
+}
+
+TEST(Critic, RejectsMismatchedShapes) {
+  MotionCritic<float> critic(3, 2, 4);
+  Matrix<float> scores;
+  const Matrix<float> motion = Matrix<float>::Zero(8, 3), previous = Matrix<float>::Zero(2, 3),
+                      condition = Matrix<float>::Zero(8, 2);
+  EXPECT_NO_THROW(critic.forward(&scores, motion, previous, condition, 4));
+  EXPECT_EQ(scores.rows(), 2);
+  EXPECT_THROW(critic.forward(&scores, motion, previous, condition, 3), ConfigError);           // 8 % 3
+  EXPECT_THROW(critic.forward(&scores, motion, Matrix<float>::Zero(1, 3), condition, 4), ConfigError);
+  EXPECT_THROW(critic.forward(&scores, motion, previous, Matrix<float>::Zero(8, 1), 4), ConfigError);
+  EXPECT_THROW(critic.backward(nullptr, Matrix<float>::Zero(3, 1), 1.0f), ConfigError);
+  EXPECT_THROW(MotionCritic<float>(0, 0, 4), ConfigError);
+}
+
+}  // namespace critic_test
+}  // namespace gesturegru::nn
