@@ -45,6 +45,14 @@ void TrainOptions::register_options(util::OptionRegistry<TrainOptions>& r) {
           "weight of the motion-statistics term: squared log ratios of each column's mean speed and mean "
           "acceleration over the batch, predicted against recorded (0: the paper's loss)",
           between(0, 1e6));
+  r.field("adversarial_loss", &T::adversarial_loss,
+          "weight of the adversarial term: a GRU critic over each predicted window's frames, velocities and "
+          "speech asks for windows it scores as recorded (0: the paper's loss; not under mpirun)",
+          between(0, 1e6));
+  r.field("critic_hidden", &T::critic_hidden, "GRU units of the adversarial critic (train.adversarial_loss)",
+          between(1, 4096));
+  r.field("critic_learning_rate", &T::critic_learning_rate,
+          "Adam learning rate of the adversarial critic (train.adversarial_loss)", between(1e-8, 1));
   r.field("fixed_validation", &T::fixed_validation,
           "draw the validation windows once and reuse them at every evaluation (false: anew each time)");
   r.field("best_by", &T::best_by,

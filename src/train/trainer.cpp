@@ -12,6 +12,7 @@
 
 #include "gesturegru/util/hash.h"
 #include "gesturegru/metrics/window_metrics.h"
+#include "gesturegru/nn/critic.h"
 #include "gesturegru/nn/float_mode.h"
 #include "gesturegru/nn/kernel_level.h"
 #include "gesturegru/nn/loss.h"
@@ -53,7 +54,8 @@ std::uint64_t stream_seed(int seed, std::uint64_t stream) {
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
   return z ^ (z >> 31);
 }
-constexpr std::uint64_t kInitStream = 0, kTrainStream = 1, kValidationStream = 2, kFixedValidationStream = 3;
+constexpr std::uint64_t kInitStream = 0, kTrainStream = 1, kValidationStream = 2, kFixedValidationStream = 3,
+                        kCriticInitStream = 4;
 
 // Keys ranks may set differently (their own machine's threads, their own progress line).
 bool rank_local_key(const std::string& key) {
@@ -318,12 +320,70 @@ class Session {
     val_known_.resize(V, model_config_.motion_dim);
     val_target_.resize(static_cast<Eigen::Index>(V) * To, model_config_.motion_dim);
     baseline_.resize(val_target_.rows(), val_target_.cols());
+    if (config_.train.adversarial_loss > 0) build_critic();
+  }
+
+  // train.adversarial_loss: the critic, its Adam and its workspaces.
+  void build_critic() {
+    if (distributed()) {
+      throw ConfigError("config key 'train.adversarial_loss': the critic is not supported under mpirun (each rank "
+                        "would train its own); set it to 0 or run one process");
+    }
+    const int Dc = task_ == Task::kSpeech ? model_config_.input_dim : 0;  // speech of the predicted frames
+    critic_ = std::make_unique<nn::MotionCritic<float>>(model_config_.motion_dim, Dc, config_.train.critic_hidden);
+    critic_->set_threads(config_.train.threads);
+    nn::Rng rng(stream_seed(config_.train.seed, kCriticInitStream));
+    critic_->initialize(rng);
+    nn::OptimizerOptions adam;
+    adam.kind = nn::OptimizerKind::kAdam;
+    adam.learning_rate = config_.train.critic_learning_rate;
+    adam.beta1 = 0.5;  // the usual choice for adversarial training (Radford et al. 2016)
+    adam.lr_decay_every = 0;
+    critic_optimizer_ = std::make_unique<nn::Optimizer<float>>(adam, critic_->parameters(), critic_->gradients());
+    const int B = static_cast<int>(known_.rows()), To = model_config_.decoder_steps;
+    critic_condition_.resize(static_cast<Eigen::Index>(B) * To, Dc);  // B*To x Dc
+  }
+
+  // The adversarial term of one window batch: the critic's least-squares gradient towards the
+  // recorded label (1) into d_pred_ (weighted), then one critic step on the recorded (1) and the
+  // predicted (0) windows of the same speech and known pose.
+  void adversarial_step(const Mat& prediction, double share) {
+    const int Te = model_config_.encoder_steps, To = model_config_.decoder_steps;
+    if (critic_condition_.cols() > 0) {
+      for (Eigen::Index b = 0; b < known_.rows(); ++b) {
+        critic_condition_.middleRows(b * To, To) = enc_in_.middleRows(b * Te + Te - To, To);
+      }
+    }
+    critic_->forward(&critic_scores_, prediction, known_, critic_condition_, To);
+    state_.period.sum_critic_predicted += share * critic_scores_.mean() / config_.train.chain_windows;
+    nn::least_squares_score_loss(critic_scores_, 1.0f, &critic_d_scores_);
+    critic_->backward(&d_pred_, critic_d_scores_, static_cast<float>(config_.train.adversarial_loss));
+    critic_->zero_grad();  // the model's gradient above also reached the critic's parameters
+    nn::least_squares_score_loss(critic_scores_, 0.0f, &critic_d_scores_);
+    critic_d_scores_ *= 0.5f;  // the critic's loss is the mean of its two halves
+    critic_->backward(nullptr, critic_d_scores_, 0.0f);
+    critic_->forward(&critic_scores_, target_, known_, critic_condition_, To);
+    state_.period.sum_critic_recorded += share * critic_scores_.mean() / config_.train.chain_windows;
+    nn::least_squares_score_loss(critic_scores_, 1.0f, &critic_d_scores_);
+    critic_d_scores_ *= 0.5f;
+    critic_->backward(nullptr, critic_d_scores_, 0.0f);
+    critic_optimizer_->step();
   }
 
   // Continues from the run's checkpoint-latest: weights, optimiser state, RNG streams, period sums.
   void restore() {
     const TrainedModel& latest = *data_.source_model;
     restore_training(latest, task_, config_, model_config_, *model_, *optimizer_, state_);
+    if (critic_) {
+      const json& h = latest.checkpoint.header;
+      if (!h.contains("critic")) {
+        throw DataError("checkpoint '" + latest.path + "' has no critic (its run had train.adversarial_loss 0), but "
+                        "config key 'train.adversarial_loss' is " + std::to_string(config_.train.adversarial_loss));
+      }
+      restore_tensors(latest.checkpoint, "critic/param/", critic_->parameters(), latest.path);
+      restore_tensors(latest.checkpoint, "critic/optim/", critic_optimizer_->state(), latest.path);
+      critic_optimizer_->set_step_count(h.at("critic").at("step_count").get<std::int64_t>());
+    }
     start_iteration_ = latest.iteration;
     last_saved_iteration_ = latest.iteration;
     // Records after the checkpoint belong to the lost part of the run and are written again.
@@ -406,6 +466,7 @@ class Session {
           nn::motion_statistics_loss(prediction, target_, To, static_cast<float>(config_.train.statistics_loss),
                                      &d_pred_, motion_statistics_);
         }
+        if (critic_) adversarial_step(prediction, share);
         mse += share * window_mse / K;
         angle += share * data_.angle_loss(prediction, target_) / K;
         if (k + 1 < K) {
@@ -539,6 +600,10 @@ class Session {
     // Every rank evaluates the same model on the same windows: all stop here together.
     if (!std::isfinite(val_mse)) diverged(it, "validation loss", val_mse);
     if (distributed()) check_same_parameters(it);
+    if (critic_) {
+      record["critic_recorded_score"] = period.sum_critic_recorded / steps;
+      record["critic_predicted_score"] = period.sum_critic_predicted / steps;
+    }
     period = Period{};
     if (!whole.is_null()) record["validation_whole_takes"] = whole;
     if (best) {
@@ -574,8 +639,13 @@ class Session {
 
   void save(const std::string& name, long long iteration) {
     if (!root()) return;
-    const Checkpoint c = training_checkpoint(config_, task_, data_, model_config_, *model_, *optimizer_, state_,
-                                             iteration, elapsed_seconds());
+    Checkpoint c = training_checkpoint(config_, task_, data_, model_config_, *model_, *optimizer_, state_,
+                                       iteration, elapsed_seconds());
+    if (critic_) {
+      c.header["critic"] = {{"step_count", critic_optimizer_->step_count()}};
+      append_tensors(c, "critic/param/", critic_->parameters());
+      append_tensors(c, "critic/optim/", critic_optimizer_->state());
+    }
     write_checkpoint(path(name), c);
     if (name == kLatestCheckpoint) last_saved_iteration_ = iteration;
   }
@@ -611,6 +681,9 @@ class Session {
     int offset = 0;   // first audio frame of the stretch
   };
   std::vector<RestWindow> rest_;                           // G (train.rest_windows)
+  std::unique_ptr<nn::MotionCritic<float>> critic_;  // train.adversarial_loss > 0
+  std::unique_ptr<nn::Optimizer<float>> critic_optimizer_;
+  Mat critic_condition_, critic_scores_, critic_d_scores_;  // B*To x Dc, B x 1, B x 1
   Eigen::Matrix<double, 4, Eigen::Dynamic> motion_statistics_;  // 4 x Dm (train.statistics_loss workspace)
   std::vector<corpus::Window> fixed_validation_;           // V (train.fixed_validation)
   Mat chain_seed_;                                         // B x D: next chained window's known pose

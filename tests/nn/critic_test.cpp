@@ -3,11 +3,13 @@
 #include "grad_check.h"
 
 #include "gesturegru/nn/critic.h"
+#include "gesturegru/nn/optimizer.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/rng.h"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <iostream>
 #include <string>
 
@@ -94,6 +96,48 @@ TEST(Critic, ReadsTheJumpFromThePreviousFrame) {
   previous.array() += 0.5;
   critic.forward(&b, motion, previous, M(), 5);
   EXPECT_GT(std::abs(a(0, 0) - b(0, 0)), 1e-6);
+}
+
+// Trained alone with its Adam, the critic tells recorded clips from timid ones (the same clips at
+// a third of the amplitude, as a regression to the mean moves): the separation the model's
+// adversarial term relies on.
+TEST(Critic, LearnsToTellRecordedFromTimidClips) {
+  const int Dm = 2, S = 10, W = 16;
+  Rng rng(5);
+  MotionCritic<float> critic(Dm, 0, 8);
+  critic.initialize(rng);
+  OptimizerOptions adam;
+  adam.kind = OptimizerKind::kAdam;
+  adam.learning_rate = 0.01;
+  adam.beta1 = 0.5;
+  Optimizer<float> optimizer(adam, critic.parameters(), critic.gradients());
+  Matrix<float> recorded(W * S, Dm), timid(W * S, Dm), previous(W, Dm), timid_previous(W, Dm), none;
+  Matrix<float> scores, d_scores;
+  double recorded_score = 0, timid_score = 0;
+  for (int step = 0; step < 300; ++step) {
+    for (int w = 0; w < W; ++w) {
+      const double phase = rng.uniform(0.0, 6.283), rate = rng.uniform(0.3, 0.6);
+      for (int j = -1; j < S; ++j) {
+        for (int c = 0; c < Dm; ++c) {
+          const float x = static_cast<float>(std::sin(phase + rate * j + c));
+          (j < 0 ? previous(w, c) : recorded(w * S + j, c)) = x;
+          (j < 0 ? timid_previous(w, c) : timid(w * S + j, c)) = x / 3;
+        }
+      }
+    }
+    critic.zero_grad();
+    critic.forward(&scores, recorded, previous, none, S);
+    recorded_score = scores.mean();
+    least_squares_score_loss(scores, 1.0f, &d_scores);
+    critic.backward(nullptr, d_scores, 0.0f);
+    critic.forward(&scores, timid, timid_previous, none, S);
+    timid_score = scores.mean();
+    least_squares_score_loss(scores, 0.0f, &d_scores);
+    critic.backward(nullptr, d_scores, 0.0f);
+    optimizer.step();
+  }
+  EXPECT_GT(recorded_score, 0.8);
+  EXPECT_LT(timid_score, 0.2);
 }
 
 TEST(Critic, LeastSquaresScoreLoss) {

@@ -466,5 +466,61 @@ TEST_F(TrainerTest, WholeTakeChoiceFixedValidationRestWindowsAndVelocityLoss) {
   }
 }
 
+
+// train.adversarial_loss: the critic is trained beside the model (its scores in every record),
+// changes the model's training, and a resumed run
+// continues the critic and its Adam state exactly; a checkpoint without a critic is refused.
+TEST_F(TrainerTest, AdversarialCriticTrainsResumesAndIsRequiredOnResume) {
+  testing::TempDir dir;
+  Config config = tiny_config(Task::kSpeech, dir.file("plain"), 60);
+  config.optim.kind = nn::OptimizerKind::kAdam;
+  config.optim.learning_rate = 0.01;
+  const TrainResult plain = run(config, Task::kSpeech);
+  config.train.adversarial_loss = 1.0;
+  config.train.critic_hidden = 8;
+  config.train.critic_learning_rate = 0.01;
+  config.train.out = dir.file("whole");
+  const TrainResult adversarial = run(config, Task::kSpeech);
+  ASSERT_EQ(adversarial.records.size(), plain.records.size());
+  EXPECT_NE(adversarial.records.back()["train_mse"].get<double>(), plain.records.back()["train_mse"].get<double>());
+  EXPECT_FALSE(plain.records.back().contains("critic_recorded_score"));
+  const json& last = adversarial.records.back();
+  ASSERT_TRUE(last.contains("critic_recorded_score")) << last.dump();
+  EXPECT_TRUE(std::isfinite(last["critic_recorded_score"].get<double>())) << last.dump();
+  EXPECT_NE(last["critic_recorded_score"].get<double>(), last["critic_predicted_score"].get<double>()) << last.dump();
+
+  config.train.out = dir.file("parts");
+  std::atomic<bool> stop{false};
+  TrainHooks hooks;
+  hooks.interrupt = &stop;
+  hooks.after_step = [&](long long it) {
+    if (it == 27) stop = true;
+  };
+  EXPECT_THROW(run(config, Task::kSpeech, "", hooks), Interrupted);
+  const TrainResult resumed = run(config, Task::kSpeech, dir.file("parts"));
+  EXPECT_EQ(curve(resumed.records), curve(adversarial.records));
+  const Checkpoint a = read_checkpoint(dir.file("whole") + "/" + kLatestCheckpoint);
+  const Checkpoint b = read_checkpoint(dir.file("parts") + "/" + kLatestCheckpoint);
+  ASSERT_NE(a.find("critic/param/critic.gru.W_hh"), nullptr);
+  ASSERT_EQ(a.tensors.size(), b.tensors.size());
+  for (std::size_t i = 0; i < a.tensors.size(); ++i) {
+    EXPECT_EQ(a.tensors[i].values, b.tensors[i].values) << a.tensors[i].name;
+  }
+
+  // Continuing a run trained without the critic, with it, would start an untrained critic midway.
+  Config without = config;
+  without.train.adversarial_loss = 0;
+  without.train.out = dir.file("without");
+  without.train.iterations = 30;
+  run(without, Task::kSpeech);
+  config.train.out = dir.file("without");
+  try {
+    run(config, Task::kSpeech, dir.file("without"));
+    ADD_FAILURE() << "expected DataError";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("has no critic"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace gesturegru::train

@@ -63,6 +63,15 @@ struct TrainOptions {
   // mean (the acceleration half keeps jitter from buying the speed). Under mpirun the means are
   // over each rank's share of the batch. 0: the paper's loss.
   double statistics_loss = 0;
+  // Weight of the adversarial term (nn::MotionCritic): a small GRU critic, trained alongside on the
+  // same batches, scores each predicted window as recorded (1) or predicted (0) from its frames,
+  // their velocities (the jump from the known pose included) and, for train-speech2motion, the
+  // speech of the same frames; the model is asked, in the least-squares form, for windows the critic
+  // scores as recorded. A pose loss rewards the mean of what might happen; the critic rejects it
+  // because no recording moves so little. Not under mpirun. 0: the paper's loss.
+  double adversarial_loss = 0;
+  int critic_hidden = 64;              // the critic's GRU units
+  double critic_learning_rate = 1e-4;  // the critic's Adam step (beta1 0.5, the usual GAN choice)
   // Validation windows drawn once (from their own seeded stream) and reused at every evaluation,
   // so the best checkpoint is chosen by the model, not by which windows an evaluation drew.
   // false: drawn anew each time (the paper's evaluation).

@@ -20,8 +20,12 @@ namespace gesturegru::train {
 // Sums over one evaluation period (saved in checkpoints so a resumed period matches).
 struct Period {
   double sum_mse = 0, sum_angle = 0, sum_grad_norm = 0;
+  // train.adversarial_loss: the critic's mean scores of the recorded and the predicted windows.
+  double sum_critic_recorded = 0, sum_critic_predicted = 0;
   long long steps = 0;
-  NLOHMANN_DEFINE_TYPE_INTRUSIVE(Period, sum_mse, sum_angle, sum_grad_norm, steps)
+  // Absent fields (a checkpoint of a run without them) read as 0.
+  NLOHMANN_DEFINE_TYPE_INTRUSIVE_WITH_DEFAULT(Period, sum_mse, sum_angle, sum_grad_norm, sum_critic_recorded,
+                                              sum_critic_predicted, steps)
 };
 
 // What a run continues from besides the weights and the optimiser state (header "rng" and
