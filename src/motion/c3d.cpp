@@ -109,51 +109,50 @@ std::vector<Event> parameter_events(const ByteReader& in, const Parameters& para
   return events;
 }
 
-}  // namespace
+// Where the parameter section starts (its block number lives in the header, the processor that
+// decides the byte order of the header's words in the section's fourth byte).
+struct ParameterSection {
+  int block = 0;
+  std::size_t start = 0;
+};
 
-File parse_c3d(std::string_view bytes, const std::string& path) {
-  ByteReader in(bytes, path);
-  File file;
-  file.source = path;
-
-  // The processor byte lives in the parameter section, and the header's words depend on it.
+ParameterSection read_processor(ByteReader& in, File& file) {
   in.require(0, kBlockSize, "the 512-byte header");
-  const int parameter_block = in.u8(Header::kParameterBlockByte, "parameter block number");
-  if (parameter_block < 2) {
+  ParameterSection section;
+  section.block = in.u8(Header::kParameterBlockByte, "parameter block number");
+  if (section.block < 2) {
     in.fail(Header::kParameterBlockByte,
-            "expected the parameter block number (>= 2, block 1 is the header), found " + std::to_string(parameter_block));
+            "expected the parameter block number (>= 2, block 1 is the header), found " + std::to_string(section.block));
   }
-  const std::size_t parameter_start = static_cast<std::size_t>(parameter_block - 1) * kBlockSize;
-  if (parameter_start + 4 > in.size()) {
-    in.fail(Header::kParameterBlockByte, "parameter block " + std::to_string(parameter_block) +
-                                             ": its 4-byte section header at byte " + std::to_string(parameter_start) +
+  section.start = static_cast<std::size_t>(section.block - 1) * kBlockSize;
+  if (section.start + 4 > in.size()) {
+    in.fail(Header::kParameterBlockByte, "parameter block " + std::to_string(section.block) +
+                                             ": its 4-byte section header at byte " + std::to_string(section.start) +
                                              " lies past the end of the file (" + std::to_string(in.size()) + " bytes)");
   }
   // Bytes 1-2 of the section (first block, key 0x50) are not checked: the Optotrak writer leaves
   // them 0 and readers ignore them.
-  const int processor = in.u8(parameter_start + 3, "processor type");
+  const int processor = in.u8(section.start + 3, "processor type");
   if (processor != 84 && processor != 85 && processor != 86) {
-    in.fail(parameter_start + 3, "expected processor type 84 (Intel), 85 (DEC) or 86 (MIPS), found " +
-                                     std::to_string(processor));
+    in.fail(section.start + 3, "expected processor type 84 (Intel), 85 (DEC) or 86 (MIPS), found " +
+                                   std::to_string(processor));
   }
   file.processor = static_cast<Processor>(processor);
   in.set_processor(file.processor);
+  return section;
+}
 
-  file.header = Header::read(in);
-  const std::size_t declared_data_start = static_cast<std::size_t>(file.header.data_block > 0 ? file.header.data_block - 1 : 0) * kBlockSize;
-  file.parameters = Parameters::read(in, parameter_start,
-                                     declared_data_start > parameter_start ? declared_data_start : in.size());
+// POINT: scale, rate, units, labels and descriptions of the header's points.
+void read_points(const ByteReader& in, File& file) {
   const Header& h = file.header;
   const Parameters& params = file.parameters;
-
-  // ---- points
   const int num_points = h.num_points;
   if (const Parameter* used = params.find("POINT", "USED")) {
     const int declared = count_value(in, *used, "POINT");
     if (declared != num_points) {
       // The header's count sets the frame layout, so it wins.
-      file.warnings.push_back("'" + path + "': POINT:USED = " + std::to_string(declared) + " but the header has " +
-                              std::to_string(num_points) + " points; using the header");
+      file.warnings.push_back("'" + file.source + "': POINT:USED = " + std::to_string(declared) +
+                              " but the header has " + std::to_string(num_points) + " points; using the header");
     }
   }
   file.point_scale = h.scale;
@@ -176,8 +175,14 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
   if (units && units->type == ParameterType::kChar) file.point_units = units->string();
   file.point_labels = first_n(numbered_strings(params, "POINT", "LABELS"), num_points, "POINT");
   file.point_descriptions = first_n(numbered_strings(params, "POINT", "DESCRIPTIONS"), num_points, "");
+}
 
-  // ---- analog channels
+// ANALOG: channels and samples per frame (checked against the header's words per frame), the
+// conversion of raw words, rate, labels, descriptions and units. Returns the conversion (values
+// empty); its scales hold one entry per stored channel.
+AnalogData read_analog(const ByteReader& in, File& file) {
+  const Header& h = file.header;
+  const Parameters& params = file.parameters;
   int analog_channels = 0;
   if (const Parameter* used = params.find("ANALOG", "USED")) analog_channels = count_value(in, *used, "ANALOG");
   int samples_per_frame = 0;
@@ -217,12 +222,17 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
   file.analog_labels = first_n(numbered_strings(params, "ANALOG", "LABELS"), analog_channels, "CHANNEL");
   file.analog_descriptions = first_n(numbered_strings(params, "ANALOG", "DESCRIPTIONS"), analog_channels, "");
   file.analog_units = first_n(numbered_strings(params, "ANALOG", "UNITS"), analog_channels, "");
+  return scaling;
+}
 
-  // ---- frames
+// The data section's layout: the frame count (the header's, or TRIAL's for long takes), bounded by
+// the frames the file holds, and the frame size of the points and analog channels read.
+DataLayout data_layout(const ByteReader& in, File& file, const ParameterSection& section, const AnalogData& analog) {
+  const Header& h = file.header;
   file.first_frame = h.first_frame;
   long long frames = h.frame_count();
   if (h.last_frame == 65535) {
-    const Group* trial = params.find("TRIAL");
+    const Group* trial = file.parameters.find("TRIAL");
     const long long start = trial_field(trial ? trial->find("ACTUAL_START_FIELD") : nullptr);
     const long long end = trial_field(trial ? trial->find("ACTUAL_END_FIELD") : nullptr);
     if (start >= 1 && end >= start) {
@@ -232,10 +242,10 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
   }
 
   DataLayout layout;
-  layout.num_points = num_points;
-  layout.analog_channels = analog_channels;
-  layout.analog_samples_per_frame = samples_per_frame;
-  layout.float_storage = file.point_scale < 0.0 || (num_points == 0 && h.scale < 0.0f);
+  layout.num_points = h.num_points;
+  layout.analog_channels = static_cast<int>(analog.scales.size());
+  layout.analog_samples_per_frame = analog.samples_per_frame;
+  layout.float_storage = file.point_scale < 0.0 || (h.num_points == 0 && h.scale < 0.0f);
   layout.point_scale = file.point_scale;
   const std::size_t frame_bytes = layout.frame_bytes();
   if (frames > 0 && frame_bytes > 0) {
@@ -243,9 +253,9 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
       in.fail(Header::kDataBlockByte, "expected the data block number (>= 2), found " + std::to_string(h.data_block));
     }
     const std::size_t data_start = static_cast<std::size_t>(h.data_block - 1) * kBlockSize;
-    if (data_start < parameter_start + kBlockSize) {
+    if (data_start < section.start + kBlockSize) {
       in.fail(Header::kDataBlockByte, "data block " + std::to_string(h.data_block) +
-                                          " overlaps the parameter section (block " + std::to_string(parameter_block) + ")");
+                                          " overlaps the parameter section (block " + std::to_string(section.block) + ")");
     }
     if (data_start >= in.size()) {
       in.fail(Header::kDataBlockByte, "data block " + std::to_string(h.data_block) + " starts at byte " +
@@ -262,7 +272,7 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
     if (frames > available) {
       // Optotrak (NDI) files claim more frames in the header and POINT:FRAMES than they store
       // (Optotrak.c3d: 1149 announced, 29 present); ezc3d and this reader keep the frames present.
-      file.warnings.push_back("'" + path + "': header announces " + std::to_string(frames) + " frames (" +
+      file.warnings.push_back("'" + file.source + "': header announces " + std::to_string(frames) + " frames (" +
                               std::to_string(h.first_frame) + ".." + std::to_string(h.last_frame) +
                               ") but the data section from byte " + std::to_string(data_start) + " holds only " +
                               std::to_string(available) + " frames of " + std::to_string(frame_bytes) +
@@ -273,16 +283,39 @@ File parse_c3d(std::string_view bytes, const std::string& path) {
     frames = std::min<long long>(frames, 65535);  // nothing stored per frame: no memory at stake
   }
   layout.num_frames = static_cast<int>(std::max<long long>(frames, 0));
+  return layout;
+}
 
+// EVENT parameters, or the header's events when there are none.
+std::vector<Event> read_events(const ByteReader& in, const File& file) {
+  std::vector<Event> events = parameter_events(in, file.parameters);
+  if (events.empty()) {
+    for (const auto& e : file.header.events) events.push_back({e.label, "", e.time, e.displayed});
+  }
+  return events;
+}
+
+}  // namespace
+
+// The sections in file order, as ezc3d reads them: header, parameters, points, analogs, data, events.
+File parse_c3d(std::string_view bytes, const std::string& path) {
+  ByteReader in(bytes, path);
+  File file;
+  file.source = path;
+  // The processor byte lives in the parameter section, and the header's words depend on it.
+  const ParameterSection section = read_processor(in, file);
+  file.header = Header::read(in);
+  const std::size_t declared_data_start =
+      static_cast<std::size_t>(file.header.data_block > 0 ? file.header.data_block - 1 : 0) * kBlockSize;
+  file.parameters = Parameters::read(in, section.start,
+                                     declared_data_start > section.start ? declared_data_start : in.size());
+  read_points(in, file);
+  const AnalogData scaling = read_analog(in, file);
+  const DataLayout layout = data_layout(in, file, section, scaling);
   Data data = Data::read(in, layout, scaling);
   file.points = std::move(data.points);
   file.analogs = std::move(data.analogs);
-
-  // ---- events
-  file.events = parameter_events(in, params);
-  if (file.events.empty()) {
-    for (const auto& e : h.events) file.events.push_back({e.label, "", e.time, e.displayed});
-  }
+  file.events = read_events(in, file);
   return file;
 }
 
