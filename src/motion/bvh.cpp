@@ -231,30 +231,28 @@ std::string channel_name_of(const Skeleton& skel, int column) {
   return "?";
 }
 
-}  // namespace
-
-BvhMotion parse_bvh(std::string_view text, const std::string& source, const BvhReadOptions& options) {
-  // A UTF-8 byte order mark is harmless; skip it.
-  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
-  Tokenizer tok(text, source);
-  BvhMotion motion;
+// HIERARCHY: the one ROOT and its joints, through the MOTION keyword that ends them.
+void parse_hierarchy(Tokenizer& tok, Skeleton& skel) {
   tok.expect("HIERARCHY", "at the start of a BVH file");
   std::string_view t = tok.next();
   if (t != "ROOT") tok.fail(tok.line(), "expected 'ROOT' after HIERARCHY, found " + quoted(t));
   const std::string_view name = tok.next();
   if (name.empty() || name == "{") tok.fail(tok.line(), "expected a joint name after ROOT, found " + quoted(name));
   int cursor = 0;
-  parse_joint(tok, motion.skeleton, std::string(name), -1, 0, &cursor);
+  parse_joint(tok, skel, std::string(name), -1, 0, &cursor);
   t = tok.next();
   if (t == "ROOT") {
     tok.fail(tok.line(), "a second ROOT: files with several skeletons are not supported (expected MOTION)");
   }
   if (t != "MOTION") {
-    tok.fail(tok.line(), "expected 'MOTION' after the hierarchy of '" + motion.skeleton.joints[0].name +
-                             "', found " + quoted(t));
+    tok.fail(tok.line(), "expected 'MOTION' after the hierarchy of '" + skel.joints[0].name + "', found " + quoted(t));
   }
-  // "Frames: N" (also "Frames : N").
-  t = tok.next();
+}
+
+// "Frames: N" (also "Frames : N") and "Frame Time: T" into declared_frames and frame_time; the
+// line of "Frames", which errors about the frame count point to.
+int parse_motion_header(Tokenizer& tok, BvhMotion& motion) {
+  std::string_view t = tok.next();
   const int frames_line = tok.line();
   if (t == "Frames") {
     tok.expect(":", "after 'Frames'");
@@ -276,14 +274,20 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source, const BvhR
   if (!(motion.frame_time > 0)) {
     tok.fail(tok.line(), "frame time must be positive, found " + std::to_string(motion.frame_time));
   }
+  return frames_line;
+}
 
+// The frames to read: the declared count, or with frames_as_found the lines after the Frame Time
+// line that hold anything; rejected when the rest of the text cannot hold them.
+long long frame_count(std::string_view text, const Tokenizer& tok, const BvhMotion& motion, int frames_line,
+                      const BvhReadOptions& options) {
+  const long long declared = motion.declared_frames;
   const int C = motion.skeleton.num_channels();
   const size_t remaining = text.size() - tok.pos();
   long long frame_lines = declared;
   if (options.frames_as_found) {
-    // The lines after the Frame Time line that hold anything: the frames the file really has.
     frame_lines = 0;
-    const std::string_view rest = std::string_view(text).substr(tok.pos());
+    const std::string_view rest = text.substr(tok.pos());
     const std::size_t first_break = rest.find('\n');
     bool content = false;
     for (std::size_t i = first_break == std::string_view::npos ? rest.size() : first_break + 1; i < rest.size(); ++i) {
@@ -311,8 +315,12 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source, const BvhR
   if (frame_lines > 0x7fffffff) {
     tok.fail(frames_line, "frame count " + std::to_string(frame_lines) + " exceeds the supported 2^31 - 1");
   }
-  const long long F = frame_lines;
+  return frame_lines;
+}
 
+// The frame lines after the Frame Time line into motion.frames (F x C).
+void parse_frames(std::string_view text, const Tokenizer& tok, BvhMotion& motion, long long F, int frames_line) {
+  const int C = motion.skeleton.num_channels();
   // Frames are parsed row by row into a small block, then copied into the column-major matrix a
   // block at a time (writing each value straight to c * F + f would touch C pages per line).
   motion.frames.resize(F, C);
@@ -327,9 +335,8 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source, const BvhR
     }
     block_start = upto;
   };
-  const std::string_view s = text;
-  const char* p = s.data() + tok.pos();
-  const char* const end = s.data() + s.size();
+  const char* p = text.data() + tok.pos();
+  const char* const end = text.data() + text.size();
   int line = tok.current_line();
   // Rest of the "Frame Time" line must be empty.
   for (; p < end && *p != '\n'; ++p) {
@@ -378,6 +385,19 @@ BvhMotion parse_bvh(std::string_view text, const std::string& source, const BvhR
     tok.fail(line, "end of file after " + std::to_string(f) + " frame lines, but 'Frames:' at line " +
                        std::to_string(frames_line) + " declared " + std::to_string(F));
   }
+}
+
+}  // namespace
+
+BvhMotion parse_bvh(std::string_view text, const std::string& source, const BvhReadOptions& options) {
+  // A UTF-8 byte order mark is harmless; skip it.
+  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
+  Tokenizer tok(text, source);
+  BvhMotion motion;
+  parse_hierarchy(tok, motion.skeleton);
+  const int frames_line = parse_motion_header(tok, motion);
+  const long long frames = frame_count(text, tok, motion, frames_line, options);
+  parse_frames(text, tok, motion, frames, frames_line);
   return motion;
 }
 
