@@ -193,10 +193,7 @@ json cca_json(const std::vector<std::pair<const Eigen::MatrixXd*, const Eigen::M
   return out;
 }
 
-}  // namespace
-
-json gesture_metrics_json(const GestureInputs& in, const GestureMetricsOptions& options) {
-  options.validate();
+void check_inputs(const GestureInputs& in) {
   const std::size_t n = in.truth.size();
   if (in.names.size() != n || in.onsets.size() != n) {
     throw DataError("gesture metrics: " + std::to_string(n) + " true takes but " + std::to_string(in.names.size()) +
@@ -219,95 +216,130 @@ json gesture_metrics_json(const GestureInputs& in, const GestureMetricsOptions& 
                       " position columns, the truth " + std::to_string(in.truth.front()->cols()));
     }
   }
-  const std::vector<int> lengths = options.clip_frames();
-  std::vector<Eigen::MatrixXd> truth_clips;
-  for (int L : lengths) truth_clips.push_back(metric_clips(in.truth, L, options));
+}
 
-  // Mismatched: take i's speech and truth with take i+1's truth, over the common length.
-  std::vector<Eigen::MatrixXd> shifted_truth, shifted_other;
-  for (std::size_t i = 0; n >= 2 && i < n; ++i) {
-    const Eigen::MatrixXd& other = *in.truth[(i + 1) % n];
-    const Eigen::Index common = std::min(other.rows(), in.truth[i]->rows());
-    shifted_other.push_back(other.topRows(common));
-    shifted_truth.push_back(in.truth[i]->topRows(common));
+// What every source is measured against: the truth's FGD clips of each length and the mean joint
+// speeds the beat threshold is relative to (the reference takes', EMAGE: the training data's).
+class SourceScorer {
+ public:
+  SourceScorer(const GestureInputs& in, const GestureMetricsOptions& options)
+      : in_(in), options_(options), lengths_(options.clip_frames()) {
+    for (int L : lengths_) truth_clips_.push_back(metric_clips(in.truth, L, options));
+    const Eigen::Index joints = in.truth.empty() ? 0 : in.truth.front()->cols() / 3;
+    mean_speed_ = mean_joint_speeds(in.reference.empty() ? in.truth : in.reference, joints, in.fps);
   }
-
-  // The beat threshold's mean joint speeds: the reference takes' (EMAGE: the training data's).
-  const Eigen::Index joints = n > 0 ? in.truth.front()->cols() / 3 : 0;
-  const Eigen::VectorXd mean_speed = mean_joint_speeds(in.reference.empty() ? in.truth : in.reference, joints, in.fps);
+  const std::vector<int>& lengths() const { return lengths_; }
 
   // One source: `paired` (per take, the truth's frame count or the mismatched common length),
   // `pooled` for FGD, diversity and kinematics, `against` the truth paired with it (CCA); truth
   // itself has none. `hold`: clips of `pooled` with their first frame held (the zero-velocity source).
-  auto source_json = [&](const TakePositions& paired, const TakePositions& pooled, const TakePositions* against,
-                         bool hold) {
+  json source_json(const TakePositions& paired, const TakePositions& pooled, const TakePositions* against,
+                   bool hold) const {
     json s;
     json f = json::object();
-    for (std::size_t k = 0; k < lengths.size(); ++k) {
-      f[std::to_string(lengths[k])] =
-          against ? json_number(fgd(truth_clips[k], metric_clips(pooled, lengths[k], options, hold))) : json(nullptr);
+    for (std::size_t k = 0; k < lengths_.size(); ++k) {
+      f[std::to_string(lengths_[k])] =
+          against ? json_number(fgd(truth_clips_[k], metric_clips(pooled, lengths_[k], options_, hold))) : json(nullptr);
     }
     s["fgd"] = f;
-    WeightedMean ob, bo, beats;
-    double seconds = 0;
-    for (std::size_t i = 0; i < paired.size(); ++i) {
-      const BeatScore b = beat_score(*paired[i], in.onsets[i], in.fps, mean_speed, options);
-      const double w = static_cast<double>(paired[i]->rows());
-      ob.add(b.onset_to_beat, w);
-      bo.add(b.beat_to_onset, w);
-      beats.add(b.beats, 1.0);
-      seconds += std::max<double>(0, paired[i]->rows() - 1) / in.fps;
-    }
-    s["beat_consistency"] = {
-        {"onset_to_beat", json_number(ob.value())},
-        {"beat_to_onset", json_number(bo.value())},
-        {"beats_per_second", json_number(seconds > 0 ? beats.sum / seconds : kNaN)},
-        {"joints", (mean_speed.array() > 0).count()}};
-    s["diversity"] = json_number(pairwise_l1_diversity(metric_clips(pooled, options.diversity_clip_frames, options, hold),
-                                                       options.diversity_pairs,
-                                                       static_cast<std::uint64_t>(options.diversity_seed)));
+    s["beat_consistency"] = beat_consistency_json(paired);
+    s["diversity"] = json_number(pairwise_l1_diversity(metric_clips(pooled, options_.diversity_clip_frames, options_, hold),
+                                                       options_.diversity_pairs,
+                                                       static_cast<std::uint64_t>(options_.diversity_seed)));
     s["l1_deviation"] = json_number(l1_deviation(pooled));
-    s["kinematics"] = kinematics_of(hold ? paired : pooled, in.joint_names, in.fps);
+    s["kinematics"] = kinematics_of(hold ? paired : pooled, in_.joint_names, in_.fps);
     if (against) {
       std::vector<std::pair<const Eigen::MatrixXd*, const Eigen::MatrixXd*>> pairs;
       for (std::size_t i = 0; i < paired.size(); ++i) pairs.emplace_back(paired[i], (*against)[i]);
-      s["cca"] = cca_json(pairs, in.names);
+      s["cca"] = cca_json(pairs, in_.names);
     } else {
       s["cca"] = nullptr;
     }
     return s;
-  };
+  }
+
+ private:
+  // Beat consistency of each take with its own speech onsets: the directions frame-weighted,
+  // beats per second over the takes' spans.
+  json beat_consistency_json(const TakePositions& paired) const {
+    WeightedMean ob, bo, beats;
+    double seconds = 0;
+    for (std::size_t i = 0; i < paired.size(); ++i) {
+      const BeatScore b = beat_score(*paired[i], in_.onsets[i], in_.fps, mean_speed_, options_);
+      const double w = static_cast<double>(paired[i]->rows());
+      ob.add(b.onset_to_beat, w);
+      bo.add(b.beat_to_onset, w);
+      beats.add(b.beats, 1.0);
+      seconds += std::max<double>(0, paired[i]->rows() - 1) / in_.fps;
+    }
+    return {{"onset_to_beat", json_number(ob.value())},
+            {"beat_to_onset", json_number(bo.value())},
+            {"beats_per_second", json_number(seconds > 0 ? beats.sum / seconds : kNaN)},
+            {"joints", (mean_speed_.array() > 0).count()}};
+  }
+
+  const GestureInputs& in_;
+  const GestureMetricsOptions& options_;
+  std::vector<int> lengths_;
+  std::vector<Eigen::MatrixXd> truth_clips_;  // per clip length
+  Eigen::VectorXd mean_speed_;                // J
+};
+
+// Zero velocity: each take's first true frame held over the take.
+std::vector<Eigen::MatrixXd> held_first_frames(const TakePositions& truth) {
+  std::vector<Eigen::MatrixXd> held;
+  for (const auto* t : truth) held.push_back(t->topRows(std::min<Eigen::Index>(1, t->rows())).replicate(t->rows() ? t->rows() : 0, 1));
+  return held;
+}
+
+// Mismatched: take i's speech and truth with the truth of its cyclic partner, over the common
+// length; null for fewer than two takes.
+json mismatched_json(const SourceScorer& scorer, const GestureInputs& in) {
+  const std::size_t n = in.truth.size();
+  if (n < 2) return nullptr;
+  std::vector<Eigen::MatrixXd> shifted_truth, shifted_other;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::MatrixXd& other = *in.truth[cyclic_partner(i, n)];
+    const Eigen::Index common = std::min(other.rows(), in.truth[i]->rows());
+    shifted_other.push_back(other.topRows(common));
+    shifted_truth.push_back(in.truth[i]->topRows(common));
+  }
+  TakePositions other, truth_common;
+  for (std::size_t i = 0; i < n; ++i) {
+    other.push_back(&shifted_other[i]);
+    truth_common.push_back(&shifted_truth[i]);
+  }
+  json m = scorer.source_json(other, in.reference.empty() ? other : in.reference, &truth_common, false);
+  if (in.reference.empty()) {
+    // The cyclic takes are the truth's own clips: FGD and diversity would only repeat the truth.
+    for (auto& [k, v] : m["fgd"].items()) v = nullptr;
+    m["diversity"] = nullptr;
+    m["l1_deviation"] = nullptr;
+    m["kinematics"] = nullptr;
+  }
+  return m;
+}
+
+}  // namespace
+
+json gesture_metrics_json(const GestureInputs& in, const GestureMetricsOptions& options) {
+  options.validate();
+  check_inputs(in);
+  const std::size_t n = in.truth.size();
+  const SourceScorer scorer(in, options);
 
   // Zero velocity: each take's first true frame held (beats, CCA, L1div); FGD and diversity hold
   // each clip's first true frame, the windowed baseline (a take-long hold is one point per take).
-  std::vector<Eigen::MatrixXd> held;
-  for (const auto* t : in.truth) held.push_back(t->topRows(std::min<Eigen::Index>(1, t->rows())).replicate(t->rows() ? t->rows() : 0, 1));
+  const std::vector<Eigen::MatrixXd> held = held_first_frames(in.truth);
   TakePositions held_takes;
   for (const auto& h : held) held_takes.push_back(&h);
 
   json sources = json::object();
-  sources["truth"] = source_json(in.truth, in.truth, nullptr, false);
-  for (const auto& [name, takes] : in.sources) sources[name] = source_json(takes, takes, &in.truth, false);
-  sources["zero_velocity"] = source_json(held_takes, in.truth, &in.truth, true);
+  sources["truth"] = scorer.source_json(in.truth, in.truth, nullptr, false);
+  for (const auto& [name, takes] : in.sources) sources[name] = scorer.source_json(takes, takes, &in.truth, false);
+  sources["zero_velocity"] = scorer.source_json(held_takes, in.truth, &in.truth, true);
   sources["zero_velocity"]["l1_deviation"] = json_number(l1_deviation(held_takes));
-  if (n >= 2) {
-    TakePositions other, truth_common;
-    for (std::size_t i = 0; i < n; ++i) {
-      other.push_back(&shifted_other[i]);
-      truth_common.push_back(&shifted_truth[i]);
-    }
-    json m = source_json(other, in.reference.empty() ? other : in.reference, &truth_common, false);
-    if (in.reference.empty()) {
-      // The cyclic takes are the truth's own clips: FGD and diversity would only repeat the truth.
-      for (auto& [k, v] : m["fgd"].items()) v = nullptr;
-      m["diversity"] = nullptr;
-      m["l1_deviation"] = nullptr;
-      m["kinematics"] = nullptr;
-    }
-    sources["mismatched"] = m;
-  } else {
-    sources["mismatched"] = nullptr;
-  }
+  sources["mismatched"] = mismatched_json(scorer, in);
 
   std::size_t onset_count = 0;
   double seconds = 0;
@@ -316,7 +348,7 @@ json gesture_metrics_json(const GestureInputs& in, const GestureMetricsOptions& 
     seconds += static_cast<double>(in.truth[i]->rows()) / in.fps;
   }
   json options_used = util::options_to_json(options);
-  options_used["fgd_clip_frames"] = lengths;
+  options_used["fgd_clip_frames"] = scorer.lengths();
   return {{"skipped", nullptr},
           {"positions", "root-relative joint positions (forward kinematics, world minus root)"},
           {"options", options_used},

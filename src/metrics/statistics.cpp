@@ -30,6 +30,8 @@ KinematicSeries kinematic_series(const Eigen::MatrixXd& positions, double fps) {
   return {magnitude(v), magnitude(a), magnitude(jk)};
 }
 
+std::size_t cyclic_partner(std::size_t i, std::size_t n) { return (i + 1) % n; }
+
 Eigen::VectorXd mean_speed_per_frame(const KinematicSeries& k) {
   if (k.speed.cols() == 0) return Eigen::VectorXd::Zero(k.speed.rows());
   return k.speed.rowwise().mean();

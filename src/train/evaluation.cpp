@@ -334,12 +334,12 @@ json speech_dependence_report(const std::vector<const corpus::Take*>& takes, Pre
   std::vector<audio::FeatureMatrix> inputs;  // other audio of every take (when n >= 2), then silence
   std::vector<std::string> input_names;
   for (std::size_t i = 0; has_other && i < n; ++i) {
-    const audio::FeatureMatrix& source = takes[(i + 1) % n]->audio;
+    const audio::FeatureMatrix& source = takes[metrics::cyclic_partner(i, n)]->audio;
     const Eigen::Index F = takes[i]->audio.rows(), copy = std::min<Eigen::Index>(F, source.rows());
     audio::FeatureMatrix f = audio::FeatureMatrix::Constant(F, bands, floor_value);  // padded with silence
     f.topRows(copy) = source.topRows(copy);
     inputs.push_back(std::move(f));
-    input_names.push_back(names[i] + " with the audio of " + names[(i + 1) % n]);
+    input_names.push_back(names[i] + " with the audio of " + names[metrics::cyclic_partner(i, n)]);
   }
   for (std::size_t i = 0; i < n; ++i) {
     inputs.push_back(audio::FeatureMatrix::Constant(takes[i]->audio.rows(), bands, floor_value));
@@ -373,7 +373,7 @@ json speech_dependence_report(const std::vector<const corpus::Take*>& takes, Pre
               {"silence", variant(silence[i], i, nullptr)}};
     if (has_other) {
       const Eigen::VectorXd heard = metrics::speech_energy(inputs[i]);
-      t["other_audio"] = names[(i + 1) % n];
+      t["other_audio"] = names[metrics::cyclic_partner(i, n)];
       t["other"] = variant(other[i], i, &heard);
       const json &a = t["own"]["envelope_correlation"], &b = t["other"]["envelope_correlation"];
       const bool better = a.is_number() && b.is_number() && a.get<double>() > b.get<double>();

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstddef>
 #include <limits>
 #include <vector>
 
@@ -29,6 +30,10 @@ struct WeightedMean {
   }
   double value() const { return weight > 0 ? sum / weight : std::numeric_limits<double>::quiet_NaN(); }
 };
+
+// The take paired with take i of n (n >= 1) in the cyclic pairings "take i with take i+1": the
+// mismatched source of the gesture metrics, the other audio of speech dependence.
+std::size_t cyclic_partner(std::size_t i, std::size_t n);
 
 // Speed, acceleration and jerk magnitudes of points moving over F frames at `fps`.
 struct KinematicSeries {
