@@ -240,7 +240,19 @@ std::string report_markdown(const json& report) {
   return md.str();
 }
 
-std::string summary_markdown(const std::vector<json>& reports, const std::vector<std::string>& names) {
+namespace {
+
+// The summary's row label of report i: its name, else the model's path.
+std::string row_label(const std::vector<json>& reports, const std::vector<std::string>& names, std::size_t i) {
+  return i < names.size() && !names[i].empty() ? names[i] : reports[i].at("model").value("path", "");
+}
+
+std::string triple(const json& a, const json& b, const json& c, int p) {
+  return format_number(a, p) + " / " + format_number(b, p) + " / " + format_number(c, p);
+}
+
+// The window metrics of every report, with a column per Euler horizon any report has.
+void window_summary(std::ostringstream& md, const std::vector<json>& reports, const std::vector<std::string>& names) {
   std::vector<double> horizons;
   for (const auto& r : reports) {
     const json& e = r.at("euler_error");
@@ -251,20 +263,15 @@ std::string summary_markdown(const std::vector<json>& reports, const std::vector
     }
   }
   std::sort(horizons.begin(), horizons.end());
-  auto label = [&](std::size_t i) { return i < names.size() && !names[i].empty() ? names[i] : reports[i].at("model").value("path", ""); };
-  std::ostringstream md;
   md << "### Window metrics (fixed window set; model / zero-velocity / mean-pose)\n\n";
   md << "| model | iter | MSE | angle loss |";
   for (double ms : horizons) md << " Euler " << format_number(ms) << " ms |";
   md << "\n|---|---|---|---|";
   for (std::size_t i = 0; i < horizons.size(); ++i) md << "---|";
   md << "\n";
-  auto triple = [](const json& a, const json& b, const json& c, int p) {
-    return format_number(a, p) + " / " + format_number(b, p) + " / " + format_number(c, p);
-  };
   for (std::size_t i = 0; i < reports.size(); ++i) {
     const json& r = reports[i];
-    md << "| " << label(i) << " | " << r.at("model").value("iteration", 0LL) << " | "
+    md << "| " << row_label(reports, names, i) << " | " << r.at("model").value("iteration", 0LL) << " | "
        << triple(at_path(r, {"losses", "model", "mse"}), at_path(r, {"losses", "zero_velocity", "mse"}),
                  at_path(r, {"losses", "mean_pose", "mse"}), 3)
        << " | "
@@ -283,12 +290,15 @@ std::string summary_markdown(const std::vector<json>& reports, const std::vector
     }
     md << "\n";
   }
+}
+
+void whole_takes_summary(std::ostringstream& md, const std::vector<json>& reports, const std::vector<std::string>& names) {
   md << "\n### Whole validation takes (prediction / truth)\n\n"
         "| model | mean speed | mean accel | mean jerk | speed Hellinger | energy-speed r | best-lag r |\n"
         "|---|---|---|---|---|---|---|\n";
   for (std::size_t i = 0; i < reports.size(); ++i) {
     const json& wt = reports[i].at("whole_takes");
-    md << "| " << label(i) << " | ";
+    md << "| " << row_label(reports, names, i) << " | ";
     if (!wt.at("skipped").is_null()) {
       md << "skipped: " << wt.at("skipped").get<std::string>() << " | | | | | |\n";
       continue;
@@ -300,12 +310,15 @@ std::string summary_markdown(const std::vector<json>& reports, const std::vector
        << format_number(wt.at("hellinger_distance"), 3) << " | " << both("energy_speed_correlation") << " | "
        << both("best_lag_correlation") << " |\n";
   }
+}
+
+void realism_summary(std::ostringstream& md, const std::vector<json>& reports, const std::vector<std::string>& names) {
   md << "\n### Whole-take realism (model; root-relative joint positions)\n\n"
         "| model | in range | worst segment | speed ratio | speed Hellinger | best-lag r (truth) | "
         "envelope r own / other / silence | own better on every take |\n|---|---|---|---|---|---|---|---|\n";
   for (std::size_t i = 0; i < reports.size(); ++i) {
     const json& r = at_path(reports[i], {"realism"});
-    md << "| " << label(i) << " | ";
+    md << "| " << row_label(reports, names, i) << " | ";
     if (!r.is_object() || !r.at("skipped").is_null()) {
       md << "skipped" << (r.is_object() ? ": " + r.at("skipped").get<std::string>() : std::string()) << " | | | | | | |\n";
       continue;
@@ -320,6 +333,9 @@ std::string summary_markdown(const std::vector<json>& reports, const std::vector
        << " / " << env("other") << " / " << env("silence") << " | "
        << (every.is_boolean() ? (every.get<bool>() ? "yes" : "no") : "–") << " |\n";
   }
+}
+
+void gesture_summary(std::ostringstream& md, const std::vector<json>& reports, const std::vector<std::string>& names) {
   md << "\n### Gesture metrics (root-relative joint positions)\n\n"
         "| model | FGD model / mismatched / zero velocity / mean pose | beats onset -> beat model / truth / mismatched "
         "| beat -> onset model / truth / mismatched | diversity model / truth | CCA first model "
@@ -328,7 +344,7 @@ std::string summary_markdown(const std::vector<json>& reports, const std::vector
         "|---|---|---|---|---|---|---|---|\n";
   for (std::size_t i = 0; i < reports.size(); ++i) {
     const json& g = at_path(reports[i], {"gesture_metrics"});
-    md << "| " << label(i) << " | ";
+    md << "| " << row_label(reports, names, i) << " | ";
     if (!g.is_object() || !g.at("skipped").is_null()) {
       md << "skipped" << (g.is_object() ? ": " + g.at("skipped").get<std::string>() : std::string())
          << " | | | | | | |\n";
@@ -356,6 +372,16 @@ std::string summary_markdown(const std::vector<json>& reports, const std::vector
     }
     md << "\n";
   }
+}
+
+}  // namespace
+
+std::string summary_markdown(const std::vector<json>& reports, const std::vector<std::string>& names) {
+  std::ostringstream md;
+  window_summary(md, reports, names);
+  whole_takes_summary(md, reports, names);
+  realism_summary(md, reports, names);
+  gesture_summary(md, reports, names);
   return md.str();
 }
 
