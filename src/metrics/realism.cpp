@@ -35,16 +35,6 @@ std::vector<double> all_speeds(const std::vector<const MotionTrace*>& traces) {
   return out;
 }
 
-double hellinger_of(const std::vector<const MotionTrace*>& motions, const std::vector<const MotionTrace*>& truths,
-                    const RealismOptions& options) {
-  const std::vector<double> truth_speeds = all_speeds(truths), speeds = all_speeds(motions);
-  if (truth_speeds.empty() || speeds.empty()) return kNaN;
-  const std::vector<double> edges = histogram_edges(truth_speeds, options.histogram_bins, options.histogram_quantile);
-  const Eigen::Map<const Eigen::VectorXd> t(truth_speeds.data(), static_cast<Eigen::Index>(truth_speeds.size()));
-  const Eigen::Map<const Eigen::VectorXd> m(speeds.data(), static_cast<Eigen::Index>(speeds.size()));
-  return hellinger_distance(histogram_with_overflow(t, edges), histogram_with_overflow(m, edges));
-}
-
 }  // namespace
 
 void RealismOptions::register_options(util::OptionRegistry<RealismOptions>& r) {
@@ -276,6 +266,20 @@ std::vector<double> histogram_edges(std::vector<double> reference, int bins, dou
   return edges;
 }
 
+SpeedHistograms speed_histograms(const std::vector<double>& truth_speeds, const std::vector<double>& speeds,
+                                 const RealismOptions& options) {
+  SpeedHistograms h;
+  h.edges = histogram_edges(truth_speeds, options.histogram_bins, options.histogram_quantile);
+  auto count = [&](const std::vector<double>& v) {
+    return histogram_with_overflow(Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())),
+                                   h.edges);
+  };
+  h.truth = count(truth_speeds);
+  h.motion = count(speeds);
+  if (!truth_speeds.empty() && !speeds.empty()) h.hellinger = hellinger_distance(h.truth, h.motion);
+  return h;
+}
+
 // ---- numbers ---------------------------------------------------------------------------------
 
 RealismNumbers measure_realism(const MotionTrace& motion, const RealismOptions& options, const Eigen::VectorXd* energy,
@@ -344,7 +348,7 @@ RealismNumbers pool_realism(const std::vector<const MotionTrace*>& motions, cons
   if (!paired_truths.empty()) {
     const double truth_speed = all_speeds_mean(paired_truths);
     out.speed_ratio = truth_speed > 0 ? all_speeds_mean(paired_motions) / truth_speed : kNaN;
-    out.speed_hellinger = hellinger_of(paired_motions, paired_truths, options);
+    out.speed_hellinger = speed_histograms(all_speeds(paired_truths), all_speeds(paired_motions), options).hellinger;
     out.envelope_correlation = envelope.value();
   }
   return out;

@@ -195,14 +195,7 @@ json whole_take_kinematics(const std::vector<const corpus::Take*>& takes, const 
     const json tj = one(truth_bvh, truth_pool), pj = one(pred_bvh, pred_pool);
     per_take.push_back({{"name", take.name}, {"frames", take.num_frames()}, {"truth", tj}, {"prediction", pj}});
   }
-  // Bins from the true speeds so that every model is binned alike on the same takes.
-  const std::vector<double> edges =
-      metrics::histogram_edges(truth_pool.speeds, options.realism.histogram_bins, options.realism.histogram_quantile);
-  auto histogram = [&](const std::vector<double>& speeds) {
-    return metrics::histogram_with_overflow(
-        Eigen::Map<const Eigen::VectorXd>(speeds.data(), static_cast<Eigen::Index>(speeds.size())), edges);
-  };
-  const std::vector<double> true_hist = histogram(truth_pool.speeds), pred_hist = histogram(pred_pool.speeds);
+  const metrics::SpeedHistograms hist = metrics::speed_histograms(truth_pool.speeds, pred_pool.speeds, options.realism);
   const Eigen::VectorXd ts = truth_pool.mean_speed(), ta = truth_pool.mean_acceleration(), tj = truth_pool.mean_jerk(),
                         ps = pred_pool.mean_speed(), pa = pred_pool.mean_acceleration(), pj = pred_pool.mean_jerk();
   const motion::Skeleton& skeleton = expmap.skeleton();
@@ -219,10 +212,10 @@ json whole_take_kinematics(const std::vector<const corpus::Take*>& takes, const 
           {"energy", "mean of the log-mel bands per frame"},
           {"truth", truth_pool.to_json()},
           {"prediction", pred_pool.to_json()},
-          {"hellinger_distance", json_number(metrics::hellinger_distance(true_hist, pred_hist))},
+          {"hellinger_distance", json_number(hist.hellinger)},
           {"histogram",
-           {{"edges", edges}, {"overflow_from", edges.back()}, {"quantile", options.realism.histogram_quantile},
-            {"truth", true_hist}, {"prediction", pred_hist}}},
+           {{"edges", hist.edges}, {"overflow_from", hist.edges.back()}, {"quantile", options.realism.histogram_quantile},
+            {"truth", hist.truth}, {"prediction", hist.motion}}},
           {"joints", joints},
           {"takes", per_take}};
 }

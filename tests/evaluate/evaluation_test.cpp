@@ -14,6 +14,7 @@
 #include "common/test_util.h"
 #include "common/tiny_model.h"
 #include "gesturegru/corpus/synthetic.h"
+#include "gesturegru/metrics/realism.h"
 #include "gesturegru/metrics/report.h"
 #include "gesturegru/metrics/statistics.h"
 #include "gesturegru/metrics/window_metrics.h"
@@ -184,6 +185,28 @@ TEST(Hellinger, HistogramHasAnOverflowBin) {
   EXPECT_EQ(counts[0], 3);       // -1 (below the first edge), 0, 0.5
   EXPECT_EQ(counts[1], 2);       // 1, 1.99
   EXPECT_EQ(counts[2], 2);       // 2, 40
+}
+
+TEST(Hellinger, SpeedHistogramsAreBinnedByTheTruth) {
+  RealismOptions o;
+  o.histogram_bins = 2;
+  o.histogram_quantile = 1;  // bins over [0, the largest true speed)
+  const SpeedHistograms h = speed_histograms({0, 1, 2, 3, 4}, {0.5, 5, 6}, o);
+  EXPECT_EQ(h.edges, (std::vector<double>{0, 2, 4}));
+  EXPECT_EQ(h.truth, (std::vector<double>{2, 2, 1}));
+  EXPECT_EQ(h.motion, (std::vector<double>{1, 0, 2}));
+  EXPECT_DOUBLE_EQ(h.hellinger, hellinger_distance({2, 2, 1}, {1, 0, 2}));
+  EXPECT_GT(h.hellinger, 0.1);
+  EXPECT_NEAR(speed_histograms({0, 1, 2, 3, 4}, {0.5, 1.5, 2.5, 3.5, 9}, o).hellinger, 0.0, 1e-12);
+  EXPECT_TRUE(std::isnan(speed_histograms({0, 1, 2}, {}, o).hellinger));
+  EXPECT_TRUE(std::isnan(speed_histograms({}, {1, 2}, o).hellinger));
+}
+
+TEST(CyclicPartner, TheNextTakeAndTheLastWithTheFirst) {
+  EXPECT_EQ(cyclic_partner(0, 3), 1u);
+  EXPECT_EQ(cyclic_partner(1, 3), 2u);
+  EXPECT_EQ(cyclic_partner(2, 3), 0u);
+  EXPECT_EQ(cyclic_partner(0, 1), 0u);
 }
 
 // A root moving along a polynomial x(t) = v t + a t^2 / 2 + c t^3; children are carried rigidly.

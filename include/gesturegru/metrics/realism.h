@@ -118,6 +118,17 @@ LagCorrelation lag_correlation(const Eigen::VectorXd& energy, const Eigen::Vecto
 // evaluated on the same takes is binned alike.
 std::vector<double> histogram_edges(std::vector<double> reference, int bins, double quantile);
 
+// The speed histograms of a motion and of its truth, binned alike by the truth's speeds
+// (histogram_edges with the options' bins and quantile), and their Hellinger distance: the
+// realism's speed_hellinger and the whole-take report's. NaN when either has no speeds.
+struct SpeedHistograms {
+  std::vector<double> edges;          // bins + 1
+  std::vector<double> truth, motion;  // counts of bins + 1 (the last: overflow)
+  double hellinger = std::numeric_limits<double>::quiet_NaN();
+};
+SpeedHistograms speed_histograms(const std::vector<double>& truth_speeds, const std::vector<double>& speeds,
+                                 const RealismOptions& options);
+
 // Speech energy per frame: the mean of the log-mel bands (T values).
 Eigen::VectorXd speech_energy(const audio::FeatureMatrix& features);
 
