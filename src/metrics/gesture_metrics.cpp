@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "gesturegru/metrics/gesture_statistics.h"
+#include "gesturegru/metrics/keys.h"
 #include "gesturegru/metrics/statistics.h"
 #include "gesturegru/util/error.h"
 
@@ -16,7 +17,7 @@ void GestureMetricsOptions::register_options(util::OptionRegistry<GestureMetrics
   using util::above_to;
   using util::between;
   using O = GestureMetricsOptions;
-  r.field("fgd_clip_frames", &O::fgd_clip_frames, "raw-pose FGD on clips of these frame counts (whole numbers >= 2)");
+  r.field(key::kFgdClipFrames, &O::fgd_clip_frames, "raw-pose FGD on clips of these frame counts (whole numbers >= 2)");
   r.field("clip_stride_share", &O::clip_stride_share, "FGD and diversity clips start every this share of their length",
           above_to(0, 1));
   r.field("max_clips", &O::max_clips, "at most this many clips per side (the stride grows beyond)", between(2, 1000000));
@@ -144,14 +145,14 @@ json kinematics_of(const TakePositions& takes, const std::vector<std::string>& n
   for (Eigen::Index j = 0; j < J; ++j) {
     const std::string name = static_cast<std::size_t>(j) < names.size() ? names[static_cast<std::size_t>(j)]
                                                                          : "joint " + std::to_string(j);
-    joints.push_back({{"name", name},
-                      {"acceleration", json_number(counted ? acc[j] / counted : kNaN)},
-                      {"jerk", json_number(counted ? jerk[j] / counted : kNaN)}});
+    joints.push_back({{key::kName, name},
+                      {key::kAcceleration, json_number(counted ? acc[j] / counted : kNaN)},
+                      {key::kJerk, json_number(counted ? jerk[j] / counted : kNaN)}});
   }
   const bool any = counted > 0 && J > 0;
-  return {{"mean_acceleration", json_number(any ? acc.mean() / counted : kNaN)},
-          {"mean_jerk", json_number(any ? jerk.mean() / counted : kNaN)},
-          {"joints", joints}};
+  return {{key::kMeanAcceleration, json_number(any ? acc.mean() / counted : kNaN)},
+          {key::kMeanJerk, json_number(any ? jerk.mean() / counted : kNaN)},
+          {key::kJoints, joints}};
 }
 
 json cca_json(const std::vector<std::pair<const Eigen::MatrixXd*, const Eigen::MatrixXd*>>& pairs,
@@ -159,9 +160,9 @@ json cca_json(const std::vector<std::pair<const Eigen::MatrixXd*, const Eigen::M
   auto summary = [](const std::vector<double>& r) {
     double mean = 0;
     for (double x : r) mean += x;
-    return json{{"first", json_number(r.empty() ? kNaN : r[0])},
-                {"mean", json_number(r.empty() ? kNaN : mean / static_cast<double>(r.size()))},
-                {"count", r.size()}};
+    return json{{key::kFirst, json_number(r.empty() ? kNaN : r[0])},
+                {key::kMean, json_number(r.empty() ? kNaN : mean / static_cast<double>(r.size()))},
+                {key::kCount, r.size()}};
   };
   Eigen::Index rows = 0, cols = 0;
   for (const auto& [a, b] : pairs) {
@@ -185,11 +186,11 @@ json cca_json(const std::vector<std::pair<const Eigen::MatrixXd*, const Eigen::M
     y.middleRows(r, n) = centred(pairs[i].second->topRows(n));
     r += n;
     json t = summary(canonical_correlations(pairs[i].first->topRows(n), pairs[i].second->topRows(n)));
-    t["name"] = names[i];
+    t[key::kName] = names[i];
     takes.push_back(t);
   }
   json out = summary(canonical_correlations(x, y));
-  out["takes"] = takes;
+  out[key::kTakes] = takes;
   return out;
 }
 
@@ -241,19 +242,19 @@ class SourceScorer {
       f[std::to_string(lengths_[k])] =
           against ? json_number(fgd(truth_clips_[k], metric_clips(pooled, lengths_[k], options_, hold))) : json(nullptr);
     }
-    s["fgd"] = f;
+    s[key::kFgd] = f;
     s["beat_consistency"] = beat_consistency_json(paired);
-    s["diversity"] = json_number(pairwise_l1_diversity(metric_clips(pooled, options_.diversity_clip_frames, options_, hold),
+    s[key::kDiversity] = json_number(pairwise_l1_diversity(metric_clips(pooled, options_.diversity_clip_frames, options_, hold),
                                                        options_.diversity_pairs,
                                                        static_cast<std::uint64_t>(options_.diversity_seed)));
-    s["l1_deviation"] = json_number(l1_deviation(pooled));
-    s["kinematics"] = kinematics_of(hold ? paired : pooled, in_.joint_names, in_.fps);
+    s[key::kL1Deviation] = json_number(l1_deviation(pooled));
+    s[key::kKinematics] = kinematics_of(hold ? paired : pooled, in_.joint_names, in_.fps);
     if (against) {
       std::vector<std::pair<const Eigen::MatrixXd*, const Eigen::MatrixXd*>> pairs;
       for (std::size_t i = 0; i < paired.size(); ++i) pairs.emplace_back(paired[i], (*against)[i]);
-      s["cca"] = cca_json(pairs, in_.names);
+      s[key::kCca] = cca_json(pairs, in_.names);
     } else {
-      s["cca"] = nullptr;
+      s[key::kCca] = nullptr;
     }
     return s;
   }
@@ -272,10 +273,10 @@ class SourceScorer {
       beats.add(b.beats, 1.0);
       seconds += std::max<double>(0, paired[i]->rows() - 1) / in_.fps;
     }
-    return {{"onset_to_beat", json_number(ob.value())},
-            {"beat_to_onset", json_number(bo.value())},
-            {"beats_per_second", json_number(seconds > 0 ? beats.sum / seconds : kNaN)},
-            {"joints", (mean_speed_.array() > 0).count()}};
+    return {{key::kOnsetToBeat, json_number(ob.value())},
+            {key::kBeatToOnset, json_number(bo.value())},
+            {key::kBeatsPerSecond, json_number(seconds > 0 ? beats.sum / seconds : kNaN)},
+            {key::kJoints, (mean_speed_.array() > 0).count()}};
   }
 
   const GestureInputs& in_;
@@ -312,10 +313,10 @@ json mismatched_json(const SourceScorer& scorer, const GestureInputs& in) {
   json m = scorer.source_json(other, in.reference.empty() ? other : in.reference, &truth_common, false);
   if (in.reference.empty()) {
     // The cyclic takes are the truth's own clips: FGD and diversity would only repeat the truth.
-    for (auto& [k, v] : m["fgd"].items()) v = nullptr;
-    m["diversity"] = nullptr;
-    m["l1_deviation"] = nullptr;
-    m["kinematics"] = nullptr;
+    for (auto& [k, v] : m[key::kFgd].items()) v = nullptr;
+    m[key::kDiversity] = nullptr;
+    m[key::kL1Deviation] = nullptr;
+    m[key::kKinematics] = nullptr;
   }
   return m;
 }
@@ -335,11 +336,11 @@ json gesture_metrics_json(const GestureInputs& in, const GestureMetricsOptions& 
   for (const auto& h : held) held_takes.push_back(&h);
 
   json sources = json::object();
-  sources["truth"] = scorer.source_json(in.truth, in.truth, nullptr, false);
+  sources[key::kTruth] = scorer.source_json(in.truth, in.truth, nullptr, false);
   for (const auto& [name, takes] : in.sources) sources[name] = scorer.source_json(takes, takes, &in.truth, false);
-  sources["zero_velocity"] = scorer.source_json(held_takes, in.truth, &in.truth, true);
-  sources["zero_velocity"]["l1_deviation"] = json_number(l1_deviation(held_takes));
-  sources["mismatched"] = mismatched_json(scorer, in);
+  sources[key::kZeroVelocity] = scorer.source_json(held_takes, in.truth, &in.truth, true);
+  sources[key::kZeroVelocity][key::kL1Deviation] = json_number(l1_deviation(held_takes));
+  sources[key::kMismatched] = mismatched_json(scorer, in);
 
   std::size_t onset_count = 0;
   double seconds = 0;
@@ -348,17 +349,17 @@ json gesture_metrics_json(const GestureInputs& in, const GestureMetricsOptions& 
     seconds += static_cast<double>(in.truth[i]->rows()) / in.fps;
   }
   json options_used = util::options_to_json(options);
-  options_used["fgd_clip_frames"] = scorer.lengths();
-  return {{"skipped", nullptr},
-          {"positions", "root-relative joint positions (forward kinematics, world minus root)"},
-          {"options", options_used},
-          {"mismatched", n >= 2 ? json("beat consistency and CCA: take i with the truth of take i+1 (cyclic, common "
+  options_used[key::kFgdClipFrames] = scorer.lengths();
+  return {{key::kSkipped, nullptr},
+          {key::kPositions, "root-relative joint positions (forward kinematics, world minus root)"},
+          {key::kOptions, options_used},
+          {key::kMismatchedPairing, n >= 2 ? json("beat consistency and CCA: take i with the truth of take i+1 (cyclic, common "
                                        "length); FGD, diversity and kinematics: the truth of the " +
                                        std::string(in.reference.empty() ? "other takes (none given)" : "training takes"))
                                 : json(nullptr)},
-          {"reference_takes", in.reference.size()},
-          {"onsets", {{"count", onset_count}, {"per_second", json_number(seconds > 0 ? onset_count / seconds : kNaN)}}},
-          {"sources", sources}};
+          {key::kReferenceTakes, in.reference.size()},
+          {key::kOnsets, {{key::kCount, onset_count}, {key::kPerSecond, json_number(seconds > 0 ? onset_count / seconds : kNaN)}}},
+          {key::kSources, sources}};
 }
 
 }  // namespace gesturegru::metrics

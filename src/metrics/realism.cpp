@@ -7,6 +7,7 @@
 
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/kinematics.h"
+#include "gesturegru/metrics/keys.h"
 #include "gesturegru/metrics/statistics.h"
 #include "gesturegru/util/error.h"
 
@@ -357,29 +358,29 @@ RealismNumbers pool_realism(const std::vector<const MotionTrace*>& motions, cons
 json realism_json(const RealismNumbers& n, const RealismOptions& options, const std::vector<std::string>& take_names) {
   json worst = nullptr;
   if (n.worst_segment >= 0) {
-    worst = {{"index", n.worst_segment},
-             {"start_seconds", n.worst_segment_start_seconds},
-             {"seconds", options.segment_seconds},
-             {"in_range_rate", json_number(n.worst_segment_rate)}};
+    worst = {{key::kIndex, n.worst_segment},
+             {key::kStartSeconds, n.worst_segment_start_seconds},
+             {key::kSeconds, options.segment_seconds},
+             {key::kInRangeRate, json_number(n.worst_segment_rate)}};
     if (!take_names.empty() && n.worst_segment_take >= 0 &&
         static_cast<std::size_t>(n.worst_segment_take) < take_names.size()) {
-      worst["take"] = take_names[static_cast<std::size_t>(n.worst_segment_take)];
+      worst[key::kTake] = take_names[static_cast<std::size_t>(n.worst_segment_take)];
     }
   }
-  json out = {{"frames", n.frames},
-              {"in_range_rate", json_number(n.in_range_rate)},
-              {"worst_segment", worst},
-              {"mean_speed", json_number(n.mean_speed)},
-              {"speed_ratio", json_number(n.speed_ratio)},
-              {"speed_hellinger", json_number(n.speed_hellinger)},
-              {"energy_speed_correlation", json_number(n.energy_speed_correlation)},
-              {"best_lag_correlation", json_number(n.best_lag_correlation)},
-              {"best_lag_seconds", json_number(n.best_lag_seconds)},
-              {"envelope_correlation", json_number(n.envelope_correlation)}};
+  json out = {{key::kFrames, n.frames},
+              {key::kInRangeRate, json_number(n.in_range_rate)},
+              {key::kWorstSegment, worst},
+              {key::kMeanSpeed, json_number(n.mean_speed)},
+              {key::kSpeedRatio, json_number(n.speed_ratio)},
+              {key::kSpeedHellinger, json_number(n.speed_hellinger)},
+              {key::kEnergySpeedCorrelation, json_number(n.energy_speed_correlation)},
+              {key::kBestLagCorrelation, json_number(n.best_lag_correlation)},
+              {key::kBestLagSeconds, json_number(n.best_lag_seconds)},
+              {key::kEnvelopeCorrelation, json_number(n.envelope_correlation)}};
   if (take_names.empty()) {
     json segments = json::array();
     for (double r : n.segment_rates) segments.push_back(json_number(r));
-    out["segments"] = segments;
+    out[key::kSegments] = segments;
   }
   return out;
 }

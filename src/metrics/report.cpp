@@ -4,6 +4,7 @@
 #include <iomanip>
 #include <sstream>
 
+#include "gesturegru/metrics/keys.h"
 #include "gesturegru/metrics/statistics.h"
 
 namespace gesturegru::metrics {
@@ -37,12 +38,12 @@ std::string percent(const json& rate) {
 }
 
 std::string worst_segment_text(const json& r) {
-  const json& w = at_path(r, {"worst_segment"});
+  const json& w = at_path(r, {key::kWorstSegment});
   if (!w.is_object()) return "–";
   std::ostringstream s;
-  s << percent(w.at("in_range_rate")) << " (";
-  if (w.contains("take")) s << w.at("take").get<std::string>() << " ";
-  s << "from " << format_number(w.at("start_seconds"), 3) << " s)";
+  s << percent(w.at(key::kInRangeRate)) << " (";
+  if (w.contains(key::kTake)) s << w.at(key::kTake).get<std::string>() << " ";
+  s << "from " << format_number(w.at(key::kStartSeconds), 3) << " s)";
   return s.str();
 }
 
@@ -62,17 +63,17 @@ std::string realism_markdown(const json& report) {
         "envelope r with truth |\n|---|---|---|---|---|---|---|---|\n";
   for (const char* who : {"truth", "model", "zero_velocity", "mean_pose"}) {
     const json& x = r.at("overall").at(who);
-    md << "| " << who << " | " << percent(x.at("in_range_rate")) << " | " << worst_segment_text(x) << " | "
-       << format_number(x.at("mean_speed")) << " | " << format_number(x.at("speed_ratio"), 3) << " | "
-       << format_number(x.at("speed_hellinger"), 3) << " | " << format_number(x.at("best_lag_correlation"), 3) << " ("
-       << format_number(x.at("best_lag_seconds"), 3) << ") | " << format_number(x.at("envelope_correlation"), 3)
+    md << "| " << who << " | " << percent(x.at(key::kInRangeRate)) << " | " << worst_segment_text(x) << " | "
+       << format_number(x.at(key::kMeanSpeed)) << " | " << format_number(x.at(key::kSpeedRatio), 3) << " | "
+       << format_number(x.at(key::kSpeedHellinger), 3) << " | " << format_number(x.at(key::kBestLagCorrelation), 3) << " ("
+       << format_number(x.at(key::kBestLagSeconds), 3) << ") | " << format_number(x.at(key::kEnvelopeCorrelation), 3)
        << " |\n";
   }
   md << "\n| take | model in range | model worst segment | model speed ratio | truth in range |\n|---|---|---|---|---|\n";
   for (const auto& t : r.at("takes")) {
-    md << "| " << t.at("name").get<std::string>() << " | " << percent(t.at("model").at("in_range_rate")) << " | "
-       << worst_segment_text(t.at("model")) << " | " << format_number(t.at("model").at("speed_ratio"), 3) << " | "
-       << percent(t.at("truth").at("in_range_rate")) << " |\n";
+    md << "| " << t.at("name").get<std::string>() << " | " << percent(t.at("model").at(key::kInRangeRate)) << " | "
+       << worst_segment_text(t.at("model")) << " | " << format_number(t.at("model").at(key::kSpeedRatio), 3) << " | "
+       << percent(t.at("truth").at(key::kInRangeRate)) << " |\n";
   }
   const json& d = r.at("speech_dependence");
   if (!d.at("skipped").is_null()) {
@@ -93,12 +94,12 @@ std::string realism_markdown(const json& report) {
     WeightedMean heard;
     for (const auto& t : d.at("takes")) {
       const json& v = at_path(t, {who, "heard_best_lag_correlation"});
-      if (v.is_number()) heard.add(v.get<double>(), t.at("own").at("frames").get<double>());
+      if (v.is_number()) heard.add(v.get<double>(), t.at("own").at(key::kFrames).get<double>());
     }
-    md << "| " << who << " | " << format_number(x.at("best_lag_correlation"), 3) << " | "
-       << format_number(x.at("envelope_correlation"), 3) << " | "
+    md << "| " << who << " | " << format_number(x.at(key::kBestLagCorrelation), 3) << " | "
+       << format_number(x.at(key::kEnvelopeCorrelation), 3) << " | "
        << format_number(json_number(heard.value()), 3) << " | "
-       << percent(x.at("in_range_rate")) << " | " << format_number(x.at("speed_ratio"), 3) << " |\n";
+       << percent(x.at(key::kInRangeRate)) << " | " << format_number(x.at(key::kSpeedRatio), 3) << " |\n";
   }
   md << "\n| take | other audio | envelope r own | envelope r other | envelope r silence | own better |\n"
         "|---|---|---|---|---|---|\n";
@@ -106,9 +107,9 @@ std::string realism_markdown(const json& report) {
     const json& better = t.at("own_follows_truth_better");
     md << "| " << t.at("name").get<std::string>() << " | "
        << (t.at("other_audio").is_string() ? t.at("other_audio").get<std::string>() : std::string("–")) << " | "
-       << format_number(at_path(t, {"own", "envelope_correlation"}), 3) << " | "
-       << format_number(at_path(t, {"other", "envelope_correlation"}), 3) << " | "
-       << format_number(at_path(t, {"silence", "envelope_correlation"}), 3) << " | "
+       << format_number(at_path(t, {"own", key::kEnvelopeCorrelation}), 3) << " | "
+       << format_number(at_path(t, {"other", key::kEnvelopeCorrelation}), 3) << " | "
+       << format_number(at_path(t, {"silence", key::kEnvelopeCorrelation}), 3) << " | "
        << (better.is_boolean() ? (better.get<bool>() ? "yes" : "no") : "–") << " |\n";
   }
   return md.str();
@@ -118,44 +119,44 @@ std::string realism_markdown(const json& report) {
 std::string gesture_markdown(const json& report) {
   const json& g = at_path(report, {"gesture_metrics"});
   if (!g.is_object()) return "";
-  if (!g.at("skipped").is_null()) return "\nGesture metrics skipped: " + g.at("skipped").get<std::string>() + "\n";
+  if (!g.at(key::kSkipped).is_null()) return "\nGesture metrics skipped: " + g.at(key::kSkipped).get<std::string>() + "\n";
   std::ostringstream md;
-  const json& lengths = g.at("options").at("fgd_clip_frames");
+  const json& lengths = g.at(key::kOptions).at(key::kFgdClipFrames);
   md << "\n## Gesture metrics (root-relative joint positions)\n\n| |";
   for (const auto& L : lengths) md << " FGD " << L.get<int>() << " |";
   md << " beats: onset -> beat | beat -> onset | beats / s | diversity | L1div | CCA first / mean | acceleration |"
         " jerk |\n|---|";
   for (std::size_t i = 0; i < lengths.size(); ++i) md << "---|";
   md << "---|---|---|---|---|---|---|---|\n";
-  const char* const sources[] = {"truth", "model", "zero_velocity", "mean_pose", "mismatched"};
+  const char* const sources[] = {key::kTruth, "model", key::kZeroVelocity, "mean_pose", key::kMismatched};
   for (const char* who : sources) {
-    const json& s = at_path(g, {"sources", who});
+    const json& s = at_path(g, {key::kSources, who});
     if (!s.is_object()) continue;
     md << "| " << who << " |";
-    for (const auto& L : lengths) md << " " << format_number(s.at("fgd").value(std::to_string(L.get<int>()), json()), 4) << " |";
-    const json& b = s.at("beat_consistency");
-    md << " " << format_number(b.at("onset_to_beat"), 3) << " | " << format_number(b.at("beat_to_onset"), 3) << " | "
-       << format_number(b.at("beats_per_second"), 3) << " | " << format_number(s.at("diversity"), 4) << " | "
-       << format_number(s.at("l1_deviation"), 4) << " | " << format_number(at_path(s, {"cca", "first"}), 3) << " / "
-       << format_number(at_path(s, {"cca", "mean"}), 3) << " | "
-       << format_number(at_path(s, {"kinematics", "mean_acceleration"}), 4) << " | "
-       << format_number(at_path(s, {"kinematics", "mean_jerk"}), 4) << " |\n";
+    for (const auto& L : lengths) md << " " << format_number(s.at(key::kFgd).value(std::to_string(L.get<int>()), json()), 4) << " |";
+    const json& b = s.at(key::kBeatConsistency);
+    md << " " << format_number(b.at(key::kOnsetToBeat), 3) << " | " << format_number(b.at(key::kBeatToOnset), 3) << " | "
+       << format_number(b.at(key::kBeatsPerSecond), 3) << " | " << format_number(s.at(key::kDiversity), 4) << " | "
+       << format_number(s.at(key::kL1Deviation), 4) << " | " << format_number(at_path(s, {key::kCca, key::kFirst}), 3) << " / "
+       << format_number(at_path(s, {key::kCca, key::kMean}), 3) << " | "
+       << format_number(at_path(s, {key::kKinematics, key::kMeanAcceleration}), 4) << " | "
+       << format_number(at_path(s, {key::kKinematics, key::kMeanJerk}), 4) << " |\n";
   }
   // Per joint, GENEA's average acceleration / jerk of each source.
-  const json& joints = at_path(g, {"sources", "truth", "kinematics", "joints"});
+  const json& joints = at_path(g, {key::kSources, key::kTruth, key::kKinematics, key::kJoints});
   if (joints.is_array() && !joints.empty()) {
     md << "\nAcceleration / jerk per joint (length units / s^2, / s^3):\n\n| joint |";
     for (const char* who : sources) md << " " << who << " |";
     md << "\n|---|---|---|---|---|---|\n";
     for (std::size_t j = 0; j < joints.size(); ++j) {
-      md << "| " << joints[j].at("name").get<std::string>() << " |";
+      md << "| " << joints[j].at(key::kName).get<std::string>() << " |";
       for (const char* who : sources) {
-        const json& k = at_path(g, {"sources", who, "kinematics", "joints"});
+        const json& k = at_path(g, {key::kSources, who, key::kKinematics, key::kJoints});
         if (!k.is_array() || j >= k.size()) {
           md << " – |";
           continue;
         }
-        md << " " << format_number(k[j].at("acceleration"), 4) << " / " << format_number(k[j].at("jerk"), 4) << " |";
+        md << " " << format_number(k[j].at(key::kAcceleration), 4) << " / " << format_number(k[j].at(key::kJerk), 4) << " |";
       }
       md << "\n";
     }
@@ -168,8 +169,8 @@ std::string gesture_markdown(const json& report) {
     for (const auto& [who, v] : learned.at("sources").items()) md << " " << who << " " << format_number(v, 4) << ";";
     md << "\n";
   }
-  md << "\n" << g.at("onsets").at("count") << " speech onsets (" << format_number(g.at("onsets").at("per_second"), 3)
-     << " per second). Mismatched: " << (g.at("mismatched").is_string() ? g.at("mismatched").get<std::string>() : "–")
+  md << "\n" << g.at(key::kOnsets).at(key::kCount) << " speech onsets (" << format_number(g.at(key::kOnsets).at(key::kPerSecond), 3)
+     << " per second). Mismatched: " << (g.at(key::kMismatchedPairing).is_string() ? g.at(key::kMismatchedPairing).get<std::string>() : "–")
      << ".\n";
   return md.str();
 }
@@ -216,10 +217,10 @@ std::string report_markdown(const json& report) {
           "|---|---|---|---|---|---|\n";
     for (const char* who : {"truth", "prediction"}) {
       const json& s = wt.at(who);
-      md << "| " << who << " | " << format_number(s.at("mean_speed")) << " | "
-         << format_number(s.at("mean_acceleration")) << " | " << format_number(s.at("mean_jerk")) << " | "
-         << format_number(s.at("energy_speed_correlation"), 3) << " | " << format_number(s.at("best_lag_correlation"), 3)
-         << " (" << format_number(s.at("best_lag_seconds"), 3) << ") |\n";
+      md << "| " << who << " | " << format_number(s.at(key::kMeanSpeed)) << " | "
+         << format_number(s.at(key::kMeanAcceleration)) << " | " << format_number(s.at(key::kMeanJerk)) << " | "
+         << format_number(s.at(key::kEnergySpeedCorrelation), 3) << " | " << format_number(s.at(key::kBestLagCorrelation), 3)
+         << " (" << format_number(s.at(key::kBestLagSeconds), 3) << ") |\n";
     }
     md << "\nHellinger distance between the speed histograms: " << format_number(wt.at("hellinger_distance"), 3)
        << " (" << wt.at("histogram").at("edges").size() - 1 << " bins up to "
@@ -306,9 +307,9 @@ void whole_takes_summary(std::ostringstream& md, const std::vector<json>& report
     auto both = [&](const char* key) {  // prediction / truth
       return format_number(wt.at("prediction").at(key), 3) + " / " + format_number(wt.at("truth").at(key), 3);
     };
-    md << both("mean_speed") << " | " << both("mean_acceleration") << " | " << both("mean_jerk") << " | "
-       << format_number(wt.at("hellinger_distance"), 3) << " | " << both("energy_speed_correlation") << " | "
-       << both("best_lag_correlation") << " |\n";
+    md << both(key::kMeanSpeed) << " | " << both(key::kMeanAcceleration) << " | " << both(key::kMeanJerk) << " | "
+       << format_number(wt.at("hellinger_distance"), 3) << " | " << both(key::kEnergySpeedCorrelation) << " | "
+       << both(key::kBestLagCorrelation) << " |\n";
   }
 }
 
@@ -325,11 +326,11 @@ void realism_summary(std::ostringstream& md, const std::vector<json>& reports, c
     }
     const json& m = r.at("overall").at("model");
     const json& d = r.at("speech_dependence");
-    auto env = [&](const char* who) { return format_number(at_path(d, {"overall", who, "envelope_correlation"}), 3); };
+    auto env = [&](const char* who) { return format_number(at_path(d, {"overall", who, key::kEnvelopeCorrelation}), 3); };
     const json& every = at_path(d, {"own_follows_truth_better_on_every_take"});
-    md << percent(m.at("in_range_rate")) << " | " << worst_segment_text(m) << " | " << format_number(m.at("speed_ratio"), 3)
-       << " | " << format_number(m.at("speed_hellinger"), 3) << " | " << format_number(m.at("best_lag_correlation"), 3)
-       << " (" << format_number(at_path(r, {"overall", "truth", "best_lag_correlation"}), 3) << ") | " << env("own")
+    md << percent(m.at(key::kInRangeRate)) << " | " << worst_segment_text(m) << " | " << format_number(m.at(key::kSpeedRatio), 3)
+       << " | " << format_number(m.at(key::kSpeedHellinger), 3) << " | " << format_number(m.at(key::kBestLagCorrelation), 3)
+       << " (" << format_number(at_path(r, {"overall", "truth", key::kBestLagCorrelation}), 3) << ") | " << env("own")
        << " / " << env("other") << " / " << env("silence") << " | "
        << (every.is_boolean() ? (every.get<bool>() ? "yes" : "no") : "–") << " |\n";
   }
@@ -345,27 +346,27 @@ void gesture_summary(std::ostringstream& md, const std::vector<json>& reports, c
   for (std::size_t i = 0; i < reports.size(); ++i) {
     const json& g = at_path(reports[i], {"gesture_metrics"});
     md << "| " << row_label(reports, names, i) << " | ";
-    if (!g.is_object() || !g.at("skipped").is_null()) {
-      md << "skipped" << (g.is_object() ? ": " + g.at("skipped").get<std::string>() : std::string())
+    if (!g.is_object() || !g.at(key::kSkipped).is_null()) {
+      md << key::kSkipped << (g.is_object() ? ": " + g.at(key::kSkipped).get<std::string>() : std::string())
          << " | | | | | | |\n";
       continue;
     }
-    const std::string L = std::to_string(g.at("options").at("fgd_clip_frames").at(0).get<int>());
-    auto fgd = [&](const char* who) { return format_number(at_path(g, {"sources", who, "fgd", L.c_str()}), 4); };
+    const std::string L = std::to_string(g.at(key::kOptions).at(key::kFgdClipFrames).at(0).get<int>());
+    auto fgd = [&](const char* who) { return format_number(at_path(g, {key::kSources, who, key::kFgd, L.c_str()}), 4); };
     auto bc = [&](const char* who, const char* dir) {
-      return format_number(at_path(g, {"sources", who, "beat_consistency", dir}), 3);
+      return format_number(at_path(g, {key::kSources, who, key::kBeatConsistency, dir}), 3);
     };
-    md << L << " frames: " << fgd("model") << " / " << fgd("mismatched") << " / " << fgd("zero_velocity") << " / "
-       << fgd("mean_pose") << " | " << bc("model", "onset_to_beat") << " / " << bc("truth", "onset_to_beat") << " / "
-       << bc("mismatched", "onset_to_beat") << " | " << bc("model", "beat_to_onset") << " / "
-       << bc("truth", "beat_to_onset") << " / " << bc("mismatched", "beat_to_onset") << " | "
-       << format_number(at_path(g, {"sources", "model", "diversity"}), 4) << " / "
-       << format_number(at_path(g, {"sources", "truth", "diversity"}), 4) << " | "
-       << format_number(at_path(g, {"sources", "model", "cca", "first"}), 3) << " |";
-    for (const char* what : {"mean_acceleration", "mean_jerk"}) {
+    md << L << " frames: " << fgd("model") << " / " << fgd(key::kMismatched) << " / " << fgd(key::kZeroVelocity) << " / "
+       << fgd("mean_pose") << " | " << bc("model", key::kOnsetToBeat) << " / " << bc(key::kTruth, key::kOnsetToBeat) << " / "
+       << bc(key::kMismatched, key::kOnsetToBeat) << " | " << bc("model", key::kBeatToOnset) << " / "
+       << bc(key::kTruth, key::kBeatToOnset) << " / " << bc(key::kMismatched, key::kBeatToOnset) << " | "
+       << format_number(at_path(g, {key::kSources, "model", key::kDiversity}), 4) << " / "
+       << format_number(at_path(g, {key::kSources, key::kTruth, key::kDiversity}), 4) << " | "
+       << format_number(at_path(g, {key::kSources, "model", key::kCca, key::kFirst}), 3) << " |";
+    for (const char* what : {key::kMeanAcceleration, key::kMeanJerk}) {
       const char* sep = " ";
-      for (const char* who : {"model", "truth", "zero_velocity", "mean_pose", "mismatched"}) {
-        md << sep << format_number(at_path(g, {"sources", who, "kinematics", what}), 4);
+      for (const char* who : {"model", key::kTruth, key::kZeroVelocity, "mean_pose", key::kMismatched}) {
+        md << sep << format_number(at_path(g, {key::kSources, who, key::kKinematics, what}), 4);
         sep = " / ";
       }
       md << " |";

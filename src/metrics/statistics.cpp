@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <string>
 
+#include "gesturegru/metrics/keys.h"
 #include "gesturegru/util/error.h"
 
 namespace gesturegru::metrics {
@@ -38,9 +39,9 @@ Eigen::VectorXd mean_speed_per_frame(const KinematicSeries& k) {
 }
 
 json kinematics_json(const KinematicSeries& k) {
-  return {{"mean_speed", json_number(k.speed.size() ? k.speed.mean() : 0.0)},
-          {"mean_acceleration", json_number(k.acceleration.size() ? k.acceleration.mean() : 0.0)},
-          {"mean_jerk", json_number(k.jerk.size() ? k.jerk.mean() : 0.0)}};
+  return {{key::kMeanSpeed, json_number(k.speed.size() ? k.speed.mean() : 0.0)},
+          {key::kMeanAcceleration, json_number(k.acceleration.size() ? k.acceleration.mean() : 0.0)},
+          {key::kMeanJerk, json_number(k.jerk.size() ? k.jerk.mean() : 0.0)}};
 }
 
 void KinematicsPool::add(const KinematicSeries& k) {
@@ -64,12 +65,12 @@ Eigen::VectorXd KinematicsPool::mean_acceleration() const { return mean_of(accel
 Eigen::VectorXd KinematicsPool::mean_jerk() const { return mean_of(jerk_sum, jerk_n); }
 
 json KinematicsPool::to_json() const {
-  return {{"mean_speed", json_number(mean_or_zero(mean_speed()))},
-          {"mean_acceleration", json_number(mean_or_zero(mean_acceleration()))},
-          {"mean_jerk", json_number(mean_or_zero(mean_jerk()))},
-          {"energy_speed_correlation", json_number(correlation.value())},
-          {"best_lag_correlation", json_number(best_correlation.value())},
-          {"best_lag_seconds", json_number(best_lag.value())}};
+  return {{key::kMeanSpeed, json_number(mean_or_zero(mean_speed()))},
+          {key::kMeanAcceleration, json_number(mean_or_zero(mean_acceleration()))},
+          {key::kMeanJerk, json_number(mean_or_zero(mean_jerk()))},
+          {key::kEnergySpeedCorrelation, json_number(correlation.value())},
+          {key::kBestLagCorrelation, json_number(best_correlation.value())},
+          {key::kBestLagSeconds, json_number(best_lag.value())}};
 }
 
 Eigen::VectorXd column_means(const Eigen::MatrixXd& series) {
