@@ -69,30 +69,38 @@ void PoseImportOptions::validate() const {
   if (!(unit_tolerance > 0)) throw ConfigError("unit_tolerance: must be positive");
 }
 
-BvhMotion pose_array_to_bvh(const NpyArray& poses, const PoseImportOptions& options, const std::string& source) {
-  options.validate();
-  const std::string where = "'" + source + "'";
+namespace {
+
+// Global positions (scaled) and rotations of every frame and joint, each value checked:
+// element f * J + j.
+struct GlobalPoses {
+  int frames = 0, joints = 0;
+  std::vector<Eigen::Vector3d> position;
+  std::vector<Eigen::Matrix3d> rotation;
+  std::size_t at(int f, int j) const { return static_cast<std::size_t>(f) * joints + j; }
+};
+
+GlobalPoses read_global_poses(const NpyArray& poses, const PoseImportOptions& options, const std::string& where) {
   if (poses.shape.size() != 3 || poses.shape[2] != kPoseValues || poses.shape[0] < 1) {
     std::string shape;
     for (std::size_t i = 0; i < poses.shape.size(); ++i) shape += (i ? " x " : "") + std::to_string(poses.shape[i]);
     throw DataError(where + ": shape (" + shape + "), expected frames x joints x 7 (position x y z, quaternion) " +
                     "with at least one frame");
   }
-  const int T = static_cast<int>(poses.shape[0]);
-  const int J = static_cast<int>(poses.shape[1]);
+  GlobalPoses g;
+  g.frames = static_cast<int>(poses.shape[0]);
+  g.joints = static_cast<int>(poses.shape[1]);
+  const int T = g.frames, J = g.joints;
   if (J != static_cast<int>(options.parents.size())) {
     throw DataError(where + ": " + std::to_string(J) + " joints, but --parents lists " +
                     std::to_string(options.parents.size()));
   }
-
-  // Global positions and rotations, checked frame by frame.
   const bool xyzw = options.quaternion_order == QuaternionOrder::kXyzw;
-  std::vector<Eigen::Vector3d> position(static_cast<std::size_t>(T) * J);
-  std::vector<Eigen::Matrix3d> rotation(static_cast<std::size_t>(T) * J);
-  auto at = [J](int f, int j) { return static_cast<std::size_t>(f) * J + j; };
+  g.position.resize(static_cast<std::size_t>(T) * J);
+  g.rotation.resize(static_cast<std::size_t>(T) * J);
   for (int f = 0; f < T; ++f) {
     for (int j = 0; j < J; ++j) {
-      const float* v = poses.data.data() + at(f, j) * kPoseValues;
+      const float* v = poses.data.data() + g.at(f, j) * kPoseValues;
       auto place = [&] { return where + ": frame " + std::to_string(f) + ", joint " + std::to_string(j); };
       for (int k = 0; k < kPoseValues; ++k) {
         if (!std::isfinite(v[k])) {
@@ -107,60 +115,57 @@ BvhMotion pose_array_to_bvh(const NpyArray& poses, const PoseImportOptions& opti
         throw DataError(place() + ": quaternion norm " + std::to_string(norm) + " is not 1 (within " +
                         std::to_string(options.unit_tolerance) + "); wrong --quaternion-order or not a rotation?");
       }
-      position[at(f, j)] = options.position_scale * Eigen::Vector3d(v[0], v[1], v[2]);
-      rotation[at(f, j)] = q.normalized().toRotationMatrix();
+      g.position[g.at(f, j)] = options.position_scale * Eigen::Vector3d(v[0], v[1], v[2]);
+      g.rotation[g.at(f, j)] = q.normalized().toRotationMatrix();
     }
   }
+  return g;
+}
 
-  // Depth-first order (children in index order): order[n] is the array joint written n-th.
-  std::vector<int> order, written_as(J, -1);
+// Depth-first order (children in index order): order[n] is the array joint written n-th, and
+// written_as[j] the place of array joint j.
+void depth_first_order(const std::vector<int>& parents, std::vector<int>& order, std::vector<int>& written_as) {
+  const int J = static_cast<int>(parents.size());
+  written_as.assign(J, -1);
   std::function<void(int)> visit = [&](int j) {
     written_as[j] = static_cast<int>(order.size());
     order.push_back(j);
     for (int c = j + 1; c < J; ++c) {
-      if (!is_root(options.parents, c) && options.parents[c] == j) visit(c);
+      if (!is_root(parents, c) && parents[c] == j) visit(c);
     }
   };
   for (int j = 0; j < J; ++j) {
-    if (is_root(options.parents, j)) visit(j);
+    if (is_root(parents, j)) visit(j);
   }
+}
 
-  const AxisOrder axes = AxisOrder::parse(options.euler_order);
-  BvhMotion m;
-  m.frame_time = 1.0 / options.fps;
-  for (int n = 0; n < J; ++n) {
-    const int j = order[n];
-    Joint joint;
-    joint.name = options.names.empty() ? "joint_" + std::to_string(j) : options.names[j];
-    const bool root = is_root(options.parents, j);
-    joint.parent = root ? -1 : written_as[options.parents[j]];
-    if (root) joint.channels = {Channel::kXposition, Channel::kYposition, Channel::kZposition};
-    for (int i = 0; i < 3; ++i) joint.channels.push_back(static_cast<Channel>(static_cast<int>(Channel::kXrotation) + axes.axes[i]));
-    joint.first_channel = m.skeleton.num_channels();
-    if (!root) {
-      // OFFSET: the per-axis median of the child's position in its parent's frame.
-      const int p = options.parents[j];
-      std::array<std::vector<double>, 3> local;
-      for (auto& l : local) l.resize(T);
-      for (int f = 0; f < T; ++f) {
-        const Eigen::Vector3d d = rotation[at(f, p)].transpose() * (position[at(f, j)] - position[at(f, p)]);
-        for (int a = 0; a < 3; ++a) local[a][f] = d[a];
-      }
-      for (int a = 0; a < 3; ++a) {
-        std::vector<double>& v = local[a];
-        std::nth_element(v.begin(), v.begin() + T / 2, v.end());
-        double median = v[T / 2];
-        if (T % 2 == 0) median = 0.5 * (median + *std::max_element(v.begin(), v.begin() + T / 2));
-        joint.offset[a] = median;
-      }
-    }
-    m.skeleton.joints.push_back(std::move(joint));
+// OFFSET of joint j below parent p: the per-axis median of the child's position in its parent's frame.
+Eigen::Vector3d median_offset(const GlobalPoses& g, int j, int p) {
+  const int T = g.frames;
+  std::array<std::vector<double>, 3> local;
+  for (auto& l : local) l.resize(T);
+  for (int f = 0; f < T; ++f) {
+    const Eigen::Vector3d d = g.rotation[g.at(f, p)].transpose() * (g.position[g.at(f, j)] - g.position[g.at(f, p)]);
+    for (int a = 0; a < 3; ++a) local[a][f] = d[a];
   }
+  Eigen::Vector3d offset;
+  for (int a = 0; a < 3; ++a) {
+    std::vector<double>& v = local[a];
+    std::nth_element(v.begin(), v.begin() + T / 2, v.end());
+    double median = v[T / 2];
+    if (T % 2 == 0) median = 0.5 * (median + *std::max_element(v.begin(), v.begin() + T / 2));
+    offset[a] = median;
+  }
+  return offset;
+}
 
-  // Channels: the root's position as given, then every joint's local rotation as Euler angles,
-  // unwrapped frame to frame (as all BVH output, docs/motion.md).
+// Channels: the root's position as given, then every joint's local rotation as Euler angles,
+// unwrapped frame to frame (as all BVH output, docs/motion.md).
+void fill_channels(BvhMotion& m, const GlobalPoses& g, const std::vector<int>& order, const std::vector<int>& parents,
+                   const AxisOrder& axes) {
+  const int T = g.frames;
   m.frames.resize(T, m.skeleton.num_channels());
-  for (int n = 0; n < J; ++n) {
+  for (int n = 0; n < g.joints; ++n) {
     const int j = order[n];
     const Joint& joint = m.skeleton.joints[n];
     const bool root = joint.parent < 0;
@@ -168,8 +173,8 @@ BvhMotion pose_array_to_bvh(const NpyArray& poses, const PoseImportOptions& opti
     double prev[3] = {0, 0, 0};
     for (int f = 0; f < T; ++f) {
       const Eigen::Matrix3d local =
-          root ? rotation[at(f, j)] : Eigen::Matrix3d(rotation[at(f, options.parents[j])].transpose() * rotation[at(f, j)]);
-      double a[3];
+          root ? g.rotation[g.at(f, j)] : Eigen::Matrix3d(g.rotation[g.at(f, parents[j])].transpose() * g.rotation[g.at(f, j)]);
+      double a[3] = {0, 0, 0};  // both conversions write all three
       if (f == 0) {
         matrix_to_euler(axes, local, a);
       } else {
@@ -180,10 +185,36 @@ BvhMotion pose_array_to_bvh(const NpyArray& poses, const PoseImportOptions& opti
         prev[i] = a[i];
       }
       if (root) {
-        for (int a3 = 0; a3 < 3; ++a3) m.frames(f, joint.first_channel + a3) = position[at(f, j)][a3];
+        for (int a3 = 0; a3 < 3; ++a3) m.frames(f, joint.first_channel + a3) = g.position[g.at(f, j)][a3];
       }
     }
   }
+}
+
+}  // namespace
+
+BvhMotion pose_array_to_bvh(const NpyArray& poses, const PoseImportOptions& options, const std::string& source) {
+  options.validate();
+  const GlobalPoses g = read_global_poses(poses, options, "'" + source + "'");
+  std::vector<int> order, written_as;
+  depth_first_order(options.parents, order, written_as);
+
+  const AxisOrder axes = AxisOrder::parse(options.euler_order);
+  BvhMotion m;
+  m.frame_time = 1.0 / options.fps;
+  for (int n = 0; n < g.joints; ++n) {
+    const int j = order[n];
+    Joint joint;
+    joint.name = options.names.empty() ? "joint_" + std::to_string(j) : options.names[j];
+    const bool root = is_root(options.parents, j);
+    joint.parent = root ? -1 : written_as[options.parents[j]];
+    if (root) joint.channels = {Channel::kXposition, Channel::kYposition, Channel::kZposition};
+    for (int i = 0; i < 3; ++i) joint.channels.push_back(static_cast<Channel>(static_cast<int>(Channel::kXrotation) + axes.axes[i]));
+    joint.first_channel = m.skeleton.num_channels();
+    if (!root) joint.offset = median_offset(g, j, options.parents[j]);
+    m.skeleton.joints.push_back(std::move(joint));
+  }
+  fill_channels(m, g, order, options.parents, axes);
   return m;
 }
 
