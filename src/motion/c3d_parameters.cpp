@@ -156,6 +156,70 @@ Group& Parameters::group(const std::string& name, const std::string& description
   return groups.back();
 }
 
+namespace {
+
+// One group record from its description on (`content`: the byte after the next-record word).
+Group read_group(const ByteReader& in, std::size_t pos, std::size_t content, int raw_length, int id,
+                 const std::string& name) {
+  Group g;
+  g.id = -id;
+  g.name = name;
+  g.locked = raw_length < 0;
+  g.file_offset = pos;
+  const std::size_t desc_length = in.u8(content, "description length of group " + name);
+  g.description = in.chars(content + 1, desc_length, "description of group " + name);
+  return g;
+}
+
+// One parameter record from its data type on: type, dimensions, values, description.
+Parameter read_parameter(const ByteReader& in, std::size_t pos, std::size_t content, int raw_length,
+                         const std::string& name) {
+  Parameter p;
+  p.name = name;
+  p.locked = raw_length < 0;
+  p.file_offset = pos;
+  const int type = in.i8(content, "data type of parameter " + name);
+  if (type != -1 && type != 1 && type != 2 && type != 4) {
+    in.fail(content, "expected data type -1 (char), 1 (byte), 2 (int16) or 4 (float) for parameter '" + name +
+                         "', found " + std::to_string(type));
+  }
+  p.type = static_cast<ParameterType>(type);
+  const int num_dims = in.u8(content + 1, "number of dimensions of parameter " + name);
+  if (num_dims > 7) {
+    in.fail(content + 1, "expected at most 7 dimensions for parameter '" + name + "', found " +
+                             std::to_string(num_dims));
+  }
+  std::size_t count = 1;  // <= 255^7, fits in 64 bits
+  for (int d = 0; d < num_dims; ++d) {
+    const int dim = in.u8(content + 2 + d, "dimension of parameter " + name);
+    p.dimensions.push_back(dim);
+    count *= static_cast<std::size_t>(dim);
+  }
+  const std::size_t element_size = static_cast<std::size_t>(std::abs(type));
+  const std::size_t data_pos = content + 2 + num_dims;
+  // Checked against the file before anything is allocated: a corrupt dimension byte cannot
+  // make us reserve more than the file holds.
+  in.require(data_pos, count * element_size,
+             std::to_string(count) + " " + parameter_type_name(p.type) + " values of parameter '" + name + "'");
+  if (p.type == ParameterType::kChar) {
+    p.chars = in.chars(data_pos, count, "char data");
+  } else {
+    p.numbers.resize(count);
+    for (std::size_t i = 0; i < count; ++i) {
+      const std::size_t at = data_pos + i * element_size;
+      if (p.type == ParameterType::kByte) p.numbers[i] = in.i8(at, "byte value");
+      else if (p.type == ParameterType::kInt16) p.numbers[i] = in.i16_at(at);
+      else p.numbers[i] = in.f32_at(at);
+    }
+  }
+  const std::size_t desc_pos = data_pos + count * element_size;
+  const std::size_t desc_length = in.u8(desc_pos, "description length of parameter " + name);
+  p.description = in.chars(desc_pos + 1, desc_length, "description of parameter " + name);
+  return p;
+}
+
+}  // namespace
+
 Parameters Parameters::read(const ByteReader& in, std::size_t section_start, std::size_t section_end) {
   Parameters out;
   in.require(section_start, 4, "the 4-byte parameter section header");
@@ -181,16 +245,9 @@ Parameters Parameters::read(const ByteReader& in, std::size_t section_start, std
     // The manual calls this word signed, but a record longer than 32767 bytes (thousands of
     // labels) only works when it is read unsigned; a negative pointer would be meaningless.
     const std::size_t next_offset = in.u16(offset_pos, "offset to the next record of '" + name + "'");
-    std::size_t content = offset_pos + 2;
-
+    const std::size_t content = offset_pos + 2;
     if (id < 0) {
-      Group g;
-      g.id = -id;
-      g.name = name;
-      g.locked = raw_length < 0;
-      g.file_offset = pos;
-      const std::size_t desc_length = in.u8(content, "description length of group " + name);
-      g.description = in.chars(content + 1, desc_length, "description of group " + name);
+      Group g = read_group(in, pos, content, raw_length, id, name);
       if (group_index.count(g.id)) {
         in.fail(pos + 1, "group id " + std::to_string(g.id) + " of '" + name + "' is already used by group '" +
                              out.groups[group_index[g.id]].name + "'");
@@ -198,48 +255,7 @@ Parameters Parameters::read(const ByteReader& in, std::size_t section_start, std
       group_index[g.id] = out.groups.size();
       out.groups.push_back(std::move(g));
     } else {
-      Parameter p;
-      p.name = name;
-      p.locked = raw_length < 0;
-      p.file_offset = pos;
-      const int type = in.i8(content, "data type of parameter " + name);
-      if (type != -1 && type != 1 && type != 2 && type != 4) {
-        in.fail(content, "expected data type -1 (char), 1 (byte), 2 (int16) or 4 (float) for parameter '" + name +
-                             "', found " + std::to_string(type));
-      }
-      p.type = static_cast<ParameterType>(type);
-      const int num_dims = in.u8(content + 1, "number of dimensions of parameter " + name);
-      if (num_dims > 7) {
-        in.fail(content + 1, "expected at most 7 dimensions for parameter '" + name + "', found " +
-                                 std::to_string(num_dims));
-      }
-      std::size_t count = 1;  // <= 255^7, fits in 64 bits
-      for (int d = 0; d < num_dims; ++d) {
-        const int dim = in.u8(content + 2 + d, "dimension of parameter " + name);
-        p.dimensions.push_back(dim);
-        count *= static_cast<std::size_t>(dim);
-      }
-      const std::size_t element_size = static_cast<std::size_t>(std::abs(type));
-      const std::size_t data_pos = content + 2 + num_dims;
-      // Checked against the file before anything is allocated: a corrupt dimension byte cannot
-      // make us reserve more than the file holds.
-      in.require(data_pos, count * element_size,
-                 std::to_string(count) + " " + parameter_type_name(p.type) + " values of parameter '" + name + "'");
-      if (p.type == ParameterType::kChar) {
-        p.chars = in.chars(data_pos, count, "char data");
-      } else {
-        p.numbers.resize(count);
-        for (std::size_t i = 0; i < count; ++i) {
-          const std::size_t at = data_pos + i * element_size;
-          if (p.type == ParameterType::kByte) p.numbers[i] = in.i8(at, "byte value");
-          else if (p.type == ParameterType::kInt16) p.numbers[i] = in.i16_at(at);
-          else p.numbers[i] = in.f32_at(at);
-        }
-      }
-      const std::size_t desc_pos = data_pos + count * element_size;
-      const std::size_t desc_length = in.u8(desc_pos, "description length of parameter " + name);
-      p.description = in.chars(desc_pos + 1, desc_length, "description of parameter " + name);
-      pending.push_back({id, std::move(p)});
+      pending.push_back({id, read_parameter(in, pos, content, raw_length, name)});
     }
     if (next_offset == 0) break;  // the last record
     pos = offset_pos + next_offset;
