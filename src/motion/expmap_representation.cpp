@@ -286,54 +286,51 @@ Eigen::Vector3d vector_at(const nlohmann::json& j, const std::string& where) {
   return {number_at(j[0], where), number_at(j[1], where), number_at(j[2], where)};
 }
 
-}  // namespace
-
-std::unique_ptr<ExpmapRepresentation> ExpmapRepresentation::from_json(const nlohmann::json& d) {
-  if (!d.is_object() || d.value("kind", "") != "expmap") bad_description("expected an object with \"kind\": \"expmap\"");
-  if (!member(d, "version", "top level").is_number_integer() || d["version"].get<int>() != 1) {
-    bad_description("unsupported \"version\" (expected 1)");
+// skeleton[i] of a description; `cursor` is the joint's first channel and moves past its channels.
+Joint joint_from_json(const nlohmann::json& jj, size_t i, int* cursor) {
+  const std::string where = "skeleton[" + std::to_string(i) + "]";
+  Joint joint;
+  const nlohmann::json& name = member(jj, "name", where);
+  if (!name.is_string() || name.get<std::string>().empty()) bad_description(where + ".name: expected a non-empty string");
+  joint.name = name.get<std::string>();
+  const nlohmann::json& parent = member(jj, "parent", where);
+  if (!parent.is_number_integer()) bad_description(where + ".parent: expected an integer");
+  joint.parent = parent.get<int>();
+  if ((i == 0) != (joint.parent < 0) || joint.parent >= static_cast<int>(i) || joint.parent < -1) {
+    bad_description(where + ".parent: expected -1 for the first joint and an earlier joint otherwise");
   }
+  joint.offset = vector_at(member(jj, "offset", where), where + ".offset");
+  const nlohmann::json& channels = member(jj, "channels", where);
+  if (!channels.is_array() || channels.size() > 6) bad_description(where + ".channels: expected an array of up to 6 names");
+  for (const auto& c : channels) {
+    int k = 0;  // the channel's index in the Channel enum
+    while (k < kChannelCount && !(c.is_string() && c.get<std::string>() == channel_name(static_cast<Channel>(k)))) {
+      ++k;
+    }
+    if (k == kChannelCount) bad_description(where + ".channels: unknown channel " + c.dump());
+    const Channel ch = static_cast<Channel>(k);
+    if (std::find(joint.channels.begin(), joint.channels.end(), ch) != joint.channels.end()) {
+      bad_description(where + ".channels: " + channel_name(ch) + " listed twice");
+    }
+    joint.channels.push_back(ch);
+  }
+  joint.first_channel = *cursor;
+  *cursor += static_cast<int>(joint.channels.size());
+  const nlohmann::json& end = member(jj, "end_site", where);
+  if (!end.is_null()) {
+    joint.has_end_site = true;
+    joint.end_site = vector_at(end, where + ".end_site");
+  }
+  return joint;
+}
+
+// The reference motion of a description: its skeleton and the one reference pose.
+BvhMotion reference_from_json(const nlohmann::json& d) {
   BvhMotion reference;
   const nlohmann::json& joints = member(d, "skeleton", "top level");
   if (!joints.is_array() || joints.empty()) bad_description("\"skeleton\": expected a non-empty array of joints");
   int cursor = 0;
-  for (size_t i = 0; i < joints.size(); ++i) {
-    const std::string where = "skeleton[" + std::to_string(i) + "]";
-    const nlohmann::json& jj = joints[i];
-    Joint joint;
-    const nlohmann::json& name = member(jj, "name", where);
-    if (!name.is_string() || name.get<std::string>().empty()) bad_description(where + ".name: expected a non-empty string");
-    joint.name = name.get<std::string>();
-    const nlohmann::json& parent = member(jj, "parent", where);
-    if (!parent.is_number_integer()) bad_description(where + ".parent: expected an integer");
-    joint.parent = parent.get<int>();
-    if ((i == 0) != (joint.parent < 0) || joint.parent >= static_cast<int>(i) || joint.parent < -1) {
-      bad_description(where + ".parent: expected -1 for the first joint and an earlier joint otherwise");
-    }
-    joint.offset = vector_at(member(jj, "offset", where), where + ".offset");
-    const nlohmann::json& channels = member(jj, "channels", where);
-    if (!channels.is_array() || channels.size() > 6) bad_description(where + ".channels: expected an array of up to 6 names");
-    for (const auto& c : channels) {
-      int k = 0;  // the channel's index in the Channel enum
-      while (k < kChannelCount && !(c.is_string() && c.get<std::string>() == channel_name(static_cast<Channel>(k)))) {
-        ++k;
-      }
-      if (k == kChannelCount) bad_description(where + ".channels: unknown channel " + c.dump());
-      const Channel ch = static_cast<Channel>(k);
-      if (std::find(joint.channels.begin(), joint.channels.end(), ch) != joint.channels.end()) {
-        bad_description(where + ".channels: " + channel_name(ch) + " listed twice");
-      }
-      joint.channels.push_back(ch);
-    }
-    joint.first_channel = cursor;
-    cursor += static_cast<int>(joint.channels.size());
-    const nlohmann::json& end = member(jj, "end_site", where);
-    if (!end.is_null()) {
-      joint.has_end_site = true;
-      joint.end_site = vector_at(end, where + ".end_site");
-    }
-    reference.skeleton.joints.push_back(joint);
-  }
+  for (size_t i = 0; i < joints.size(); ++i) reference.skeleton.joints.push_back(joint_from_json(joints[i], i, &cursor));
   const nlohmann::json& pose = member(d, "reference_pose", "top level");
   if (!pose.is_array() || static_cast<int>(pose.size()) != cursor) {
     bad_description("\"reference_pose\": expected " + std::to_string(cursor) + " numbers (one per channel)");
@@ -342,7 +339,10 @@ std::unique_ptr<ExpmapRepresentation> ExpmapRepresentation::from_json(const nloh
   for (int c = 0; c < cursor; ++c) reference.frames(0, c) = number_at(pose[c], "reference_pose[" + std::to_string(c) + "]");
   reference.frame_time = number_at(member(d, "reference_frame_time", "top level"), "reference_frame_time");
   if (!(reference.frame_time > 0)) bad_description("reference_frame_time: expected a positive number");
+  return reference;
+}
 
+RepresentationOptions options_from_json(const nlohmann::json& d) {
   const nlohmann::json& o = member(d, "options", "top level");
   RepresentationOptions options;
   const nlohmann::json& rp = member(o, "root_position", "options");
@@ -354,6 +354,18 @@ std::unique_ptr<ExpmapRepresentation> ExpmapRepresentation::from_json(const nloh
     if (!s.is_string()) bad_description("options.joints: expected strings");
     options.joints.push_back(s.get<std::string>());
   }
+  return options;
+}
+
+}  // namespace
+
+std::unique_ptr<ExpmapRepresentation> ExpmapRepresentation::from_json(const nlohmann::json& d) {
+  if (!d.is_object() || d.value("kind", "") != "expmap") bad_description("expected an object with \"kind\": \"expmap\"");
+  if (!member(d, "version", "top level").is_number_integer() || d["version"].get<int>() != 1) {
+    bad_description("unsupported \"version\" (expected 1)");
+  }
+  const BvhMotion reference = reference_from_json(d);
+  const RepresentationOptions options = options_from_json(d);
   std::string source = d.contains("reference") && d["reference"].is_string() ? d["reference"].get<std::string>()
                                                                               : "(description)";
   std::unique_ptr<ExpmapRepresentation> rep;
