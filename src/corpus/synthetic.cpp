@@ -223,39 +223,51 @@ struct Sway {
   }
 };
 
-motion::BvhMotion render_motion(const SyntheticCorpusOptions& o, Rng& rng, const SyntheticDrive& drive) {
+// What drives the gesture, at the control rate: arm activity rises with speech and sinks in
+// pauses; beats follow the syllables; the pitch's deviation from the base f0 while voiced.
+struct MotionDrives {
+  std::vector<float> act_left, act_right, act_head, beat_left, beat_right, beat_head, pitch;
+  // Each drive at time td (seconds of speech; 0 before the speech starts).
+  struct At {
+    double al, ar, ah, bl, br, bh, pd;
+  };
+  At at(double td, double rate) const {
+    if (td < 0) return {0, 0, 0, 0, 0, 0, 0};
+    return {sample_at(act_left, rate, td),  sample_at(act_right, rate, td),  sample_at(act_head, rate, td),
+            sample_at(beat_left, rate, td), sample_at(beat_right, rate, td), sample_at(beat_head, rate, td),
+            sample_at(pitch, rate, td)};
+  }
+};
+
+MotionDrives motion_drives(const SyntheticDrive& drive) {
   const double rate = drive.control_rate;
   const auto weighted = [](const std::vector<float>& w, const std::vector<float>& env) {
     std::vector<float> x(env.size());
     for (std::size_t i = 0; i < env.size(); ++i) x[i] = env[i] * w[i];
     return x;
   };
-  // Arm activity rises with speech and sinks in pauses; beats follow the syllables.
   const std::vector<float> left_drive = weighted(drive.left_weight, drive.envelope);
   const std::vector<float> right_drive = weighted(drive.right_weight, drive.envelope);
-  const std::vector<float> act_left = follow(left_drive, 0.10, 0.30, rate);
-  const std::vector<float> act_right = follow(right_drive, 0.10, 0.30, rate);
-  const std::vector<float> act_head = follow(drive.envelope, 0.10, 0.30, rate);
-  const std::vector<float> beat_left = low_pass(left_drive, 0.04, rate);
-  const std::vector<float> beat_right = low_pass(right_drive, 0.04, rate);
-  const std::vector<float> beat_head = low_pass(drive.envelope, 0.04, rate);
+  MotionDrives d;
+  d.act_left = follow(left_drive, 0.10, 0.30, rate);
+  d.act_right = follow(right_drive, 0.10, 0.30, rate);
+  d.act_head = follow(drive.envelope, 0.10, 0.30, rate);
+  d.beat_left = low_pass(left_drive, 0.04, rate);
+  d.beat_right = low_pass(right_drive, 0.04, rate);
+  d.beat_head = low_pass(drive.envelope, 0.04, rate);
   std::vector<float> pitch_raw(drive.envelope.size());
   for (std::size_t i = 0; i < pitch_raw.size(); ++i) {
     pitch_raw[i] = drive.envelope[i] > 0.05f
                        ? static_cast<float>((drive.f0[i] - drive.base_f0) / drive.base_f0)
                        : 0.0f;
   }
-  const std::vector<float> pitch = low_pass(pitch_raw, 0.08, rate);
+  d.pitch = low_pass(pitch_raw, 0.08, rate);
+  return d;
+}
 
-  motion::BvhMotion m;
-  m.skeleton = synthetic_skeleton();
-  m.frame_time = 1.0 / o.motion_fps;
-  const int frames = static_cast<int>(std::floor(o.seconds * o.motion_fps + 1e-9));
-  const int channels = m.skeleton.num_channels();
-  m.frames.setZero(frames, channels);
-
+// The idle sway of every channel (C), drawn from `rng`.
+std::vector<Sway> random_sway(int channels, Rng& rng) {
   std::vector<Sway> sway(channels);
-  std::vector<double> noise_state(channels, 0.0);
   for (int c = 0; c < channels; ++c) {
     const bool position = c < 3;
     const double amp = position ? 1.0 : 1.2;  // cm or degrees
@@ -264,20 +276,27 @@ motion::BvhMotion render_motion(const SyntheticCorpusOptions& o, Rng& rng, const
   }
   sway[1].a1 *= 0.3;  // breathing-sized vertical motion
   sway[1].a2 *= 0.3;
+  return sway;
+}
 
+motion::BvhMotion render_motion(const SyntheticCorpusOptions& o, Rng& rng, const SyntheticDrive& drive) {
+  const double rate = drive.control_rate;
+  const MotionDrives drives = motion_drives(drive);
+
+  motion::BvhMotion m;
+  m.skeleton = synthetic_skeleton();
+  m.frame_time = 1.0 / o.motion_fps;
+  const int frames = static_cast<int>(std::floor(o.seconds * o.motion_fps + 1e-9));
+  const int channels = m.skeleton.num_channels();
+  m.frames.setZero(frames, channels);
+
+  const std::vector<Sway> sway = random_sway(channels, rng);
+  std::vector<double> noise_state(channels, 0.0);
   const motion::Skeleton& sk = m.skeleton;
   auto col = [&](const char* joint, int axis_in_zxy) { return sk.joints[sk.find(joint)].first_channel + axis_in_zxy; };
-  enum { kZ = 0, kX = 1, kY = 2 };
   for (int f = 0; f < frames; ++f) {
     const double t = f / o.motion_fps;
-    const double td = t - o.lag_seconds;  // the speech that drives this frame
-    const double al = td < 0 ? 0.0 : sample_at(act_left, rate, td);
-    const double ar = td < 0 ? 0.0 : sample_at(act_right, rate, td);
-    const double ah = td < 0 ? 0.0 : sample_at(act_head, rate, td);
-    const double bl = td < 0 ? 0.0 : sample_at(beat_left, rate, td);
-    const double br = td < 0 ? 0.0 : sample_at(beat_right, rate, td);
-    const double bh = td < 0 ? 0.0 : sample_at(beat_head, rate, td);
-    const double pd = td < 0 ? 0.0 : sample_at(pitch, rate, td);
+    const auto [al, ar, ah, bl, br, bh, pd] = drives.at(t - o.lag_seconds, rate);  // the speech that drives this frame
     auto row = m.frames.row(f);
     for (int c = 0; c < channels; ++c) {
       noise_state[c] = 0.95 * noise_state[c] + 0.05 * rng.uniform(-1.0, 1.0) * 1.0;  // ~0.1 deg
