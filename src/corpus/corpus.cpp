@@ -322,30 +322,50 @@ struct CorpusLoader {
     corpus.representation_ = representation;
 
     const std::string folder = base_folder(options, listing.manifest_path);
-    const FeatureCache cache(options.cache_dir.empty() ? (fs::path(folder) / kCacheFolderName).string()
-                                                       : options.cache_dir,
-                             options.cache);
-    const nlohmann::json motion_config = {
-        {"kind", "motion"}, {"fps", options.fps}, {"representation", representation->to_json()}};
-    const nlohmann::json audio_config = {{"kind", "audio"}, {"logmel", audio_options.to_json()}};
-    const std::vector<std::string> motion_columns = representation->column_names();
-    const std::vector<std::string> audio_columns = corpus.audio_columns();
-    // One extractor per sample rate: building it plans the FFT.
-    std::map<int, std::unique_ptr<audio::LogMelExtractor>> extractors;
-
+    TakeLoader loader{corpus,
+                      *representation,
+                      FeatureCache(options.cache_dir.empty() ? (fs::path(folder) / kCacheFolderName).string()
+                                                             : options.cache_dir,
+                                   options.cache),
+                      {{"kind", "motion"}, {"fps", options.fps}, {"representation", representation->to_json()}},
+                      {{"kind", "audio"}, {"logmel", audio_options.to_json()}},
+                      representation->column_names(),
+                      corpus.audio_columns(),
+                      {},
+                      log};
     for (const TakeFiles& files : listing.takes) {
       Take take;
       take.name = files.name;
       take.validation = files.validation;
       take.audio_path = files.audio_path;
       take.motion_path = files.motion_path;
+      loader.load_motion(files, take);
+      if (options.audio) loader.load_audio(files, take);
+      corpus.takes_.push_back(std::move(take));
+    }
+    return corpus;
+  }
 
+ private:
+  // What every take is loaded with: the feature cache and its keys' configurations, the column
+  // names errors give, one log-mel extractor per sample rate (building it plans the FFT).
+  struct TakeLoader {
+    Corpus& corpus;
+    const motion::MotionRepresentation& representation;
+    const FeatureCache cache;
+    const nlohmann::json motion_config, audio_config;
+    const std::vector<std::string> motion_columns, audio_columns;
+    std::map<int, std::unique_ptr<audio::LogMelExtractor>> extractors;
+    std::ostream& log;
+
+    void load_motion(const TakeFiles& files, Take& take) {
+      const CorpusOptions& options = corpus.options_;
       const std::string motion_key = FeatureCache::key(file_content_hash(files.motion_path), motion_config);
-      if (cache.lookup(files.name, "motion", motion_key, representation->dim(), take.motion, log, &corpus.warnings_)) {
+      if (cache.lookup(files.name, "motion", motion_key, representation.dim(), take.motion, log, &corpus.warnings_)) {
         ++corpus.stats_.motion_cached;
       } else {
         take.motion = with_context("take '" + files.name + "': ",
-                                   [&] { return representation->load(files.motion_path, options.fps); });
+                                   [&] { return representation.load(files.motion_path, options.fps); });
         check_finite(take.motion.data(), take.motion.rows(), take.motion.cols(), files.name,
                      "motion ('" + files.motion_path + "' at " + std::to_string(options.fps) + " fps)", motion_columns);
         if (take.motion.rows() == 0) throw DataError("take '" + files.name + "': the motion file gives no frames");
@@ -353,35 +373,35 @@ struct CorpusLoader {
         ++corpus.stats_.motion_computed;
       }
       check_finite(take.motion.data(), take.motion.rows(), take.motion.cols(), files.name, "motion", motion_columns);
-
-      if (options.audio) {
-        const std::string audio_key = FeatureCache::key(file_content_hash(files.audio_path), audio_config);
-        if (cache.lookup(files.name, "logmel", audio_key, audio_options.num_bands, take.audio, log,
-                         &corpus.warnings_)) {
-          ++corpus.stats_.audio_cached;
-        } else {
-          const audio::AudioClip clip =
-              with_context("take '" + files.name + "': ", [&] { return audio::read_audio(files.audio_path); });
-          auto& extractor = extractors[clip.sample_rate];
-          if (!extractor) extractor = std::make_unique<audio::LogMelExtractor>(audio_options, clip.sample_rate);
-          take.audio = with_context("take '" + files.name + "' ('" + files.audio_path + "'): ",
-                                    [&] { return extractor->compute(clip.samples); });
-          check_finite(take.audio.data(), take.audio.rows(), take.audio.cols(), files.name,
-                       "log-mel audio ('" + files.audio_path + "')", audio_columns);
-          if (take.audio.rows() > 0) cache.store(files.name, "logmel", audio_key, take.audio, log, &corpus.warnings_);
-          ++corpus.stats_.audio_computed;
-        }
-        check_finite(take.audio.data(), take.audio.rows(), take.audio.cols(), files.name, "log-mel audio",
-                     audio_columns);
-        const long before_audio = take.audio.rows(), before_motion = take.motion.rows();
-        reconcile_lengths(files.name, take.audio, take.motion, options.fps, options.max_length_difference, log,
-                          &corpus.warnings_);
-        if (before_audio != before_motion) ++corpus.stats_.trimmed;
-      }
-      corpus.takes_.push_back(std::move(take));
     }
-    return corpus;
-  }
+
+    // The log-mel features, then audio and motion reconciled to one length.
+    void load_audio(const TakeFiles& files, Take& take) {
+      const CorpusOptions& options = corpus.options_;
+      const audio::LogMelOptions& audio_options = corpus.audio_options_;
+      const std::string audio_key = FeatureCache::key(file_content_hash(files.audio_path), audio_config);
+      if (cache.lookup(files.name, "logmel", audio_key, audio_options.num_bands, take.audio, log, &corpus.warnings_)) {
+        ++corpus.stats_.audio_cached;
+      } else {
+        const audio::AudioClip clip =
+            with_context("take '" + files.name + "': ", [&] { return audio::read_audio(files.audio_path); });
+        auto& extractor = extractors[clip.sample_rate];
+        if (!extractor) extractor = std::make_unique<audio::LogMelExtractor>(audio_options, clip.sample_rate);
+        take.audio = with_context("take '" + files.name + "' ('" + files.audio_path + "'): ",
+                                  [&] { return extractor->compute(clip.samples); });
+        check_finite(take.audio.data(), take.audio.rows(), take.audio.cols(), files.name,
+                     "log-mel audio ('" + files.audio_path + "')", audio_columns);
+        if (take.audio.rows() > 0) cache.store(files.name, "logmel", audio_key, take.audio, log, &corpus.warnings_);
+        ++corpus.stats_.audio_computed;
+      }
+      check_finite(take.audio.data(), take.audio.rows(), take.audio.cols(), files.name, "log-mel audio",
+                   audio_columns);
+      const long before_audio = take.audio.rows(), before_motion = take.motion.rows();
+      reconcile_lengths(files.name, take.audio, take.motion, options.fps, options.max_length_difference, log,
+                        &corpus.warnings_);
+      if (before_audio != before_motion) ++corpus.stats_.trimmed;
+    }
+  };
 };
 
 Corpus Corpus::load(const CorpusOptions& options, const audio::LogMelOptions& audio_options,
