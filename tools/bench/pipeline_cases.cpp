@@ -235,9 +235,91 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   return j;
 }
 
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Compute per window over the long signal, fed as fast as the model takes it (hop 20).
+nlohmann::json stream_throughput(const BenchOptions& o, gesturegru::train::Predictor& predictor, std::ostream& null_out) {
+  namespace train = gesturegru::train;
+  const double fps = predictor.model_fps();
+  const std::vector<float> signal = gesturegru::audio::make_test_signal(o.predict_minutes * 60.0, kSampleRate);
+  train::StreamPredictor stream(predictor, kSampleRate);
+  train::MotionStreamWriter writer(null_out, "bench", "bvh", predictor.model());
+  std::vector<double> compute;
+  compute.reserve(static_cast<std::size_t>(o.predict_minutes * 60 * fps / predictor.hop()) + 2);
+  stream.on_window = [&](const train::StreamWindow& w) { compute.push_back(w.compute_seconds); };
+  const auto start = Clock::now();
+  for (std::size_t done = 0; done < signal.size(); done += kPiece) {
+    stream.push(signal.data() + done, std::min(kPiece, signal.size() - done), writer);
+  }
+  stream.finish(writer);
+  const double total = std::chrono::duration<double>(Clock::now() - start).count();
+  const double hop_s = predictor.hop() / fps;
+  nlohmann::json j = {{"latency_stream_seconds", static_cast<double>(signal.size()) / kSampleRate},
+                      {"hop", predictor.hop()}, {"windows", stream.windows_run()}, {"frames", stream.frames_written()},
+                      {"total_s", total}, {"rtf", static_cast<double>(signal.size()) / kSampleRate / total},
+                      {"compute_ms_max", 1e3 * quantile(compute, 1.0)},
+                      {"compute_share_of_hop_p50", quantile(compute, 0.5) / hop_s},
+                      {"compute_share_of_hop_p99", quantile(compute, 0.99) / hop_s}};
+  j.update(compute_ms(compute));
+  std::cerr << "stream: " << stream.windows_run() << " windows, compute per window p50 "
+            << j["compute_ms_p50"].get<double>() << " ms, p99 " << j["compute_ms_p99"].get<double>() << " ms\n";
+  return j;
+}
+
+// Real-time pace at one join and hop: lag from a frame's time in the audio to the frame being written.
+nlohmann::json paced_stream(const BenchOptions& o, const gesturegru::train::PredictOptions& options, const std::string& join,
+                            int hop, const std::vector<float>& signal, std::ostream& null_out) {
+  namespace train = gesturegru::train;
+  train::PredictOptions hop_options = options;
+  hop_options.hop = hop;
+  hop_options.join = join;
+  train::Predictor hop_predictor(make_paper_model(o), hop_options, {}, nn::NumericsOptions{o.flush_denormals});
+  const double fps = hop_predictor.model_fps();
+  train::StreamPredictor stream(hop_predictor, kSampleRate);
+  train::MotionStreamWriter writer(null_out, "bench", "bvh", hop_predictor.model());
+  std::vector<double> lag, compute;
+  lag.reserve(static_cast<std::size_t>(o.stream_seconds * fps) + 2);
+  compute.reserve(static_cast<std::size_t>(o.stream_seconds * fps / hop) + 2);
+  Clock::time_point t0;
+  double first_frame = -1;
+  stream.on_window = [&](const train::StreamWindow& w) {
+    compute.push_back(w.compute_seconds);
+    const double written = std::chrono::duration<double>(w.written - t0).count();
+    if (w.frames > 0 && w.first_frame == 0) first_frame = written;
+    // A live source delivers the sample at time t at t0 + t.
+    for (long long f = w.first_frame; f < w.first_frame + w.frames; ++f) lag.push_back(written - f / fps);
+  };
+  t0 = Clock::now();
+  for (std::size_t done = 0, piece = 0; done < signal.size(); done += kPiece, ++piece) {
+    // Piece p holds samples up to (p + 1) 10 ms: it is delivered then.
+    std::this_thread::sleep_until(t0 + std::chrono::microseconds(static_cast<long long>(10000 * (piece + 1))));
+    stream.push(signal.data() + done, std::min(kPiece, signal.size() - done), writer);
+  }
+  stream.finish(writer);
+  // The target: every frame written within the hop plus 100 ms of its time.
+  const double bound = hop / fps + 0.1;
+  const double within =
+      lag.empty() ? 0.0 : static_cast<double>(std::count_if(lag.begin(), lag.end(), [&](double l) { return l <= bound; })) /
+                              static_cast<double>(lag.size());
+  nlohmann::json h = {
+      {"join", join}, {"join_blend", hop_options.join_blend}, {"hop", hop}, {"windows", stream.windows_run()},
+      {"first_frame_delay_ms", 1e3 * first_frame}, {"lag_ms_min", 1e3 * quantile(lag, 0.0)},
+      {"lag_ms_p50", 1e3 * quantile(lag, 0.5)}, {"lag_ms_p99", 1e3 * quantile(lag, 0.99)},
+      {"lag_ms_max", 1e3 * quantile(lag, 1.0)}, {"lag_within_hop_plus_100ms", within},
+      {"wall_s", std::chrono::duration<double>(Clock::now() - t0).count()}};
+  h.update(compute_ms(compute));
+  std::cerr << "stream: " << join << " hop " << hop << ": first frame after " << h["first_frame_delay_ms"].get<double>()
+            << " ms, lag p50 " << h["lag_ms_p50"].get<double>() << " ms, max " << h["lag_ms_max"].get<double>()
+            << " ms, compute p50 " << h["compute_ms_p50"].get<double>() << " ms\n";
+  return h;
+}
+
+}  // namespace
+
 nlohmann::json run_stream_case(const BenchOptions& o) {
   namespace train = gesturegru::train;
-  using Clock = std::chrono::steady_clock;
   nlohmann::json j;
   j["load_average_before"] = load_average();
   train::TrainedModel tm = make_paper_model(o);
@@ -245,82 +327,14 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
   train::Predictor predictor(std::move(tm), options, {}, nn::NumericsOptions{o.flush_denormals});
   NullBuffer null_buffer;
   std::ostream null_out(&null_buffer);
-  const double fps = predictor.model_fps();
+  j.update(stream_throughput(o, predictor, null_out));
 
-  // 1. Compute per window over the long signal, fed as fast as the model takes it (hop 20).
-  {
-    const std::vector<float> signal = gesturegru::audio::make_test_signal(o.predict_minutes * 60.0, kSampleRate);
-    train::StreamPredictor stream(predictor, kSampleRate);
-    train::MotionStreamWriter writer(null_out, "bench", "bvh", predictor.model());
-    std::vector<double> compute;
-    compute.reserve(static_cast<std::size_t>(o.predict_minutes * 60 * fps / predictor.hop()) + 2);
-    stream.on_window = [&](const train::StreamWindow& w) { compute.push_back(w.compute_seconds); };
-    const auto start = Clock::now();
-    for (std::size_t done = 0; done < signal.size(); done += kPiece) {
-      stream.push(signal.data() + done, std::min(kPiece, signal.size() - done), writer);
-    }
-    stream.finish(writer);
-    const double total = std::chrono::duration<double>(Clock::now() - start).count();
-    const double hop_s = predictor.hop() / fps;
-    j.update({{"latency_stream_seconds", static_cast<double>(signal.size()) / kSampleRate},
-              {"hop", predictor.hop()}, {"windows", stream.windows_run()}, {"frames", stream.frames_written()},
-              {"total_s", total}, {"rtf", static_cast<double>(signal.size()) / kSampleRate / total},
-              {"compute_ms_max", 1e3 * quantile(compute, 1.0)},
-              {"compute_share_of_hop_p50", quantile(compute, 0.5) / hop_s},
-              {"compute_share_of_hop_p99", quantile(compute, 0.99) / hop_s}});
-    j.update(compute_ms(compute));
-    std::cerr << "stream: " << stream.windows_run() << " windows, compute per window p50 "
-              << j["compute_ms_p50"].get<double>() << " ms, p99 " << j["compute_ms_p99"].get<double>() << " ms\n";
-  }
-
-  // 2. Real-time pace, per hop: lag from a frame's time in the audio to the frame being written.
   const std::vector<float> signal = gesturegru::audio::make_test_signal(o.stream_seconds, kSampleRate, 3);
   j["paced_stream_seconds"] = o.stream_seconds;
   j["sample_rate"] = kSampleRate;
   nlohmann::json hops = nlohmann::json::array();
-  for (const std::string join : {"crossfade", "newest"})
-  for (int hop : {20, 10, 5}) {
-    train::PredictOptions hop_options = options;
-    hop_options.hop = hop;
-    hop_options.join = join;
-    train::Predictor hop_predictor(make_paper_model(o), hop_options, {}, nn::NumericsOptions{o.flush_denormals});
-    train::StreamPredictor stream(hop_predictor, kSampleRate);
-    train::MotionStreamWriter writer(null_out, "bench", "bvh", hop_predictor.model());
-    std::vector<double> lag, compute;
-    lag.reserve(static_cast<std::size_t>(o.stream_seconds * fps) + 2);
-    compute.reserve(static_cast<std::size_t>(o.stream_seconds * fps / hop) + 2);
-    Clock::time_point t0;
-    double first_frame = -1;
-    stream.on_window = [&](const train::StreamWindow& w) {
-      compute.push_back(w.compute_seconds);
-      const double written = std::chrono::duration<double>(w.written - t0).count();
-      if (w.frames > 0 && w.first_frame == 0) first_frame = written;
-      // A live source delivers the sample at time t at t0 + t.
-      for (long long f = w.first_frame; f < w.first_frame + w.frames; ++f) lag.push_back(written - f / fps);
-    };
-    t0 = Clock::now();
-    for (std::size_t done = 0, piece = 0; done < signal.size(); done += kPiece, ++piece) {
-      // Piece p holds samples up to (p + 1) 10 ms: it is delivered then.
-      std::this_thread::sleep_until(t0 + std::chrono::microseconds(static_cast<long long>(10000 * (piece + 1))));
-      stream.push(signal.data() + done, std::min(kPiece, signal.size() - done), writer);
-    }
-    stream.finish(writer);
-    // The target: every frame written within the hop plus 100 ms of its time.
-    const double bound = hop / fps + 0.1;
-    const double within =
-        lag.empty() ? 0.0 : static_cast<double>(std::count_if(lag.begin(), lag.end(), [&](double l) { return l <= bound; })) /
-                                static_cast<double>(lag.size());
-    nlohmann::json h = {
-        {"join", join}, {"join_blend", hop_options.join_blend}, {"hop", hop}, {"windows", stream.windows_run()},
-        {"first_frame_delay_ms", 1e3 * first_frame}, {"lag_ms_min", 1e3 * quantile(lag, 0.0)},
-        {"lag_ms_p50", 1e3 * quantile(lag, 0.5)}, {"lag_ms_p99", 1e3 * quantile(lag, 0.99)},
-        {"lag_ms_max", 1e3 * quantile(lag, 1.0)}, {"lag_within_hop_plus_100ms", within},
-        {"wall_s", std::chrono::duration<double>(Clock::now() - t0).count()}};
-    h.update(compute_ms(compute));
-    std::cerr << "stream: " << join << " hop " << hop << ": first frame after " << h["first_frame_delay_ms"].get<double>()
-              << " ms, lag p50 " << h["lag_ms_p50"].get<double>() << " ms, max " << h["lag_ms_max"].get<double>()
-              << " ms, compute p50 " << h["compute_ms_p50"].get<double>() << " ms\n";
-    hops.push_back(h);
+  for (const std::string join : {"crossfade", "newest"}) {
+    for (int hop : {20, 10, 5}) hops.push_back(paced_stream(o, options, join, hop, signal, null_out));
   }
   j["paced"] = hops;
   j["load_average_after"] = load_average();

@@ -21,6 +21,62 @@ namespace gesturegru::bench {
 
 namespace fs = std::filesystem;
 
+namespace {
+
+// One timing mode's sums over the timed steps: [0] plain, [1] overlapped.
+struct StepTimes {
+  double compute = 0, exchange = 0, total = 0, best_compute = 1e30, encoder_backward = 0;
+};
+
+// The exchange alone, summed over `iterations`: every rank starts it together (after a barrier),
+// nothing to wait for.
+double exchange_alone(train::Communicator& comm, train::GradientSum& sum, int iterations) {
+  double alone = 0;
+  for (int i = 0; i <= iterations; ++i) {
+    double dummy = 0;
+    comm.barrier();
+    const double t0 = now();
+    sum.finish(comm, &dummy, 1);
+    if (i > 0) alone += now() - t0;
+  }
+  return alone;
+}
+
+// The means over the iterations and the ranks, with the sizes of the step.
+nlohmann::json rank_step_json(train::Communicator& comm, const train::GradientSum& sum, const StepTimes (&times)[2],
+                              double alone, int iterations, int global_batch, int B, std::int64_t parameters) {
+  double means[10] = {times[0].total,    times[0].compute,          times[0].exchange, alone,
+                      times[1].total,    times[1].compute,          times[1].exchange,
+                      times[0].encoder_backward, times[1].encoder_backward, 0};
+  for (double& m : means) m /= iterations;
+  comm.allreduce_sum(means, 10);
+  for (double& m : means) m /= comm.size();
+  const double bytes = static_cast<double>(sum.bytes());
+  // "allreduce_bytes_decoder": the part that can overlap the encoder's backward. Then without
+  // overlap (train.allreduce_overlap false) the keys the scaling model reads; "compute_s_best" is
+  // rank 0's fastest step, the least disturbed by other load.
+  nlohmann::json j = {
+      {"ranks", comm.size()}, {"global_batch", global_batch}, {"rank0_batch", B},
+      {"threads_per_rank", nn::num_threads()}, {"parameters", parameters},
+      {"allreduce_bytes", sum.bytes()}, {"allreduce_bytes_decoder", sum.bytes("decoder")},
+      {"allreduce_buckets", sum.buckets()}, {"s_per_iter", means[0]}, {"compute_s_per_iter", means[1]},
+      {"compute_s_best", times[0].best_compute}, {"allreduce_in_step_s", means[2]}, {"encoder_backward_s", means[7]},
+      {"allreduce_alone_s", means[3]},
+      {"allreduce_alone_gbit_per_s", means[3] > 0 ? 8.0 * bytes / means[3] / 1e9 : 0.0}};
+  // With overlap: the wait after the backward pass is what the overlap did not hide.
+  j["overlap"] = {{"s_per_iter", means[4]},
+                  {"compute_s_per_iter", means[5]},
+                  {"compute_s_best", times[1].best_compute},
+                  {"allreduce_in_step_s", means[6]},
+                  {"encoder_backward_s", means[8]},
+                  {"hidden_s", means[2] - means[6]},
+                  {"hidden_fraction_of_allreduce_in_step", means[2] > 0 ? (means[2] - means[6]) / means[2] : 0.0},
+                  {"speedup_over_plain", means[4] > 0 ? means[0] / means[4] : 0.0}};
+  return j;
+}
+
+}  // namespace
+
 // One rank's part of the step: this rank's share of `global_batch` windows through the paper's
 // shallow model, the gradient sum over the ranks (train::GradientSum, 4 MB buckets as
 // train.allreduce_bucket_mb), the clipped SGD step; timed without and with the overlap of
@@ -51,12 +107,10 @@ nlohmann::json run_rank_step(train::Communicator& comm, int global_batch, int it
     if (overlap) sum.start_module(comm, module);
   };
   Mat d_pred;
-  struct Times {
-    double compute = 0, exchange = 0, total = 0, best_compute = 1e30, encoder_backward = 0;
-  } times[2];  // [0] plain, [1] overlapped
+  StepTimes times[2];  // [0] plain, [1] overlapped
   for (int i = 0; i <= 2 * iterations + 1; ++i) {  // i < 2: warm-up of each mode
     const int mode = i % 2;
-    Times& m = times[mode];
+    StepTimes& m = times[mode];
     overlap = mode == 1;
     comm.set_background_progress(overlap);
     comm.barrier();
@@ -78,43 +132,8 @@ nlohmann::json run_rank_step(train::Communicator& comm, int global_batch, int it
     m.encoder_backward += t1 - decoder_done;
   }
   comm.set_background_progress(false);
-  // The exchange alone: every rank starts it together (after a barrier), nothing to wait for.
-  double alone = 0;
-  for (int i = 0; i <= iterations; ++i) {
-    double dummy = 0;
-    comm.barrier();
-    const double t0 = now();
-    sum.finish(comm, &dummy, 1);
-    if (i > 0) alone += now() - t0;
-  }
-  double means[10] = {times[0].total,    times[0].compute,          times[0].exchange, alone,
-                      times[1].total,    times[1].compute,          times[1].exchange,
-                      times[0].encoder_backward, times[1].encoder_backward, 0};
-  for (double& m : means) m /= iterations;
-  comm.allreduce_sum(means, 10);
-  for (double& m : means) m /= comm.size();
-  const double bytes = static_cast<double>(sum.bytes());
-  // "allreduce_bytes_decoder": the part that can overlap the encoder's backward. Then without
-  // overlap (train.allreduce_overlap false) the keys the scaling model reads; "compute_s_best" is
-  // rank 0's fastest step, the least disturbed by other load.
-  nlohmann::json j = {
-      {"ranks", comm.size()}, {"global_batch", global_batch}, {"rank0_batch", B},
-      {"threads_per_rank", nn::num_threads()}, {"parameters", model.parameter_count()},
-      {"allreduce_bytes", sum.bytes()}, {"allreduce_bytes_decoder", sum.bytes("decoder")},
-      {"allreduce_buckets", sum.buckets()}, {"s_per_iter", means[0]}, {"compute_s_per_iter", means[1]},
-      {"compute_s_best", times[0].best_compute}, {"allreduce_in_step_s", means[2]}, {"encoder_backward_s", means[7]},
-      {"allreduce_alone_s", means[3]},
-      {"allreduce_alone_gbit_per_s", means[3] > 0 ? 8.0 * bytes / means[3] / 1e9 : 0.0}};
-  // With overlap: the wait after the backward pass is what the overlap did not hide.
-  j["overlap"] = {{"s_per_iter", means[4]},
-                  {"compute_s_per_iter", means[5]},
-                  {"compute_s_best", times[1].best_compute},
-                  {"allreduce_in_step_s", means[6]},
-                  {"encoder_backward_s", means[8]},
-                  {"hidden_s", means[2] - means[6]},
-                  {"hidden_fraction_of_allreduce_in_step", means[2] > 0 ? (means[2] - means[6]) / means[2] : 0.0},
-                  {"speedup_over_plain", means[4] > 0 ? means[0] / means[4] : 0.0}};
-  return j;
+  const double alone = exchange_alone(comm, sum, iterations);
+  return rank_step_json(comm, sum, times, alone, iterations, global_batch, B, model.parameter_count());
 }
 
 namespace {
