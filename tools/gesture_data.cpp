@@ -234,6 +234,115 @@ int cmd_cut(const std::string& wav, const std::string& motion_path, const std::s
   return 0;
 }
 
+// Every subcommand's arguments (CLI11 binds them by reference).
+struct Arguments {
+  std::string in, out, skeleton, motion_in;
+  double fps = 0;
+  motion::PoseImportOptions pose;
+  std::string quaternion_order = "xyzw";
+  corpus::CutOptions cut_options;
+};
+
+struct Subcommands {
+  CLI::App *info, *logmel, *bvh2npy, *npy2bvh, *c3d2npy, *fixbvh, *resample, *pose2bvh, *cut;
+};
+
+// info, logmel and the conversions between motion files and .npy.
+void add_conversions(train::CommandLine& cli, Arguments& a, Subcommands& s) {
+  CLI::App& app = cli.app();
+  s.info = app.add_subcommand("info", "JSON summary of a sound file, BVH or C3D");
+  s.info->add_option("FILE", a.in, "Input file")->required();
+
+  s.logmel = app.add_subcommand("logmel", "Log-mel features of a sound file -> OUT.npy (frames x bands)");
+  s.logmel->add_option("IN", a.in, "Sound file (WAV, FLAC, ...)")->required();
+  s.logmel->add_option("OUT", a.out, "Output .npy")->required();
+  cli.add_key_flag("--bands", "audio.num_bands", "Mel bands (audio.num_bands)", nullptr, s.logmel);
+  cli.add_key_flag("--fps", "audio.fps", "Frames per second (audio.fps)", nullptr, s.logmel);
+  cli.add_key_flag("--frame-ms", "audio.frame_ms", "Window length in ms (audio.frame_ms)", nullptr, s.logmel);
+  cli.add_key_flag("--window", "audio.window", "hamming or hann (audio.window)", nullptr, s.logmel);
+  cli.add_key_flag("--power", "audio.power", "Exponent on |FFT| (audio.power)", nullptr, s.logmel);
+  cli.add_key_flag("--padding", "audio.padding", "zero or reflect (audio.padding)", nullptr, s.logmel);
+
+  auto add_rep_options = [&](CLI::App* c) {
+    cli.add_key_flag("--root-position", "motion.root_position", "absolute, velocity or none (motion.root_position)",
+                     nullptr, c);
+    cli.add_key_flag("--joints", "motion.joints", "Joints with exp maps (motion.joints; default all)", nullptr, c);
+  };
+  s.bvh2npy = app.add_subcommand("bvh2npy", "BVH -> OUT.npy: root position and exp map of every joint");
+  s.bvh2npy->add_option("IN", a.in, "BVH file")->required();
+  s.bvh2npy->add_option("OUT", a.out, "Output .npy")->required();
+  s.bvh2npy->add_option("--fps", a.fps, "Resample to this rate first (default: the file's rate)");
+  add_rep_options(s.bvh2npy);
+
+  s.npy2bvh = app.add_subcommand("npy2bvh", "OUT.npy of bvh2npy's layout -> BVH on a reference skeleton");
+  s.npy2bvh->add_option("IN", a.in, "Input .npy (frames x columns)")->required();
+  s.npy2bvh->add_option("--skeleton", a.skeleton, "Reference BVH (skeleton and rest pose)")->required();
+  s.npy2bvh->add_option("OUT", a.out, "Output BVH")->required();
+  s.npy2bvh->add_option("--fps", a.fps, "Frame rate of IN (default: the sidecar's)");
+  add_rep_options(s.npy2bvh);
+
+  s.c3d2npy = app.add_subcommand("c3d2npy", "C3D -> OUT.npy (frames x points x 3, NaN where invalid)");
+  s.c3d2npy->add_option("IN", a.in, "C3D file")->required();
+  s.c3d2npy->add_option("OUT", a.out, "Output .npy")->required();
+}
+
+// fixbvh, resample, pose2bvh and cut: new BVH files and corpus takes.
+void add_imports(CLI::App& app, Arguments& a, Subcommands& s) {
+  s.fixbvh = app.add_subcommand("fixbvh", "BVH whose header lies -> every frame line it holds at --fps");
+  s.fixbvh->add_option("IN", a.in, "BVH file")->required();
+  s.fixbvh->add_option("--fps", a.fps, "The rows' true frame rate")->required();
+  s.fixbvh->add_option("OUT", a.out, "Output BVH")->required();
+
+  s.resample = app.add_subcommand("resample", "BVH at another frame rate (rotations by slerp)");
+  s.resample->add_option("IN", a.in, "BVH file")->required();
+  s.resample->add_option("--fps", a.fps, "Output frame rate")->required();
+  s.resample->add_option("OUT", a.out, "Output BVH")->required();
+
+  CLI::App* pose2bvh = s.pose2bvh =
+      app.add_subcommand("pose2bvh", "T x J x 7 .npy of global positions + quaternions -> BVH");
+  pose2bvh->add_option("IN", a.in, "Input .npy (frames x joints x 7: x y z, then the quaternion; float32/64)")->required();
+  pose2bvh->add_option("OUT", a.out, "Output BVH")->required();
+  pose2bvh->add_option("--parents", a.pose.parents, "Parent of each joint, -1 or itself for the root (0,0,1,2,...)")
+      ->required()
+      ->delimiter(',');
+  pose2bvh->add_option("--fps", a.pose.fps, "Frame rate of IN")->required();
+  pose2bvh->add_option("--names", a.pose.names, "Joint names (default joint_0, joint_1, ...)")->delimiter(',');
+  pose2bvh->add_option("--position-scale", a.pose.position_scale, "Multiply positions by this (m -> cm: 100)");
+  pose2bvh->add_option("--quaternion-order", a.quaternion_order, "xyzw (SciPy, ZEGGS) or wxyz");
+  pose2bvh->add_option("--euler-order", a.pose.euler_order, "Rotation channels written for every joint");
+
+  s.cut = app.add_subcommand("cut", "Paired WAV + BVH of one take -> OUTDIR/<stem>_<k>.wav/.bvh + corpus.json");
+  s.cut->add_option("WAV", a.in, "Sound file of the take")->required();
+  s.cut->add_option("MOTION", a.motion_in, "BVH of the same take")->required();
+  s.cut->add_option("OUTDIR", a.out, "Corpus folder (created; its corpus.json is merged into)")->required();
+  s.cut->add_option("--min-seconds", a.cut_options.min_seconds, "Shortest piece");
+  s.cut->add_option("--max-seconds", a.cut_options.max_seconds, "Longest piece");
+  s.cut->add_option("--validation", a.cut_options.validation_takes, "The last N takes of the manifest are validation");
+}
+
+// The chosen subcommand's run; -1 when none was given.
+int run(const Subcommands& s, const train::Config& config, Arguments& a) {
+  if (*s.info) return cmd_info(a.in);
+  if (*s.logmel) return cmd_logmel(a.in, a.out, config.audio);
+  if (*s.bvh2npy) return cmd_bvh2npy(a.in, a.out, a.fps, config.motion);
+  if (*s.npy2bvh) {
+    const bool given = s.npy2bvh->count("--root-position") > 0 || s.npy2bvh->count("--joints") > 0;
+    return cmd_npy2bvh(a.in, a.skeleton, a.out, a.fps, config.motion, given);
+  }
+  if (*s.c3d2npy) return cmd_c3d2npy(a.in, a.out);
+  if (*s.resample) return cmd_resample(a.in, a.fps, a.out);
+  if (*s.fixbvh) return cmd_fixbvh(a.in, a.fps, a.out);
+  if (*s.cut) {
+    a.cut_options.max_length_difference = config.corpus.max_length_difference;
+    return cmd_cut(a.in, a.motion_in, a.out, a.cut_options);
+  }
+  if (*s.pose2bvh) {
+    a.pose.quaternion_order = motion::parse_quaternion_order(a.quaternion_order, "--quaternion-order");
+    return cmd_pose2bvh(a.in, a.out, a.pose);
+  }
+  return -1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -245,98 +354,13 @@ int main(int argc, char** argv) {
     CLI::App& app = cli.app();
     app.require_subcommand(0, 1);
     app.fallthrough();  // --config, --set and --dump-config also after the subcommand
-    std::string in, out, skeleton;
-    double fps = 0;
-
-    auto* info = app.add_subcommand("info", "JSON summary of a sound file, BVH or C3D");
-    info->add_option("FILE", in, "Input file")->required();
-
-    auto* logmel = app.add_subcommand("logmel", "Log-mel features of a sound file -> OUT.npy (frames x bands)");
-    logmel->add_option("IN", in, "Sound file (WAV, FLAC, ...)")->required();
-    logmel->add_option("OUT", out, "Output .npy")->required();
-    cli.add_key_flag("--bands", "audio.num_bands", "Mel bands (audio.num_bands)", nullptr, logmel);
-    cli.add_key_flag("--fps", "audio.fps", "Frames per second (audio.fps)", nullptr, logmel);
-    cli.add_key_flag("--frame-ms", "audio.frame_ms", "Window length in ms (audio.frame_ms)", nullptr, logmel);
-    cli.add_key_flag("--window", "audio.window", "hamming or hann (audio.window)", nullptr, logmel);
-    cli.add_key_flag("--power", "audio.power", "Exponent on |FFT| (audio.power)", nullptr, logmel);
-    cli.add_key_flag("--padding", "audio.padding", "zero or reflect (audio.padding)", nullptr, logmel);
-
-    auto add_rep_options = [&](CLI::App* c) {
-      cli.add_key_flag("--root-position", "motion.root_position", "absolute, velocity or none (motion.root_position)",
-                       nullptr, c);
-      cli.add_key_flag("--joints", "motion.joints", "Joints with exp maps (motion.joints; default all)", nullptr, c);
-    };
-    auto* bvh2npy = app.add_subcommand("bvh2npy", "BVH -> OUT.npy: root position and exp map of every joint");
-    bvh2npy->add_option("IN", in, "BVH file")->required();
-    bvh2npy->add_option("OUT", out, "Output .npy")->required();
-    bvh2npy->add_option("--fps", fps, "Resample to this rate first (default: the file's rate)");
-    add_rep_options(bvh2npy);
-
-    auto* npy2bvh = app.add_subcommand("npy2bvh", "OUT.npy of bvh2npy's layout -> BVH on a reference skeleton");
-    npy2bvh->add_option("IN", in, "Input .npy (frames x columns)")->required();
-    npy2bvh->add_option("--skeleton", skeleton, "Reference BVH (skeleton and rest pose)")->required();
-    npy2bvh->add_option("OUT", out, "Output BVH")->required();
-    npy2bvh->add_option("--fps", fps, "Frame rate of IN (default: the sidecar's)");
-    add_rep_options(npy2bvh);
-
-    auto* c3d2npy = app.add_subcommand("c3d2npy", "C3D -> OUT.npy (frames x points x 3, NaN where invalid)");
-    c3d2npy->add_option("IN", in, "C3D file")->required();
-    c3d2npy->add_option("OUT", out, "Output .npy")->required();
-
-    auto* fixbvh = app.add_subcommand("fixbvh", "BVH whose header lies -> every frame line it holds at --fps");
-    fixbvh->add_option("IN", in, "BVH file")->required();
-    fixbvh->add_option("--fps", fps, "The rows' true frame rate")->required();
-    fixbvh->add_option("OUT", out, "Output BVH")->required();
-
-    auto* resample = app.add_subcommand("resample", "BVH at another frame rate (rotations by slerp)");
-    resample->add_option("IN", in, "BVH file")->required();
-    resample->add_option("--fps", fps, "Output frame rate")->required();
-    resample->add_option("OUT", out, "Output BVH")->required();
-
-    motion::PoseImportOptions pose;
-    std::string quaternion_order = "xyzw";
-    auto* pose2bvh = app.add_subcommand("pose2bvh", "T x J x 7 .npy of global positions + quaternions -> BVH");
-    pose2bvh->add_option("IN", in, "Input .npy (frames x joints x 7: x y z, then the quaternion; float32/64)")->required();
-    pose2bvh->add_option("OUT", out, "Output BVH")->required();
-    pose2bvh->add_option("--parents", pose.parents, "Parent of each joint, -1 or itself for the root (0,0,1,2,...)")
-        ->required()
-        ->delimiter(',');
-    pose2bvh->add_option("--fps", pose.fps, "Frame rate of IN")->required();
-    pose2bvh->add_option("--names", pose.names, "Joint names (default joint_0, joint_1, ...)")->delimiter(',');
-    pose2bvh->add_option("--position-scale", pose.position_scale, "Multiply positions by this (m -> cm: 100)");
-    pose2bvh->add_option("--quaternion-order", quaternion_order, "xyzw (SciPy, ZEGGS) or wxyz");
-    pose2bvh->add_option("--euler-order", pose.euler_order, "Rotation channels written for every joint");
-
-    corpus::CutOptions cut_options;
-    std::string motion_in;
-    auto* cut = app.add_subcommand("cut", "Paired WAV + BVH of one take -> OUTDIR/<stem>_<k>.wav/.bvh + corpus.json");
-    cut->add_option("WAV", in, "Sound file of the take")->required();
-    cut->add_option("MOTION", motion_in, "BVH of the same take")->required();
-    cut->add_option("OUTDIR", out, "Corpus folder (created; its corpus.json is merged into)")->required();
-    cut->add_option("--min-seconds", cut_options.min_seconds, "Shortest piece");
-    cut->add_option("--max-seconds", cut_options.max_seconds, "Longest piece");
-    cut->add_option("--validation", cut_options.validation_takes, "The last N takes of the manifest are validation");
-
+    Arguments arguments;
+    Subcommands subcommands;
+    add_conversions(cli, arguments, subcommands);
+    add_imports(app, arguments, subcommands);
     if (auto code = cli.parse(argc, argv)) return *code;
-    const train::Config& config = cli.config();
-    if (*info) return cmd_info(in);
-    if (*logmel) return cmd_logmel(in, out, config.audio);
-    if (*bvh2npy) return cmd_bvh2npy(in, out, fps, config.motion);
-    if (*npy2bvh) {
-      const bool given = npy2bvh->count("--root-position") > 0 || npy2bvh->count("--joints") > 0;
-      return cmd_npy2bvh(in, skeleton, out, fps, config.motion, given);
-    }
-    if (*c3d2npy) return cmd_c3d2npy(in, out);
-    if (*resample) return cmd_resample(in, fps, out);
-    if (*fixbvh) return cmd_fixbvh(in, fps, out);
-    if (*cut) {
-      cut_options.max_length_difference = config.corpus.max_length_difference;
-      return cmd_cut(in, motion_in, out, cut_options);
-    }
-    if (*pose2bvh) {
-      pose.quaternion_order = motion::parse_quaternion_order(quaternion_order, "--quaternion-order");
-      return cmd_pose2bvh(in, out, pose);
-    }
+    const int code = run(subcommands, cli.config(), arguments);
+    if (code >= 0) return code;
     std::cerr << app.help() << "gesture-data: a subcommand is required\n";
     return static_cast<int>(ExitCode::kUsage);
   } catch (const std::exception& e) {
