@@ -7,6 +7,7 @@
 
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/kinematics.h"
+#include "gesturegru/metrics/keys.h"
 #include "gesturegru/metrics/statistics.h"
 #include "gesturegru/util/error.h"
 
@@ -33,16 +34,6 @@ std::vector<double> all_speeds(const std::vector<const MotionTrace*>& traces) {
   std::vector<double> out;
   for (const MotionTrace* t : traces) out.insert(out.end(), t->speed.data(), t->speed.data() + t->speed.size());
   return out;
-}
-
-double hellinger_of(const std::vector<const MotionTrace*>& motions, const std::vector<const MotionTrace*>& truths,
-                    const RealismOptions& options) {
-  const std::vector<double> truth_speeds = all_speeds(truths), speeds = all_speeds(motions);
-  if (truth_speeds.empty() || speeds.empty()) return kNaN;
-  const std::vector<double> edges = histogram_edges(truth_speeds, options.histogram_bins, options.histogram_quantile);
-  const Eigen::Map<const Eigen::VectorXd> t(truth_speeds.data(), static_cast<Eigen::Index>(truth_speeds.size()));
-  const Eigen::Map<const Eigen::VectorXd> m(speeds.data(), static_cast<Eigen::Index>(speeds.size()));
-  return hellinger_distance(histogram_with_overflow(t, edges), histogram_with_overflow(m, edges));
 }
 
 }  // namespace
@@ -276,6 +267,20 @@ std::vector<double> histogram_edges(std::vector<double> reference, int bins, dou
   return edges;
 }
 
+SpeedHistograms speed_histograms(const std::vector<double>& truth_speeds, const std::vector<double>& speeds,
+                                 const RealismOptions& options) {
+  SpeedHistograms h;
+  h.edges = histogram_edges(truth_speeds, options.histogram_bins, options.histogram_quantile);
+  auto count = [&](const std::vector<double>& v) {
+    return histogram_with_overflow(Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())),
+                                   h.edges);
+  };
+  h.truth = count(truth_speeds);
+  h.motion = count(speeds);
+  if (!truth_speeds.empty() && !speeds.empty()) h.hellinger = hellinger_distance(h.truth, h.motion);
+  return h;
+}
+
 // ---- numbers ---------------------------------------------------------------------------------
 
 RealismNumbers measure_realism(const MotionTrace& motion, const RealismOptions& options, const Eigen::VectorXd* energy,
@@ -344,7 +349,7 @@ RealismNumbers pool_realism(const std::vector<const MotionTrace*>& motions, cons
   if (!paired_truths.empty()) {
     const double truth_speed = all_speeds_mean(paired_truths);
     out.speed_ratio = truth_speed > 0 ? all_speeds_mean(paired_motions) / truth_speed : kNaN;
-    out.speed_hellinger = hellinger_of(paired_motions, paired_truths, options);
+    out.speed_hellinger = speed_histograms(all_speeds(paired_truths), all_speeds(paired_motions), options).hellinger;
     out.envelope_correlation = envelope.value();
   }
   return out;
@@ -353,29 +358,29 @@ RealismNumbers pool_realism(const std::vector<const MotionTrace*>& motions, cons
 json realism_json(const RealismNumbers& n, const RealismOptions& options, const std::vector<std::string>& take_names) {
   json worst = nullptr;
   if (n.worst_segment >= 0) {
-    worst = {{"index", n.worst_segment},
-             {"start_seconds", n.worst_segment_start_seconds},
-             {"seconds", options.segment_seconds},
-             {"in_range_rate", json_number(n.worst_segment_rate)}};
+    worst = {{key::kIndex, n.worst_segment},
+             {key::kStartSeconds, n.worst_segment_start_seconds},
+             {key::kSeconds, options.segment_seconds},
+             {key::kInRangeRate, json_number(n.worst_segment_rate)}};
     if (!take_names.empty() && n.worst_segment_take >= 0 &&
         static_cast<std::size_t>(n.worst_segment_take) < take_names.size()) {
-      worst["take"] = take_names[static_cast<std::size_t>(n.worst_segment_take)];
+      worst[key::kTake] = take_names[static_cast<std::size_t>(n.worst_segment_take)];
     }
   }
-  json out = {{"frames", n.frames},
-              {"in_range_rate", json_number(n.in_range_rate)},
-              {"worst_segment", worst},
-              {"mean_speed", json_number(n.mean_speed)},
-              {"speed_ratio", json_number(n.speed_ratio)},
-              {"speed_hellinger", json_number(n.speed_hellinger)},
-              {"energy_speed_correlation", json_number(n.energy_speed_correlation)},
-              {"best_lag_correlation", json_number(n.best_lag_correlation)},
-              {"best_lag_seconds", json_number(n.best_lag_seconds)},
-              {"envelope_correlation", json_number(n.envelope_correlation)}};
+  json out = {{key::kFrames, n.frames},
+              {key::kInRangeRate, json_number(n.in_range_rate)},
+              {key::kWorstSegment, worst},
+              {key::kMeanSpeed, json_number(n.mean_speed)},
+              {key::kSpeedRatio, json_number(n.speed_ratio)},
+              {key::kSpeedHellinger, json_number(n.speed_hellinger)},
+              {key::kEnergySpeedCorrelation, json_number(n.energy_speed_correlation)},
+              {key::kBestLagCorrelation, json_number(n.best_lag_correlation)},
+              {key::kBestLagSeconds, json_number(n.best_lag_seconds)},
+              {key::kEnvelopeCorrelation, json_number(n.envelope_correlation)}};
   if (take_names.empty()) {
     json segments = json::array();
     for (double r : n.segment_rates) segments.push_back(json_number(r));
-    out["segments"] = segments;
+    out[key::kSegments] = segments;
   }
   return out;
 }
