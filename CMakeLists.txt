@@ -83,23 +83,62 @@ if(GESTUREGRU_MPI)
   endif()
 endif()
 
-# One library per folder of src/; dependencies point one way:
+# One library per folder of src/ (headers in include/gesturegru/<module>/), and the modules each one
+# may include and links: this table is the dependency direction. A module may include its own
+# headers and those of the modules below it (transitively); the test Architecture.IncludesPointDown
+# (cmake/check_includes.cmake) fails on any other `#include "gesturegru/<x>/..."` in src/<m> or
+# include/gesturegru/<m>.
 #   util <- nn (knows no file format)
 #   util <- motion, audio (know no model) <- corpus
 #   motion, audio <- render (stick-figure videos; knows no model)
 #   nn, corpus <- metrics (window losses, kinematics, realism, report rendering; knows no checkpoint)
-#   metrics <- train <- executables and tools
+#   metrics <- config (the config registry and command line) <- model (the checkpoint file)
+#   nn <- parallel (the ranks of a job; the only user of MPI)
+#   model, parallel <- predict <- train (its whole-take validation predicts), evaluate, onnx
+set(GESTUREGRU_MODULES util nn motion audio corpus metrics render config parallel model predict train evaluate onnx)
+set(gesturegru_depends_util)
+set(gesturegru_depends_nn util)
+set(gesturegru_depends_motion util)
+set(gesturegru_depends_audio util)
+set(gesturegru_depends_corpus motion audio)
+set(gesturegru_depends_metrics nn corpus)
+set(gesturegru_depends_render motion audio)
+set(gesturegru_depends_config metrics)
+set(gesturegru_depends_parallel nn)
+set(gesturegru_depends_model config)
+set(gesturegru_depends_predict model parallel)
+set(gesturegru_depends_train predict)
+set(gesturegru_depends_evaluate predict)
+set(gesturegru_depends_onnx predict)
+
+# gesturegru_module(<name> <external targets>...): the library of src/<name>, linking the modules of
+# its row above and the external targets.
 function(gesturegru_module name)
+  set(links ${ARGN})
+  foreach(dep ${gesturegru_depends_${name}})
+    list(APPEND links gesturegru_${dep})
+  endforeach()
   file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/${name}/*.cpp)
   if(sources)
     add_library(gesturegru_${name} STATIC ${sources})
     target_include_directories(gesturegru_${name} PUBLIC ${PROJECT_SOURCE_DIR}/include)
-    target_link_libraries(gesturegru_${name} PUBLIC ${ARGN})
+    target_link_libraries(gesturegru_${name} PUBLIC ${links})
   else()
     add_library(gesturegru_${name} INTERFACE)
     target_include_directories(gesturegru_${name} INTERFACE ${PROJECT_SOURCE_DIR}/include)
-    target_link_libraries(gesturegru_${name} INTERFACE ${ARGN})
+    target_link_libraries(gesturegru_${name} INTERFACE ${links})
   endif()
+endfunction()
+
+# The modules `name` may include: itself and every module below it in the table.
+function(gesturegru_allowed_modules name out)
+  set(allowed ${name})
+  foreach(dep ${gesturegru_depends_${name}})
+    gesturegru_allowed_modules(${dep} below)
+    list(APPEND allowed ${below})
+  endforeach()
+  list(REMOVE_DUPLICATES allowed)
+  set(${out} ${allowed} PARENT_SCOPE)
 endfunction()
 
 set(GESTUREGRU_OMP_TARGET)
@@ -107,7 +146,7 @@ if(GESTUREGRU_OPENMP)
   set(GESTUREGRU_OMP_TARGET OpenMP::OpenMP_CXX)
 endif()
 gesturegru_module(util nlohmann_json::nlohmann_json)
-gesturegru_module(nn gesturegru_util Eigen3::Eigen ${GESTUREGRU_OMP_TARGET})
+gesturegru_module(nn Eigen3::Eigen ${GESTUREGRU_OMP_TARGET})
 # The nn kernels (src/nn/kernels.h) for each x86-64 level, chosen at run time by CPU features: the
 # default build runs its products at AVX2 or AVX-512 speed wherever it runs. Each level's object is
 # linked partially with every symbol but its table made local, so that its AVX2 / AVX-512
@@ -153,20 +192,30 @@ endif()
 if(GESTUREGRU_NATIVE)
   target_compile_definitions(gesturegru_nn PRIVATE GESTUREGRU_NATIVE_BUILD=1)
 endif()
-gesturegru_module(motion gesturegru_util Eigen3::Eigen)
-gesturegru_module(audio gesturegru_util Eigen3::Eigen PkgConfig::SNDFILE PkgConfig::FFTW3F)
-gesturegru_module(corpus gesturegru_motion gesturegru_audio)
-gesturegru_module(metrics gesturegru_nn gesturegru_corpus)
-gesturegru_module(train gesturegru_metrics CLI11::CLI11)
-target_compile_definitions(gesturegru_train PRIVATE GESTUREGRU_VERSION="${PROJECT_VERSION}")
+gesturegru_module(motion Eigen3::Eigen)
+gesturegru_module(audio Eigen3::Eigen PkgConfig::SNDFILE PkgConfig::FFTW3F)
+gesturegru_module(corpus)
+gesturegru_module(metrics)
+gesturegru_module(render PkgConfig::CAIRO PkgConfig::LIBAV)
+gesturegru_module(config CLI11::CLI11)
+target_compile_definitions(gesturegru_config PRIVATE GESTUREGRU_VERSION="${PROJECT_VERSION}")
+gesturegru_module(parallel)
 if(GESTUREGRU_WITH_MPI)
-  target_link_libraries(gesturegru_train PRIVATE MPI::MPI_CXX)
-  target_compile_definitions(gesturegru_train PRIVATE GESTUREGRU_WITH_MPI=1)
+  target_link_libraries(gesturegru_parallel PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(gesturegru_parallel PRIVATE GESTUREGRU_WITH_MPI=1)
 endif()
-gesturegru_module(render gesturegru_motion gesturegru_audio PkgConfig::CAIRO PkgConfig::LIBAV)
+gesturegru_module(model)
+gesturegru_module(predict)
+gesturegru_module(train)
+gesturegru_module(evaluate)
 # ONNX export (export-model, docs/export.md): the protobuf wire format written directly, no new dependency.
-gesturegru_module(onnx gesturegru_train)
+gesturegru_module(onnx)
 target_compile_definitions(gesturegru_onnx PRIVATE GESTUREGRU_VERSION="${PROJECT_VERSION}")
+foreach(module ${GESTUREGRU_MODULES})
+  if(NOT TARGET gesturegru_${module})
+    message(FATAL_ERROR "module '${module}' of GESTUREGRU_MODULES has no gesturegru_module() call")
+  endif()
+endforeach()
 # Unity builds (-DCMAKE_UNITY_BUILD=ON, as tools/test.sh builds): gesture_statistics.cpp
 # instantiates Eigen's complex Schur square root and both SVDs, the slowest object of the build
 # (about 2-3 CPU minutes under the sanitizers), so it compiles on its own, beside the rest of metrics.
@@ -178,7 +227,7 @@ set_source_files_properties(src/nn/bf16_product.cpp PROPERTIES SKIP_UNITY_BUILD_
 set_source_files_properties(src/nn/kernels_impl.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 
 add_library(gesturegru INTERFACE)
-target_link_libraries(gesturegru INTERFACE gesturegru_train gesturegru_render gesturegru_onnx)
+target_link_libraries(gesturegru INTERFACE gesturegru_train gesturegru_evaluate gesturegru_render gesturegru_onnx)
 
 # Executables: src/cli/<name>.cpp and tools/<name>.cpp; underscores become dashes
 # (src/cli/pretrain_motion.cpp -> pretrain-motion).
@@ -231,16 +280,19 @@ if(GESTUREGRU_TESTS)
   include(GoogleTest)
   # One test executable per folder of tests/ (tests/nn -> test-nn), so a module's tests build alone.
   # Each links only the module it tests (with that module's own dependencies): tests/<m> links
-  # gesturegru_<m>, except the folders below. The workflow folders run the built executables
-  # (tests/common/process.h), so they depend on them.
-  set(test_links_c3d gesturegru_motion)
+  # gesturegru_<m>, except the folders below. The workflow folders (curves, mpi, reliability) run
+  # the built executables (tests/common/process.h) and link only what their own code reads.
+  set(test_links_c3d gesturegru_motion)  # the C3D reader and writer of motion/
   set(test_links_render gesturegru_render gesturegru_corpus)  # synthetic takes as drawing input
   set(test_links_bench gesturegru_util)
-  set(test_links_onnx gesturegru_onnx)
-  foreach(workflow curves evaluate mpi predict reliability stream)
-    set(test_links_${workflow} gesturegru_train)
-  endforeach()
-  set(tests_running_executables bench corpus curves evaluate mpi onnx predict reliability render stream train)
+  set(test_links_curves gesturegru_audio)
+  set(test_links_reliability gesturegru_model)
+  set(test_links_mpi gesturegru_model gesturegru_parallel)
+  # A tiny trained model as the fixture (tests/common/tiny_model.h runs the trainer).
+  set(test_links_predict gesturegru_predict gesturegru_train)
+  set(test_links_evaluate gesturegru_evaluate gesturegru_train)
+  set(test_links_onnx gesturegru_onnx gesturegru_train)
+  set(tests_running_executables bench corpus curves evaluate mpi onnx predict reliability render train)
   get_property(all_executables GLOBAL PROPERTY GESTUREGRU_EXECUTABLES)
   if(GESTUREGRU_SANITIZE)
     list(REMOVE_ITEM all_executables bench)
@@ -278,6 +330,17 @@ if(GESTUREGRU_TESTS)
     gtest_discover_tests(test-${mod} DISCOVERY_TIMEOUT 60
       PROPERTIES LABELS ${mod} ENVIRONMENT "GESTUREGRU_BIN_DIR=${PROJECT_BINARY_DIR}/bin")
   endforeach()
+  # The module table's direction, checked on the sources (cmake/check_includes.cmake).
+  set(include_rules)
+  foreach(module ${GESTUREGRU_MODULES})
+    gesturegru_allowed_modules(${module} allowed)
+    string(REPLACE ";" "," allowed "${allowed}")
+    list(APPEND include_rules "${module}=${allowed}")
+  endforeach()
+  add_test(NAME Architecture.IncludesPointDown
+           COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} "-DRULES=${include_rules}"
+                   -P ${PROJECT_SOURCE_DIR}/cmake/check_includes.cmake)
+  set_tests_properties(Architecture.IncludesPointDown PROPERTIES LABELS architecture)
 endif()
 
 # The Python module and its pytest suite (tests/python, run by ctest): python/CMakeLists.txt.

@@ -6,7 +6,7 @@ file(GLOB module_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp
 # NO_EXTRAS: no link-time optimisation (the libraries' objects are those of the executables
 # either way) and no stripping; a shorter link.
 pybind11_add_module(gesturegru_python MODULE NO_EXTRAS ${module_sources})
-target_link_libraries(gesturegru_python PRIVATE gesturegru_train)
+target_link_libraries(gesturegru_python PRIVATE gesturegru_train gesturegru_evaluate)
 target_include_directories(gesturegru_python PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 set(package_dir ${PROJECT_BINARY_DIR}/python/gesturegru)
 set_target_properties(gesturegru_python PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY ${package_dir}

@@ -17,7 +17,7 @@
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/pose_import.h"
 #include "gesturegru/motion/resample.h"
-#include "gesturegru/train/cli.h"
+#include "gesturegru/config/cli.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/npy.h"
 #include "gesturegru/util/text.h"
@@ -238,7 +238,7 @@ int cmd_cut(const std::string& wav, const std::string& motion_path, const std::s
 
 int main(int argc, char** argv) {
   try {
-    train::CommandLine cli("gesture-data",
+    config::CommandLine cli("gesture-data",
                            "Show and convert what gesturegru's loaders see (WAV, BVH, C3D <-> .npy + JSON sidecar); "
                            "the audio.* and motion.* keys (--config, --set or the flags) shape logmel and bvh2npy",
                            json::object(), /*training_flags=*/false);
@@ -318,7 +318,7 @@ int main(int argc, char** argv) {
     cut->add_option("--validation", cut_options.validation_takes, "The last N takes of the manifest are validation");
 
     if (auto code = cli.parse(argc, argv)) return *code;
-    const train::Config& config = cli.config();
+    const config::Config& config = cli.config();
     if (*info) return cmd_info(in);
     if (*logmel) return cmd_logmel(in, out, config.audio);
     if (*bvh2npy) return cmd_bvh2npy(in, out, fps, config.motion);

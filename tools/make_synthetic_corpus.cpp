@@ -3,14 +3,14 @@
 #include <iostream>
 
 #include "gesturegru/corpus/synthetic.h"
-#include "gesturegru/train/cli.h"
+#include "gesturegru/config/cli.h"
 #include "gesturegru/util/error.h"
 
 int main(int argc, char** argv) {
   using namespace gesturegru;
   try {
     corpus::SyntheticCorpusOptions options;
-    train::CommandLine cli("make-synthetic-corpus",
+    config::CommandLine cli("make-synthetic-corpus",
                            "Writes a deterministic synthetic speech/gesture corpus (take_000.wav/.bvh ... + "
                            "corpus.json). The config keys listed below are not used here.",
                            nlohmann::json::object(), /*training_flags=*/false);

@@ -8,13 +8,13 @@
 
 #include "gesturegru/render/figure_loader.h"
 #include "gesturegru/render/renderer.h"
-#include "gesturegru/train/cli.h"
+#include "gesturegru/config/cli.h"
 #include "gesturegru/util/error.h"
 
 int main(int argc, char** argv) {
   using namespace gesturegru;
   try {
-    train::CommandLine cli("render-motion",
+    config::CommandLine cli("render-motion",
                            "Draws motion files as stick figures, side by side, to MP4 (with speech), GIF or a PNG "
                            "contact sheet. Example:\n"
                            "  render-motion --out take.mp4 --audio take.wav --title truth,prediction "

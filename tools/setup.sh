@@ -14,7 +14,7 @@ packages=(
   nlohmann-json3-dev                   # configs, checkpoint headers, logs
   gnuplot-nox                          # loss-curve and joint-angle plots (PNG)
   alsa-utils                           # tests: real recorded speech WAVs in /usr/share/sounds/alsa
-  espeak-ng                            # tests: real WAV streams with placeholder sizes (espeak-ng --stdout; test-audio, test-stream)
+  espeak-ng                            # tests: real WAV streams with placeholder sizes (espeak-ng --stdout; test-audio, test-predict)
   libcairo2-dev                        # render-motion: antialiased stick figures and text
   libavcodec-dev libavformat-dev       # render-motion: H.264 (libx264) / AAC / GIF encoding, MP4 muxing
   libswresample-dev libavutil-dev      # render-motion: sound resampled for the AAC encoder

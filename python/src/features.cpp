@@ -11,7 +11,7 @@
 #include "gesturegru/audio/onset.h"
 #include "gesturegru/metrics/gesture_metrics.h"
 #include "gesturegru/metrics/realism.h"
-#include "gesturegru/train/config_structs.h"
+#include "gesturegru/config/config_structs.h"
 
 namespace gesturegru::python {
 
@@ -79,7 +79,7 @@ void bind_features(py::module_& m) {
         "The whole-take realism options (config keys evaluate.*): [{key, name, type, default, range, help}].");
   m.def("gesture_metrics_options", [] { return from_json(options_description<metrics::GestureMetricsOptions>()); },
         "The gesture metrics' options (config keys evaluate.*): [{key, name, type, default, range, help}].");
-  m.def("predict_options", [] { return from_json(options_description<train::PredictOptions>()); },
+  m.def("predict_options", [] { return from_json(options_description<config::PredictOptions>()); },
         "The Model options (config keys predict.*): [{key, name, type, default, range, help}].");
 }
 

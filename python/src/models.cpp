@@ -1,5 +1,5 @@
-// Models: a trained speech-to-motion model (train::Predictor over train::load_trained_model, as the
-// predict executable builds it) and its streaming form (train::StreamPredictor).
+// Models: a trained speech-to-motion model (predict::Predictor over model::load_trained_model, as the
+// predict executable builds it) and its streaming form (predict::StreamPredictor).
 #include <pybind11/stl.h>
 
 #include <memory>
@@ -15,10 +15,10 @@
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/motion/expmap_representation.h"
-#include "gesturegru/train/config.h"
-#include "gesturegru/train/predictor.h"
-#include "gesturegru/train/stream_predictor.h"
-#include "gesturegru/train/trained_model.h"
+#include "gesturegru/config/config.h"
+#include "gesturegru/predict/predictor.h"
+#include "gesturegru/predict/stream_predictor.h"
+#include "gesturegru/model/trained_model.h"
 
 namespace gesturegru::python {
 
@@ -31,24 +31,24 @@ namespace {
 class Model {
  public:
   Model(const std::string& path, const std::string& checkpoint, int threads, const nlohmann::json& predict_options)
-      : options_(options_from_dict<train::PredictOptions>(predict_options, "Model options")) {
+      : options_(options_from_dict<config::PredictOptions>(predict_options, "Model options")) {
     const char* preferred = nullptr;
     if (checkpoint == "best") {
-      preferred = train::kBestCheckpoint;
+      preferred = model::kBestCheckpoint;
     } else if (checkpoint == "latest") {
-      preferred = train::kLatestCheckpoint;
+      preferred = model::kLatestCheckpoint;
     } else {
       throw ConfigError("Model checkpoint '" + checkpoint + "': expected best or latest (a run folder's "
                         "checkpoint-best.ckpt or checkpoint-latest.ckpt; a .ckpt path is read as it is)");
     }
-    predictor_ = std::make_unique<train::Predictor>(train::load_trained_model(path, preferred), options_,
+    predictor_ = std::make_unique<predict::Predictor>(model::load_trained_model(path, preferred), options_,
                                                     metrics::RealismOptions{}, nn::NumericsOptions{}, threads);
   }
 
-  const train::TrainedModel& trained() const { return predictor_->model(); }
-  train::Predictor& predictor() { return *predictor_; }
+  const model::TrainedModel& trained() const { return predictor_->model(); }
+  predict::Predictor& predictor() { return *predictor_; }
   std::mutex& busy() { return busy_; }
-  const train::PredictOptions& options() const { return options_; }
+  const config::PredictOptions& options() const { return options_; }
 
   // Log-mel features with the model's audio options, as predict computes them.
   audio::FeatureMatrix features(const float* samples, std::size_t count, int sample_rate, const std::string& name) {
@@ -77,13 +77,13 @@ class Model {
   }
 
  private:
-  train::PredictOptions options_;
-  std::unique_ptr<train::Predictor> predictor_;
+  config::PredictOptions options_;
+  std::unique_ptr<predict::Predictor> predictor_;
   std::mutex busy_;
 };
 
 // Frames of a stream collected between two calls.
-class CollectingSink : public train::MotionSink {
+class CollectingSink : public predict::MotionSink {
  public:
   void write(const motion::FrameMatrix& frames, long long) override {
     if (frames.rows() == 0) return;
@@ -97,7 +97,7 @@ class CollectingSink : public train::MotionSink {
 class Stream {
  public:
   Stream(Model& model, int sample_rate) : model_(model), dim_(model.trained().representation->dim()) {
-    stream_ = std::make_unique<train::StreamPredictor>(model.predictor(), sample_rate);
+    stream_ = std::make_unique<predict::StreamPredictor>(model.predictor(), sample_rate);
   }
 
   py::array push(const CArray<float>& samples) {
@@ -123,12 +123,12 @@ class Stream {
     return to_numpy(std::move(sink.collected));
   }
 
-  const train::StreamPredictor& state() const { return *stream_; }
+  const predict::StreamPredictor& state() const { return *stream_; }
 
  private:
   Model& model_;
   int dim_ = 0;
-  std::unique_ptr<train::StreamPredictor> stream_;
+  std::unique_ptr<predict::StreamPredictor> stream_;
 };
 
 }  // namespace
@@ -154,7 +154,7 @@ void bind_models(py::module_& m) {
                              "predict.fps, or the model's rate")
       .def_property_readonly("columns", [](Model& s) { return s.trained().representation->column_names(); })
       .def_property_readonly("representation", [](Model& s) { return s.trained().representation->kind(); })
-      .def_property_readonly("config", [](Model& s) { return from_json(train::config_to_json(s.trained().config)); },
+      .def_property_readonly("config", [](Model& s) { return from_json(config::config_to_json(s.trained().config)); },
                              "the run's resolved config (nested dict)")
       .def_property_readonly("audio_options",
                              [](Model& s) { return from_json(s.trained().config.audio.to_json()); },

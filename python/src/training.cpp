@@ -16,8 +16,8 @@
 #include "json_convert.h"
 
 #include "gesturegru/nn/tensor.h"
-#include "gesturegru/train/cli.h"
-#include "gesturegru/train/config.h"
+#include "gesturegru/config/cli.h"
+#include "gesturegru/config/config.h"
 #include "gesturegru/train/trainer.h"
 #include "gesturegru/util/error.h"
 
@@ -75,11 +75,11 @@ void bind_training(py::module_& m) {
       "train",
       [](py::object config, const std::string& task_name, py::object resume, py::object progress, py::object log) {
         const train::Task task = parse_task(task_name);
-        train::ConfigLayers layers(train::task_defaults(task));
+        config::ConfigLayers layers(train::task_defaults(task));
         std::string resume_dir;
         if (!resume.is_none()) {
           resume_dir = py::str(resume).cast<std::string>();
-          layers.add_json(train::read_run_config(resume_dir), "'" + resume_dir + "/config.json'");
+          layers.add_json(config::read_run_config(resume_dir), "'" + resume_dir + "/config.json'");
           layers.set("train.out", resume_dir, "resume");
         }
         py::list configs;
@@ -95,7 +95,7 @@ void bind_training(py::module_& m) {
             layers.add_file(py::str(c).cast<std::string>());  // a JSON config file, as --config
           }
         }
-        const train::Config resolved = layers.resolve();
+        const config::Config resolved = layers.resolve();
 
         std::atomic<bool> stop{false};
         std::unique_ptr<py::error_already_set> pending;  // raised by a callback or a signal handler

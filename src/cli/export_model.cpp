@@ -6,13 +6,13 @@
 #include <string>
 
 #include "gesturegru/onnx/export.h"
-#include "gesturegru/train/cli.h"
+#include "gesturegru/config/cli.h"
 #include "gesturegru/util/error.h"
 
 int main(int argc, char** argv) {
   using namespace gesturegru;
   std::string run, out;
-  train::CommandLine cli("export-model",
+  config::CommandLine cli("export-model",
                          "Export a trained model as ONNX plus a JSON sidecar (docs/export.md). Example:\n"
                          "  export-model runs/speech speech.onnx        # writes speech.onnx and speech.json\n"
                          "The predict.* keys (seed pose, safeguards) are those the sidecar describes.",

@@ -16,10 +16,10 @@
 #include "gesturegru/render/renderer.h"
 
 #include "gesturegru/audio/pcm_stream.h"
-#include "gesturegru/train/cli.h"
-#include "gesturegru/train/motion_stream_writer.h"
-#include "gesturegru/train/predictor.h"
-#include "gesturegru/train/stream_predictor.h"
+#include "gesturegru/config/cli.h"
+#include "gesturegru/predict/motion_stream_writer.h"
+#include "gesturegru/predict/predictor.h"
+#include "gesturegru/predict/stream_predictor.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/nn/tensor.h"
 
@@ -27,7 +27,7 @@ namespace {
 
 // --preview: <out-dir>/<stem>.mp4 of each predicted file with its input speech; a file that cannot
 // be drawn is a warning (the prediction itself was written).
-void write_previews(const gesturegru::train::PredictReport& report, const std::string& out_dir, bool quiet) {
+void write_previews(const gesturegru::predict::PredictReport& report, const std::string& out_dir, bool quiet) {
   namespace render = gesturegru::render;
   namespace fs = std::filesystem;
   for (const auto& file : report.files) {
@@ -71,7 +71,7 @@ struct StreamFlags {
 };
 
 // predict --stream: speech from standard input, motion to `out` as it is predicted.
-int run_stream(const gesturegru::train::Config& config, const std::string& model, const StreamFlags& flags) {
+int run_stream(const gesturegru::config::Config& config, const std::string& model, const StreamFlags& flags) {
   using namespace gesturegru;
   const std::string& format = config.predict.format;
   if (format != "bvh" && format != "jsonl" && format != "raw-f32") {
@@ -80,7 +80,7 @@ int run_stream(const gesturegru::train::Config& config, const std::string& model
   if (format == "bvh" && !flags.frames_unknown_ok) {
     throw ConfigError(std::string("--stream --format bvh: the header's 'Frames:' count cannot be known while the "
                                   "speech arrives; it is written as ") +
-                      train::kBvhUnknownFrames + ". Add --frames-unknown-ok to accept that, or use --format jsonl");
+                      predict::kBvhUnknownFrames + ". Add --frames-unknown-ok to accept that, or use --format jsonl");
   }
   std::optional<audio::PcmFormat> raw;
   if (!flags.raw.empty()) {
@@ -90,7 +90,7 @@ int run_stream(const gesturegru::train::Config& config, const std::string& model
   } else if (flags.rate != 0 || flags.channels != 0) {
     throw ConfigError("--rate and --channels describe headerless input: give them with --raw s16le|f32le");
   }
-  train::Predictor predictor(train::load_trained_model(model), config.predict, config.evaluate, config.numerics);
+  predict::Predictor predictor(model::load_trained_model(model), config.predict, config.evaluate, config.numerics);
   if (config.predict.fps != 0 && std::abs(config.predict.fps - predictor.model_fps()) > 1e-9) {
     throw ConfigError("--stream writes frames at the model's rate (" + std::to_string(predictor.model_fps()) +
                       " fps); --fps / predict.fps is not supported for streams");
@@ -102,11 +102,11 @@ int run_stream(const gesturegru::train::Config& config, const std::string& model
     if (!file) throw ConfigError("--out '" + flags.out + "': cannot open for writing");
     out = &file;
   }
-  train::MotionStreamWriter writer(*out, flags.out == "-" ? "standard output" : flags.out, format, predictor.model());
+  predict::MotionStreamWriter writer(*out, flags.out == "-" ? "standard output" : flags.out, format, predictor.model());
   audio::PcmStreamReader reader = raw ? audio::PcmStreamReader(STDIN_FILENO, "standard input", *raw)
                                       : audio::PcmStreamReader(STDIN_FILENO, "standard input");
-  const train::StreamSummary summary =
-      train::predict_stream(predictor, reader, writer, &stop_requested, std::cerr, config.train.quiet);
+  const predict::StreamSummary summary =
+      predict::predict_stream(predictor, reader, writer, &stop_requested, std::cerr, config.train.quiet);
   return summary.interrupted ? static_cast<int>(ExitCode::kInterrupted) : 0;
 }
 
@@ -115,7 +115,7 @@ int run_stream(const gesturegru::train::Config& config, const std::string& model
 int main(int argc, char** argv) {
   using namespace gesturegru;
   try {
-    train::CommandLine cli("predict",
+    config::CommandLine cli("predict",
                            "Predicts gesture motion from speech audio. Example:\n"
                            "  predict --model runs/deep --out-dir out/ speech.wav more-speech/\n"
                            "Only the predict.* keys, train.threads and train.quiet matter here; audio "
@@ -167,7 +167,7 @@ int main(int argc, char** argv) {
     nn::set_num_threads(cli.config().train.threads);  // the process default, set once here
 
     if (model.empty()) throw ConfigError("--model: the speech-to-motion run folder or checkpoint is required");
-    train::Config config = cli.config();
+    config::Config config = cli.config();
     config.train.quiet = config.train.quiet || quiet;
     if (stream) {
       if (!out_dir.empty() || !inputs.empty() || preview || !shard.empty()) {
@@ -182,9 +182,9 @@ int main(int argc, char** argv) {
     }
     if (out_dir.empty()) throw ConfigError("--out-dir: the output folder is required");
     if (inputs.empty()) throw ConfigError("no INPUT given: name sound files or folders of them");
-    train::InputShare share;
+    predict::InputShare share;
     try {
-      share = train::shard_inputs(inputs, shard, train::predict_batch_rows(config.predict), std::cerr);
+      share = predict::shard_inputs(inputs, shard, config::predict_batch_rows(config.predict), std::cerr);
     } catch (const ConfigError& e) {
       throw ConfigError(std::string("--") + e.what());  // the library's "shard '...'" is the flag --shard
     }
@@ -203,7 +203,7 @@ int main(int argc, char** argv) {
       }
     }
 
-    const train::PredictReport report = train::predict_files(config, model, out_dir, share.inputs, std::cerr);
+    const predict::PredictReport report = predict::predict_files(config, model, out_dir, share.inputs, std::cerr);
     if (preview) {
       write_previews(report, out_dir, config.train.quiet);
     }

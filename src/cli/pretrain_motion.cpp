@@ -3,16 +3,17 @@
 // Its run folder's decoder can initialise train-speech2motion (--init-decoder).
 #include <iostream>
 
-#include "gesturegru/train/cli.h"
-#include "gesturegru/train/distributed.h"
+#include "gesturegru/config/cli.h"
+#include "gesturegru/parallel/distributed.h"
+#include "gesturegru/train/training_main.h"
 #include "gesturegru/util/error.h"
 
 int main(int argc, char** argv) {
   using namespace gesturegru;
   try {
     // MPI_Init under mpirun / srun (data-parallel training, docs/cluster.md); nothing otherwise.
-    train::MpiRuntime mpi(&argc, &argv);
-    train::CommandLine cli("pretrain-motion",
+    parallel::MpiRuntime mpi(&argc, &argv);
+    config::CommandLine cli("pretrain-motion",
                            "Pretrains the motion-continuation model (seed frames -> next frames) on a corpus's "
                            "motion. Example:\n  pretrain-motion --config configs/pretrain-motion.json "
                            "--set corpus.folder=data/trinity --out runs/pretrain",

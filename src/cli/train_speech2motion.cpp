@@ -5,16 +5,17 @@
 // no-pretraining baseline). --freeze decoder keeps the copied decoder fixed.
 #include <iostream>
 
-#include "gesturegru/train/cli.h"
-#include "gesturegru/train/distributed.h"
+#include "gesturegru/config/cli.h"
+#include "gesturegru/parallel/distributed.h"
+#include "gesturegru/train/training_main.h"
 #include "gesturegru/util/error.h"
 
 int main(int argc, char** argv) {
   using namespace gesturegru;
   try {
     // MPI_Init under mpirun / srun (data-parallel training, docs/cluster.md); nothing otherwise.
-    train::MpiRuntime mpi(&argc, &argv);
-    train::CommandLine cli("train-speech2motion",
+    parallel::MpiRuntime mpi(&argc, &argv);
+    config::CommandLine cli("train-speech2motion",
                            "Trains speech-to-motion (log-mel audio -> gesture motion). Example:\n"
                            "  train-speech2motion --config configs/speech-deep-pretrained.json "
                            "--set corpus.folder=data/trinity --init-decoder runs/pretrain --out runs/deep",

@@ -7,7 +7,7 @@
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/onnx/seq2seq_graph.h"
-#include "gesturegru/train/predictor.h"
+#include "gesturegru/predict/predictor.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 
@@ -87,7 +87,7 @@ json window_json(const nn::Seq2SeqConfig& mc, bool speech) {
 }
 
 // The reference skeleton's BVH header, "Frames: FRAMES" to be replaced by the frame count.
-json bvh_header_json(const train::TrainedModel& m) {
+json bvh_header_json(const model::TrainedModel& m) {
   const auto* expmap = dynamic_cast<const motion::ExpmapRepresentation*>(m.representation.get());
   if (!expmap) return nullptr;
   const double fps = m.config.corpus.fps;
@@ -95,7 +95,7 @@ json bvh_header_json(const train::TrainedModel& m) {
   return motion::format_bvh_header(rest.skeleton, 1.0 / fps, "FRAMES");
 }
 
-json output_json(const train::TrainedModel& m) {
+json output_json(const model::TrainedModel& m) {
   const std::vector<std::string>& columns = m.representation->column_names();
   std::vector<std::string> model_columns;
   for (int c : m.motion_normalizer.kept()) model_columns.push_back(columns[static_cast<std::size_t>(c)]);
@@ -109,10 +109,10 @@ json output_json(const train::TrainedModel& m) {
           {"bvh_header", bvh_header_json(m)}};
 }
 
-json model_json(const train::TrainedModel& m, std::int64_t parameters) {
+json model_json(const model::TrainedModel& m, std::int64_t parameters) {
   return {{"checkpoint", m.path},
           {"iteration", m.iteration},
-          {"sizes", train::model_section_json(m.model_config)},
+          {"sizes", model::model_section_json(m.model_config)},
           {"parameters", parameters},
           {"fps", m.config.corpus.fps}};
 }
@@ -131,9 +131,9 @@ json graph_json(const nn::Seq2SeqConfig& mc, const std::string& onnx_file) {
 }
 
 // The sidecar of a speech-to-motion model, its numbers from the predictor that `predict` would run.
-json speech_sidecar(const train::Predictor& p, const train::PredictOptions& options, const json& graph,
+json speech_sidecar(const predict::Predictor& p, const config::PredictOptions& options, const json& graph,
                     std::int64_t parameters) {
-  const train::TrainedModel& m = p.model();
+  const model::TrainedModel& m = p.model();
   json input = {{"kind", "logmel"},
                 {"logmel", logmel_json(m.config.audio)},
                 {"normalisation", normalisation_json(m.audio_normalizer)},
@@ -193,7 +193,7 @@ json speech_sidecar(const train::Predictor& p, const train::PredictOptions& opti
           {"predict_options", util::options_to_json(options)}};
 }
 
-json pretraining_sidecar(const train::TrainedModel& m, const json& graph, std::int64_t parameters) {
+json pretraining_sidecar(const model::TrainedModel& m, const json& graph, std::int64_t parameters) {
   return {{"format", kSidecarFormat},
           {"version", kSidecarVersion},
           {"arrangement", nn::to_string(m.model_config.arrangement)},
@@ -216,14 +216,14 @@ std::string sidecar_path_for(const std::string& out) {
 }
 
 ExportResult export_model(const std::string& run_or_checkpoint, const std::string& out,
-                          const train::PredictOptions& predict, std::ostream& log) {
+                          const config::PredictOptions& predict, std::ostream& log) {
   ExportResult result;
   result.onnx_path = out;
   result.sidecar_path = sidecar_path_for(out);
   if (out.empty() || std::filesystem::path(out).filename().empty()) {
     throw ConfigError("export-model: OUT '" + out + "' is not a file name");
   }
-  train::TrainedModel loaded = train::load_trained_model(run_or_checkpoint);
+  model::TrainedModel loaded = model::load_trained_model(run_or_checkpoint);
   const nn::Seq2SeqConfig mc = loaded.model_config;
   const bool speech = mc.arrangement != nn::Arrangement::kMotionPretrain;
   if (speech && predict.hop != 0 && predict.hop != mc.decoder_steps) {
@@ -236,10 +236,10 @@ ExportResult export_model(const std::string& run_or_checkpoint, const std::strin
   std::string bytes;
   json sidecar;
   if (speech) {
-    train::PredictOptions options = predict;
+    config::PredictOptions options = predict;
     options.format = "npy";  // any representation writes npy; the format plays no part in export
     options.arithmetic = "float";  // the graph holds float weights whatever predict would run
-    train::Predictor predictor(std::move(loaded), options);
+    predict::Predictor predictor(std::move(loaded), options);
     nn::Seq2Seq<float>& network = predictor.network();
     result.parameters = network.parameter_count();
     bytes = encode_model(seq2seq_graph(network, GESTUREGRU_VERSION));

@@ -6,17 +6,17 @@ namespace gesturegru::train {
 
 using nlohmann::json;
 
-Checkpoint training_checkpoint(const Config& config, Task task, const TrainingData& data,
+model::Checkpoint training_checkpoint(const config::Config& config, Task task, const TrainingData& data,
                                const nn::Seq2SeqConfig& model_config, nn::Seq2Seq<float>& model,
                                nn::Optimizer<float>& optimizer, const RunState& state, long long iteration,
                                double elapsed_seconds) {
-  Checkpoint c;
-  json model_section = model_section_json(model_config);
+  model::Checkpoint c;
+  json model_section = model::model_section_json(model_config);
   model_section["parameter_count"] = model.parameter_count();
   c.header = {
-      {"format", kCheckpointFormatName},
+      {"format", model::kCheckpointFormatName},
       {"task", to_string(task)},
-      {"config", config_to_json(config)},
+      {"config", config::config_to_json(config)},
       {"model", model_section},
       {"representation", data.corpus->representation().to_json()},
       {"normalisation", data.normalisation},
@@ -34,12 +34,12 @@ Checkpoint training_checkpoint(const Config& config, Task task, const TrainingDa
         {"best_iteration", state.best_iteration},
         {"elapsed_seconds", elapsed_seconds}}},
   };
-  append_tensors(c, "param/", model.parameters());
-  append_tensors(c, "optim/", optimizer.state());
+  model::append_tensors(c, "param/", model.parameters());
+  model::append_tensors(c, "optim/", optimizer.state());
   return c;
 }
 
-void restore_training(const TrainedModel& latest, Task task, const Config& config,
+void restore_training(const model::TrainedModel& latest, Task task, const config::Config& config,
                       const nn::Seq2SeqConfig& model_config, nn::Seq2Seq<float>& model,
                       nn::Optimizer<float>& optimizer, RunState& state) {
   const std::string& from = latest.path;
@@ -51,17 +51,17 @@ void restore_training(const TrainedModel& latest, Task task, const Config& confi
       throw DataError("checkpoint '" + from + "' is from a " + h.value("task", std::string("?")) + " run, not " +
                       to_string(task));
     }
-    if (!same_model(latest.model_config, model_config)) {
+    if (!model::same_model(latest.model_config, model_config)) {
       throw DataError("checkpoint '" + from + "': its model " + h.at("model").dump() +
                       " differs from the one the config describes");
     }
-    restore_tensors(latest.checkpoint, "param/", model.parameters(), from);
+    model::restore_tensors(latest.checkpoint, "param/", model.parameters(), from);
     const json& o = h.at("optimizer");
     if (o.value("kind", "") != nn::to_string(config.optim.kind)) {
       throw DataError("checkpoint '" + from + "': optimiser " + o.dump() + ", config key 'optim.kind' is " +
                       nn::to_string(config.optim.kind));
     }
-    restore_tensors(latest.checkpoint, "optim/", optimizer.state(), from);
+    model::restore_tensors(latest.checkpoint, "optim/", optimizer.state(), from);
     optimizer.set_step_count(o.at("step_count").get<std::int64_t>());
     state.train_rng.set_state(h.at("rng").at("train").get<std::string>());
     state.validation_rng.set_state(h.at("rng").at("validation").get<std::string>());

@@ -18,10 +18,10 @@
 #include "gesturegru/nn/optimizer.h"
 #include "gesturegru/util/rng.h"
 #include "gesturegru/nn/seq2seq.h"
-#include "gesturegru/train/checkpoint.h"
-#include "gesturegru/train/predictor.h"
+#include "gesturegru/model/checkpoint.h"
+#include "gesturegru/predict/predictor.h"
 #include "gesturegru/train/run_state.h"
-#include "gesturegru/train/trained_model.h"
+#include "gesturegru/model/trained_model.h"
 #include "gesturegru/train/training_data.h"
 #include "gesturegru/train/training_report.h"
 #include "gesturegru/util/atomic_file.h"
@@ -83,7 +83,7 @@ std::string first_difference(const json& mine, const json& theirs, const std::st
 
 class Session {
  public:
-  Session(const Config& config, Task task, const std::string& resume_dir, const TrainHooks& hooks)
+  Session(const config::Config& config, Task task, const std::string& resume_dir, const TrainHooks& hooks)
       : config_(config), task_(task), resume_dir_(resume_dir), hooks_(hooks),
         comm_(hooks.communicator ? *hooks.communicator : single_process_),
         // Ranks other than 0 write nothing: their corpus is rank 0's (checked), their losses too.
@@ -93,16 +93,16 @@ class Session {
                 config.train.iterations) {}
 
   TrainResult run() {
-    run_together(comm_, [&] { check_task(); });
-    if (distributed()) run_together(comm_, [&] { check_same_config(); });
-    run_together(comm_, [&] { if (root()) prepare_run_folder(); });
+    parallel::run_together(comm_, [&] { check_task(); });
+    if (distributed()) parallel::run_together(comm_, [&] { check_same_config(); });
+    parallel::run_together(comm_, [&] { if (root()) prepare_run_folder(); });
     // FTZ + DAZ on this thread and the OpenMP workers for the whole run (nn/float_mode.h).
     const nn::ScopedFloatMode float_mode(config_.numerics.flush_denormals, config_.train.threads);
-    run_together(comm_, [&] {
+    parallel::run_together(comm_, [&] {
       data_ = prepare_training_data(config_, task_, resume_dir_, root() ? path("normalisation.json") : "", log_);
     });
-    if (distributed()) run_together(comm_, [&] { check_same_corpus(); });
-    run_together(comm_, [&] {
+    if (distributed()) parallel::run_together(comm_, [&] { check_same_corpus(); });
+    parallel::run_together(comm_, [&] {
       build_model();
       if (!resume_dir_.empty()) restore();
     });
@@ -117,9 +117,9 @@ class Session {
 
   // Every rank must train the same run: rank 0's resolved config, key for key.
   void check_same_config() {
-    std::string theirs = config_to_json(config_).dump();
+    std::string theirs = config::config_to_json(config_).dump();
     comm_.broadcast(theirs);
-    const std::string difference = first_difference(config_to_json(config_), json::parse(theirs));
+    const std::string difference = first_difference(config::config_to_json(config_), json::parse(theirs));
     if (!difference.empty()) {
       throw ConfigError("the config differs from rank 0's (every rank must train the same run): " + difference);
     }
@@ -167,7 +167,7 @@ class Session {
     const std::vector<std::string> all = comm_.allgather(hex64(h));
     for (int r = 1; r < comm_.size(); ++r) {
       if (all[static_cast<std::size_t>(r)] != all[0]) {
-        throw AllRanksError<RuntimeFailure>("at iteration " + std::to_string(it) + " the parameters of rank " +
+        throw parallel::AllRanksError<RuntimeFailure>("at iteration " + std::to_string(it) + " the parameters of rank " +
                                             std::to_string(r) + " (hash " + all[static_cast<std::size_t>(r)] +
                                             ") differ from rank 0's (" + all[0] +
                                             "): the ranks no longer train the same model");
@@ -223,7 +223,7 @@ class Session {
       throw ConfigError("config key 'train.out' (--out): cannot create the run folder '" + out +
                         "': " + (ec ? ec.message() : "not a folder"));
     }
-    if (resume_dir_.empty() && fs::exists(fs::path(out) / kLatestCheckpoint)) {
+    if (resume_dir_.empty() && fs::exists(fs::path(out) / model::kLatestCheckpoint)) {
       throw ConfigError("config key 'train.out' (--out): '" + out +
                         "' already holds a run (checkpoint-latest.ckpt); continue it with --resume or choose "
                         "another folder");
@@ -241,7 +241,7 @@ class Session {
     }
   }
 
-  void write_config() { write_file_atomically(path("config.json"), config_to_json(config_).dump(2) + "\n"); }
+  void write_config() { write_file_atomically(path("config.json"), config::config_to_json(config_).dump(2) + "\n"); }
 
   std::string path(const std::string& name) const { return (fs::path(config_.train.out) / name).string(); }
 
@@ -255,14 +255,14 @@ class Session {
     model_->set_threads(config_.train.threads);  // 0: nn::num_threads(), the process default
     nn::Rng init_rng(stream_seed(config_.train.seed, kInitStream));
     model_->initialize(init_rng);
-    const TrainedModel* source = data_.source_model.get();
+    const model::TrainedModel* source = data_.source_model.get();
     if (resume_dir_.empty() && source) {
       // --init-decoder: the pretrained decoder's GRU and output projection.
       std::vector<nn::NamedTensor<float>> decoder;
       for (const auto& t : model_->parameters()) {
         if (t.module == "decoder") decoder.push_back(t);
       }
-      restore_tensors(source->checkpoint, "param/", decoder, source->path);
+      model::restore_tensors(source->checkpoint, "param/", decoder, source->path);
       report_.info("decoder initialised from " + source->path + " (iteration " + std::to_string(source->iteration) +
                    ")");
     }
@@ -278,7 +278,7 @@ class Session {
                         " windows cannot be shared by " + std::to_string(N) +
                         " ranks (each needs at least one; or set train.rank_batch_size)");
     }
-    const Share share = share_of(static_cast<std::size_t>(global_batch_), comm_.rank(), N);
+    const parallel::Share share = parallel::share_of(static_cast<std::size_t>(global_batch_), comm_.rank(), N);
     local_begin_ = static_cast<int>(share.begin);
     const int B = static_cast<int>(share.end - share.begin);  // this rank's windows
     if (distributed() && config_.train.best_by == "whole_takes") {
@@ -292,7 +292,7 @@ class Session {
           stepped.push_back(g);
         }
       }
-      gradient_sum_ = std::make_unique<GradientSum>(stepped, config_.train.allreduce_bucket_mb);
+      gradient_sum_ = std::make_unique<parallel::GradientSum>(stepped, config_.train.allreduce_bucket_mb);
       if (config_.train.allreduce_overlap) {
         start_module_sum_ = [this](const std::string& module) { gradient_sum_->start_module(comm_, module); };
       }
@@ -322,7 +322,7 @@ class Session {
 
   // Continues from the run's checkpoint-latest: weights, optimiser state, RNG streams, period sums.
   void restore() {
-    const TrainedModel& latest = *data_.source_model;
+    const model::TrainedModel& latest = *data_.source_model;
     restore_training(latest, task_, config_, model_config_, *model_, *optimizer_, state_);
     start_iteration_ = latest.iteration;
     last_saved_iteration_ = latest.iteration;
@@ -366,12 +366,12 @@ class Session {
     for (long long it = start_iteration_ + 1; it <= iterations; ++it) {
       // One process reads its flag; ranks the one they summed at the last step (a signal to any).
       if (distributed() ? stop_requested_ : interrupt_->load()) {
-        save(kLatestCheckpoint, completed);
+        save(model::kLatestCheckpoint, completed);
         comm_.barrier();  // no rank ends before rank 0 has saved
         report_.end_progress();
         const std::string message = "interrupted after iteration " + std::to_string(completed) + "; state saved to " +
-                                    path(kLatestCheckpoint) + " (continue with --resume " + config_.train.out + ")";
-        if (distributed()) throw AllRanksError<Interrupted>(message);
+                                    path(model::kLatestCheckpoint) + " (continue with --resume " + config_.train.out + ")";
+        if (distributed()) throw parallel::AllRanksError<Interrupted>(message);
         throw Interrupted(message);
       }
       auto windows = data_.train_sampler->draw(state_.train_rng, global_batch_);
@@ -430,15 +430,15 @@ class Session {
       completed = it;
       if (it % config_.train.eval_every == 0) evaluate_and_record(it);
       if (config_.train.checkpoint_every > 0 && it % config_.train.checkpoint_every == 0) {
-        save(periodic_checkpoint_name(it), it);
+        save(model::periodic_checkpoint_name(it), it);
       }
       report_.progress(it, mse, start_iteration_, start_time_);
       if (hooks_.after_step) hooks_.after_step(it);
     }
     report_.end_progress();
-    save(kLatestCheckpoint, completed);
+    save(model::kLatestCheckpoint, completed);
     // A run shorter than one evaluation period still leaves a model to predict with.
-    if (root() && !fs::exists(path(kBestCheckpoint))) save(kBestCheckpoint, completed);
+    if (root() && !fs::exists(path(model::kBestCheckpoint))) save(model::kBestCheckpoint, completed);
     comm_.set_background_progress(false);
     comm_.barrier();  // the run folder is complete when any rank returns
     return TrainResult{config_.train.out, completed, state_.best_mse, state_.best_iteration, records_};
@@ -448,8 +448,8 @@ class Session {
   // back as predict reads a checkpoint) predicts every validation take whole; returns the pooled
   // realism numbers and sets *score = speed_hellinger + 10 (1 - in_range_rate).
   nlohmann::json whole_take_score(long long it, double* score) {
-    save(kLatestCheckpoint, it);
-    Predictor predictor(load_trained_model(path(kLatestCheckpoint)), config_.predict, config_.evaluate,
+    save(model::kLatestCheckpoint, it);
+    predict::Predictor predictor(model::load_trained_model(path(model::kLatestCheckpoint)), config_.predict, config_.evaluate,
                         config_.numerics, config_.train.threads);
     const auto takes = data_.corpus->validation_takes();
     const auto& rep = data_.corpus->representation();
@@ -550,8 +550,8 @@ class Session {
     log_stream_ << record.dump() << "\n";
     log_stream_.flush();
     if (!log_stream_) throw RuntimeFailure("writing '" + path("train-log.jsonl") + "' failed (disk full?)");
-    if (best) save(kBestCheckpoint, it);
-    save(kLatestCheckpoint, it);
+    if (best) save(model::kBestCheckpoint, it);
+    save(model::kLatestCheckpoint, it);
     report_.record(record);
     if (hooks_.on_record) hooks_.on_record(record);
   }
@@ -559,14 +559,14 @@ class Session {
   [[noreturn]] void diverged(long long it, const char* what, double value) {
     report_.end_progress();
     std::string kept = "no checkpoint was written yet";
-    if (fs::exists(path(kLatestCheckpoint))) {
-      kept = "the last good checkpoint is kept: " + path(kLatestCheckpoint) + " (iteration " +
+    if (fs::exists(path(model::kLatestCheckpoint))) {
+      kept = "the last good checkpoint is kept: " + path(model::kLatestCheckpoint) + " (iteration " +
              std::to_string(last_saved_iteration_) + ")";
     }
     std::ostringstream text;
     text << "training diverged at iteration " << it << ": " << what << " is " << value
          << " (try a lower optim.learning_rate or optim.clip_global_norm); " << kept;
-    if (distributed()) throw AllRanksError<RuntimeFailure>(text.str());
+    if (distributed()) throw parallel::AllRanksError<RuntimeFailure>(text.str());
     throw RuntimeFailure(text.str());
   }
 
@@ -574,10 +574,10 @@ class Session {
 
   void save(const std::string& name, long long iteration) {
     if (!root()) return;
-    const Checkpoint c = training_checkpoint(config_, task_, data_, model_config_, *model_, *optimizer_, state_,
+    const model::Checkpoint c = training_checkpoint(config_, task_, data_, model_config_, *model_, *optimizer_, state_,
                                              iteration, elapsed_seconds());
-    write_checkpoint(path(name), c);
-    if (name == kLatestCheckpoint) last_saved_iteration_ = iteration;
+    model::write_checkpoint(path(name), c);
+    if (name == model::kLatestCheckpoint) last_saved_iteration_ = iteration;
   }
 
   double elapsed_seconds() const {
@@ -586,12 +586,12 @@ class Session {
 
   // ---- state -----------------------------------------------------------------------------------
 
-  Config config_;
+  config::Config config_;
   Task task_;
   std::string resume_dir_;
   TrainHooks hooks_;
-  SingleProcess single_process_;
-  Communicator& comm_;
+  parallel::SingleProcess single_process_;
+  parallel::Communicator& comm_;
   std::ostream null_log_{nullptr};
   std::ostream& log_;
   const std::atomic<bool>* interrupt_;
@@ -619,7 +619,7 @@ class Session {
   // The job's batch: global_batch_ windows per step, this rank's from local_begin_ (B rows of the
   // buffers above); the exchange of the gradients (not frozen modules').
   int global_batch_ = 0, local_begin_ = 0;
-  std::unique_ptr<GradientSum> gradient_sum_;
+  std::unique_ptr<parallel::GradientSum> gradient_sum_;
   std::function<void(const std::string&)> start_module_sum_;  // train.allreduce_overlap (else empty)
   const std::function<void(const std::string&)> no_module_sum_;  // the earlier chained windows'
   Mat noise_;                                              // G x D seed noise of the whole batch
@@ -646,7 +646,7 @@ json task_defaults(Task task) {
           {"corpus", {{"audio", true}}}};
 }
 
-TrainResult run_training(const Config& config, Task task, const std::string& resume_dir, const TrainHooks& hooks) {
+TrainResult run_training(const config::Config& config, Task task, const std::string& resume_dir, const TrainHooks& hooks) {
   Session session(config, task, resume_dir, hooks);
   return session.run();
 }

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "gesturegru/train/checkpoint.h"
+#include "gesturegru/model/checkpoint.h"
 #include "gesturegru/util/rng.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -15,9 +15,9 @@ namespace {
 
 // The pretrained decoder only makes sense on the same motion vectors: same representation
 // options and frame rate (the representation and statistics themselves are taken over).
-void check_pretrained_compatible(const Config& config, const TrainedModel& pretrained) {
+void check_pretrained_compatible(const config::Config& config, const model::TrainedModel& pretrained) {
   const std::string& from = pretrained.path;
-  const json mine = config_to_json(config)["motion"], theirs = config_to_json(pretrained.config)["motion"];
+  const json mine = config::config_to_json(config)["motion"], theirs = config::config_to_json(pretrained.config)["motion"];
   for (auto it = mine.begin(); it != mine.end(); ++it) {
     if (theirs[it.key()] != it.value()) {
       throw ConfigError("config key 'motion." + it.key() + "' is " + it.value().dump() + " but the pretrained " +
@@ -44,13 +44,13 @@ corpus::Normalizer fit_normalizer(const std::vector<const corpus::Take*>& takes,
 
 }  // namespace
 
-TrainingData prepare_training_data(const Config& config, Task task, const std::string& resume_dir,
+TrainingData prepare_training_data(const config::Config& config, Task task, const std::string& resume_dir,
                                    const std::string& normalisation_file, std::ostream& log) {
   TrainingData d;
   const std::string& motion_source = resume_dir.empty() ? config.train.init_decoder : resume_dir;
   if (!motion_source.empty()) {
-    d.source_model = std::make_unique<TrainedModel>(
-        load_trained_model(motion_source, resume_dir.empty() ? kBestCheckpoint : kLatestCheckpoint));
+    d.source_model = std::make_unique<model::TrainedModel>(
+        model::load_trained_model(motion_source, resume_dir.empty() ? model::kBestCheckpoint : model::kLatestCheckpoint));
     if (resume_dir.empty()) check_pretrained_compatible(config, *d.source_model);
     d.corpus = std::make_unique<corpus::Corpus>(
         corpus::Corpus::load(config.corpus, config.audio, d.source_model->representation, log));

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "gesturegru/corpus/synthetic.h"
-#include "gesturegru/train/config.h"
+#include "gesturegru/config/config.h"
 #include "gesturegru/train/trainer.h"
 
 namespace gesturegru::testing {
@@ -28,9 +28,9 @@ inline void write_tiny_corpus(const std::string& folder, int seed = 5, double se
 }
 
 // `overrides` ({"model.hidden": 12, ...}) replace the tiny defaults for a suite that needs others.
-inline train::Config tiny_model_config(train::Task task, const std::string& corpus_folder, const std::string& out,
+inline config::Config tiny_model_config(train::Task task, const std::string& corpus_folder, const std::string& out,
                                        int iterations, const nlohmann::json& overrides = nlohmann::json::object()) {
-  train::ConfigLayers layers(train::task_defaults(task));
+  config::ConfigLayers layers(train::task_defaults(task));
   layers.set("corpus.folder", corpus_folder, "test");
   layers.set("train.out", out, "test");
   layers.set("model.hidden", 16, "test");

@@ -1,4 +1,4 @@
-#include "gesturegru/train/evaluation.h"
+#include "gesturegru/evaluate/evaluation.h"
 
 #include <gtest/gtest.h>
 
@@ -20,11 +20,11 @@
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/motion/kinematics.h"
 #include "gesturegru/motion/rotation.h"
-#include "gesturegru/train/config.h"
+#include "gesturegru/config/config.h"
 #include "gesturegru/train/trainer.h"
 #include "gesturegru/util/error.h"
 
-namespace gesturegru::train {
+namespace gesturegru::evaluate {
 namespace {
 
 using namespace gesturegru::metrics;
@@ -268,10 +268,10 @@ class EvaluateModelTest : public ::testing::Test {
   static void SetUpTestSuite() {
     root_ = new testing_root();
     testing::write_tiny_corpus(root_->corpus, /*seed=*/5, /*seconds=*/8);
-    train("speech-a", Task::kSpeech, 8, 1);
-    train("speech-b", Task::kSpeech, 12, 2);
-    train("motion", Task::kMotion, 8, 1);
-    train("speech-60fps", Task::kSpeech, 8, 1, 60.0, 24);
+    train("speech-a", train::Task::kSpeech, 8, 1);
+    train("speech-b", train::Task::kSpeech, 12, 2);
+    train("motion", train::Task::kMotion, 8, 1);
+    train("speech-60fps", train::Task::kSpeech, 8, 1, 60.0, 24);
   }
   static void TearDownTestSuite() {
     std::error_code ec;
@@ -284,15 +284,15 @@ class EvaluateModelTest : public ::testing::Test {
     std::string corpus = dir + "/corpus";
   };
 
-  static void train(const std::string& name, Task task, int hidden, int seed, double fps = 50, int predicted = 0) {
+  static void train(const std::string& name, train::Task task, int hidden, int seed, double fps = 50, int predicted = 0) {
     json overrides = {{"corpus.fps", fps},
                       {"model.hidden", hidden},
-                      {"model.decoder_steps", predicted > 0 ? predicted : task == Task::kMotion ? 15 : 20},
+                      {"model.decoder_steps", predicted > 0 ? predicted : task == train::Task::kMotion ? 15 : 20},
                       {"train.batch_size", 4},
                       {"train.eval_every", 3},
                       {"train.seed", seed},
                       {"optim.learning_rate", nn::OptimizerOptions{}.learning_rate}};
-    if (task == Task::kSpeech) overrides["audio.fps"] = fps;
+    if (task == train::Task::kSpeech) overrides["audio.fps"] = fps;
     testing::train_tiny_model(task, root_->corpus, run(name), 6, overrides);
   }
   static std::string run(const std::string& name) { return root_->dir + "/" + name; }
@@ -545,4 +545,4 @@ TEST_F(EvaluateModelTest, PlotScriptsWritePngs) {
 }
 
 }  // namespace
-}  // namespace gesturegru::train
+}  // namespace gesturegru::evaluate

@@ -11,17 +11,17 @@
 #include "common/tiny_model.h"
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/motion/expmap_representation.h"
-#include "gesturegru/train/checkpoint.h"
-#include "gesturegru/train/config.h"
+#include "gesturegru/model/checkpoint.h"
+#include "gesturegru/config/config.h"
 #include "gesturegru/metrics/report.h"
 #include "gesturegru/metrics/statistics.h"
-#include "gesturegru/train/evaluation.h"
-#include "gesturegru/train/predictor.h"
-#include "gesturegru/train/trained_model.h"
+#include "gesturegru/evaluate/evaluation.h"
+#include "gesturegru/predict/predictor.h"
+#include "gesturegru/model/trained_model.h"
 #include "gesturegru/train/trainer.h"
 #include "gesturegru/util/error.h"
 
-namespace gesturegru::train {
+namespace gesturegru::evaluate {
 namespace {
 
 using namespace gesturegru::metrics;
@@ -228,7 +228,7 @@ class RealismModelTest : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new std::string((fs::temp_directory_path() / ("gesturegru-realism-" + std::to_string(::getpid()))).string());
     testing::write_tiny_corpus(corpus(), /*seed=*/7, /*seconds=*/8, /*validation_takes=*/2);
-    testing::train_tiny_model(Task::kSpeech, corpus(), run(), 6,
+    testing::train_tiny_model(train::Task::kSpeech, corpus(), run(), 6,
                               {{"model.hidden", 8},
                                {"model.decoder_steps", 20},
                                {"train.batch_size", 4},
@@ -242,7 +242,7 @@ class RealismModelTest : public ::testing::Test {
   }
   static std::string corpus() { return *dir_ + "/corpus"; }
   static std::string run() { return *dir_ + "/speech"; }
-  static std::string checkpoint() { return run() + "/" + kLatestCheckpoint; }
+  static std::string checkpoint() { return run() + "/" + model::kLatestCheckpoint; }
 
   static json evaluate(const std::string& model) {
     EvaluationOptions options;
@@ -258,7 +258,7 @@ class RealismModelTest : public ::testing::Test {
 std::string* RealismModelTest::dir_ = nullptr;
 
 TEST_F(RealismModelTest, CheckpointCarriesThePoseRangeOfTheTrainingTakes) {
-  const TrainedModel model = load_trained_model(checkpoint());
+  const model::TrainedModel model = model::load_trained_model(checkpoint());
   ASSERT_TRUE(model.pose_range.has_value());
   EXPECT_EQ(model.pose_range->num_joints(), static_cast<int>(corpus::synthetic_skeleton().joints.size()));
   // The two training takes of 8 s at 50 fps.
@@ -287,12 +287,12 @@ TEST_F(RealismModelTest, CheckpointCarriesThePoseRangeOfTheTrainingTakes) {
 
 TEST_F(RealismModelTest, OldCheckpointWithoutPoseRangeLoadsAndSaysSo) {
   const testing::TempDir tmp;
-  Checkpoint c = read_checkpoint(checkpoint());
+  model::Checkpoint c = model::read_checkpoint(checkpoint());
   ASSERT_TRUE(c.header.contains("pose_range"));
   c.header.erase("pose_range");
   const std::string old = tmp.file("old.ckpt");
-  write_checkpoint(old, c);
-  const TrainedModel model = load_trained_model(old);
+  model::write_checkpoint(old, c);
+  const model::TrainedModel model = model::load_trained_model(old);
   EXPECT_FALSE(model.pose_range.has_value());
   const json realism = evaluate(old).at("realism");
   EXPECT_TRUE(realism.at("note").is_string());
@@ -300,9 +300,9 @@ TEST_F(RealismModelTest, OldCheckpointWithoutPoseRangeLoadsAndSaysSo) {
   EXPECT_TRUE(realism.at("overall").at("model").at("in_range_rate").is_null());
   EXPECT_TRUE(realism.at("overall").at("model").at("mean_speed").is_number());
   // predict --report with it: the outputs are written, the in-range numbers are null with a note.
-  PredictOptions options;
+  config::PredictOptions options;
   options.report = tmp.file("report.json");
-  Predictor predictor(load_trained_model(old), options);
+  predict::Predictor predictor(model::load_trained_model(old), options);
   std::ostringstream log;
   EXPECT_EQ(predictor.run({corpus() + "/take_003.wav"}, tmp.file("out"), log).succeeded(), 1);
   std::ifstream in(options.report);
@@ -313,8 +313,8 @@ TEST_F(RealismModelTest, OldCheckpointWithoutPoseRangeLoadsAndSaysSo) {
   EXPECT_NE(log.str().find("unavailable"), std::string::npos) << log.str();
   // A damaged range is bad data, not silently ignored.
   c.header["pose_range"] = {{"joints", {"Hips"}}, {"mean", {{0, 0, 0}}}, {"range", {1.0}}, {"frames", 1}};
-  write_checkpoint(old, c);
-  EXPECT_THROW(load_trained_model(old), DataError);
+  model::write_checkpoint(old, c);
+  EXPECT_THROW(model::load_trained_model(old), DataError);
 }
 
 TEST_F(RealismModelTest, SpeechDependenceSeparatesAListeningModelFromADeafOne) {
@@ -333,7 +333,7 @@ TEST_F(RealismModelTest, SpeechDependenceSeparatesAListeningModelFromADeafOne) {
   }
   // The same model with its encoder's input weights zeroed cannot hear: all three agree.
   const testing::TempDir tmp;
-  Checkpoint c = read_checkpoint(checkpoint());
+  model::Checkpoint c = model::read_checkpoint(checkpoint());
   bool found = false;
   for (auto& t : c.tensors) {
     if (t.name == "param/encoder.gru.W_ih") {
@@ -345,7 +345,7 @@ TEST_F(RealismModelTest, SpeechDependenceSeparatesAListeningModelFromADeafOne) {
   // predict's rest gate hears digital silence whatever the network does: off for the deaf model.
   c.header["config"]["predict"]["rest_seconds"] = 0.0;
   const std::string deaf = tmp.file("deaf.ckpt");
-  write_checkpoint(deaf, c);
+  model::write_checkpoint(deaf, c);
   const json dd = evaluate(deaf).at("realism").at("speech_dependence");
   for (const auto& t : dd.at("takes")) {
     for (const char* key : {"envelope_correlation", "best_lag_correlation", "mean_speed", "in_range_rate"}) {
@@ -358,12 +358,12 @@ TEST_F(RealismModelTest, SpeechDependenceSeparatesAListeningModelFromADeafOne) {
 
 TEST_F(RealismModelTest, PredictReportHasTheRealismOfEveryOutput) {
   const testing::TempDir tmp;
-  PredictOptions options;
+  config::PredictOptions options;
   options.report = tmp.file("report.json");
-  Predictor predictor(load_trained_model(run()), options);
+  predict::Predictor predictor(model::load_trained_model(run()), options);
   std::ostringstream log;
   const std::string missing = tmp.file("missing.wav");
-  const PredictReport report =
+  const predict::PredictReport report =
       predictor.run({corpus() + "/take_003.wav", corpus() + "/take_002.wav", missing}, tmp.file("out"), log);
   EXPECT_EQ(report.succeeded(), 2);
   std::ifstream in(options.report);
@@ -396,4 +396,4 @@ TEST_F(RealismModelTest, PredictReportHasTheRealismOfEveryOutput) {
 }
 
 }  // namespace
-}  // namespace gesturegru::train
+}  // namespace gesturegru::evaluate

@@ -21,9 +21,9 @@
 #include "common/process.h"
 #include "common/test_util.h"
 #include "gesturegru/corpus/synthetic.h"
-#include "gesturegru/train/checkpoint.h"
-#include "gesturegru/train/distributed.h"
-#include "gesturegru/train/trained_model.h"
+#include "gesturegru/model/checkpoint.h"
+#include "gesturegru/parallel/distributed.h"
+#include "gesturegru/model/trained_model.h"
 
 namespace gesturegru::train {
 namespace {
@@ -113,7 +113,7 @@ class MpiTest : public ::testing::Test {
     const char* require = std::getenv("GESTUREGRU_REQUIRE_MPI");
     const bool required = require && std::string(require) == "1";
     std::string missing;
-    if (!mpi_available()) missing = "the build has no MPI (GESTUREGRU_MPI, libopenmpi-dev)";
+    if (!parallel::mpi_available()) missing = "the build has no MPI (GESTUREGRU_MPI, libopenmpi-dev)";
     else if (find_on_path("mpirun").empty()) missing = "mpirun is not on PATH (openmpi-bin)";
     else if (executable("pretrain-motion").empty() || executable("train-speech2motion").empty()) {
       missing = "executables not built in " + testing::bin_dir();
@@ -201,7 +201,7 @@ TEST_F(MpiTest, SpeechWithUnevenSharesChainsAndNoise) {
 // last checkpoint, every logged number). The deep arrangement (decoder, middle, encoder), small
 // buckets (many per module), chained windows (only the last window's backward may start them).
 TEST_F(MpiTest, OverlappedGradientSumsAreBitIdentical) {
-  std::vector<Checkpoint> checkpoints;
+  std::vector<model::Checkpoint> checkpoints;
   std::vector<std::vector<json>> logs;
   for (const char* overlap : {"false", "true"}) {
     const std::string out = dir_.file(std::string("overlap-") + overlap);
@@ -216,14 +216,14 @@ TEST_F(MpiTest, OverlappedGradientSumsAreBitIdentical) {
     const std::size_t at = o.err.find(" buckets");
     ASSERT_NE(at, std::string::npos) << o.err;
     EXPECT_GT(std::stoi(o.err.substr(o.err.rfind(' ', at - 1) + 1)), 6) << o.err;
-    checkpoints.push_back(read_checkpoint(out + "/" + kLatestCheckpoint));
+    checkpoints.push_back(model::read_checkpoint(out + "/" + model::kLatestCheckpoint));
     logs.push_back(read_log(out));
   }
   ASSERT_EQ(checkpoints[0].tensors.size(), checkpoints[1].tensors.size());
   std::size_t compared = 0;
   for (std::size_t i = 0; i < checkpoints[0].tensors.size(); ++i) {
-    const TensorData& a = checkpoints[0].tensors[i];
-    const TensorData& b = checkpoints[1].tensors[i];
+    const model::TensorData& a = checkpoints[0].tensors[i];
+    const model::TensorData& b = checkpoints[1].tensors[i];
     ASSERT_EQ(a.name, b.name);
     ASSERT_EQ(a.values.size(), b.values.size()) << a.name;
     EXPECT_EQ(std::memcmp(a.values.data(), b.values.data(), a.values.size() * sizeof(float)), 0) << a.name;
@@ -249,7 +249,7 @@ TEST_F(MpiTest, ResumeWithAnotherNumberOfRanks) {
   EXPECT_EQ(job.wait().exit_code, 130) << testing::slurp(dir_.file("e.txt"));
   const std::string err = testing::slurp(dir_.file("e.txt"));
   EXPECT_NE(err.find("--resume"), std::string::npos) << err;
-  const long long stopped = load_trained_model(run_dir, kLatestCheckpoint).iteration;
+  const long long stopped = model::load_trained_model(run_dir, model::kLatestCheckpoint).iteration;
   ASSERT_GT(stopped, 0);
   // Continued by one process, it logs the curve of one uninterrupted process.
   const std::string end = std::to_string(stopped + 40);

@@ -16,8 +16,8 @@
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/onnx/export.h"
 #include "gesturegru/onnx/seq2seq_graph.h"
-#include "gesturegru/train/checkpoint.h"
-#include "gesturegru/train/predictor.h"
+#include "gesturegru/model/checkpoint.h"
+#include "gesturegru/predict/predictor.h"
 #include "gesturegru/util/npy.h"
 #include "gesturegru/util/rng.h"
 
@@ -75,9 +75,9 @@ void write_floats(const std::string& path, const float* data, std::size_t n) {
 // range narrowed or removed): a model whose safeguards differ, the weights the same.
 template <class Edit>
 void write_edited_checkpoint(const std::string& run_dir, const std::string& path, Edit edit) {
-  train::Checkpoint checkpoint = train::read_checkpoint(train::resolve_checkpoint(run_dir));
+  model::Checkpoint checkpoint = model::read_checkpoint(model::resolve_checkpoint(run_dir));
   edit(checkpoint.header["normalisation"]["motion"]);
-  train::write_checkpoint(path, checkpoint);
+  model::write_checkpoint(path, checkpoint);
 }
 
 testing::ProcessResult export_model_process(const std::vector<std::string>& args, const std::string& log) {
@@ -133,7 +133,7 @@ TEST_F(OnnxExport, FilesPassTheOnnxChecker) {
         "/usr/bin/python3 -c 'import onnx, sys; m = onnx.load(sys.argv[1]); onnx.checker.check_model(m, full_check=True); "
         "print(m.opset_import[0].version, len(m.graph.node))' " + quoted(out), dir.file("checker.log"));
     EXPECT_EQ(r.exit_code, 0) << name << ": " << r.output;
-    const train::TrainedModel model = train::load_trained_model(run(name));
+    const model::TrainedModel model = model::load_trained_model(run(name));
     // Transpose, encoder GRU, (deep: Reshape, middle GRU, Add), Reshape, To x (GRU, MatMul, Add, Add), Concat, Transpose.
     const int nodes = 5 + (name == "deep" ? 3 : 0) + 4 * model.model_config.decoder_steps;
     EXPECT_NE(r.output.find("13 " + std::to_string(nodes)), std::string::npos) << name << ": " << r.output;
@@ -147,7 +147,7 @@ TEST_F(OnnxExport, WindowGraphMatchesTheNetworkInOnnxRuntime) {
   testing::TempDir dir;
   for (const std::string name : {"shallow", "deep", "motion"}) {
     const std::string out = exported(run(name), dir, name);
-    train::TrainedModel model = train::load_trained_model(run(name));
+    model::TrainedModel model = model::load_trained_model(run(name));
     const nn::Seq2SeqConfig& c = model.model_config;
     const int B = 3;
     Rng rng(7);
@@ -347,7 +347,7 @@ void compare_take(const std::string& run_dir, const std::string& wav, const std:
     c.unstepped = 0;
   }
 
-  train::Predictor predictor(train::load_trained_model(run_dir), {});
+  predict::Predictor predictor(model::load_trained_model(run_dir), {});
   const audio::FeatureMatrix features = predictor.features(audio::read_audio(wav));
   const std::vector<float> host_features = read_floats(features_file);
   ASSERT_EQ(host_features.size(), static_cast<std::size_t>(features.size()));
@@ -390,7 +390,7 @@ TEST_F(OnnxExport, SidecarDescribesTheModel) {
   testing::TempDir dir;
   exported(run("shallow"), dir, "shallow");
   const json s = json::parse(testing::slurp(dir.file("shallow.json")));
-  const train::TrainedModel m = train::load_trained_model(run("shallow"));
+  const model::TrainedModel m = model::load_trained_model(run("shallow"));
   EXPECT_EQ(s["format"], kSidecarFormat);
   EXPECT_EQ(s["version"], kSidecarVersion);
   EXPECT_EQ(s["window"]["encoder_steps"], m.model_config.encoder_steps);
@@ -416,7 +416,7 @@ TEST_F(OnnxExport, SidecarDescribesTheModel) {
   // in normalised units); null with predict.step_margin = -1 or a checkpoint without a step range.
   ASSERT_TRUE(m.motion_normalizer.has_step_range());
   Eigen::VectorXf step_low, step_high;
-  m.motion_normalizer.model_step_range(train::PredictOptions{}.step_margin, &step_low, &step_high);
+  m.motion_normalizer.model_step_range(config::PredictOptions{}.step_margin, &step_low, &step_high);
   const json& step = s["safeguards"]["step_clamp"];
   ASSERT_EQ(step["low"].size(), static_cast<std::size_t>(m.model_config.motion_dim));
   ASSERT_EQ(step["high"].size(), static_cast<std::size_t>(m.model_config.motion_dim));

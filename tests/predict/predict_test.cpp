@@ -1,4 +1,4 @@
-#include "gesturegru/train/predictor.h"
+#include "gesturegru/predict/predictor.h"
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -25,7 +25,7 @@
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/npy.h"
 
-namespace gesturegru::train {
+namespace gesturegru::predict {
 namespace {
 
 namespace fs = std::filesystem;
@@ -41,8 +41,8 @@ class PredictTest : public ::testing::Test {
     root_ = new std::string(
         (fs::temp_directory_path() / ("gesturegru-predict-suite-" + std::to_string(::getpid()))).string());
     testing::write_tiny_corpus(*root_ + "/corpus");
-    testing::train_tiny_model(Task::kSpeech, *root_ + "/corpus", speech_run(), 120);
-    testing::train_tiny_model(Task::kMotion, *root_ + "/corpus", motion_run(), 10);
+    testing::train_tiny_model(train::Task::kSpeech, *root_ + "/corpus", speech_run(), 120);
+    testing::train_tiny_model(train::Task::kMotion, *root_ + "/corpus", motion_run(), 10);
   }
   static void TearDownTestSuite() {
     std::error_code ec;
@@ -53,10 +53,10 @@ class PredictTest : public ::testing::Test {
   static std::string speech_run() { return *root_ + "/speech"; }
   static std::string motion_run() { return *root_ + "/motion"; }
 
-  static Predictor predictor(PredictOptions options = {}) { return Predictor(load_trained_model(speech_run()), options); }
+  static Predictor predictor(config::PredictOptions options = {}) { return Predictor(model::load_trained_model(speech_run()), options); }
   // Options without the training-range clamps and the rest gate, for tests that replay the
   // chaining with forward().
-  static PredictOptions unclamped(PredictOptions options = {}) {
+  static config::PredictOptions unclamped(config::PredictOptions options = {}) {
     options.clamp_features = false;
     options.clamp_margin = -1;
     options.rest_seconds = 0;
@@ -150,7 +150,7 @@ TEST_F(PredictTest, FolderInputsAndResamplingTo60Fps) {
   wav(dir, "in/b.wav", 2.5, 2);
   wav(dir, "in/a.wav", 4.02, 3);
   std::ofstream(dir.file("in/notes.txt")) << "not audio";
-  PredictOptions options;
+  config::PredictOptions options;
   options.fps = 60;
   Predictor p = predictor(options);
   std::ostringstream log;
@@ -179,7 +179,7 @@ TEST_F(PredictTest, FolderInputsAndResamplingTo60Fps) {
 TEST_F(PredictTest, NpyFormatHoldsTheRepresentationColumnsWithASidecar) {
   testing::TempDir dir;
   const std::string input = wav(dir, "speech.wav", 3.3);
-  PredictOptions options;
+  config::PredictOptions options;
   options.format = "npy";
   Predictor p = predictor(options);
   std::ostringstream log;
@@ -201,7 +201,7 @@ TEST_F(PredictTest, NpyFormatHoldsTheRepresentationColumnsWithASidecar) {
   // And the same motion as the BVH output (decoded from the same frames).
   EXPECT_THROW(
       {
-        PredictOptions c3d;
+        config::PredictOptions c3d;
         c3d.format = "c3d";
         predictor(c3d);
       },
@@ -212,7 +212,7 @@ TEST_F(PredictTest, NpyFormatHoldsTheRepresentationColumnsWithASidecar) {
 // first To audio frames, starting from the mean pose; window 1 starts from window 0's last pose.
 TEST_F(PredictTest, WindowsArePaddedWithSilenceAndChainedThroughTheLastPose) {
   Predictor p = predictor(unclamped());
-  TrainedModel m = load_trained_model(speech_run());
+  model::TrainedModel m = model::load_trained_model(speech_run());
   const int Te = m.model_config.encoder_steps, To = m.model_config.decoder_steps;
   const audio::FeatureMatrix f = p.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(1.0, kRate, 7)});
   ASSERT_EQ(f.rows(), 50);
@@ -237,10 +237,10 @@ TEST_F(PredictTest, WindowsArePaddedWithSilenceAndChainedThroughTheLastPose) {
 // a DC offset, digital silence) give features inside the training range, and every predicted
 // column stays inside the training takes' range (margin 0 here) over a whole chained take.
 TEST_F(PredictTest, ClampsKeepFeaturesAndMotionInsideTheTrainingRange) {
-  PredictOptions options;
+  config::PredictOptions options;
   options.clamp_margin = 0.0;
   Predictor p = predictor(options);
-  const TrainedModel m = load_trained_model(speech_run());
+  const model::TrainedModel m = model::load_trained_model(speech_run());
   ASSERT_TRUE(m.motion_normalizer.has_range());
   ASSERT_TRUE(m.audio_normalizer.has_range());
   // The bounds themselves: a row far outside comes back exactly on them.
@@ -284,13 +284,13 @@ TEST_F(PredictTest, ClampsKeepFeaturesAndMotionInsideTheTrainingRange) {
 // step range a hundred times narrower than the model's own steps the prediction is held to it,
 // and without the clamp the same model exceeds it (so the check can fail).
 TEST_F(PredictTest, StepClampsBoundEveryFramesChangeFromTheOneBefore) {
-  TrainedModel narrow = load_trained_model(speech_run());
+  model::TrainedModel narrow = model::load_trained_model(speech_run());
   ASSERT_TRUE(narrow.motion_normalizer.has_step_range());
   nlohmann::json stats = narrow.motion_normalizer.to_json();
   for (auto& v : stats["step_min"]) v = v.get<double>() / 100;
   for (auto& v : stats["step_max"]) v = v.get<double>() / 100;
   narrow.motion_normalizer = corpus::Normalizer::from_json(stats, "narrow");
-  PredictOptions options = unclamped();
+  config::PredictOptions options = unclamped();
   options.step_margin = 0.0;
   Predictor clamped(std::move(narrow), options);
   Eigen::VectorXf low, high;
@@ -305,7 +305,7 @@ TEST_F(PredictTest, StepClampsBoundEveryFramesChangeFromTheOneBefore) {
   EXPECT_LT((Eigen::VectorXf((window.row(1) - window.row(0)).transpose()) - low).cwiseAbs().maxCoeff(), 1e-6f);
   // A whole take, in normalised units.
   const audio::FeatureMatrix f = clamped.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(6.0, kRate, 9)});
-  const TrainedModel m = load_trained_model(speech_run());
+  const model::TrainedModel m = model::load_trained_model(speech_run());
   auto worst_excess = [&](const motion::FrameMatrix& out) {
     const Mat steps = m.motion_normalizer.normalize(out).bottomRows(out.rows() - 1) -
                       m.motion_normalizer.normalize(out).topRows(out.rows() - 1);
@@ -323,9 +323,9 @@ TEST_F(PredictTest, StepClampsBoundEveryFramesChangeFromTheOneBefore) {
 // (towards the mean pose, as little as the bisection finds), a frame inside is left alone.
 TEST_F(PredictTest, PoseGuaranteePullsFramesBackIntoThePoseRange) {
   Predictor p = predictor();
-  const TrainedModel m = load_trained_model(speech_run());
+  const model::TrainedModel m = model::load_trained_model(speech_run());
   ASSERT_TRUE(m.pose_range.has_value());
-  const PredictOptions defaults;
+  const config::PredictOptions defaults;
   auto inside = [&](const Mat& normalised) {
     return metrics::in_range_frames(metrics::root_relative_positions(m.motion_normalizer.denormalize(normalised),
                                                                      *m.representation, m.config.corpus.fps),
@@ -355,7 +355,7 @@ TEST_F(PredictTest, RestGateHoldsThePoseInSilence) {
   signal.resize(signal.size() + 5 * kRate, 0.0f);  // 3 s of speech, then 5 s of digital silence
   Predictor gated = predictor();
   const audio::FeatureMatrix f = gated.features(audio::AudioClip{"x", kRate, 1, signal});
-  PredictOptions off;
+  config::PredictOptions off;
   off.rest_seconds = 0;
   const motion::FrameMatrix held = gated.predict(f), moving = predictor(off).predict(f);
   ASSERT_EQ(held.rows(), moving.rows());
@@ -379,7 +379,7 @@ TEST_F(PredictTest, RestGateHoldsThePoseInSteadyNoiseButNotInSpeech) {
   for (int i = 0; i < 8 * kRate; ++i) signal.push_back(uniform(rng));
   Predictor gated = predictor();
   const audio::FeatureMatrix f = gated.features(audio::AudioClip{"x", kRate, 1, signal});
-  PredictOptions off;
+  config::PredictOptions off;
   off.rest_steadiness = 0;
   const motion::FrameMatrix held = gated.predict(f), moving = predictor(off).predict(f);
   ASSERT_EQ(held.rows(), moving.rows());
@@ -398,11 +398,11 @@ TEST_F(PredictTest, RestGateHoldsThePoseInSteadyNoiseButNotInSpeech) {
 // The batched path (encoders of many windows and files as batches, the last batch padded; then the
 // chained decoders with files as rows) gives what forward() window after window gives, per file.
 TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
-  PredictOptions options;
+  config::PredictOptions options;
   options.encode_batch = 5;  // 67 + 42 + 17 windows: batches cross files, the last one is padded
   options.batch = 3;
   Predictor p = predictor(unclamped(options));
-  TrainedModel m = load_trained_model(speech_run());
+  model::TrainedModel m = model::load_trained_model(speech_run());
   const int Te = m.model_config.encoder_steps, To = m.model_config.decoder_steps;
   std::vector<audio::FeatureMatrix> features;
   for (double seconds : {8.0, 5.0, 2.0}) {
@@ -446,10 +446,10 @@ TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
 // steps the decoder makes inside a window (a window restarting from another pose would jump).
 TEST_F(PredictTest, ChainedWindowsHaveNoJumpsAtTheBoundaries) {
   for (int hop : {0, 4}) {
-    PredictOptions options;
+    config::PredictOptions options;
     options.hop = hop;
     Predictor p = predictor(options);
-    TrainedModel m = load_trained_model(speech_run());
+    model::TrainedModel m = model::load_trained_model(speech_run());
     const int To = m.model_config.decoder_steps;
     const audio::FeatureMatrix f = p.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(6.0, kRate, 9)});
     const Mat y = m.motion_normalizer.normalize(p.predict(f));  // compare in normalised units
@@ -477,7 +477,7 @@ TEST_F(PredictTest, ChainedWindowsHaveNoJumpsAtTheBoundaries) {
 }
 
 TEST_F(PredictTest, OverlappingWindowsCrossFade) {
-  PredictOptions chained, overlapped;
+  config::PredictOptions chained, overlapped;
   overlapped.hop = 3;
   Predictor a = predictor(chained), b = predictor(overlapped);
   EXPECT_EQ(a.hop(), 6);
@@ -490,7 +490,7 @@ TEST_F(PredictTest, OverlappingWindowsCrossFade) {
   EXPECT_LT((ya.topRows(3) - yb.topRows(3)).cwiseAbs().maxCoeff(), 1e-5);
   // Later frames blend two windows, so they differ.
   EXPECT_GT((ya.bottomRows(50) - yb.bottomRows(50)).cwiseAbs().maxCoeff(), 1e-6);
-  PredictOptions too_far;
+  config::PredictOptions too_far;
   too_far.hop = 7;
   EXPECT_THROW(predictor(too_far), ConfigError);
 }
@@ -498,7 +498,7 @@ TEST_F(PredictTest, OverlappingWindowsCrossFade) {
 // predict.join "newest": each window contributes its newest h frames (window 0 all To); the
 // windows themselves (and so their chaining) are those of the cross-fade.
 TEST_F(PredictTest, NewestJoinTakesEachWindowsNewestFrames) {
-  PredictOptions plain, newest, blended;
+  config::PredictOptions plain, newest, blended;
   newest.hop = blended.hop = 2;
   newest.join = blended.join = "newest";
   newest.join_blend = 0;
@@ -516,7 +516,7 @@ TEST_F(PredictTest, NewestJoinTakesEachWindowsNewestFrames) {
   // The blend changes only the first join_blend frames of each later window's h = 2 (here all of
   // them): frames [k h + To - h, k h + To) for k >= 1 differ, the unblended windows underneath are
   // the same, so with a blend over 1 of the 2 frames every second frame is unchanged.
-  PredictOptions half = blended;
+  config::PredictOptions half = blended;
   half.join_blend = 1;
   Predictor d = predictor(half);
   const motion::FrameMatrix yd = d.predict(f);
@@ -532,14 +532,14 @@ TEST_F(PredictTest, NewestJoinTakesEachWindowsNewestFrames) {
   EXPECT_GT(changed, 10);
   EXPECT_GT((yc.bottomRows(50) - yb.bottomRows(50)).cwiseAbs().maxCoeff(), 1e-6);
   // At h = To both joins are the same frames.
-  PredictOptions newest_full;
+  config::PredictOptions newest_full;
   newest_full.join = "newest";
   newest_full.join_blend = 3;
   EXPECT_TRUE(predictor(newest_full).predict(f) == ya);
-  PredictOptions bad;
+  config::PredictOptions bad;
   bad.join = "average";
   EXPECT_THROW(predictor(bad), ConfigError);
-  PredictOptions bad_blend;
+  config::PredictOptions bad_blend;
   bad_blend.join_blend = -2;
   EXPECT_THROW(predictor(bad_blend), ConfigError);
 }
@@ -548,14 +548,14 @@ TEST_F(PredictTest, NewestJoinTakesEachWindowsNewestFrames) {
 // decoder's trajectory, which has drifted from the frames already written over the overlap; the
 // blend spreads that jump over join_blend frames. Steps measured in normalised units.
 TEST_F(PredictTest, NewestJoinBlendKeepsTheJoinsSmooth) {
-  TrainedModel m = load_trained_model(speech_run());
+  model::TrainedModel m = model::load_trained_model(speech_run());
   const int To = m.model_config.decoder_steps;
   const audio::FeatureMatrix f =
       predictor().features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(8.0, kRate, 9)});
   for (int hop : {3, 2}) {
     double join_mean[2] = {0, 0}, inside_mean[2] = {0, 0};
     for (int blended = 0; blended < 2; ++blended) {
-      PredictOptions options;
+      config::PredictOptions options;
       options.hop = hop;
       options.join = "newest";
       options.join_blend = blended ? hop : 0;
@@ -589,7 +589,7 @@ TEST_F(PredictTest, DeterministicAndBatchRowsMatchSingleFiles) {
   testing::TempDir dir;
   std::vector<std::string> inputs;
   for (int i = 0; i < 5; ++i) inputs.push_back(wav(dir, "s" + std::to_string(i) + ".wav", 1.5 + 0.7 * i, 10 + i));
-  PredictOptions batched, single;
+  config::PredictOptions batched, single;
   batched.batch = 5;
   single.batch = 1;
   std::ostringstream log;
@@ -638,7 +638,7 @@ TEST_F(PredictTest, BadFilesAreSkippedAndTheOthersWritten) {
 
 TEST_F(PredictTest, ModelMustBeSpeechToMotion) {
   try {
-    Predictor p(load_trained_model(motion_run()), PredictOptions{});
+    Predictor p(model::load_trained_model(motion_run()), config::PredictOptions{});
     FAIL() << "a motion pretraining model was accepted";
   } catch (const DataError& e) {
     EXPECT_NE(std::string(e.what()).find("motion pretraining"), std::string::npos) << e.what();
@@ -646,13 +646,13 @@ TEST_F(PredictTest, ModelMustBeSpeechToMotion) {
 }
 
 TEST_F(PredictTest, SeedPoseFromAMotionFile) {
-  PredictOptions from_file;
+  config::PredictOptions from_file;
   from_file.seed_pose = *root_ + "/corpus/take_001.bvh";
   Predictor mean = predictor(), seeded = predictor(from_file);
   const audio::FeatureMatrix f = mean.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(1.0, kRate, 2)});
   const motion::FrameMatrix a = mean.predict(f), b = seeded.predict(f);
   EXPECT_GT((a.row(0) - b.row(0)).cwiseAbs().maxCoeff(), 1e-4);
-  PredictOptions missing;
+  config::PredictOptions missing;
   missing.seed_pose = *root_ + "/no-such.bvh";
   EXPECT_THROW(predictor(missing), DataError);
 }
@@ -704,9 +704,9 @@ TEST_F(PredictTest, ExecutableWritesFilesAndMapsFailuresToExitCodes) {
 }
 
 }  // namespace
-}  // namespace gesturegru::train
+}  // namespace gesturegru::predict
 
-namespace gesturegru::train {
+namespace gesturegru::predict {
 namespace {
 
 // nn.flush_denormals: every thread that runs the model's arithmetic in predict() (the calling
@@ -722,9 +722,9 @@ TEST_F(PredictTest, EveryArithmeticThreadFlushesSubnormals) {
   for (const bool flush : {true, false}) {
     for (const int encode_batch : {4, 4096}) {  // several batches: helper thread; one: OpenMP workers
       SCOPED_TRACE(std::string(flush ? "flush" : "no flush") + ", encode_batch " + std::to_string(encode_batch));
-      PredictOptions options;
+      config::PredictOptions options;
       options.encode_batch = encode_batch;
-      Predictor p(load_trained_model(speech_run()), options, metrics::RealismOptions{}, nn::NumericsOptions{flush});
+      Predictor p(model::load_trained_model(speech_run()), options, metrics::RealismOptions{}, nn::NumericsOptions{flush});
       const nn::FloatMode before = nn::float_mode();
       p.predict(features);
       const std::vector<nn::FloatMode>& modes = p.arithmetic_thread_modes();
@@ -741,7 +741,7 @@ TEST_F(PredictTest, BfloatArithmeticStaysCloseToFloatOverAWholeTake) {
   Predictor exact = predictor();
   const audio::FeatureMatrix features =
       exact.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(30.0, kRate, 5)});
-  PredictOptions options;
+  config::PredictOptions options;
   options.arithmetic = "bfloat16";
   Predictor rounded = predictor(options);
   const motion::FrameMatrix a = exact.predict(features), b = rounded.predict(features);
@@ -764,4 +764,4 @@ TEST_F(PredictTest, BfloatArithmeticStaysCloseToFloatOverAWholeTake) {
 }
 
 }  // namespace
-}  // namespace gesturegru::train
+}  // namespace gesturegru::predict

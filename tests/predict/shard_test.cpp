@@ -1,6 +1,6 @@
 // shard_inputs (predict --shard i/n): shares are whole batch groups of the predictor's order
 // (longest first), together every input once; skipped inputs are warned about by share 0 only.
-#include "gesturegru/train/predictor.h"
+#include "gesturegru/predict/predictor.h"
 
 #include <gtest/gtest.h>
 
@@ -12,7 +12,7 @@
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/util/error.h"
 
-namespace gesturegru::train {
+namespace gesturegru::predict {
 namespace {
 
 constexpr int kShardTestRate = 16000;
@@ -24,10 +24,10 @@ std::string wav(const testing::TempDir& dir, const std::string& name, double sec
 }
 
 TEST(ShardInputs, DefaultBatchIsOneFact) {
-  PredictOptions options;
-  EXPECT_EQ(predict_batch_rows(options), kDefaultPredictBatch);
+  config::PredictOptions options;
+  EXPECT_EQ(config::predict_batch_rows(options), config::kDefaultPredictBatch);
   options.batch = 3;
-  EXPECT_EQ(predict_batch_rows(options), 3);
+  EXPECT_EQ(config::predict_batch_rows(options), 3);
 }
 
 TEST(ShardInputs, SharesAreWholeGroupsLongestFirst) {
@@ -84,4 +84,4 @@ TEST(ShardInputs, MalformedSpecIsAConfigError) {
 }
 
 }  // namespace
-}  // namespace gesturegru::train
+}  // namespace gesturegru::predict

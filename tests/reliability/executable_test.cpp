@@ -8,7 +8,7 @@
 #include <fstream>
 
 #include "common/test_util.h"
-#include "gesturegru/train/checkpoint.h"
+#include "gesturegru/model/checkpoint.h"
 #include "hostile_files.h"
 #include "common/process.h"
 #include "run_fixture.h"
@@ -149,7 +149,7 @@ TEST(TrainingSurvives, DivergenceAfterACheckpointKeepsIt) {
   testing::MiniRun run(dir.path());
   ProcessResult r = run.pretrain({"--out", run.out, "--iterations", "10"});
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  const std::string latest = run.out + "/" + train::kLatestCheckpoint;
+  const std::string latest = run.out + "/" + model::kLatestCheckpoint;
   const std::string before = testing::slurp(latest);
   const std::string log_before = testing::slurp(run.out + "/train-log.jsonl");
   r = run.pretrain({"--resume", run.out, "--iterations", "30", "--learning-rate", "1e30", "--set",
@@ -159,7 +159,7 @@ TEST(TrainingSurvives, DivergenceAfterACheckpointKeepsIt) {
   EXPECT_NE(r.output.find("last good checkpoint"), std::string::npos) << r.output;
   // The checkpoint from before the divergence is still the latest, and loads.
   EXPECT_EQ(testing::slurp(latest), before);
-  EXPECT_EQ(train::read_checkpoint(latest).header.at("iteration").get<long long>(), 10);
+  EXPECT_EQ(model::read_checkpoint(latest).header.at("iteration").get<long long>(), 10);
   EXPECT_EQ(testing::slurp(run.out + "/train-log.jsonl"), log_before);
 }
 

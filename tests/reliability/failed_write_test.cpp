@@ -9,7 +9,7 @@
 #include <filesystem>
 
 #include "common/test_util.h"
-#include "gesturegru/train/checkpoint.h"
+#include "gesturegru/model/checkpoint.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 #include "hostile_files.h"
@@ -21,8 +21,8 @@ namespace fs = std::filesystem;
 using testing::TempDir;
 namespace hostile = testing::hostile;
 
-train::Checkpoint checkpoint_of(int floats, float value) {
-  train::Checkpoint c;
+model::Checkpoint checkpoint_of(int floats, float value) {
+  model::Checkpoint c;
   c.header = {{"iteration", floats}};
   c.tensors.push_back({"param/w", 1, floats, std::vector<float>(static_cast<std::size_t>(floats), value)});
   return c;
@@ -39,9 +39,9 @@ std::vector<std::string> leftovers(const fs::path& dir) {
 TEST(FailedWrite, WriterThatThrowsHalfWayLeavesTheOldCheckpoint) {
   TempDir dir;
   const std::string path = dir.file("checkpoint-latest.ckpt");
-  train::write_checkpoint(path, checkpoint_of(100, 1.0f));
+  model::write_checkpoint(path, checkpoint_of(100, 1.0f));
   const std::string before = testing::slurp(path);
-  const std::string replacement = train::encode_checkpoint(checkpoint_of(1000, 2.0f));
+  const std::string replacement = model::encode_checkpoint(checkpoint_of(1000, 2.0f));
   EXPECT_THROW(write_file_atomically(path,
                                      [&](std::ostream& out) {
                                        out.write(replacement.data(), 3000);  // half of the new file
@@ -49,7 +49,7 @@ TEST(FailedWrite, WriterThatThrowsHalfWayLeavesTheOldCheckpoint) {
                                      }),
                RuntimeFailure);
   EXPECT_EQ(testing::slurp(path), before);
-  EXPECT_EQ(train::read_checkpoint(path).tensors.at(0).values.size(), 100u);
+  EXPECT_EQ(model::read_checkpoint(path).tensors.at(0).values.size(), 100u);
   EXPECT_TRUE(leftovers(dir.path()).empty());
 }
 
@@ -59,14 +59,14 @@ TEST(FailedWrite, FullDiskLeavesTheOldCheckpoint) {
   GTEST_FLAG_SET(death_test_style, "threadsafe");
   TempDir dir;
   const std::string path = dir.file("checkpoint-latest.ckpt");
-  train::write_checkpoint(path, checkpoint_of(100, 1.0f));
+  model::write_checkpoint(path, checkpoint_of(100, 1.0f));
   const std::string before = testing::slurp(path);
   auto child = [&] {
     ::signal(SIGXFSZ, SIG_IGN);
     const rlimit limit{64 * 1024, 64 * 1024};
     ::setrlimit(RLIMIT_FSIZE, &limit);
     try {
-      train::write_checkpoint(path, checkpoint_of(200000, 2.0f));  // 800 kB
+      model::write_checkpoint(path, checkpoint_of(200000, 2.0f));  // 800 kB
     } catch (const RuntimeFailure& e) {
       const std::string message = e.what();
       ::_exit(message.find(path) != std::string::npos ? 0 : 4);
@@ -77,7 +77,7 @@ TEST(FailedWrite, FullDiskLeavesTheOldCheckpoint) {
   };
   EXPECT_EXIT(child(), ::testing::ExitedWithCode(0), "");
   EXPECT_EQ(testing::slurp(path), before);
-  EXPECT_EQ(train::read_checkpoint(path).tensors.at(0).values.size(), 100u);
+  EXPECT_EQ(model::read_checkpoint(path).tensors.at(0).values.size(), 100u);
   EXPECT_TRUE(leftovers(dir.path()).empty());
 }
 
@@ -85,7 +85,7 @@ TEST(FailedWrite, MissingFolderNamesThePath) {
   TempDir dir;
   const std::string path = dir.file("no-such-folder/checkpoint-latest.ckpt");
   try {
-    train::write_checkpoint(path, checkpoint_of(10, 1.0f));
+    model::write_checkpoint(path, checkpoint_of(10, 1.0f));
     FAIL() << "wrote into a missing folder";
   } catch (const RuntimeFailure& e) {
     EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
@@ -96,12 +96,12 @@ TEST(FailedWrite, TruncatedOrCorruptedCheckpointIsRejected) {
   // The reader's side of the same guarantee: a checkpoint cut short or with a flipped bit never
   // loads as if it were complete.
   TempDir dir;
-  const std::string good = train::encode_checkpoint(checkpoint_of(64, 0.5f));
+  const std::string good = model::encode_checkpoint(checkpoint_of(64, 0.5f));
   for (std::size_t n : {std::size_t{0}, std::size_t{7}, std::size_t{20}, good.size() / 2, good.size() - 1}) {
-    EXPECT_THROW(train::decode_checkpoint(good.substr(0, n), "cut.ckpt"), DataError) << "cut at " << n;
+    EXPECT_THROW(model::decode_checkpoint(good.substr(0, n), "cut.ckpt"), DataError) << "cut at " << n;
   }
   for (std::uint64_t seed = 1; seed <= 200; ++seed) {
-    EXPECT_THROW(train::decode_checkpoint(hostile::bit_flipped(good, seed, 1), "flipped.ckpt"), DataError)
+    EXPECT_THROW(model::decode_checkpoint(hostile::bit_flipped(good, seed, 1), "flipped.ckpt"), DataError)
         << "seed " << seed;
   }
 }

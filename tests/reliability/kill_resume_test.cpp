@@ -13,7 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/test_util.h"
-#include "gesturegru/train/checkpoint.h"
+#include "gesturegru/model/checkpoint.h"
 #include "common/process.h"
 #include "run_fixture.h"
 
@@ -47,7 +47,7 @@ json curve_fields(json record) {
 }
 
 long long latest_iteration(const std::string& run) {
-  return train::read_checkpoint(run + "/" + train::kLatestCheckpoint).header.at("iteration").get<long long>();
+  return model::read_checkpoint(run + "/" + model::kLatestCheckpoint).header.at("iteration").get<long long>();
 }
 
 // Starts `argv`, waits until the run's latest checkpoint is past `after` iterations, waits
@@ -55,7 +55,7 @@ long long latest_iteration(const std::string& run) {
 bool kill_mid_run(const testing::MiniRun& run, const std::vector<std::string>& argv, long long after,
                   std::chrono::milliseconds delay, const std::string& log) {
   Process p(run.pretrain_argv(argv), log);
-  const std::string latest = run.out + "/" + train::kLatestCheckpoint;
+  const std::string latest = run.out + "/" + model::kLatestCheckpoint;
   const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
   for (;;) {
     if (p.finished()) return false;
@@ -104,7 +104,7 @@ TEST(KillResume, KilledTwiceAndResumedGivesTheUninterruptedCurve) {
     EXPECT_GT(at, killed_at);
     EXPECT_LT(at, kIterations) << "the kill came after the end";
     killed_at = at;
-    const train::Checkpoint c = train::read_checkpoint(run.out + "/" + train::kLatestCheckpoint);
+    const model::Checkpoint c = model::read_checkpoint(run.out + "/" + model::kLatestCheckpoint);
     EXPECT_FALSE(c.tensors.empty());
     std::ifstream log(run.out + "/train-log.jsonl");
     std::string line;

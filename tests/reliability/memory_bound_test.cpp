@@ -20,7 +20,7 @@
 #include "gesturegru/audio/audio_file.h"
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/motion/c3d.h"
-#include "gesturegru/train/checkpoint.h"
+#include "gesturegru/model/checkpoint.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/hash.h"
 #include "hostile_files.h"
@@ -172,12 +172,12 @@ TEST(MemoryBound, WavDataSizeOfAGigabyte) {
 
 // A checkpoint file assembled by hand, with a valid checksum over whatever the header says.
 std::string checkpoint_bytes(const nlohmann::json& header, const std::string& data) {
-  std::string b(train::kCheckpointMagic, 8);
+  std::string b(model::kCheckpointMagic, 8);
   auto put = [&](std::uint64_t v, int bytes) {
     for (int i = 0; i < bytes; ++i) b += static_cast<char>((v >> (8 * i)) & 0xff);
   };
   const std::string text = header.dump();
-  put(train::kCheckpointVersion, 4);
+  put(model::kCheckpointVersion, 4);
   put(text.size(), 8);
   b += text;
   b += data;
@@ -195,7 +195,7 @@ TEST(MemoryBound, CheckpointTensorTableClaimingTensOfGigabytes) {
                                 {"offset", 0},
                                 {"count", shape[0].get<long long>() * shape[1].get<long long>()}}}}};
     const std::string bytes = checkpoint_bytes(header, data);
-    expect_bounded([&] { train::decode_checkpoint(bytes, "huge.ckpt"); }, kRejected, shape.dump());
+    expect_bounded([&] { model::decode_checkpoint(bytes, "huge.ckpt"); }, kRejected, shape.dump());
   }
   // Two entries whose byte counts add up past 2^64 to 20 bytes: the sum of the table must not
   // wrap around into a size the file seems to hold.
@@ -206,11 +206,11 @@ TEST(MemoryBound, CheckpointTensorTableClaimingTensOfGigabytes) {
          {{{"name", "param/a"}, {"shape", {2147483647, 2147483647}}, {"offset", 0}, {"count", big}},
           {{"name", "param/b"}, {"shape", {4, 1073741825}}, {"offset", 4 * big}, {"count", 4ull * 1073741825ull}}}}};
     const std::string bytes = checkpoint_bytes(header, std::string(20, '\0'));
-    expect_bounded([&] { train::decode_checkpoint(bytes, "wrapped.ckpt"); }, kRejected, "wrapping tensor table");
+    expect_bounded([&] { model::decode_checkpoint(bytes, "wrapped.ckpt"); }, kRejected, "wrapping tensor table");
   }
   // The honest version of the same file loads: the builder above is right.
   nlohmann::json header = {{"tensors", {{{"name", "param/w"}, {"shape", {2, 2}}, {"offset", 0}, {"count", 4}}}}};
-  EXPECT_EQ(train::decode_checkpoint(checkpoint_bytes(header, data), "small.ckpt").tensors.at(0).values.size(), 4u);
+  EXPECT_EQ(model::decode_checkpoint(checkpoint_bytes(header, data), "small.ckpt").tensors.at(0).values.size(), 4u);
 }
 
 }  // namespace

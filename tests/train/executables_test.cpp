@@ -12,7 +12,7 @@
 #include "common/process.h"
 #include "common/test_util.h"
 #include "gesturegru/corpus/synthetic.h"
-#include "gesturegru/train/trained_model.h"
+#include "gesturegru/model/trained_model.h"
 
 namespace gesturegru::train {
 namespace {
@@ -91,14 +91,14 @@ TEST_F(ExecutablesTest, SigtermSavesAndResumeFinishes) {
   EXPECT_EQ(process.wait().exit_code, 130) << testing::slurp(dir.file("e.txt"));
   const std::string err = testing::slurp(dir.file("e.txt"));
   EXPECT_NE(err.find("--resume"), std::string::npos) << err;
-  const long long stopped = load_trained_model(out, kLatestCheckpoint).iteration;
+  const long long stopped = model::load_trained_model(out, model::kLatestCheckpoint).iteration;
   EXPECT_GT(stopped, 0);
 
   // Resume to a finite end: it continues from the saved iteration.
   Outcome resumed = run(dir, {executable("pretrain-motion"), "--resume", out, "--iterations",
                           std::to_string(stopped + 7), "--quiet"});
   ASSERT_EQ(resumed.code, 0) << resumed.err;
-  EXPECT_EQ(load_trained_model(out, kLatestCheckpoint).iteration, stopped + 7);
+  EXPECT_EQ(model::load_trained_model(out, model::kLatestCheckpoint).iteration, stopped + 7);
   // Reusing the folder without --resume is refused.
   EXPECT_EQ(run(dir, args).code, 1);
 }

@@ -14,8 +14,8 @@
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/nn/float_mode.h"
 #include "gesturegru/nn/tensor.h"
-#include "gesturegru/train/checkpoint.h"
-#include "gesturegru/train/trained_model.h"
+#include "gesturegru/model/checkpoint.h"
+#include "gesturegru/model/trained_model.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 
@@ -41,7 +41,7 @@ class TrainerTest : public ::testing::Test {
   }
 
   // A tiny model: 12 hidden units, 30 context frames, 6 predicted, checkpoints kept every 30 steps.
-  static Config tiny_config(Task task, const std::string& out, int iterations = 60) {
+  static config::Config tiny_config(Task task, const std::string& out, int iterations = 60) {
     return testing::tiny_model_config(task, *corpus_dir_, out, iterations,
                                       {{"model.hidden", 12},
                                        {"train.batch_size", 4},
@@ -49,7 +49,7 @@ class TrainerTest : public ::testing::Test {
                                        {"train.checkpoint_every", 30}});
   }
 
-  static TrainResult run(const Config& config, Task task, const std::string& resume = "", TrainHooks hooks = {}) {
+  static TrainResult run(const config::Config& config, Task task, const std::string& resume = "", TrainHooks hooks = {}) {
     std::ostringstream log;
     hooks.log = &log;
     if (!hooks.interrupt) hooks.interrupt = &no_interrupt_;
@@ -85,7 +85,7 @@ TEST_F(TrainerTest, MotionPretrainingLearnsAndWritesTheRunFolder) {
   testing::TempDir dir;
   const std::string out = dir.file("run");
   // 20 predicted frames (a horizon where repeating the last pose is clearly wrong), Adam.
-  Config config = tiny_config(Task::kMotion, out, 300);
+  config::Config config = tiny_config(Task::kMotion, out, 300);
   config.model.decoder_steps = 20;
   config.train.batch_size = 8;
   config.train.eval_every = 20;
@@ -94,7 +94,7 @@ TEST_F(TrainerTest, MotionPretrainingLearnsAndWritesTheRunFolder) {
   const TrainResult result = run(config, Task::kMotion);
   EXPECT_EQ(result.iterations, 300);
   ASSERT_EQ(result.records.size(), 15u);
-  for (const char* name : {"config.json", "normalisation.json", "train-log.jsonl", kBestCheckpoint, kLatestCheckpoint,
+  for (const char* name : {"config.json", "normalisation.json", "train-log.jsonl", model::kBestCheckpoint, model::kLatestCheckpoint,
                            "checkpoint-0000030.ckpt", "checkpoint-0000300.ckpt"}) {
     EXPECT_TRUE(fs::exists(out + "/" + name)) << name;
   }
@@ -127,13 +127,13 @@ TEST_F(TrainerTest, MotionPretrainingLearnsAndWritesTheRunFolder) {
     }
   }
   EXPECT_EQ(result.best_iteration, best_it);
-  const TrainedModel model = load_trained_model(out);
+  const model::TrainedModel model = model::load_trained_model(out);
   EXPECT_EQ(model.iteration, best_it);
   EXPECT_EQ(model.model_config.arrangement, nn::Arrangement::kMotionPretrain);
   EXPECT_EQ(model.model_config.hidden, 12);
   EXPECT_EQ(model.motion_normalizer.model_dim(), model.model_config.motion_dim);
   EXPECT_EQ(model.representation->kind(), "expmap");
-  EXPECT_EQ(load_trained_model(out, kLatestCheckpoint).iteration, 300);
+  EXPECT_EQ(model::load_trained_model(out, model::kLatestCheckpoint).iteration, 300);
   EXPECT_FALSE(fs::exists(out + "/checkpoint-0000020.ckpt"));
 
   // The run folder is not silently reused.
@@ -146,7 +146,7 @@ TEST_F(TrainerTest, TrainingLeavesTheProcessThreadCountAlone) {
   const int before = nn::num_threads();
   nn::set_num_threads(2);
   testing::TempDir dir;
-  const Config config = tiny_config(Task::kMotion, dir.file("run"), 10);
+  const config::Config config = tiny_config(Task::kMotion, dir.file("run"), 10);
   ASSERT_EQ(config.train.threads, 1);
   EXPECT_EQ(run(config, Task::kMotion).iterations, 10);
   EXPECT_EQ(nn::num_threads(), 2);
@@ -156,7 +156,7 @@ TEST_F(TrainerTest, TrainingLeavesTheProcessThreadCountAlone) {
 TEST_F(TrainerTest, ResumeReproducesTheUninterruptedCurve) {
   testing::TempDir dir;
   const std::string whole = dir.file("whole"), parts = dir.file("parts");
-  Config config = tiny_config(Task::kSpeech, whole, 60);
+  config::Config config = tiny_config(Task::kSpeech, whole, 60);
   config.optim.kind = nn::OptimizerKind::kAdam;  // optimiser state must be restored too
   config.optim.learning_rate = 0.01;
   const TrainResult uninterrupted = run(config, Task::kSpeech);
@@ -170,7 +170,7 @@ TEST_F(TrainerTest, ResumeReproducesTheUninterruptedCurve) {
     if (it == 27) stop = true;
   };
   EXPECT_THROW(run(config, Task::kSpeech, "", hooks), Interrupted);
-  EXPECT_EQ(load_trained_model(parts, kLatestCheckpoint).iteration, 27);
+  EXPECT_EQ(model::load_trained_model(parts, model::kLatestCheckpoint).iteration, 27);
   EXPECT_EQ(read_log(parts).size(), 2u);
   const TrainResult resumed = run(config, Task::kSpeech, parts);
   EXPECT_EQ(resumed.iterations, 60);
@@ -179,14 +179,14 @@ TEST_F(TrainerTest, ResumeReproducesTheUninterruptedCurve) {
 
   // An incompatible resume (another model size) is refused and leaves the run's config alone.
   const std::string config_before = read_file(parts + "/config.json");
-  Config other = config;
+  config::Config other = config;
   other.model.hidden = 20;
   EXPECT_THROW(run(other, Task::kSpeech, parts), DataError);
   EXPECT_EQ(read_file(parts + "/config.json"), config_before);
 
   // The final weights are bit-identical.
-  const Checkpoint a = read_checkpoint(whole + "/" + kLatestCheckpoint);
-  const Checkpoint b = read_checkpoint(parts + "/" + kLatestCheckpoint);
+  const model::Checkpoint a = model::read_checkpoint(whole + "/" + model::kLatestCheckpoint);
+  const model::Checkpoint b = model::read_checkpoint(parts + "/" + model::kLatestCheckpoint);
   ASSERT_EQ(a.tensors.size(), b.tensors.size());
   for (std::size_t i = 0; i < a.tensors.size(); ++i) {
     EXPECT_EQ(a.tensors[i].values, b.tensors[i].values) << a.tensors[i].name;
@@ -195,7 +195,7 @@ TEST_F(TrainerTest, ResumeReproducesTheUninterruptedCurve) {
 
 TEST_F(TrainerTest, DivergenceNamesTheIteration) {
   testing::TempDir dir;
-  Config config = tiny_config(Task::kMotion, dir.file("run"), 40);
+  config::Config config = tiny_config(Task::kMotion, dir.file("run"), 40);
   config.optim.learning_rate = 1e30;
   config.optim.clip_global_norm = 0;
   try {
@@ -221,29 +221,29 @@ TEST_F(TrainerTest, DivergenceNamesTheIteration) {
   } catch (const RuntimeFailure& e) {
     const std::string message = e.what();
     EXPECT_NE(message.find("diverged at iteration 1"), std::string::npos) << message;  // 11 or later
-    EXPECT_NE(message.find(kLatestCheckpoint), std::string::npos) << message;
+    EXPECT_NE(message.find(model::kLatestCheckpoint), std::string::npos) << message;
     EXPECT_NE(message.find("iteration 10)"), std::string::npos) << message;
   }
-  EXPECT_EQ(load_trained_model(config.train.out, kLatestCheckpoint).iteration, 10);
+  EXPECT_EQ(model::load_trained_model(config.train.out, model::kLatestCheckpoint).iteration, 10);
 }
 
 TEST_F(TrainerTest, InitDecoderCopiesAndFreezeKeepsTheDecoder) {
   testing::TempDir dir;
   const std::string pretrain = dir.file("pretrain");
   run(tiny_config(Task::kMotion, pretrain, 20), Task::kMotion);
-  const TrainedModel pretrained = load_trained_model(pretrain);
+  const model::TrainedModel pretrained = model::load_trained_model(pretrain);
 
   // Deep speech model, decoder from pretraining, frozen.
-  Config config = tiny_config(Task::kSpeech, dir.file("frozen"), 20);
+  config::Config config = tiny_config(Task::kSpeech, dir.file("frozen"), 20);
   config.model.arrangement = nn::Arrangement::kSpeechDeep;
   config.train.init_decoder = pretrain;
   config.train.freeze = {"decoder"};
   run(config, Task::kSpeech);
-  const TrainedModel frozen = load_trained_model(config.train.out, kLatestCheckpoint);
+  const model::TrainedModel frozen = model::load_trained_model(config.train.out, model::kLatestCheckpoint);
   int decoder_tensors = 0, changed_others = 0;
   for (const auto& t : frozen.checkpoint.tensors) {
     if (t.name.rfind("param/", 0) != 0) continue;
-    const TensorData* before = pretrained.checkpoint.find(t.name);
+    const model::TensorData* before = pretrained.checkpoint.find(t.name);
     if (t.name.rfind("param/decoder.", 0) == 0) {
       ASSERT_NE(before, nullptr) << t.name;
       EXPECT_EQ(t.values, before->values) << t.name << " changed although frozen";
@@ -259,19 +259,19 @@ TEST_F(TrainerTest, InitDecoderCopiesAndFreezeKeepsTheDecoder) {
   EXPECT_EQ(frozen.representation->to_json(), pretrained.representation->to_json());
 
   // Not frozen: copied at the start, then trained (differs from the pretrained weights).
-  Config unfrozen = tiny_config(Task::kSpeech, dir.file("unfrozen"), 10);
+  config::Config unfrozen = tiny_config(Task::kSpeech, dir.file("unfrozen"), 10);
   unfrozen.train.init_decoder = pretrain;
   run(unfrozen, Task::kSpeech);
-  const TrainedModel trained = load_trained_model(unfrozen.train.out, kLatestCheckpoint);
+  const model::TrainedModel trained = model::load_trained_model(unfrozen.train.out, model::kLatestCheckpoint);
   EXPECT_NE(trained.checkpoint.find("param/decoder.out.W")->values,
             pretrained.checkpoint.find("param/decoder.out.W")->values);
 
   // Incompatible: other hidden size, other representation options.
-  Config wider = tiny_config(Task::kSpeech, dir.file("wider"), 10);
+  config::Config wider = tiny_config(Task::kSpeech, dir.file("wider"), 10);
   wider.model.hidden = 16;
   wider.train.init_decoder = pretrain;
   EXPECT_THROW(run(wider, Task::kSpeech), DataError);
-  Config other_rep = tiny_config(Task::kSpeech, dir.file("other-rep"), 10);
+  config::Config other_rep = tiny_config(Task::kSpeech, dir.file("other-rep"), 10);
   other_rep.motion.root_position = "none";
   other_rep.train.init_decoder = pretrain;
   try {
@@ -280,16 +280,16 @@ TEST_F(TrainerTest, InitDecoderCopiesAndFreezeKeepsTheDecoder) {
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("motion.root_position"), std::string::npos) << e.what();
   }
-  Config missing = tiny_config(Task::kSpeech, dir.file("missing"), 10);
+  config::Config missing = tiny_config(Task::kSpeech, dir.file("missing"), 10);
   missing.train.init_decoder = dir.file("no-such-run");
   EXPECT_THROW(run(missing, Task::kSpeech), DataError);
 }
 
 TEST_F(TrainerTest, ResumeFromACheckpointWithHeaderFieldsOfTheWrongTypeIsBadData) {
   testing::TempDir dir;
-  Config config = tiny_config(Task::kMotion, dir.file("run"), 10);
+  config::Config config = tiny_config(Task::kMotion, dir.file("run"), 10);
   run(config, Task::kMotion);
-  const std::string latest = config.train.out + "/" + kLatestCheckpoint;
+  const std::string latest = config.train.out + "/" + model::kLatestCheckpoint;
   const std::string good = read_file(latest);
   config.train.iterations = 20;
   // Each edit keeps the checksum valid (the checkpoint is written again), so only the header's
@@ -305,9 +305,9 @@ TEST_F(TrainerTest, ResumeFromACheckpointWithHeaderFieldsOfTheWrongTypeIsBadData
       {"hidden beyond int", [](json& h) { h["model"]["hidden"] = 1099511627788ULL; }},
   };
   for (const auto& [name, edit] : edits) {
-    Checkpoint c = decode_checkpoint(good, latest);
+    model::Checkpoint c = model::decode_checkpoint(good, latest);
     edit(c.header);
-    write_checkpoint(latest, c);
+    model::write_checkpoint(latest, c);
     try {
       run(config, Task::kMotion, config.train.out);
       ADD_FAILURE() << name << ": resumed";
@@ -326,7 +326,7 @@ TEST_F(TrainerTest, ConfigProblemsStopBeforeTraining) {
   // Unwritable output: a file where the folder should be.
   const std::string blocker = dir.file("file");
   std::ofstream(blocker) << "x";
-  Config config = tiny_config(Task::kMotion, blocker + "/run", 10);
+  config::Config config = tiny_config(Task::kMotion, blocker + "/run", 10);
   try {
     run(config, Task::kMotion);
     FAIL() << "unwritable run folder accepted";
@@ -334,9 +334,9 @@ TEST_F(TrainerTest, ConfigProblemsStopBeforeTraining) {
     EXPECT_NE(std::string(e.what()).find("train.out"), std::string::npos) << e.what();
   }
   // Wrong arrangement for the task, speech without audio.
-  Config wrong = tiny_config(Task::kMotion, dir.file("wrong"), 10);
+  config::Config wrong = tiny_config(Task::kMotion, dir.file("wrong"), 10);
   EXPECT_THROW(run(wrong, Task::kSpeech), ConfigError);
-  Config no_audio = tiny_config(Task::kSpeech, dir.file("no-audio"), 10);
+  config::Config no_audio = tiny_config(Task::kSpeech, dir.file("no-audio"), 10);
   no_audio.corpus.audio = false;
   EXPECT_THROW(run(no_audio, Task::kSpeech), ConfigError);
 }
@@ -355,8 +355,8 @@ TEST_F(TrainerTest, EveryWorkerThreadFlushesSubnormalsDuringTraining) {
   for (const bool flush : {true, false}) {
     SCOPED_TRACE(flush ? "nn.flush_denormals true" : "nn.flush_denormals false");
     const testing::TempDir dir;
-    ConfigLayers layers(task_defaults(Task::kSpeech));
-    layers.add_json(config_to_json(tiny_config(Task::kSpeech, dir.file("run"), 4)), "tiny");
+    config::ConfigLayers layers(task_defaults(Task::kSpeech));
+    layers.add_json(config::config_to_json(tiny_config(Task::kSpeech, dir.file("run"), 4)), "tiny");
     layers.set("train.threads", 2, "test");
     layers.set("nn.flush_denormals", flush, "test");
     const nn::FloatMode before = nn::float_mode();
@@ -389,8 +389,8 @@ namespace {
 TEST_F(TrainerTest, ChainedWindowsNeedSpeechAndTakesLongEnoughForTheChain) {
   const testing::TempDir dir;
   {
-    ConfigLayers layers(task_defaults(Task::kMotion));
-    layers.add_json(config_to_json(tiny_config(Task::kMotion, dir.file("motion"), 2)), "tiny");
+    config::ConfigLayers layers(task_defaults(Task::kMotion));
+    layers.add_json(config::config_to_json(tiny_config(Task::kMotion, dir.file("motion"), 2)), "tiny");
     layers.set("train.chain_windows", 2, "test");
     try {
       run(layers.resolve(), Task::kMotion);
@@ -400,8 +400,8 @@ TEST_F(TrainerTest, ChainedWindowsNeedSpeechAndTakesLongEnoughForTheChain) {
     }
   }
   for (const int K : {95, 96}) {
-    ConfigLayers layers(task_defaults(Task::kSpeech));
-    layers.add_json(config_to_json(tiny_config(Task::kSpeech, dir.file("speech" + std::to_string(K)), 2)), "tiny");
+    config::ConfigLayers layers(task_defaults(Task::kSpeech));
+    layers.add_json(config::config_to_json(tiny_config(Task::kSpeech, dir.file("speech" + std::to_string(K)), 2)), "tiny");
     layers.set("train.chain_windows", K, "test");
     layers.set("train.eval_every", 1, "test");
     if (K == 95) {
@@ -421,8 +421,8 @@ TEST_F(TrainerTest, ChainedWindowsNeedSpeechAndTakesLongEnoughForTheChain) {
 TEST_F(TrainerTest, WholeTakeChoiceFixedValidationRestWindowsAndVelocityLoss) {
   const testing::TempDir dir;
   auto config = [&](const std::string& name, const json& overrides) {
-    ConfigLayers layers(task_defaults(Task::kSpeech));
-    layers.add_json(config_to_json(tiny_config(Task::kSpeech, dir.file(name), 40)), "tiny");
+    config::ConfigLayers layers(task_defaults(Task::kSpeech));
+    layers.add_json(config::config_to_json(tiny_config(Task::kSpeech, dir.file(name), 40)), "tiny");
     for (auto it = overrides.begin(); it != overrides.end(); ++it) layers.set(it.key(), it.value(), "test");
     return layers.resolve();
   };
@@ -443,7 +443,7 @@ TEST_F(TrainerTest, WholeTakeChoiceFixedValidationRestWindowsAndVelocityLoss) {
     }
   }
   EXPECT_EQ(whole.best_iteration, lowest_at);
-  EXPECT_EQ(load_trained_model(dir.file("whole")).iteration, lowest_at);
+  EXPECT_EQ(model::load_trained_model(dir.file("whole")).iteration, lowest_at);
   // Fixed validation: a model that does not change (learning rate 1e-30) scores the same windows alike.
   const TrainResult still = run(config("still", {{"train.fixed_validation", true}, {"optim.learning_rate", 1e-30}}),
                                 Task::kSpeech);

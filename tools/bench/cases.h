@@ -8,7 +8,7 @@
 
 #include <string>
 
-namespace gesturegru::train {
+namespace gesturegru::parallel {
 class Communicator;
 }
 
@@ -36,7 +36,7 @@ nlohmann::json run_model_case(const std::string& name, nn::Arrangement arrangeme
 nlohmann::json run_subnormal_case(int iterations);
 
 // One rank's part of a data-parallel step (also the --ranks-worker under mpirun).
-nlohmann::json run_rank_step(train::Communicator& comm, int global_batch, int iterations, bool flush);
+nlohmann::json run_rank_step(parallel::Communicator& comm, int global_batch, int iterations, bool flush);
 
 // One rank, one rank at batch 2, two ranks under mpirun (shared memory, TCP loopback) and the
 // scaling model; each in processes of its own (the parent forks and starts them).

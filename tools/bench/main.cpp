@@ -10,8 +10,8 @@
 
 #include "gesturegru/nn/float_mode.h"
 #include "gesturegru/nn/kernel_level.h"
-#include "gesturegru/train/cli.h"
-#include "gesturegru/train/distributed.h"
+#include "gesturegru/config/cli.h"
+#include "gesturegru/parallel/distributed.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 
@@ -96,7 +96,7 @@ nlohmann::json run_cases(const std::vector<BenchCase>& cases, const std::functio
 }  // namespace
 
 int main(int argc, char** argv) {
-  gesturegru::train::CommandLine cli("bench",
+  gesturegru::config::CommandLine cli("bench",
                                      "Times the GRU seq2seq model at the paper's shapes and the speech-to-motion "
                                      "pipeline. The config keys listed below are not used here.",
                                      nlohmann::json::object(), /*training_flags=*/false);
@@ -140,7 +140,7 @@ int main(int argc, char** argv) {
   o.flush_denormals = !no_flush;
   if (ranks_worker) {
     try {
-      gesturegru::train::MpiRuntime mpi(&argc, &argv);
+      gesturegru::parallel::MpiRuntime mpi(&argc, &argv);
       nn::set_num_threads(o.rank_threads);
       const nlohmann::json j = bench::run_rank_step(mpi.world(), o.rank_batch, o.iterations, o.flush_denormals);
       if (mpi.world().rank() == 0) std::cout << j.dump() << "\n";

@@ -12,10 +12,10 @@
 #include "gesturegru/nn/kernel_level.h"
 #include "gesturegru/render/figure_loader.h"
 #include "gesturegru/render/renderer.h"
-#include "gesturegru/train/motion_stream_writer.h"
-#include "gesturegru/train/predictor.h"
-#include "gesturegru/train/stream_predictor.h"
-#include "gesturegru/train/trained_model.h"
+#include "gesturegru/predict/motion_stream_writer.h"
+#include "gesturegru/predict/predictor.h"
+#include "gesturegru/predict/stream_predictor.h"
+#include "gesturegru/model/trained_model.h"
 #include "gesturegru/util/error.h"
 
 #include <chrono>
@@ -88,9 +88,9 @@ gesturegru::motion::BvhMotion with_motion_dims(gesturegru::motion::BvhMotion m, 
 // predict needs around it, built as load_trained_model would from a checkpoint: the default config
 // (50 fps, 27 log-mel bands), an expmap representation of the synthetic skeleton (54 dims) and
 // normalisers fitted on 20 s of synthetic motion and speech-like audio.
-gesturegru::train::TrainedModel make_paper_model(const BenchOptions& o) {
+gesturegru::model::TrainedModel make_paper_model(const BenchOptions& o) {
   namespace corpus = gesturegru::corpus;
-  gesturegru::train::TrainedModel tm;
+  gesturegru::model::TrainedModel tm;
   tm.path = "(bench: random-initialised paper-size model)";
   tm.model_config = nn::Seq2SeqConfig::paper(nn::Arrangement::kSpeechShallow);
   const std::string reference = (fs::path(o.work_dir) / "reference.bvh").string();
@@ -156,24 +156,23 @@ nlohmann::json write_long_bvh(const BenchOptions& o) {
 }
 
 nlohmann::json run_predict_case(const BenchOptions& o) {
-  namespace train = gesturegru::train;
   const std::string wav = wav_path(o);
-  train::TrainedModel tm = make_paper_model(o);
+  model::TrainedModel tm = make_paper_model(o);
   const std::int64_t parameters = tm.model->parameter_count();
-  const train::PredictOptions predict_options = tm.config.predict;  // defaults: BVH at 50 fps, hop = To
-  train::Predictor predictor(std::move(tm), predict_options, {}, nn::NumericsOptions{o.flush_denormals});
+  const config::PredictOptions predict_options = tm.config.predict;  // defaults: BVH at 50 fps, hop = To
+  predict::Predictor predictor(std::move(tm), predict_options, {}, nn::NumericsOptions{o.flush_denormals});
 
   // End to end, as the predict executable runs after loading the model: one run (a 10-minute file
   // is ~1500 windows, so first-call allocations do not matter and a warm-up would double the time).
   const std::string out_dir = (fs::path(o.work_dir) / "predicted").string();
   std::ostringstream log;
-  train::PredictReport report;
+  predict::PredictReport report;
   const double end_to_end = time_once([&] { report = predictor.run({wav}, out_dir, log, /*quiet=*/true); });
   if (report.succeeded() != 1 || report.files.size() != 1) {
     throw RuntimeFailure("predict on '" + wav + "' failed: " +
                          (report.files.empty() ? log.str() : report.files[0].error));
   }
-  const train::PredictedFile& done = report.files[0];
+  const predict::PredictedFile& done = report.files[0];
   const double end_to_end_peak = peak_rss_mb();  // model set-up and run(), before the parts below
 
   // The parts, one run each, in the order run() does them.
@@ -194,7 +193,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
       {"end_to_end_rtf", audio_s / end_to_end}, {"end_to_end_peak_rss_mb", end_to_end_peak},
       {"read_audio_s", read_s}, {"logmel_s", logmel_s}, {"model_s", model_s}, {"model_rtf", audio_s / model_s},
       {"write_bvh_s", write_s}};
-  j.update(gesturegru::train::model_section_json(predictor.model().model_config));
+  j.update(gesturegru::model::model_section_json(predictor.model().model_config));
   std::cerr << "predict: " << audio_s << " s of audio end to end in " << end_to_end << " s ("
             << audio_s / end_to_end << "x real time); model part " << model_s << " s (" << audio_s / model_s
             << "x), read " << read_s << " s, log-mel " << logmel_s << " s, BVH write " << write_s << " s\n";
@@ -203,10 +202,10 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   // its times and how far its motion is from the float motion above.
   nlohmann::json bf = {{"available", nn::cpu_has_bfloat16_arithmetic()}};
   if (nn::cpu_has_bfloat16_arithmetic()) {
-    train::PredictOptions bf_options = predict_options;
+    config::PredictOptions bf_options = predict_options;
     bf_options.arithmetic = nn::to_string(nn::GruArithmetic::kBfloat16);
-    train::Predictor bf_predictor(make_paper_model(o), bf_options, {}, nn::NumericsOptions{o.flush_denormals});
-    train::PredictReport bf_report;
+    predict::Predictor bf_predictor(make_paper_model(o), bf_options, {}, nn::NumericsOptions{o.flush_denormals});
+    predict::PredictReport bf_report;
     const double bf_end_to_end = time_once([&] { bf_report = bf_predictor.run({wav}, out_dir, log, /*quiet=*/true); });
     if (bf_report.succeeded() != 1) throw RuntimeFailure("bfloat16 predict on '" + wav + "' failed: " + log.str());
     gesturegru::motion::FrameMatrix bf_frames;
@@ -236,13 +235,12 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
 }
 
 nlohmann::json run_stream_case(const BenchOptions& o) {
-  namespace train = gesturegru::train;
   using Clock = std::chrono::steady_clock;
   nlohmann::json j;
   j["load_average_before"] = load_average();
-  train::TrainedModel tm = make_paper_model(o);
-  train::PredictOptions options = tm.config.predict;
-  train::Predictor predictor(std::move(tm), options, {}, nn::NumericsOptions{o.flush_denormals});
+  model::TrainedModel tm = make_paper_model(o);
+  config::PredictOptions options = tm.config.predict;
+  predict::Predictor predictor(std::move(tm), options, {}, nn::NumericsOptions{o.flush_denormals});
   NullBuffer null_buffer;
   std::ostream null_out(&null_buffer);
   const double fps = predictor.model_fps();
@@ -250,11 +248,11 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
   // 1. Compute per window over the long signal, fed as fast as the model takes it (hop 20).
   {
     const std::vector<float> signal = gesturegru::audio::make_test_signal(o.predict_minutes * 60.0, kSampleRate);
-    train::StreamPredictor stream(predictor, kSampleRate);
-    train::MotionStreamWriter writer(null_out, "bench", "bvh", predictor.model());
+    predict::StreamPredictor stream(predictor, kSampleRate);
+    predict::MotionStreamWriter writer(null_out, "bench", "bvh", predictor.model());
     std::vector<double> compute;
     compute.reserve(static_cast<std::size_t>(o.predict_minutes * 60 * fps / predictor.hop()) + 2);
-    stream.on_window = [&](const train::StreamWindow& w) { compute.push_back(w.compute_seconds); };
+    stream.on_window = [&](const predict::StreamWindow& w) { compute.push_back(w.compute_seconds); };
     const auto start = Clock::now();
     for (std::size_t done = 0; done < signal.size(); done += kPiece) {
       stream.push(signal.data() + done, std::min(kPiece, signal.size() - done), writer);
@@ -280,18 +278,18 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
   nlohmann::json hops = nlohmann::json::array();
   for (const std::string join : {"crossfade", "newest"})
   for (int hop : {20, 10, 5}) {
-    train::PredictOptions hop_options = options;
+    config::PredictOptions hop_options = options;
     hop_options.hop = hop;
     hop_options.join = join;
-    train::Predictor hop_predictor(make_paper_model(o), hop_options, {}, nn::NumericsOptions{o.flush_denormals});
-    train::StreamPredictor stream(hop_predictor, kSampleRate);
-    train::MotionStreamWriter writer(null_out, "bench", "bvh", hop_predictor.model());
+    predict::Predictor hop_predictor(make_paper_model(o), hop_options, {}, nn::NumericsOptions{o.flush_denormals});
+    predict::StreamPredictor stream(hop_predictor, kSampleRate);
+    predict::MotionStreamWriter writer(null_out, "bench", "bvh", hop_predictor.model());
     std::vector<double> lag, compute;
     lag.reserve(static_cast<std::size_t>(o.stream_seconds * fps) + 2);
     compute.reserve(static_cast<std::size_t>(o.stream_seconds * fps / hop) + 2);
     Clock::time_point t0;
     double first_frame = -1;
-    stream.on_window = [&](const train::StreamWindow& w) {
+    stream.on_window = [&](const predict::StreamWindow& w) {
       compute.push_back(w.compute_seconds);
       const double written = std::chrono::duration<double>(w.written - t0).count();
       if (w.frames > 0 && w.first_frame == 0) first_frame = written;

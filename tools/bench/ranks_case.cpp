@@ -7,7 +7,7 @@
 #include "gesturegru/nn/loss.h"
 #include "gesturegru/nn/optimizer.h"
 #include "gesturegru/nn/kernel_level.h"
-#include "gesturegru/train/distributed.h"
+#include "gesturegru/parallel/distributed.h"
 #include "gesturegru/util/error.h"
 
 #include <unistd.h>
@@ -22,18 +22,18 @@ namespace gesturegru::bench {
 namespace fs = std::filesystem;
 
 // One rank's part of the step: this rank's share of `global_batch` windows through the paper's
-// shallow model, the gradient sum over the ranks (train::GradientSum, 4 MB buckets as
+// shallow model, the gradient sum over the ranks (parallel::GradientSum, 4 MB buckets as
 // train.allreduce_bucket_mb), the clipped SGD step; timed without and with the overlap of
 // train.allreduce_overlap (the decoder's buckets started from the backward pass, while the
 // encoder's backward runs, with the communicator's progress thread), the two alternating step by
 // step so that both see the same load. Rank 0's JSON has the means over the ranks.
-nlohmann::json run_rank_step(train::Communicator& comm, int global_batch, int iterations, bool flush) {
+nlohmann::json run_rank_step(parallel::Communicator& comm, int global_batch, int iterations, bool flush) {
   const nn::ScopedFloatMode float_mode(flush);
   const nn::Seq2SeqConfig config = nn::Seq2SeqConfig::paper(nn::Arrangement::kSpeechShallow);
   nn::Seq2Seq<float> model(config);
   Rng init(1);
   model.initialize(init);
-  const auto share = train::share_of(static_cast<std::size_t>(global_batch), comm.rank(), comm.size());
+  const auto share = parallel::share_of(static_cast<std::size_t>(global_batch), comm.rank(), comm.size());
   const int B = static_cast<int>(share.end - share.begin);
   Rng rng(100 + static_cast<std::uint64_t>(comm.rank()));
   const Mat input = random_matrix(rng, B * config.encoder_steps, config.input_dim);
@@ -41,7 +41,7 @@ nlohmann::json run_rank_step(train::Communicator& comm, int global_batch, int it
   const Mat target = random_matrix(rng, B * config.decoder_steps, config.motion_dim);
   nn::OptimizerOptions options;
   nn::Optimizer<float> optimizer(options, model.parameters(), model.gradients());
-  train::GradientSum sum(model.gradients(), 4.0);
+  parallel::GradientSum sum(model.gradients(), 4.0);
   // The seconds from the decoder's gradients being complete to the end of the backward pass (the
   // encoder's backward: the time the decoder's sum can hide in).
   double decoder_done = 0;
@@ -166,7 +166,7 @@ nlohmann::json scaling_model(double t16, double t2, double bytes, double decoder
 // `transport` "tcp" keeps the ranks on TCP over loopback (as between nodes) instead of shared memory.
 nlohmann::json run_ranks_under_mpirun(int ranks, int global_batch, int iterations, int threads, bool flush,
                                       const std::string& transport = "") {
-  if (!train::mpi_available()) return {{"skipped", "the build has no MPI (GESTUREGRU_MPI)"}};
+  if (!parallel::mpi_available()) return {{"skipped", "the build has no MPI (GESTUREGRU_MPI)"}};
   if (std::system("command -v mpirun >/dev/null 2>&1") != 0) return {{"skipped", "mpirun not on PATH (openmpi-bin)"}};
   const std::string self = fs::read_symlink("/proc/self/exe").string();
   std::string command = "mpirun --oversubscribe -np " + std::to_string(ranks);
@@ -195,7 +195,7 @@ nlohmann::json run_ranks_case(const BenchOptions& o) {
   auto one_rank = [&](const std::string& name, int batch) {
     return run_in_child(name, [&] {
       nn::set_num_threads(rank_threads);
-      train::SingleProcess single;
+      parallel::SingleProcess single;
       return run_rank_step(single, batch, o.iterations, o.flush_denormals);
     });
   };

@@ -17,9 +17,9 @@
 #include "gesturegru/audio/logmel.h"
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/motion/c3d.h"
-#include "gesturegru/train/checkpoint.h"
-#include "gesturegru/train/config.h"
-#include "gesturegru/train/trained_model.h"
+#include "gesturegru/model/checkpoint.h"
+#include "gesturegru/config/config.h"
+#include "gesturegru/model/trained_model.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/hash.h"
 
@@ -129,12 +129,12 @@ inline void run_audio(const std::uint8_t* data, std::size_t size) {
 inline void run_config(const std::uint8_t* data, std::size_t size) {
   const std::string path = scratch_path(".json");
   write_scratch(path, as_text(data, size));
-  train::Config config;
-  train::ConfigLayers layers;
+  config::Config config;
+  config::ConfigLayers layers;
   if (!accepted<ConfigError>([&] { layers.add_file(path); config = layers.resolve(); })) return;
-  const nlohmann::json j = train::config_to_json(config);
+  const nlohmann::json j = config::config_to_json(config);
   try {
-    if (train::config_to_json(train::config_from_json(j, "fuzz-roundtrip")) != j) {
+    if (config::config_to_json(config::config_from_json(j, "fuzz-roundtrip")) != j) {
       throw FuzzFinding("config JSON round trip changed a value");
     }
   } catch (const ConfigError& e) {
@@ -152,10 +152,10 @@ inline void run_checkpoint(const std::uint8_t* data, std::size_t size) {
     const std::uint64_t sum = fnv1a64(bytes.data(), bytes.size() - 8);
     for (int i = 0; i < 8; ++i) bytes[bytes.size() - 8 + i] = static_cast<char>((sum >> (8 * i)) & 0xff);
   }
-  if (!accepted([&] { (void)train::decode_checkpoint(bytes, "fuzz.ckpt"); })) return;
+  if (!accepted([&] { (void)model::decode_checkpoint(bytes, "fuzz.ckpt"); })) return;
   const std::string path = scratch_path(".ckpt");
   write_scratch(path, bytes);
-  accepted([&] { (void)train::load_trained_model(path); });
+  accepted([&] { (void)model::load_trained_model(path); });
 }
 
 }  // namespace gesturegru::fuzz

@@ -10,7 +10,7 @@
 #include "gesturegru/corpus/synthetic.h"
 #include "gesturegru/motion/bvh.h"
 #include "gesturegru/motion/c3d.h"
-#include "gesturegru/train/checkpoint.h"
+#include "gesturegru/model/checkpoint.h"
 #include "gesturegru/train/trainer.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -91,7 +91,7 @@ int main(int argc, char** argv) {
     synth.validation_takes = 1;
     synth.sample_rate = 8000;
     corpus::write_synthetic_corpus(synth);
-    train::ConfigLayers layers(train::task_defaults(train::Task::kMotion));
+    config::ConfigLayers layers(train::task_defaults(train::Task::kMotion));
     fs::remove_all(scratch / "run");
     layers.add_json({{"model", {{"hidden", 8}, {"encoder_steps", 10}, {"decoder_steps", 5}}},
                      {"corpus", {{"folder", synth.out_dir}, {"num_validation_takes", 1}, {"audio", false},
@@ -100,12 +100,12 @@ int main(int argc, char** argv) {
                                 {"eval_every", 1}, {"eval_windows", 2}, {"checkpoint_every", 0}, {"quiet", true}}}},
                     "make-fuzz-seeds");
     train::run_training(layers.resolve(), train::Task::kMotion);
-    put(out / "checkpoint", "run-latest.ckpt", "\x01" + read_file((scratch / "run" / train::kLatestCheckpoint).string()));
-    train::Checkpoint small;
+    put(out / "checkpoint", "run-latest.ckpt", "\x01" + read_file((scratch / "run" / model::kLatestCheckpoint).string()));
+    model::Checkpoint small;
     small.header = {{"note", "hand-made"}};
     small.tensors.push_back({"param/w", 2, 3, {1, 2, 3, 4, 5, 6}});
     small.tensors.push_back({"optim/m/w", 1, 1, {0.5f}});
-    put(out / "checkpoint", "tensors-only.ckpt", "\x01" + train::encode_checkpoint(small));
+    put(out / "checkpoint", "tensors-only.ckpt", "\x01" + model::encode_checkpoint(small));
     fs::remove_all(scratch);
   } catch (const std::exception& e) {
     std::cerr << "make-fuzz-seeds: " << e.what() << "\n";

@@ -11,8 +11,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "gesturegru/train/config.h"
-#include "gesturegru/train/trained_model.h"
+#include "gesturegru/config/config.h"
+#include "gesturegru/model/trained_model.h"
 
 namespace gesturegru::onnx {
 
@@ -37,6 +37,6 @@ std::string sidecar_path_for(const std::string& out);
 // than 0 or the decoder steps (the sidecar describes windows chained without overlap) and for an
 // `out` that names no file.
 ExportResult export_model(const std::string& run_or_checkpoint, const std::string& out,
-                          const train::PredictOptions& predict, std::ostream& log);
+                          const config::PredictOptions& predict, std::ostream& log);
 
 }  // namespace gesturegru::onnx

@@ -9,9 +9,9 @@
 #include "gesturegru/nn/optimizer.h"
 #include "gesturegru/util/rng.h"
 #include "gesturegru/nn/seq2seq.h"
-#include "gesturegru/train/checkpoint.h"
-#include "gesturegru/train/config.h"
-#include "gesturegru/train/trained_model.h"
+#include "gesturegru/model/checkpoint.h"
+#include "gesturegru/config/config.h"
+#include "gesturegru/model/trained_model.h"
 #include "gesturegru/train/trainer.h"
 #include "gesturegru/train/training_data.h"
 
@@ -35,14 +35,14 @@ struct RunState {
 };
 
 // The checkpoint at `iteration` after `elapsed_seconds` of training.
-Checkpoint training_checkpoint(const Config& config, Task task, const TrainingData& data,
+model::Checkpoint training_checkpoint(const config::Config& config, Task task, const TrainingData& data,
                                const nn::Seq2SeqConfig& model_config, nn::Seq2Seq<float>& model,
                                nn::Optimizer<float>& optimizer, const RunState& state, long long iteration,
                                double elapsed_seconds);
 
 // Weights, optimiser state and run state from the run's latest checkpoint. DataError naming it
 // when its task, model or optimiser differ from the config, or a field is missing or mistyped.
-void restore_training(const TrainedModel& latest, Task task, const Config& config,
+void restore_training(const model::TrainedModel& latest, Task task, const config::Config& config,
                       const nn::Seq2SeqConfig& model_config, nn::Seq2Seq<float>& model,
                       nn::Optimizer<float>& optimizer, RunState& state);
 

@@ -12,8 +12,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "gesturegru/train/config.h"
-#include "gesturegru/train/distributed.h"
+#include "gesturegru/config/config.h"
+#include "gesturegru/parallel/distributed.h"
 
 namespace gesturegru::train {
 
@@ -42,7 +42,7 @@ struct TrainHooks {
   // gradients make the same step on every rank; rank 0 alone writes the run folder and the log.
   // Errors every rank sees (a refused start, divergence, an interruption) are thrown on all as
   // AllRanksError; any other error is thrown on its rank alone (the caller aborts the job).
-  Communicator* communicator = nullptr;
+  parallel::Communicator* communicator = nullptr;
 };
 
 struct TrainResult {
@@ -62,7 +62,7 @@ struct TrainResult {
 // Errors: ConfigError (bad or inconsistent config, unwritable train.out before any training),
 // DataError (corpus, incompatible init-decoder / resume checkpoint), RuntimeFailure (non-finite
 // loss or gradient, naming the iteration; checkpoints from before it are kept), Interrupted.
-TrainResult run_training(const Config& config, Task task, const std::string& resume_dir = "",
+TrainResult run_training(const config::Config& config, Task task, const std::string& resume_dir = "",
                          const TrainHooks& hooks = {});
 
 // SIGINT and SIGTERM set the process-wide interrupt flag (a second signal kills as usual).

@@ -17,14 +17,14 @@
 #include "gesturegru/corpus/windows.h"
 #include "gesturegru/metrics/realism.h"
 #include "gesturegru/metrics/window_metrics.h"
-#include "gesturegru/train/config.h"
-#include "gesturegru/train/trained_model.h"
+#include "gesturegru/config/config.h"
+#include "gesturegru/model/trained_model.h"
 #include "gesturegru/train/trainer.h"
 
 namespace gesturegru::train {
 
 struct TrainingData {
-  std::unique_ptr<TrainedModel> source_model;  // resume checkpoint or pretrained decoder; may be null
+  std::unique_ptr<model::TrainedModel> source_model;  // resume checkpoint or pretrained decoder; may be null
   std::unique_ptr<corpus::Corpus> corpus;
   corpus::Normalizer motion_norm, audio_norm;  // audio_norm empty for motion pretraining
   nlohmann::json normalisation;                // {"motion": ..., "audio": ... or null}
@@ -50,7 +50,7 @@ std::vector<metrics::Mat> rest_audio_pool(const audio::LogMelOptions& options, c
 // train.init_decoder checkpoint when pretrained, so that columns and statistics match the
 // weights) and writes the statistics to `normalisation_file` (unless empty: ranks other than 0). ConfigError for a corpus without
 // validation takes or a pretrained decoder of other motion vectors; DataError as the loaders.
-TrainingData prepare_training_data(const Config& config, Task task, const std::string& resume_dir,
+TrainingData prepare_training_data(const config::Config& config, Task task, const std::string& resume_dir,
                                    const std::string& normalisation_file, std::ostream& log);
 
 }  // namespace gesturegru::train
