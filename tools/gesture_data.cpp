@@ -17,7 +17,7 @@
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/motion/pose_import.h"
 #include "gesturegru/motion/resample.h"
-#include "gesturegru/train/cli.h"
+#include "gesturegru/config/cli.h"
 #include "gesturegru/util/error.h"
 #include "gesturegru/util/npy.h"
 #include "gesturegru/util/text.h"
@@ -248,7 +248,7 @@ struct Subcommands {
 };
 
 // info, logmel and the conversions between motion files and .npy.
-void add_conversions(train::CommandLine& cli, Arguments& a, Subcommands& s) {
+void add_conversions(config::CommandLine& cli, Arguments& a, Subcommands& s) {
   CLI::App& app = cli.app();
   s.info = app.add_subcommand("info", "JSON summary of a sound file, BVH or C3D");
   s.info->add_option("FILE", a.in, "Input file")->required();
@@ -321,7 +321,7 @@ void add_imports(CLI::App& app, Arguments& a, Subcommands& s) {
 }
 
 // The chosen subcommand's run; -1 when none was given.
-int run(const Subcommands& s, const train::Config& config, Arguments& a) {
+int run(const Subcommands& s, const config::Config& config, Arguments& a) {
   if (*s.info) return cmd_info(a.in);
   if (*s.logmel) return cmd_logmel(a.in, a.out, config.audio);
   if (*s.bvh2npy) return cmd_bvh2npy(a.in, a.out, a.fps, config.motion);
@@ -347,7 +347,7 @@ int run(const Subcommands& s, const train::Config& config, Arguments& a) {
 
 int main(int argc, char** argv) {
   try {
-    train::CommandLine cli("gesture-data",
+    config::CommandLine cli("gesture-data",
                            "Show and convert what gesturegru's loaders see (WAV, BVH, C3D <-> .npy + JSON sidecar); "
                            "the audio.* and motion.* keys (--config, --set or the flags) shape logmel and bvh2npy",
                            json::object(), /*training_flags=*/false);
