@@ -2,6 +2,7 @@
 
 #include <set>
 
+#include "gesturegru/nn/critic.h"
 #include "gesturegru/nn/gru.h"
 #include "gesturegru/util/error.h"
 
@@ -51,6 +52,10 @@ void TrainOptions::register_options(util::OptionRegistry<TrainOptions>& r) {
           between(0, 1e6));
   r.field("critic_hidden", &T::critic_hidden, "GRU units of the adversarial critic (train.adversarial_loss)",
           between(1, 4096));
+  r.field("critic_input", &T::critic_input,
+          "what the adversarial critic reads of each frame: pose_velocity (the pose and its change) or velocity "
+          "(the change only: how the window moves, not where)",
+          one_of(nn::critic_input_names()));
   r.field("critic_learning_rate", &T::critic_learning_rate,
           "Adam learning rate of the adversarial critic (train.adversarial_loss)", between(1e-8, 1));
   r.field("fixed_validation", &T::fixed_validation,

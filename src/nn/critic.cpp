@@ -5,17 +5,37 @@
 #include "gesturegru/util/error.h"
 
 #include <cmath>
+#include <iterator>
 #include <string>
 
 namespace gesturegru::nn {
 
 using detail::check_shape;
 
+namespace {
+constexpr const char* kCriticInputNames[] = {"pose_velocity", "velocity"};
+}  // namespace
+
+std::string to_string(CriticInput input) { return kCriticInputNames[static_cast<int>(input)]; }
+
+std::vector<std::string> critic_input_names() {
+  return {std::begin(kCriticInputNames), std::end(kCriticInputNames)};
+}
+
+CriticInput parse_critic_input(const std::string& name) {
+  const auto names = critic_input_names();
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (names[i] == name) return static_cast<CriticInput>(i);
+  }
+  throw ConfigError("critic input '" + name + "': expected pose_velocity or velocity");
+}
+
 template <class T>
-MotionCritic<T>::MotionCritic(int motion_dim, int condition_dim, int hidden)
+MotionCritic<T>::MotionCritic(int motion_dim, int condition_dim, int hidden, CriticInput input)
     : motion_dim_(motion_dim),
       condition_dim_(condition_dim),
-      gru_(2 * motion_dim + (condition_dim > 0 ? condition_dim : 0), hidden),
+      pose_dim_(input == CriticInput::kPoseAndVelocity ? motion_dim : 0),
+      gru_(pose_dim_ + motion_dim + (condition_dim > 0 ? condition_dim : 0), hidden),
       out_(hidden, 1) {
   if (motion_dim <= 0 || condition_dim < 0) {
     throw ConfigError("MotionCritic: motion_dim must be positive and condition_dim non-negative, got " +
@@ -38,7 +58,7 @@ void MotionCritic<T>::zero_grad() {
 template <class T>
 void MotionCritic<T>::forward(Matrix<T>* scores, const Matrix<T>& motion, const Matrix<T>& previous,
                               const Matrix<T>& condition, int steps) {
-  const int Dm = motion_dim_, Dc = condition_dim_, H = hidden();
+  const int Dm = motion_dim_, Dc = condition_dim_, P = pose_dim_, H = hidden();
   if (steps < 1 || motion.rows() % steps != 0) {
     throw ConfigError("MotionCritic: " + std::to_string(motion.rows()) + " motion rows are not clips of " +
                       std::to_string(steps) + " frames");
@@ -48,7 +68,7 @@ void MotionCritic<T>::forward(Matrix<T>* scores, const Matrix<T>& motion, const 
   check_shape("MotionCritic: previous frames", previous, W, Dm);
   if (Dc > 0) check_shape("MotionCritic: condition", condition, Eigen::Index(W) * S, Dc);
   if (W != clips_ || S != steps_) {
-    x_.resize(Eigen::Index(S) * W, 2 * Dm + Dc);  // S*W x (2 Dm + Dc)
+    x_.resize(Eigen::Index(S) * W, P + Dm + Dc);  // S*W x (P + Dm + Dc)
     h0_.setZero(W, H);                             // W x H
     final_.resize(W, H);                           // W x H
     d_final_.resize(W, H);                         // W x H
@@ -58,8 +78,8 @@ void MotionCritic<T>::forward(Matrix<T>* scores, const Matrix<T>& motion, const 
   for (int w = 0; w < W; ++w) {
     for (int j = 0; j < S; ++j) {
       const Eigen::Index row = Eigen::Index(j) * W + w, frame = Eigen::Index(w) * S + j;
-      x_.row(row).head(Dm) = motion.row(frame);
-      x_.row(row).segment(Dm, Dm) = motion.row(frame) - (j > 0 ? motion.row(frame - 1) : previous.row(w));
+      if (P > 0) x_.row(row).head(P) = motion.row(frame);
+      x_.row(row).segment(P, Dm) = motion.row(frame) - (j > 0 ? motion.row(frame - 1) : previous.row(w));
       if (Dc > 0) x_.row(row).tail(Dc) = condition.row(frame);
     }
   }
@@ -72,7 +92,7 @@ void MotionCritic<T>::forward(Matrix<T>* scores, const Matrix<T>& motion, const 
 
 template <class T>
 void MotionCritic<T>::backward(Matrix<T>* d_motion, const Matrix<T>& d_scores, T weight) {
-  const int W = clips_, S = steps_, Dm = motion_dim_;
+  const int W = clips_, S = steps_, Dm = motion_dim_, P = pose_dim_;
   if (W == 0) throw ConfigError("MotionCritic::backward before a forward");
   check_shape("MotionCritic: d_scores", d_scores, W, 1);
   out_.grads().W.noalias() += d_scores.transpose() * final_;  // 1 x H
@@ -85,8 +105,9 @@ void MotionCritic<T>::backward(Matrix<T>* d_motion, const Matrix<T>& d_scores, T
     for (int j = 0; j < S; ++j) {
       const Eigen::Index row = Eigen::Index(j) * W + w, frame = Eigen::Index(w) * S + j;
       // x_j enters as itself and in dx_j = x_j - x_{j-1}; x_{j-1} also through dx_j.
-      d_motion->row(frame) += weight * (d_x_.row(row).head(Dm) + d_x_.row(row).segment(Dm, Dm));
-      if (j > 0) d_motion->row(frame - 1) -= weight * d_x_.row(row).segment(Dm, Dm);
+      d_motion->row(frame) += weight * d_x_.row(row).segment(P, Dm);
+      if (P > 0) d_motion->row(frame) += weight * d_x_.row(row).head(P);
+      if (j > 0) d_motion->row(frame - 1) -= weight * d_x_.row(row).segment(P, Dm);
     }
   }
 }

@@ -330,7 +330,8 @@ class Session {
                         "would train its own); set it to 0 or run one process");
     }
     const int Dc = task_ == Task::kSpeech ? model_config_.input_dim : 0;  // speech of the predicted frames
-    critic_ = std::make_unique<nn::MotionCritic<float>>(model_config_.motion_dim, Dc, config_.train.critic_hidden);
+    critic_ = std::make_unique<nn::MotionCritic<float>>(model_config_.motion_dim, Dc, config_.train.critic_hidden,
+                                                        nn::parse_critic_input(config_.train.critic_input));
     critic_->set_threads(config_.train.threads);
     nn::Rng rng(stream_seed(config_.train.seed, kCriticInitStream));
     critic_->initialize(rng);

@@ -36,6 +36,7 @@ M random_matrix(Rng& rng, Eigen::Index rows, Eigen::Index cols) {
 struct CriticCase {
   int condition_dim;
   int clips;
+  CriticInput input;
   const char* name;
 };
 class CriticGradient : public ::testing::TestWithParam<CriticCase> {};
@@ -43,7 +44,7 @@ class CriticGradient : public ::testing::TestWithParam<CriticCase> {};
 TEST_P(CriticGradient, AllParametersAndMotion) {
   const int Dm = 3, Dc = GetParam().condition_dim, H = 4, S = 4, W = GetParam().clips;
   Rng rng(7);
-  MotionCritic<double> critic(Dm, Dc, H);
+  MotionCritic<double> critic(Dm, Dc, H, GetParam().input);
   critic.initialize(rng);
   for (auto& p : critic.parameters()) p.map() *= 2.0;  // out of the gates' linear regime
   M motion = random_matrix(rng, W * S, Dm);
@@ -79,8 +80,9 @@ TEST_P(CriticGradient, AllParametersAndMotion) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Conditions, CriticGradient,
-                         ::testing::Values(CriticCase{0, 1, "unconditioned_one_clip"},
-                                           CriticCase{2, 3, "conditioned_three_clips"}),
+                         ::testing::Values(CriticCase{0, 1, CriticInput::kPoseAndVelocity, "unconditioned_one_clip"},
+                                           CriticCase{2, 3, CriticInput::kPoseAndVelocity, "conditioned_three_clips"},
+                                           CriticCase{2, 3, CriticInput::kVelocity, "velocity_only"}),
                          [](const auto& info) { return std::string(info.param.name); });
 
 // The jump from the previous frame into the clip is part of what the critic reads: moving only the
@@ -138,6 +140,28 @@ TEST(Critic, LearnsToTellRecordedFromTimidClips) {
   }
   EXPECT_GT(recorded_score, 0.8);
   EXPECT_LT(timid_score, 0.2);
+}
+
+// A velocity-only critic scores a clip and the same clip moved by a constant alike; one that reads
+// the pose does not.
+TEST(Critic, VelocityOnlyIgnoresWhereTheClipIs) {
+  Rng rng(9);
+  const M motion = random_matrix(rng, 6, 2), previous = random_matrix(rng, 1, 2);
+  for (const CriticInput input : {CriticInput::kVelocity, CriticInput::kPoseAndVelocity}) {
+    Rng init(4);
+    MotionCritic<double> critic(2, 0, 3, input);
+    critic.initialize(init);
+    M a, b;
+    critic.forward(&a, motion, previous, M(), 6);
+    critic.forward(&b, M(motion.array() + 0.7), M(previous.array() + 0.7), M(), 6);
+    if (input == CriticInput::kVelocity) {
+      EXPECT_NEAR(a(0, 0), b(0, 0), 1e-12);
+    } else {
+      EXPECT_GT(std::abs(a(0, 0) - b(0, 0)), 1e-6);
+    }
+  }
+  EXPECT_EQ(parse_critic_input(to_string(CriticInput::kVelocity)), CriticInput::kVelocity);
+  EXPECT_THROW(parse_critic_input("pose"), ConfigError);
 }
 
 TEST(Critic, LeastSquaresScoreLoss) {

@@ -71,6 +71,9 @@ struct TrainOptions {
   // because no recording moves so little. Not under mpirun. 0: the paper's loss.
   double adversarial_loss = 0;
   int critic_hidden = 64;              // the critic's GRU units
+  // What the critic reads of each frame (nn::CriticInput): "pose_velocity" or "velocity" (how the
+  // window moves, not where: the model is not pushed towards poses the critic finds recorded).
+  std::string critic_input = "pose_velocity";
   double critic_learning_rate = 1e-4;  // the critic's Adam step (beta1 0.5, the usual GAN choice)
   // Validation windows drawn once (from their own seeded stream) and reused at every evaluation,
   // so the best checkpoint is chosen by the model, not by which windows an evaluation drew.

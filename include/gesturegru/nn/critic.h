@@ -6,7 +6,8 @@
 // H hidden units. Clips are BATCH-MAJOR, as Seq2Seq's outputs: row w*S + j is frame j of clip w.
 // Per frame the GRU reads
 //   [x_j, x_j - x_{j-1}, c_j]   (Dm + Dm + Dc; x_{-1} is the clip's previous frame, `previous`),
-// so the velocity at the clip's first frame, the jump from the frame before, is judged too; the
+// or without x_j (CriticInput::kVelocity: the critic judges how the clip moves, not where), so
+// the velocity at the clip's first frame, the jump from the frame before, is judged too; the
 // score of a clip is a linear read-out of the GRU's final state.
 //
 // The workspaces are resized only when W, S or the sizes change; one backward follows each forward
@@ -23,10 +24,22 @@
 
 namespace gesturegru::nn {
 
+// What the critic reads of each frame besides the condition.
+enum class CriticInput {
+  kPoseAndVelocity,  // the frame and its difference from the frame before
+  kVelocity,         // the difference only
+};
+// "pose_velocity", "velocity".
+std::string to_string(CriticInput input);
+// Inverse of to_string; ConfigError naming the value and the accepted names.
+CriticInput parse_critic_input(const std::string& name);
+// Every input's name, in enum order.
+std::vector<std::string> critic_input_names();
+
 template <class T>
 class MotionCritic {
  public:
-  MotionCritic(int motion_dim, int condition_dim, int hidden);
+  MotionCritic(int motion_dim, int condition_dim, int hidden, CriticInput input = CriticInput::kPoseAndVelocity);
 
   int motion_dim() const { return motion_dim_; }
   int condition_dim() const { return condition_dim_; }
@@ -52,15 +65,16 @@ class MotionCritic {
  private:
   int motion_dim_;
   int condition_dim_;
-  Gru<T> gru_;      // input 2 Dm + Dc, hidden H
+  int pose_dim_;    // P: Dm (kPoseAndVelocity) or 0 (kVelocity)
+  Gru<T> gru_;      // input P + Dm + Dc, hidden H
   Linear<T> out_;   // H -> 1
   int clips_ = 0;   // W of the last forward
   int steps_ = 0;   // S of the last forward
-  Matrix<T> x_;        // S*W x (2 Dm + Dc), time-major: the GRU reads it until its backward
+  Matrix<T> x_;        // S*W x (P + Dm + Dc), time-major: the GRU reads it until its backward
   Matrix<T> h0_;       // W x H, zeros
   Matrix<T> final_;    // W x H, h_S of the last forward
   Matrix<T> d_final_;  // W x H
-  Matrix<T> d_x_;      // S*W x (2 Dm + Dc)
+  Matrix<T> d_x_;      // S*W x (P + Dm + Dc)
 };
 
 // Least-squares adversarial loss (Mao et al. 2017) of W scores against one label y:
