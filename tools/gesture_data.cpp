@@ -317,7 +317,7 @@ int main(int argc, char** argv) {
     cut->add_option("--max-seconds", cut_options.max_seconds, "Longest piece");
     cut->add_option("--validation", cut_options.validation_takes, "The last N takes of the manifest are validation");
 
-    if (auto code = cli.parse(argc, argv)) return *code;
+    if (auto code = cli.parse(argc, argv, std::cout, std::cerr)) return *code;
     const config::Config& config = cli.config();
     if (*info) return cmd_info(in);
     if (*logmel) return cmd_logmel(in, out, config.audio);

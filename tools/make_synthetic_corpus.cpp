@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
     app.add_flag("--varied-pauses", options.varied_pauses,
                  "Pauses as live speech has them: some of 2-6 s, each over its own background from digital silence "
                  "to -46 dBFS, the speaker at rest (default off: the corpus of the golden curves)");
-    if (auto code = cli.parse(argc, argv)) return *code;
+    if (auto code = cli.parse(argc, argv, std::cout, std::cerr)) return *code;
     if (options.out_dir.empty()) throw ConfigError("--out: the output folder is required");
     const auto names = corpus::write_synthetic_corpus(options);
     std::cout << "wrote " << names.size() << " takes of " << options.seconds << " s to " << options.out_dir

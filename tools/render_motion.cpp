@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
     app.add_flag("--quiet", quiet, "no summary line; warnings and errors are still printed");
     app.add_option("motions", inputs, "motion files: .bvh, .c3d, .npy (+ .json sidecar)")->type_name("MOTION...");
     for (const char* name : {"--set", "--config"}) app.get_option(name)->allow_extra_args(false);
-    if (auto code = cli.parse(argc, argv)) return *code;
+    if (auto code = cli.parse(argc, argv, std::cout, std::cerr)) return *code;
 
     if (out.empty()) throw ConfigError("--out: the output file is required (.mp4, .gif or .png)");
     if (inputs.empty()) throw ConfigError("no MOTION given: name one or more motion files");

@@ -113,7 +113,7 @@ int main(int argc, char** argv) {
   app.add_option("--preview", preview,
                  "Also write DIR/<take>.mp4: truth | prediction | zero-velocity with the speech (whole takes)");
   try {
-    if (auto code = cli.parse(argc, argv)) return *code;
+    if (auto code = cli.parse(argc, argv, std::cout, std::cerr)) return *code;
     nn::set_num_threads(options.threads);  // the process default, set once here
     if (!summary.empty()) {
       std::vector<nlohmann::json> reports;

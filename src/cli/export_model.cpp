@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
   app.add_option("RUN", run, "Run folder (its checkpoint-best.ckpt) or checkpoint file");
   app.add_option("OUT", out, "ONNX file to write; the sidecar goes beside it (OUT.onnx -> OUT.json)");
   try {
-    if (auto code = cli.parse(argc, argv)) return *code;  // --help, --dump-config, --version need no RUN
+    if (auto code = cli.parse(argc, argv, std::cout, std::cerr)) return *code;  // --help, --dump-config, --version need no RUN
     if (run.empty() || out.empty()) throw ConfigError("RUN and OUT are required: export-model RUN OUT.onnx");
     onnx::export_model(run, out, cli.config().predict, std::cerr);
     return 0;

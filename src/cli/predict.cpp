@@ -21,6 +21,7 @@
 #include "gesturegru/predict/predictor.h"
 #include "gesturegru/predict/stream_predictor.h"
 #include "gesturegru/util/error.h"
+#include "gesturegru/util/stop_flag.h"
 #include "gesturegru/nn/tensor.h"
 
 namespace {
@@ -48,8 +49,8 @@ void write_previews(const gesturegru::predict::PredictReport& report, const std:
   }
 }
 
-volatile bool stop_requested = false;
-extern "C" void request_stop(int) { stop_requested = true; }
+gesturegru::util::StopFlag stop_requested{false};
+extern "C" void request_stop(int) { stop_requested.store(true); }
 
 // SIGINT / SIGTERM end the stream after the window in progress: no SA_RESTART, so a read waiting
 // for audio returns. SIGPIPE is ignored: a closed reader is a write error (exit 3), not a kill.
@@ -163,7 +164,7 @@ int main(int argc, char** argv) {
                  "accept a streamed BVH whose 'Frames:' line is the placeholder 2147483647");
     // One value per --set / --config, so that the inputs after them stay inputs.
     for (const char* name : {"--set", "--config"}) app.get_option(name)->allow_extra_args(false);
-    if (auto code = cli.parse(argc, argv)) return *code;
+    if (auto code = cli.parse(argc, argv, std::cout, std::cerr)) return *code;
     nn::set_num_threads(cli.config().train.threads);  // the process default, set once here
 
     if (model.empty()) throw ConfigError("--model: the speech-to-motion run folder or checkpoint is required");

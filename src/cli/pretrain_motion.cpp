@@ -1,6 +1,8 @@
 // pretrain-motion: trains the motion model of Martinez et al. (encoder reads 200 seed frames,
 // residual decoder predicts the next 15) on the motion of a corpus (BVH or C3D; audio not read).
 // Its run folder's decoder can initialise train-speech2motion (--init-decoder).
+#include <unistd.h>
+
 #include <iostream>
 
 #include "gesturegru/config/cli.h"
@@ -19,7 +21,8 @@ int main(int argc, char** argv) {
                            "--set corpus.folder=data/trinity --out runs/pretrain",
                            train::task_defaults(train::Task::kMotion));
     cli.add_key_flag("--corpus", "corpus.folder", "corpus folder (corpus.folder)");
-    return train::run_training_main(train::Task::kMotion, cli, argc, argv, &mpi.world());
+    return train::run_training_main(train::Task::kMotion, cli, argc, argv, std::cout, std::cerr,
+                                   ::isatty(STDERR_FILENO) != 0, &mpi.world());
   } catch (const std::exception& e) {
     std::cerr << "pretrain-motion: error: " << e.what() << "\n";
     return exit_code(e);

@@ -3,6 +3,8 @@
 // --arch deep adds the residual middle GRU. --init-decoder copies a pretrained motion decoder
 // (pretrain-motion run); without it the decoder starts from random weights (the paper's
 // no-pretraining baseline). --freeze decoder keeps the copied decoder fixed.
+#include <unistd.h>
+
 #include <iostream>
 
 #include "gesturegru/config/cli.h"
@@ -30,7 +32,8 @@ int main(int argc, char** argv) {
     cli.add_key_flag("--init-decoder", "train.init_decoder",
                      "pretrain-motion run folder or checkpoint whose decoder starts this model (train.init_decoder)");
     cli.add_key_flag("--freeze", "train.freeze", "modules kept fixed, e.g. decoder (train.freeze)");
-    return train::run_training_main(train::Task::kSpeech, cli, argc, argv, &mpi.world());
+    return train::run_training_main(train::Task::kSpeech, cli, argc, argv, std::cout, std::cerr,
+                                   ::isatty(STDERR_FILENO) != 0, &mpi.world());
   } catch (const std::exception& e) {
     std::cerr << "train-speech2motion: error: " << e.what() << "\n";
     return exit_code(e);

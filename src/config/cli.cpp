@@ -1,7 +1,7 @@
 #include "gesturegru/config/cli.h"
 
 #include <filesystem>
-#include <iostream>
+#include <ostream>
 
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -57,12 +57,12 @@ void CommandLine::add_key_flag(const std::string& flag, const std::string& key, 
           ->type_name(util::option_type_name(spec->type));
 }
 
-std::optional<int> CommandLine::parse(int argc, const char* const* argv) {
+std::optional<int> CommandLine::parse(int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
   try {
     app_.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     // Prints the help (0) or the usage error; CLI11's own error numbers become the usage code.
-    return app_.exit(e) == 0 ? 0 : static_cast<int>(ExitCode::kUsage);
+    return app_.exit(e, out, err) == 0 ? 0 : static_cast<int>(ExitCode::kUsage);
   }
   ConfigLayers layers(task_defaults_);
   if (!resume_.empty()) {
@@ -81,11 +81,11 @@ std::optional<int> CommandLine::parse(int argc, const char* const* argv) {
   if (quiet_option_ && quiet_option_->count() > 0) layers.set("train.quiet", quiet_, "--quiet");
   config_ = layers.resolve();
   if (markdown_) {
-    std::cout << config_markdown_table(config_);
+    out << config_markdown_table(config_);
     return 0;
   }
   if (dump_config_) {
-    std::cout << config_to_json(config_).dump(2) << "\n";
+    out << config_to_json(config_).dump(2) << "\n";
     return 0;
   }
   return std::nullopt;

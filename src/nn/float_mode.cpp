@@ -43,15 +43,9 @@ void on_team(int threads, F f) {
   f(0);
 }
 
-// At least every core: the OpenMP runtime's pool may hold more threads than the team at hand
-// (from an earlier, larger team), and a later region may reuse any of them.
-int team_size(int threads) {
-  int n = threads > 0 ? threads : num_threads();
-#ifdef _OPENMP
-  n = std::max(n, omp_get_num_procs());
-#endif
-  return n;
-}
+// The team asked for: the threads that will run the arithmetic (a later region of at most that many
+// threads reuses the pool's first workers, set here), and no more: one thread starts no team.
+int team_size(int threads) { return threads > 0 ? threads : num_threads(); }
 
 }  // namespace
 

@@ -13,6 +13,14 @@ namespace gesturegru::nn {
 namespace {
 int g_num_threads = 1;
 bool g_threads_set = false;
+
+int all_cores() {
+#ifdef _OPENMP
+  return omp_get_num_procs();
+#else
+  return 1;
+#endif
+}
 }  // namespace
 
 template <class T>
@@ -25,9 +33,8 @@ const NamedTensor<T>& find_tensor(const std::vector<NamedTensor<T>>& tensors, co
 }
 
 void set_num_threads(int n) {
-#ifdef _OPENMP
-  if (n <= 0) n = omp_get_num_procs();
-#else
+  n = n > 0 ? n : all_cores();
+#ifndef _OPENMP
   n = 1;
 #endif
   g_num_threads = n;
@@ -35,9 +42,20 @@ void set_num_threads(int n) {
   Eigen::setNbThreads(n);
 }
 
-int num_threads() {
-  if (!g_threads_set) set_num_threads(0);
-  return g_num_threads;
+int num_threads() { return g_threads_set ? g_num_threads : all_cores(); }
+
+ScopedThreadCount::ScopedThreadCount(int n) : previous_(g_num_threads), previous_set_(g_threads_set) {
+  set_num_threads(n);
+}
+
+ScopedThreadCount::~ScopedThreadCount() {
+  if (previous_set_) {
+    set_num_threads(previous_);
+  } else {
+    g_num_threads = previous_;
+    g_threads_set = false;
+    Eigen::setNbThreads(-1);  // Eigen's own default again (it had not been set)
+  }
 }
 
 template <class T>

@@ -179,7 +179,7 @@ void StreamPredictor::write_frames(MotionSink& sink, long long until, bool last_
 }
 
 StreamSummary predict_stream(Predictor& predictor, audio::PcmStreamReader& reader, MotionSink& sink,
-                             const volatile bool* stop, std::ostream& log, bool quiet) {
+                             const util::StopFlag* stop, std::ostream& log, bool quiet) {
   StreamSummary summary;
   std::vector<float> block;
   block.reserve(4096);
@@ -191,7 +191,7 @@ StreamSummary predict_stream(Predictor& predictor, audio::PcmStreamReader& reade
     summary.windows = stream->windows_run();
   };
   try {
-    while (!(stop && *stop)) {
+    while (!(stop && stop->load())) {
       block.clear();
       bool more = true;
       try {
@@ -210,7 +210,7 @@ StreamSummary predict_stream(Predictor& predictor, audio::PcmStreamReader& reade
       summary.samples += static_cast<long long>(block.size());
       if (!more) break;
     }
-    if (stop && *stop) {
+    if (stop && stop->load()) {
       summary.interrupted = true;
     } else if (stream) {
       stream->finish(sink);

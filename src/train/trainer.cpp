@@ -7,7 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
-#include <iostream>
+#include <ostream>
 #include <sstream>
 
 #include "gesturegru/util/hash.h"
@@ -37,7 +37,7 @@ namespace {
 using Mat = nn::Matrix<float>;
 using Clock = std::chrono::steady_clock;
 
-std::atomic<bool> g_interrupt{false};
+util::StopFlag g_interrupt{false};
 
 extern "C" void on_interrupt_signal(int signal_number) {
   g_interrupt.store(true);
@@ -87,7 +87,7 @@ class Session {
       : config_(config), task_(task), resume_dir_(resume_dir), hooks_(hooks),
         comm_(hooks.communicator ? *hooks.communicator : single_process_),
         // Ranks other than 0 write nothing: their corpus is rank 0's (checked), their losses too.
-        log_(comm_.rank() != 0 ? null_log_ : hooks.log ? *hooks.log : std::cerr),
+        log_(comm_.rank() != 0 || !hooks.log ? null_log_ : *hooks.log),
         interrupt_(hooks.interrupt ? hooks.interrupt : &g_interrupt),
         report_(log_, config.train.quiet || comm_.rank() != 0, hooks.terminal, config.train.progress_seconds,
                 config.train.iterations) {}
@@ -594,7 +594,7 @@ class Session {
   parallel::Communicator& comm_;
   std::ostream null_log_{nullptr};
   std::ostream& log_;
-  const std::atomic<bool>* interrupt_;
+  const util::StopFlag* interrupt_;
 
   TrainingReport report_;
   TrainingData data_;

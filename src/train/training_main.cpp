@@ -1,8 +1,6 @@
 #include "gesturegru/train/training_main.h"
 
-#include <unistd.h>
-
-#include <iostream>
+#include <ostream>
 #include <optional>
 
 #include "gesturegru/nn/tensor.h"
@@ -10,23 +8,24 @@
 
 namespace gesturegru::train {
 
-int run_training_main(Task task, config::CommandLine& cli, int argc, const char* const* argv, parallel::Communicator* ranks) {
+int run_training_main(Task task, config::CommandLine& cli, int argc, const char* const* argv, std::ostream& out,
+                      std::ostream& log, bool log_is_terminal, parallel::Communicator* ranks) {
   const std::string name = cli.app().get_name();
   parallel::SingleProcess single;
   parallel::Communicator& comm = ranks ? *ranks : single;
   try {
     std::optional<int> code;
-    parallel::run_together(comm, [&] { code = cli.parse(argc, argv); });
+    parallel::run_together(comm, [&] { code = cli.parse(argc, argv, out, log); });
     if (code) return *code;
     nn::set_num_threads(cli.config().train.threads);  // the process default, set once here
     install_interrupt_handlers();
     TrainHooks hooks;
-    hooks.log = &std::cerr;
-    hooks.terminal = ::isatty(STDERR_FILENO) != 0;
+    hooks.log = &log;
+    hooks.terminal = log_is_terminal;
     hooks.communicator = &comm;
     const TrainResult result = run_training(cli.config(), task, cli.resume(), hooks);
     if (!cli.config().train.quiet && comm.rank() == 0) {
-      std::cerr << name << ": " << result.iterations << " iterations in " << result.run_dir
+      log << name << ": " << result.iterations << " iterations in " << result.run_dir
                 << "; best validation MSE " << result.best_validation_mse << " at iteration " << result.best_iteration
                 << (comm.size() > 1 ? " (" + std::to_string(comm.size()) + " ranks)" : std::string()) << "\n";
     }
@@ -35,7 +34,7 @@ int run_training_main(Task task, config::CommandLine& cli, int argc, const char*
     const int code = exit_code(e);
     const bool everywhere = dynamic_cast<const parallel::AllRanks*>(&e) != nullptr;
     if (!everywhere || comm.rank() == 0) {
-      std::cerr << name << ": error: " << (everywhere || comm.size() == 1 ? "" : comm.name() + ": ") << e.what()
+      log << name << ": error: " << (everywhere || comm.size() == 1 ? "" : comm.name() + ": ") << e.what()
                 << "\n";
     }
     // A rank alone in its error: the others would wait for it at the next sum.

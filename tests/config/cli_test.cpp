@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 
 #include "common/test_util.h"
 #include "gesturegru/util/error.h"
@@ -17,7 +18,7 @@ std::optional<int> parse(CommandLine& cli, std::vector<std::string> args) {
   args.insert(args.begin(), "prog");
   std::vector<const char*> argv;
   for (const auto& a : args) argv.push_back(a.c_str());
-  return cli.parse(static_cast<int>(argv.size()), argv.data());
+  return cli.parse(static_cast<int>(argv.size()), argv.data(), std::cout, std::cerr);
 }
 
 TEST(CommandLine, FlagsOverSetOverFilesOverTaskDefaults) {

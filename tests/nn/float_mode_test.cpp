@@ -12,7 +12,7 @@ namespace {
 
 TEST(FloatMode, ScopedModeSetsEveryTeamThreadAndRestores) {
   REQUIRE_FLOAT_MODE();
-  set_num_threads(2);
+  const ScopedThreadCount two(2);
   ASSERT_FALSE(float_mode().flushing()) << "the process starts without FTZ/DAZ";
   for (bool flushes : team_flushes_subnormals(2)) EXPECT_FALSE(flushes);
   {
@@ -31,6 +31,36 @@ TEST(FloatMode, ScopedModeSetsEveryTeamThreadAndRestores) {
   }
   EXPECT_FALSE(float_mode().flushing());
   for (const FloatMode& m : team_float_modes(2)) EXPECT_FALSE(m.flushing());
+}
+
+// A scope of one thread sets the calling thread only: a worker of an earlier team of two keeps its
+// mode, as no team is started for one thread.
+TEST(FloatMode, ScopeOfOneThreadStartsNoTeam) {
+  REQUIRE_FLOAT_MODE();
+  ASSERT_EQ(team_float_modes(2).size(), 2u);  // the OpenMP pool now holds a worker
+  {
+    const ScopedFloatMode scoped(true, 1);
+    EXPECT_TRUE(float_mode().flushing());
+    const std::vector<FloatMode> modes = team_float_modes(2);
+    ASSERT_EQ(modes.size(), 2u);
+    EXPECT_FALSE(modes[1].flushing()) << "the worker was set: a team was started for one thread";
+  }
+  EXPECT_FALSE(float_mode().flushing());
+}
+
+// The scope sets the default count and puts back what was there, also "none set".
+TEST(ThreadCount, ScopePutsBackThePreviousCount) {
+  const int before = num_threads();
+  {
+    const ScopedThreadCount three(3);
+    EXPECT_EQ(num_threads(), 3);
+    {
+      const ScopedThreadCount one(1);
+      EXPECT_EQ(num_threads(), 1);
+    }
+    EXPECT_EQ(num_threads(), 3);
+  }
+  EXPECT_EQ(num_threads(), before);
 }
 
 TEST(FloatMode, SetAndReadTheCallingThread) {

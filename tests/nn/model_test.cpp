@@ -319,7 +319,7 @@ TEST(Gru, ThreadedKernelsMatchSingleThread) {
     const M x = random_matrix<double>(rng, T * B, D), h0 = random_matrix<double>(rng, B, H);
     const M d_states = random_matrix<double>(rng, T * B, H);
     auto run = [&](int threads, M* states, M* dx, M* dh0, GruParams<double>* grads) {
-      set_num_threads(threads);
+      const ScopedThreadCount scoped(threads);
       gru.zero_grad();
       gru.forward_sequence(x, h0, B);
       *states = gru.states();
@@ -330,7 +330,6 @@ TEST(Gru, ThreadedKernelsMatchSingleThread) {
     GruParams<double> g1, g2;
     run(1, &s1, &dx1, &dh1, &g1);
     run(2, &s2, &dx2, &dh2, &g2);
-    set_num_threads(0);
     EXPECT_LT((s1 - s2).norm() / s1.norm(), 1e-13);
     EXPECT_LT((dx1 - dx2).norm() / dx1.norm(), 1e-13);
     EXPECT_LT((dh1 - dh2).norm() / dh1.norm(), 1e-13);
@@ -338,10 +337,11 @@ TEST(Gru, ThreadedKernelsMatchSingleThread) {
     EXPECT_LT((g1.W_ih - g2.W_ih).norm() / g1.W_ih.norm(), 1e-13);
     EXPECT_LT((g1.b_hh - g2.b_hh).norm() / g1.b_hh.norm(), 1e-13);
     // Step mode (the decoder's path, always split by units) agrees as well.
-    set_num_threads(2);
-    gru.begin(h0, T);
-    for (int t = 0; t < T; ++t) gru.step(x.middleRows(t * B, B));
-    set_num_threads(0);
+    {
+      const ScopedThreadCount two(2);
+      gru.begin(h0, T);
+      for (int t = 0; t < T; ++t) gru.step(x.middleRows(t * B, B));
+    }
     EXPECT_LT((M(gru.states()) - s1).norm() / s1.norm(), 1e-13);
   }
 }
@@ -357,7 +357,7 @@ TEST(ResidualDecoder, ThreadedRowsMatchSingleThread) {
   const M h0 = random_matrix<double>(rng, B, H), pose = random_matrix<double>(rng, B, D);
   const M d_pred = random_matrix<double>(rng, T * B, D);
   auto run = [&](int threads, M* pred, M* dh0, M* dpose, std::vector<M>* grads) {
-    set_num_threads(threads);
+    const ScopedThreadCount scoped(threads);
     decoder.zero_grad();
     decoder.forward(h0, pose, T);
     *pred = decoder.prediction();
@@ -369,7 +369,6 @@ TEST(ResidualDecoder, ThreadedRowsMatchSingleThread) {
   std::vector<M> g1, g2;
   run(1, &p1, &dh1, &dp1, &g1);
   run(2, &p2, &dh2, &dp2, &g2);
-  set_num_threads(0);
   EXPECT_LT((p1 - p2).norm() / p1.norm(), 1e-13);
   EXPECT_LT((dh1 - dh2).norm() / dh1.norm(), 1e-13);
   EXPECT_LT((dp1 - dp2).norm() / dp1.norm(), 1e-13);

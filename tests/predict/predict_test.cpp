@@ -408,11 +408,11 @@ TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
   for (double seconds : {8.0, 5.0, 2.0}) {
     features.push_back(p.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(seconds, kRate, 3)}));
   }
-  const int threads = nn::num_threads();
-  nn::set_num_threads(2);  // the encoders' batches split by rows over two threads
-  const std::vector<motion::FrameMatrix> predicted =
-      p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
-  nn::set_num_threads(threads);
+  std::vector<motion::FrameMatrix> predicted;
+  {
+    const nn::ScopedThreadCount two(2);  // the encoders' batches split by rows over two threads
+    predicted = p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
+  }
   ASSERT_EQ(predicted.size(), 3u);
   int total_windows = 0;
   for (std::size_t i = 0; i < features.size(); ++i) {
@@ -435,10 +435,11 @@ TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
   }
   EXPECT_EQ(total_windows % options.encode_batch, 1);  // the last encoder batch is padded
   // One thread gives the same bytes.
-  nn::set_num_threads(1);
-  const std::vector<motion::FrameMatrix> one_thread =
-      p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
-  nn::set_num_threads(threads);
+  std::vector<motion::FrameMatrix> one_thread;
+  {
+    const nn::ScopedThreadCount one(1);
+    one_thread = p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
+  }
   for (std::size_t i = 0; i < features.size(); ++i) EXPECT_TRUE(one_thread[i] == predicted[i]) << "file " << i;
 }
 
@@ -717,8 +718,7 @@ TEST_F(PredictTest, EveryArithmeticThreadFlushesSubnormals) {
   Predictor probe = predictor();
   const audio::FeatureMatrix features =
       probe.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(6.0, kRate, 3)});
-  const int threads = nn::num_threads();
-  nn::set_num_threads(2);
+  const nn::ScopedThreadCount two(2);
   for (const bool flush : {true, false}) {
     for (const int encode_batch : {4, 4096}) {  // several batches: helper thread; one: OpenMP workers
       SCOPED_TRACE(std::string(flush ? "flush" : "no flush") + ", encode_batch " + std::to_string(encode_batch));
@@ -733,7 +733,6 @@ TEST_F(PredictTest, EveryArithmeticThreadFlushesSubnormals) {
       EXPECT_EQ(nn::float_mode(), before);
     }
   }
-  nn::set_num_threads(threads);
 }
 
 TEST_F(PredictTest, BfloatArithmeticStaysCloseToFloatOverAWholeTake) {

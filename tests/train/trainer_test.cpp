@@ -143,14 +143,12 @@ TEST_F(TrainerTest, MotionPretrainingLearnsAndWritesTheRunFolder) {
 // train.threads reaches the model's layers; the process's default (nn::set_num_threads, the
 // executables' to set) is left as it was.
 TEST_F(TrainerTest, TrainingLeavesTheProcessThreadCountAlone) {
-  const int before = nn::num_threads();
-  nn::set_num_threads(2);
+  const nn::ScopedThreadCount two(2);
   testing::TempDir dir;
   const config::Config config = tiny_config(Task::kMotion, dir.file("run"), 10);
   ASSERT_EQ(config.train.threads, 1);
   EXPECT_EQ(run(config, Task::kMotion).iterations, 10);
   EXPECT_EQ(nn::num_threads(), 2);
-  nn::set_num_threads(before);
 }
 
 TEST_F(TrainerTest, ResumeReproducesTheUninterruptedCurve) {

@@ -132,7 +132,7 @@ int main(int argc, char** argv) {
   bool ranks_worker = false;
   app.add_flag("--ranks-worker", ranks_worker, "(internal) one rank of the ranks case, started by mpirun")->group("");
   try {
-    if (auto code = cli.parse(argc, argv)) return *code;
+    if (auto code = cli.parse(argc, argv, std::cout, std::cerr)) return *code;
   } catch (const std::exception& e) {
     std::cerr << "bench: error: " << e.what() << "\n";
     return gesturegru::exit_code(e);

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <iosfwd>
 #include <optional>
 #include <string>
 #include <vector>
@@ -37,9 +38,10 @@ class CommandLine {
                     std::function<nlohmann::json(const std::string&)> convert = nullptr, CLI::App* on = nullptr);
 
   // Parses argv and resolves the config. Returns an exit code when the program should stop now
-  // (--help or --dump-config: 0 after printing; a malformed command line: 1 after printing the
-  // error), std::nullopt to go on. Config problems throw ConfigError (naming key and file).
-  std::optional<int> parse(int argc, const char* const* argv);
+  // (--help, --version or --dump-config: 0 after printing to `out`; a malformed command line: 1
+  // after printing the error to `err`), std::nullopt to go on. Config problems throw ConfigError
+  // (naming key and file). The executable gives its streams (std::cout, std::cerr).
+  std::optional<int> parse(int argc, const char* const* argv, std::ostream& out, std::ostream& err);
 
   const Config& config() const { return config_; }
   // --resume RUN ("" when absent). Its config.json is the lowest layer above the task defaults,

@@ -50,9 +50,9 @@ std::vector<FloatMode> team_float_modes(int threads);
 std::vector<bool> team_flushes_subnormals(int threads);
 
 // Sets FTZ + DAZ (flush = true) or clears them (false) on the calling thread and on every thread
-// of an OpenMP team of `threads` (0: nn::num_threads(); threads created later by the OpenMP
-// runtime or std::thread inherit the creating thread's mode); the destructor puts back the calling
-// thread's previous mode on the same threads.
+// of an OpenMP team of `threads` (0: nn::num_threads(); 1: the calling thread alone, no team is
+// started; threads created later by the OpenMP runtime or std::thread inherit the creating
+// thread's mode); the destructor puts back the calling thread's previous mode on the same threads.
 class ScopedFloatMode {
  public:
   ScopedFloatMode(bool flush, int threads = 0);

@@ -55,6 +55,21 @@ void matrix_product(const Matrix<T>& a, const Matrix<T>& b, Matrix<T>* c, int th
 // count is not set (Gru / ResidualDecoder / Seq2Seq::set_threads). n <= 0 means "all cores".
 // Executables set it once from their options; the library itself never changes it.
 void set_num_threads(int n);
+// The count set last, or every core when none was set (reading it sets nothing).
 int num_threads();
+
+// set_num_threads(n) for the lifetime of the scope; the destructor puts back the previous count
+// (or "none set"). Tests use it, so that a failing assertion cannot leave its count to later tests.
+class ScopedThreadCount {
+ public:
+  explicit ScopedThreadCount(int n);
+  ~ScopedThreadCount();
+  ScopedThreadCount(const ScopedThreadCount&) = delete;
+  ScopedThreadCount& operator=(const ScopedThreadCount&) = delete;
+
+ private:
+  int previous_;
+  bool previous_set_;
+};
 
 }  // namespace gesturegru::nn

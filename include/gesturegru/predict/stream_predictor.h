@@ -19,6 +19,7 @@
 #include "gesturegru/motion/representation.h"
 #include "gesturegru/nn/tensor.h"
 #include "gesturegru/predict/predictor.h"
+#include "gesturegru/util/stop_flag.h"
 
 namespace gesturegru::audio {
 class PcmStreamReader;
@@ -121,6 +122,6 @@ struct StreamSummary {
 // DataError after every complete frame before the fault was written. Unless `quiet`, one line on
 // `log` at the end.
 StreamSummary predict_stream(Predictor& predictor, audio::PcmStreamReader& reader, MotionSink& sink,
-                             const volatile bool* stop, std::ostream& log, bool quiet);
+                             const util::StopFlag* stop, std::ostream& log, bool quiet);
 
 }  // namespace gesturegru::predict

@@ -4,7 +4,6 @@
 // folder (train.out) and its files: docs/training.md ("Run folder").
 #pragma once
 
-#include <atomic>
 #include <functional>
 #include <iosfwd>
 #include <string>
@@ -14,6 +13,7 @@
 
 #include "gesturegru/config/config.h"
 #include "gesturegru/parallel/distributed.h"
+#include "gesturegru/util/stop_flag.h"
 
 namespace gesturegru::train {
 
@@ -25,13 +25,13 @@ const char* to_string(Task task);
 nlohmann::json task_defaults(Task task);
 
 struct TrainHooks {
-  // Where log and progress lines go (stderr in the executables).
+  // Where log and progress lines go (nullptr: nowhere; the executables give stderr).
   std::ostream* log = nullptr;
   // Redraw the progress line with '\r' (stderr is a terminal) instead of printing periodically.
   bool terminal = false;
   // Set asynchronously (signal handler) to stop: the loop writes checkpoint-latest and throws
   // Interrupted. nullptr: the process-wide flag set by install_interrupt_handlers().
-  const std::atomic<bool>* interrupt = nullptr;
+  const util::StopFlag* interrupt = nullptr;
   // Called after every completed step with its 1-based iteration (tests use it to interrupt).
   std::function<void(long long iteration)> after_step;
   // Called with each record of train-log.jsonl once it is written (with its checkpoints), on the
