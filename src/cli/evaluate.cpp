@@ -127,7 +127,7 @@ int main(int argc, char** argv) {
     options.takes = split_commas(takes);
     options.whole_takes = !no_whole_takes;
     options.speech_dependence = !no_speech_dependence;
-    options.realism = cli.config().evaluate;
+    options.realism = cli.config().realism;
     options.gesture = cli.config().gesture_metrics;
     options.onset = cli.config().onset;
     options.numerics = cli.config().numerics;

@@ -75,8 +75,9 @@ struct StreamFlags {
 int run_stream(const gesturegru::config::Config& config, const std::string& model, const StreamFlags& flags) {
   using namespace gesturegru;
   const std::string& format = config.predict.format;
-  if (format != "bvh" && format != "jsonl" && format != "raw-f32") {
-    throw ConfigError("--stream --format '" + format + "': a stream is written as bvh, jsonl or raw-f32");
+  if (!config::is_motion_stream_format(format)) {
+    throw ConfigError("--stream --format '" + format + "': a stream is written as " +
+                      config::format_list(config::motion_stream_formats()));
   }
   if (format == "bvh" && !flags.frames_unknown_ok) {
     throw ConfigError(std::string("--stream --format bvh: the header's 'Frames:' count cannot be known while the "
@@ -91,7 +92,7 @@ int run_stream(const gesturegru::config::Config& config, const std::string& mode
   } else if (flags.rate != 0 || flags.channels != 0) {
     throw ConfigError("--rate and --channels describe headerless input: give them with --raw s16le|f32le");
   }
-  predict::Predictor predictor(model::load_trained_model(model), config.predict, config.evaluate, config.numerics);
+  predict::Predictor predictor(model::load_trained_model(model), config.predict, config.realism, config.numerics);
   if (config.predict.fps != 0 && std::abs(config.predict.fps - predictor.model_fps()) > 1e-9) {
     throw ConfigError("--stream writes frames at the model's rate (" + std::to_string(predictor.model_fps()) +
                       " fps); --fps / predict.fps is not supported for streams");

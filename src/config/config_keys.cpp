@@ -32,7 +32,7 @@ std::vector<KeySpec> register_keys() {
   lift(keys, &Config::train);
   lift(keys, &Config::predict);
   lift(keys, &Config::numerics);
-  lift(keys, &Config::evaluate);
+  lift(keys, &Config::realism);
   lift(keys, &Config::gesture_metrics);
   lift(keys, &Config::onset);
   std::sort(keys.begin(), keys.end(), [](const KeySpec& a, const KeySpec& b) { return a.key < b.key; });

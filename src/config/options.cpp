@@ -1,5 +1,7 @@
 #include "gesturegru/config/options.h"
 
+#include <algorithm>
+#include <iterator>
 #include <set>
 
 #include "gesturegru/nn/gru.h"
@@ -72,12 +74,63 @@ void TrainOptions::validate() const {
   }
 }
 
+namespace {
+constexpr const char* kWindowJoinNames[] = {"crossfade", "newest"};  // enum order
+}  // namespace
+
+std::string to_string(WindowJoin join) { return kWindowJoinNames[static_cast<int>(join)]; }
+
+WindowJoin parse_window_join(const std::string& name) {
+  for (int i = 0; i < static_cast<int>(std::size(kWindowJoinNames)); ++i) {
+    if (name == kWindowJoinNames[i]) return static_cast<WindowJoin>(i);
+  }
+  throw ConfigError("join '" + name + "': expected one of " + format_list(window_join_names()));
+}
+
+std::vector<std::string> window_join_names() { return {std::begin(kWindowJoinNames), std::end(kWindowJoinNames)}; }
+
+std::vector<std::string> motion_file_formats() { return {"bvh", "c3d", "npy"}; }
+std::vector<std::string> motion_stream_formats() { return {"bvh", "jsonl", "raw-f32"}; }
+
+std::vector<std::string> motion_format_names() {
+  std::vector<std::string> names = motion_file_formats();
+  for (const std::string& f : motion_stream_formats()) {
+    if (!is_motion_file_format(f)) names.push_back(f);
+  }
+  return names;
+}
+
+bool is_motion_file_format(const std::string& format) {
+  const std::vector<std::string> formats = motion_file_formats();
+  return std::find(formats.begin(), formats.end(), format) != formats.end();
+}
+
+bool is_motion_stream_format(const std::string& format) {
+  const std::vector<std::string> formats = motion_stream_formats();
+  return std::find(formats.begin(), formats.end(), format) != formats.end();
+}
+
+std::string format_list(const std::vector<std::string>& formats) {
+  std::string text;
+  for (std::size_t i = 0; i < formats.size(); ++i) {
+    text += (i == 0 ? "" : i + 1 == formats.size() ? " or " : ", ") + formats[i];
+  }
+  return text;
+}
+
 void PredictOptions::register_options(util::OptionRegistry<PredictOptions>& r) {
   using P = PredictOptions;
   r.field("hop", &P::hop, "motion frames between successive prediction windows (0: the model's decoder_steps)",
           at_least(0));
-  r.field("format", &P::format, "output motion format: bvh, c3d, npy files; bvh, jsonl, raw-f32 streams (--stream)",
-          one_of({"bvh", "c3d", "npy", "jsonl", "raw-f32"}));
+  auto comma_list = [](const std::vector<std::string>& names) {
+    std::string text;
+    for (const std::string& n : names) text += (text.empty() ? "" : ", ") + n;
+    return text;
+  };
+  r.field("format", &P::format,
+          "output motion format: " + comma_list(motion_file_formats()) + " files; " +
+              comma_list(motion_stream_formats()) + " streams (--stream)",
+          one_of(motion_format_names()));
   r.field("fps", &P::fps, "output frame rate (0: the model's rate)", between(0, 1000));
   r.field("seed_pose", &P::seed_pose, "first window's known pose: mean, or a BVH/C3D file whose last frame is used");
   r.field("batch", &P::batch, "files predicted together as batch rows (0: " + std::to_string(kDefaultPredictBatch) + ")",
@@ -85,9 +138,11 @@ void PredictOptions::register_options(util::OptionRegistry<PredictOptions>& r) {
   r.field("encode_batch", &P::encode_batch,
           "windows whose encoders run together as one batch (0: " + std::to_string(kDefaultEncodeBatch) + ")",
           between(0, 4096));
-  r.field("arithmetic", &P::arithmetic,
-          "recurrent products in float, or bfloat16 (about 2x faster per file; needs AVX512_BF16; poses within ~1e-3 rad)",
-          one_of(nn::gru_arithmetic_names()));
+  r.named_field(
+      "arithmetic", &P::arithmetic,
+      "recurrent products in float, or bfloat16 (about 2x faster per file; needs AVX512_BF16; poses within ~1e-3 rad)",
+      nn::gru_arithmetic_names(), [](nn::GruArithmetic a) { return nn::to_string(a); },
+      [](const std::string& s) { return nn::parse_gru_arithmetic(s); });
   r.field("report", &P::report, "JSON file of the realism numbers of every output (empty: none)");
   r.field("clamp_features", &P::clamp_features,
           "clamp the audio features to the training corpus's per-band range (inputs unlike the corpus "
@@ -117,10 +172,11 @@ void PredictOptions::register_options(util::OptionRegistry<PredictOptions>& r) {
           "steady: the mean normalised band's standard deviation over rest_steady_seconds below this "
           "(stationary noise 0.01-0.03, speech 0.1-0.5; 0: quiet audio only)",
           between(0, 10));
-  r.field("join", &P::join,
-          "overlapping windows: crossfade (lag = the window) or newest (each window's newest hop frames; "
-          "lag = the hop)",
-          one_of({"crossfade", "newest"}));
+  r.named_field("join", &P::join,
+                "overlapping windows: crossfade (lag = the window) or newest (each window's newest hop frames; "
+                "lag = the hop)",
+                window_join_names(), [](WindowJoin j) { return to_string(j); },
+                [](const std::string& s) { return parse_window_join(s); });
   r.field("join_blend", &P::join_blend,
           "join newest: frames over which the jump to each new window is faded out (-1: the hop; 0: none; "
           "at most the hop counts)",

@@ -485,17 +485,14 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   json report;
   report["format"] = "gesturegru-evaluation";
   report["version"] = 1;
-  report["model"] = {{"path", model.path},
-                     {"task", speech ? "speech" : "motion"},
-                     {"arrangement", nn::to_string(mc.arrangement)},
-                     {"iteration", model.iteration},
-                     {"fps", fps},
-                     {"hidden", mc.hidden},
-                     {"encoder_steps", mc.encoder_steps},
-                     {"decoder_steps", mc.decoder_steps},
-                     {"representation", model.representation->kind()},
-                     {"frozen", model.config.train.freeze},
-                     {"init_decoder", model.config.train.init_decoder}};
+  report["model"] = model::model_keys_json(mc);  // arrangement, hidden, encoder_steps, decoder_steps
+  report["model"].update({{"path", model.path},
+                          {"task", speech ? "speech" : "motion"},
+                          {"iteration", model.iteration},
+                          {"fps", fps},
+                          {"representation", model.representation->kind()},
+                          {"frozen", model.config.train.freeze},
+                          {"init_decoder", model.config.train.init_decoder}});
   json take_list = json::array();
   for (const auto* t : takes) take_list.push_back({{"name", t->name}, {"frames", t->num_frames()}});
   report["corpus"] = {{"folder", co.folder}, {"takes", take_list}};

@@ -4,6 +4,7 @@
 
 #include "gesturegru/motion/expmap_representation.h"
 #include "gesturegru/util/error.h"
+#include "gesturegru/util/options.h"
 
 namespace gesturegru::model {
 
@@ -82,26 +83,44 @@ void read_header(TrainedModel& out) {
   }
 }
 
+// "model.hidden" -> "hidden".
+std::string name_in_section(const util::OptionSpec<nn::Seq2SeqConfig>& spec) {
+  return spec.key.substr(std::string(nn::Seq2SeqConfig::kSection).size() + 1);
+}
+
 }  // namespace
 
+json model_keys_json(const nn::Seq2SeqConfig& c) {
+  json keys = json::object();
+  const auto registry = util::registered_options<nn::Seq2SeqConfig>();
+  for (const auto& spec : registry.specs()) keys[name_in_section(spec)] = spec.get(c);
+  return keys;
+}
+
 json model_section_json(const nn::Seq2SeqConfig& c) {
-  return {{"arrangement", nn::to_string(c.arrangement)}, {"input_dim", c.input_dim},
-          {"motion_dim", c.motion_dim},                  {"hidden", c.hidden},
-          {"encoder_steps", c.encoder_steps},            {"decoder_steps", c.decoder_steps}};
+  json section = model_keys_json(c);
+  section["input_dim"] = c.input_dim;
+  section["motion_dim"] = c.motion_dim;
+  return section;
 }
 
 nn::Seq2SeqConfig model_section_from_json(const json& model, const std::string& path) {
   nn::Seq2SeqConfig c;
-  try {
-    c.arrangement = nn::parse_arrangement(require(model, "arrangement", path).get<std::string>());
-  } catch (const std::exception& e) {
-    throw DataError("checkpoint '" + path + "': model arrangement: " + e.what());
+  const auto registry = util::registered_options<nn::Seq2SeqConfig>();
+  for (const auto& spec : registry.specs()) {
+    const std::string name = name_in_section(spec);
+    if (spec.type == util::OptionType::kInt) {
+      spec.set(c, require_int(model, name.c_str(), path));
+      continue;
+    }
+    try {  // the arrangement, by name
+      spec.set(c, require(model, name.c_str(), path).get<std::string>());
+    } catch (const std::exception& e) {
+      throw DataError("checkpoint '" + path + "': model " + name + ": " + e.what());
+    }
   }
   c.input_dim = require_int(model, "input_dim", path);
   c.motion_dim = require_int(model, "motion_dim", path);
-  c.hidden = require_int(model, "hidden", path);
-  c.encoder_steps = require_int(model, "encoder_steps", path);
-  c.decoder_steps = require_int(model, "decoder_steps", path);
   try {
     c.validate();
   } catch (const ConfigError& e) {

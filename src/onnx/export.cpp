@@ -238,7 +238,7 @@ ExportResult export_model(const std::string& run_or_checkpoint, const std::strin
   if (speech) {
     config::PredictOptions options = predict;
     options.format = "npy";  // any representation writes npy; the format plays no part in export
-    options.arithmetic = "float";  // the graph holds float weights whatever predict would run
+    options.arithmetic = nn::GruArithmetic::kFloat;  // the graph holds float weights whatever predict would run
     predict::Predictor predictor(std::move(loaded), options);
     nn::Seq2Seq<float>& network = predictor.network();
     result.parameters = network.parameter_count();

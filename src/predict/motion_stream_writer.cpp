@@ -38,7 +38,8 @@ MotionStreamWriter::MotionStreamWriter(std::ostream& out, std::string name, cons
                                    {"iteration", model.iteration}};
     text_ = header.dump() + "\n";
   } else if (format_ != "raw-f32") {
-    throw ConfigError("--format '" + format_ + "' cannot be streamed: expected bvh, jsonl or raw-f32");
+    throw ConfigError("--format '" + format_ + "' cannot be streamed: expected " +
+                      config::format_list(config::motion_stream_formats()));
   }
   flush();
 }

@@ -149,9 +149,10 @@ InputShare shard_inputs(const std::vector<std::string>& inputs, const std::strin
 PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::string& out_dir, std::ostream& log,
                              bool quiet) {
   using Clock = std::chrono::steady_clock;
-  if (options_.format == "jsonl" || options_.format == "raw-f32") {
+  if (!config::is_motion_file_format(options_.format)) {
     throw ConfigError("config key 'predict.format' is '" + options_.format +
-                      "': a format for a motion stream (predict --stream); files are bvh, c3d or npy");
+                      "': a format for a motion stream (predict --stream); files are " +
+                      config::format_list(config::motion_file_formats()));
   }
   PredictReport report;
   std::vector<std::string> problems;
@@ -359,7 +360,7 @@ nlohmann::json predict_report_json(const PredictReport& report, const model::Tra
 
 PredictReport predict_files(const config::Config& config, const std::string& model, const std::string& out_dir,
                             const std::vector<std::string>& inputs, std::ostream& log) {
-  Predictor predictor(model::load_trained_model(model), config.predict, config.evaluate, config.numerics,
+  Predictor predictor(model::load_trained_model(model), config.predict, config.realism, config.numerics,
                       config.train.threads);
   return predictor.run(inputs, out_dir, log, config.train.quiet);
 }

@@ -31,29 +31,25 @@ Predictor::Predictor(model::TrainedModel model, const config::PredictOptions& op
                     "' is a motion pretraining model (motion -> motion); predict needs a speech-to-motion model "
                     "(a train-speech2motion run)");
   }
-  if (std::abs(model_.config.audio.fps - model_.config.corpus.fps) > 1e-9) {
-    throw DataError("model '" + model_.path + "': audio features at " + std::to_string(model_.config.audio.fps) +
-                    " fps but motion at " + std::to_string(model_.config.corpus.fps) + " fps");
-  }
   options_.validate();
   hop_ = options_.hop > 0 ? options_.hop : mc.decoder_steps;
   if (hop_ > mc.decoder_steps) {
     throw ConfigError("config key 'predict.hop' is " + std::to_string(hop_) + " but the model predicts only " +
                       std::to_string(mc.decoder_steps) + " frames per window (frames in between would be missing)");
   }
-  newest_join_ = options_.join == "newest";
-  arithmetic_ = nn::parse_gru_arithmetic(options_.arithmetic);
+  newest_join_ = options_.join == config::WindowJoin::kNewest;
+  arithmetic_ = options_.arithmetic;
   // After the weights are loaded: the bfloat16 copies of the recurrent weights are taken now.
   try {
     model_.model->set_arithmetic(arithmetic_);
   } catch (const ConfigError& e) {  // e.g. a CPU without AVX512_BF16
-    throw ConfigError("config key 'predict.arithmetic' is '" + options_.arithmetic + "': " + e.what());
+    throw ConfigError("config key 'predict.arithmetic' is '" + nn::to_string(options_.arithmetic) + "': " + e.what());
   }
   join_blend_ = options_.join_blend < 0 ? hop_ : std::min(options_.join_blend, hop_);
   batch_ = config::predict_batch_rows(options_);
   encode_batch_ = options_.encode_batch > 0 ? options_.encode_batch : config::kDefaultEncodeBatch;
   const auto formats = model_.representation->formats();
-  const bool stream_only = options_.format == "jsonl" || options_.format == "raw-f32";  // checked by run()
+  const bool stream_only = !config::is_motion_file_format(options_.format);  // checked by run()
   if (options_.format != "npy" && !stream_only &&
       std::find(formats.begin(), formats.end(), options_.format) == formats.end()) {
     std::string allowed = "npy";

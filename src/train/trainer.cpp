@@ -449,7 +449,7 @@ class Session {
   // realism numbers and sets *score = speed_hellinger + 10 (1 - in_range_rate).
   nlohmann::json whole_take_score(long long it, double* score) {
     save(model::kLatestCheckpoint, it);
-    predict::Predictor predictor(model::load_trained_model(path(model::kLatestCheckpoint)), config_.predict, config_.evaluate,
+    predict::Predictor predictor(model::load_trained_model(path(model::kLatestCheckpoint)), config_.predict, config_.realism,
                         config_.numerics, config_.train.threads);
     const auto takes = data_.corpus->validation_takes();
     const auto& rep = data_.corpus->representation();
@@ -458,15 +458,15 @@ class Session {
     std::vector<metrics::MotionTrace> predicted, truth;
     for (const corpus::Take* take : takes) {
       predicted.push_back(metrics::trace_motion(predictor.predict(take->audio, take->name), rep, fps, range,
-                                                config_.evaluate));
-      truth.push_back(metrics::trace_motion(take->motion, rep, fps, range, config_.evaluate));
+                                                config_.realism));
+      truth.push_back(metrics::trace_motion(take->motion, rep, fps, range, config_.realism));
     }
     std::vector<const metrics::MotionTrace*> p, t;
     for (std::size_t i = 0; i < predicted.size(); ++i) {
       p.push_back(&predicted[i]);
       t.push_back(&truth[i]);
     }
-    const metrics::RealismNumbers n = metrics::pool_realism(p, config_.evaluate, {}, t);
+    const metrics::RealismNumbers n = metrics::pool_realism(p, config_.realism, {}, t);
     *score = n.speed_hellinger + 10.0 * (1.0 - n.in_range_rate);
     if (!std::isfinite(*score)) *score = std::numeric_limits<double>::infinity();  // no pose range or no motion
     return {{"in_range_rate", n.in_range_rate}, {"speed_ratio", n.speed_ratio}, {"speed_hellinger", n.speed_hellinger},

@@ -501,7 +501,7 @@ TEST_F(PredictTest, OverlappingWindowsCrossFade) {
 TEST_F(PredictTest, NewestJoinTakesEachWindowsNewestFrames) {
   config::PredictOptions plain, newest, blended;
   newest.hop = blended.hop = 2;
-  newest.join = blended.join = "newest";
+  newest.join = blended.join = config::WindowJoin::kNewest;
   newest.join_blend = 0;
   blended.join_blend = -1;  // the hop
   Predictor a = predictor(plain), b = predictor(newest), c = predictor(blended);
@@ -534,12 +534,11 @@ TEST_F(PredictTest, NewestJoinTakesEachWindowsNewestFrames) {
   EXPECT_GT((yc.bottomRows(50) - yb.bottomRows(50)).cwiseAbs().maxCoeff(), 1e-6);
   // At h = To both joins are the same frames.
   config::PredictOptions newest_full;
-  newest_full.join = "newest";
+  newest_full.join = config::WindowJoin::kNewest;
   newest_full.join_blend = 3;
   EXPECT_TRUE(predictor(newest_full).predict(f) == ya);
-  config::PredictOptions bad;
-  bad.join = "average";
-  EXPECT_THROW(predictor(bad), ConfigError);
+  EXPECT_THROW(config::parse_window_join("average"), ConfigError);
+  EXPECT_THROW(config::ConfigLayers().add_assignment("predict.join=average"), ConfigError);
   config::PredictOptions bad_blend;
   bad_blend.join_blend = -2;
   EXPECT_THROW(predictor(bad_blend), ConfigError);
@@ -558,7 +557,7 @@ TEST_F(PredictTest, NewestJoinBlendKeepsTheJoinsSmooth) {
     for (int blended = 0; blended < 2; ++blended) {
       config::PredictOptions options;
       options.hop = hop;
-      options.join = "newest";
+      options.join = config::WindowJoin::kNewest;
       options.join_blend = blended ? hop : 0;
       const Mat y = m.motion_normalizer.normalize(predictor(options).predict(f));
       int n_join = 0, n_inside = 0;
@@ -741,7 +740,7 @@ TEST_F(PredictTest, BfloatArithmeticStaysCloseToFloatOverAWholeTake) {
   const audio::FeatureMatrix features =
       exact.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(30.0, kRate, 5)});
   config::PredictOptions options;
-  options.arithmetic = "bfloat16";
+  options.arithmetic = nn::GruArithmetic::kBfloat16;
   Predictor rounded = predictor(options);
   const motion::FrameMatrix a = exact.predict(features), b = rounded.predict(features);
   ASSERT_EQ(a.rows(), b.rows());

@@ -207,7 +207,7 @@ class StreamTest : public ::testing::Test {
     config::PredictOptions options;
     options.hop = hop;
     options.encode_batch = encode_batch;
-    options.join = join;
+    options.join = config::parse_window_join(join);
     options.join_blend = join_blend;
     return Predictor(model::load_trained_model(model()), options);
   }

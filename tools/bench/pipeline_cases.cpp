@@ -203,7 +203,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   nlohmann::json bf = {{"available", nn::cpu_has_bfloat16_arithmetic()}};
   if (nn::cpu_has_bfloat16_arithmetic()) {
     config::PredictOptions bf_options = predict_options;
-    bf_options.arithmetic = nn::to_string(nn::GruArithmetic::kBfloat16);
+    bf_options.arithmetic = nn::GruArithmetic::kBfloat16;
     predict::Predictor bf_predictor(make_paper_model(o), bf_options, {}, nn::NumericsOptions{o.flush_denormals});
     predict::PredictReport bf_report;
     const double bf_end_to_end = time_once([&] { bf_report = bf_predictor.run({wav}, out_dir, log, /*quiet=*/true); });
@@ -280,7 +280,7 @@ nlohmann::json run_stream_case(const BenchOptions& o) {
   for (int hop : {20, 10, 5}) {
     config::PredictOptions hop_options = options;
     hop_options.hop = hop;
-    hop_options.join = join;
+    hop_options.join = config::parse_window_join(join);
     predict::Predictor hop_predictor(make_paper_model(o), hop_options, {}, nn::NumericsOptions{o.flush_denormals});
     predict::StreamPredictor stream(hop_predictor, kSampleRate);
     predict::MotionStreamWriter writer(null_out, "bench", "bvh", hop_predictor.model());

@@ -26,7 +26,9 @@ struct Config {
   TrainOptions train;                    // "train.*"
   PredictOptions predict;                // "predict.*"
   nn::NumericsOptions numerics;          // "nn.*"
-  metrics::RealismOptions evaluate;      // "evaluate.*": whole-take realism
+  // "evaluate.*": whole-take realism. Not evaluate's alone: predict --report, the trainer's
+  // whole-take validation and evaluate all measure it, so it is here beside the others.
+  metrics::RealismOptions realism;
   metrics::GestureMetricsOptions gesture_metrics;  // "evaluate.*": FGD, beats, diversity
   audio::OnsetOptions onset;             // "onset.*": speech onsets of beat consistency
 };

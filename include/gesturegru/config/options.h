@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "gesturegru/nn/gru.h"
 #include "gesturegru/util/options.h"
 
 namespace gesturegru::config {
@@ -95,6 +96,26 @@ struct TrainOptions {
   void validate() const;
 };
 
+// How overlapping windows are joined (predict.join, below).
+enum class WindowJoin { kCrossfade, kNewest };
+// "crossfade" / "newest".
+std::string to_string(WindowJoin join);
+// ConfigError listing the names for any other text.
+WindowJoin parse_window_join(const std::string& name);
+// Every join's name, in enum order.
+std::vector<std::string> window_join_names();
+
+// The motion formats predict writes, each list stated once: files (bvh and c3d as the model's
+// representation allows, npy with its JSON sidecar) and streams (predict --stream,
+// motion_stream_writer.h). predict.format accepts their union.
+std::vector<std::string> motion_file_formats();    // bvh, c3d, npy
+std::vector<std::string> motion_stream_formats();  // bvh, jsonl, raw-f32
+std::vector<std::string> motion_format_names();    // the union: bvh, c3d, npy, jsonl, raw-f32
+bool is_motion_file_format(const std::string& format);
+bool is_motion_stream_format(const std::string& format);
+// "bvh, c3d or npy": a list of formats as messages name it.
+std::string format_list(const std::vector<std::string>& formats);
+
 struct PredictOptions {
   // Motion frames advanced between successive windows; 0 = the model's decoder_steps (the paper
   // predicts 20 per 4 s context, windows chained without overlap). Smaller values overlap the
@@ -104,13 +125,12 @@ struct PredictOptions {
   // the overlap; a frame is final once every window covering it has run, so the lag is the whole
   // window) or "newest" (each window contributes only its newest `hop` frames, the ones no earlier
   // window reached: the lag is the hop; docs/predict.md). The windows themselves are the same.
-  std::string join = "crossfade";
+  WindowJoin join = WindowJoin::kCrossfade;
   // predict.join "newest": frames over which the jump between the last frame written and the new
   // window's own prediction of it is faded out; -1 = the hop (all of the window's new frames),
   // 0 = none (the joins then jump: 2-7x the mean step elsewhere, docs/predict.md).
   int join_blend = -1;
-  // Output file format: "bvh", "c3d" (as the representation allows) or "npy" (+ JSON sidecar);
-  // a stream (predict --stream, motion_stream_writer.h): "bvh", "jsonl" or "raw-f32".
+  // Output format: a file format or, for predict --stream, a stream format (the lists above).
   std::string format = "bvh";
   // Output frame rate; 0 = the model's rate (50). 59.94 / 60 suit animation tools.
   double fps = 0;
@@ -124,10 +144,10 @@ struct PredictOptions {
   // 0 = kDefaultEncodeBatch. Larger batches make the matrix products a little more efficient;
   // each window costs ~4 MB of encoder workspace at the paper size (twice with the helper thread of predict()).
   int encode_batch = 0;
-  // Arithmetic of the GRUs' recurrent products: "float" (the default; as trained) or "bfloat16"
+  // Arithmetic of the GRUs' recurrent products: float (the default; as trained) or bfloat16
   // (W_hh and each step's state rounded to bfloat16, float accumulation; needs AVX512_BF16; its
   // speed and accuracy: the key's registered help and docs/predict.md).
-  std::string arithmetic = "float";
+  nn::GruArithmetic arithmetic = nn::GruArithmetic::kFloat;
   // Audio features clamped to the training corpus's per-band range before the encoder reads
   // them: a louder, quieter or noisier input than any training take (digital silence, a
   // clipping microphone, a DC offset) then looks like the nearest sound the model was trained on.

@@ -22,8 +22,11 @@ namespace gesturegru::model {
 
 inline constexpr const char* kCheckpointFormatName = "gesturegru-checkpoint";
 
-// The checkpoint's "model" section: {"arrangement", "input_dim", "motion_dim", "hidden",
-// "encoder_steps", "decoder_steps"} (bench reports the same fields).
+// The model's config keys (nn::Seq2SeqConfig::register_options: arrangement, hidden,
+// encoder_steps, decoder_steps) by their names in the section: {"hidden": 1024, ...}.
+nlohmann::json model_keys_json(const nn::Seq2SeqConfig& config);
+// The checkpoint's "model" section: the keys above plus "input_dim" and "motion_dim" (not keys:
+// they follow from the data). Bench reports the same fields.
 nlohmann::json model_section_json(const nn::Seq2SeqConfig& config);
 // Read back and validated; DataError naming the checkpoint `path` and the field.
 nn::Seq2SeqConfig model_section_from_json(const nlohmann::json& model, const std::string& path);

@@ -73,9 +73,10 @@ InputShare shard_inputs(const std::vector<std::string>& inputs, const std::strin
 
 class Predictor {
  public:
-  // DataError when the model is not a speech-to-motion model, its audio and motion frame rates
-  // differ, or the seed pose file cannot be read; ConfigError when predict.format is not one the
-  // representation writes or predict.hop exceeds the model's decoder_steps.
+  // DataError when the model is not a speech-to-motion model or the seed pose file cannot be read
+  // (its audio and motion rates are equal: a model's config is a resolved one, config.h);
+  // ConfigError when predict.format is not one the representation writes or predict.hop exceeds
+  // the model's decoder_steps.
   // `realism` (config keys "evaluate.*") shapes the realism numbers of predict.report; `numerics`
   // sets the float mode of every thread of predict() (nn/float_mode.h). `threads` (train.threads)
   // bounds predict()'s threads: its products, the helper encoder, the feature extraction of run();
