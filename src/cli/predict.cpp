@@ -112,6 +112,95 @@ int run_stream(const gesturegru::config::Config& config, const std::string& mode
   return summary.interrupted ? static_cast<int>(ExitCode::kInterrupted) : 0;
 }
 
+// Every flag of predict, bound to `cli` (its config keys) or to these fields.
+struct PredictFlags {
+  std::string model, out_dir, shard;
+  std::vector<std::string> inputs;
+  bool quiet = false, preview = false, stream = false;
+  StreamFlags stream_flags;
+};
+
+void add_flags(gesturegru::config::CommandLine& cli, PredictFlags& f) {
+  CLI::App& app = cli.app();
+  app.add_option("--model", f.model, "speech-to-motion run folder (its checkpoint-best.ckpt) or checkpoint file")
+      ->type_name("RUN|CHECKPOINT");
+  app.add_option("--out-dir", f.out_dir, "folder for the predicted files (created when missing)")->type_name("DIR");
+  app.add_option("inputs", f.inputs, "sound files (WAV, FLAC, ...) or folders of them")->type_name("INPUT...");
+  app.add_flag("--quiet", f.quiet, "no progress lines; warnings and errors are still printed (train.quiet)");
+  app.add_flag("--preview", f.preview, "also write <out-dir>/<stem>.mp4: the predicted motion with its speech");
+  cli.add_key_flag("--threads", "train.threads", "");
+  // The flags' help is the keys' registered help (options.cpp), so a default or a model size
+  // is stated once.
+  for (const auto& [flag, key] : {std::pair{"--fps", "predict.fps"}, std::pair{"--format", "predict.format"},
+                                  std::pair{"--hop", "predict.hop"}, std::pair{"--join", "predict.join"},
+                                  std::pair{"--seed-pose", "predict.seed_pose"}, std::pair{"--batch", "predict.batch"},
+                                  std::pair{"--encode-batch", "predict.encode_batch"},
+                                  std::pair{"--arithmetic", "predict.arithmetic"}}) {
+    cli.add_key_flag(flag, key, "");
+  }
+  app.add_option("--shard", f.shard,
+                 "predict only the i-th of n shares of the inputs, whole groups of predict.batch files (array "
+                 "jobs; under mpirun: the rank and size); --report R.json becomes R.shard-i-of-n.json")
+      ->type_name("i/n");
+  cli.add_key_flag("--report", "predict.report", "");
+  app.add_flag("--stream", f.stream,
+               "read speech from standard input (WAV of unknown length, or --raw PCM) and write motion as it "
+               "is predicted to --out (docs/predict.md#streaming)");
+  app.add_option("--raw", f.stream_flags.raw, "headerless input samples: s16le or f32le (with --rate, --channels)")
+      ->type_name("ENCODING");
+  app.add_option("--rate", f.stream_flags.rate, "sample rate of --raw input, Hz")->type_name("R");
+  app.add_option("--channels", f.stream_flags.channels, "channels of --raw input (interleaved)")->type_name("C");
+  app.add_option("--out", f.stream_flags.out, "stream output: - (standard output, default), a file or a named pipe")
+      ->type_name("PATH");
+  app.add_flag("--frames-unknown-ok", f.stream_flags.frames_unknown_ok,
+               "accept a streamed BVH whose 'Frames:' line is the placeholder 2147483647");
+  // One value per --set / --config, so that the inputs after them stay inputs.
+  for (const char* name : {"--set", "--config"}) app.get_option(name)->allow_extra_args(false);
+}
+
+// predict INPUT...: this process's share of the inputs (--shard) into out_dir, the previews, the
+// summary line; 0 when at least one file was written (or the share is empty), 2 otherwise.
+int run_files(gesturegru::config::Config config, const PredictFlags& f) {
+  using namespace gesturegru;
+  if (f.out_dir.empty()) throw ConfigError("--out-dir: the output folder is required");
+  if (f.inputs.empty()) throw ConfigError("no INPUT given: name sound files or folders of them");
+  predict::InputShare share;
+  try {
+    share = predict::shard_inputs(f.inputs, f.shard, config::predict_batch_rows(config.predict), std::cerr);
+  } catch (const ConfigError& e) {
+    throw ConfigError(std::string("--") + e.what());  // the library's "shard '...'" is the flag --shard
+  }
+  const std::string& shard_label = share.label;
+  const int shard_skipped = share.skipped;
+  if (!shard_label.empty()) {
+    if (!config.predict.report.empty()) {
+      const std::filesystem::path r(config.predict.report);
+      std::string tag = shard_label.substr(6);  // "i/n"
+      tag.replace(tag.find('/'), 1, "-of-");
+      config.predict.report = (r.parent_path() / (r.stem().string() + ".shard-" + tag + r.extension().string())).string();
+    }
+    if (share.inputs.empty()) {
+      if (!config.train.quiet) std::cerr << "predict: " << shard_label << ": no input in this share\n";
+      return shard_skipped > 0 ? static_cast<int>(ExitCode::kBadData) : 0;
+    }
+  }
+
+  const predict::PredictReport report = predict::predict_files(config, f.model, f.out_dir, share.inputs, std::cerr);
+  if (f.preview) {
+    write_previews(report, f.out_dir, config.train.quiet);
+  }
+  const int ok = report.succeeded();
+  if (!config.train.quiet || ok == 0) {
+    std::cerr << "predict: " << (shard_label.empty() ? "" : shard_label + ": ") << ok << " of "
+              << report.files.size() + static_cast<std::size_t>(shard_skipped) << " inputs written to " << f.out_dir;
+    if (report.failed() + shard_skipped > 0) {
+      std::cerr << " (" << report.failed() + shard_skipped << " skipped, see the warnings above)";
+    }
+    std::cerr << "\n";
+  }
+  return ok > 0 ? 0 : static_cast<int>(ExitCode::kBadData);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -123,102 +212,27 @@ int main(int argc, char** argv) {
                            "Only the predict.* keys, train.threads and train.quiet matter here; audio "
                            "features, frame rate and skeleton come from the model's checkpoint.",
                            nlohmann::json::object(), /*training_flags=*/false);
-    std::string model, out_dir;
-    std::vector<std::string> inputs;
-    bool quiet = false;
-    CLI::App& app = cli.app();
-    app.add_option("--model", model, "speech-to-motion run folder (its checkpoint-best.ckpt) or checkpoint file")
-        ->type_name("RUN|CHECKPOINT");
-    app.add_option("--out-dir", out_dir, "folder for the predicted files (created when missing)")->type_name("DIR");
-    app.add_option("inputs", inputs, "sound files (WAV, FLAC, ...) or folders of them")->type_name("INPUT...");
-    app.add_flag("--quiet", quiet, "no progress lines; warnings and errors are still printed (train.quiet)");
-    bool preview = false;
-    app.add_flag("--preview", preview, "also write <out-dir>/<stem>.mp4: the predicted motion with its speech");
-    cli.add_key_flag("--threads", "train.threads", "");
-    // The flags' help is the keys' registered help (options.cpp), so a default or a model size
-    // is stated once.
-    for (const auto& [flag, key] : {std::pair{"--fps", "predict.fps"}, std::pair{"--format", "predict.format"},
-                                    std::pair{"--hop", "predict.hop"}, std::pair{"--join", "predict.join"},
-                                    std::pair{"--seed-pose", "predict.seed_pose"}, std::pair{"--batch", "predict.batch"},
-                                    std::pair{"--encode-batch", "predict.encode_batch"},
-                                    std::pair{"--arithmetic", "predict.arithmetic"}}) {
-      cli.add_key_flag(flag, key, "");
-    }
-    std::string shard;
-    app.add_option("--shard", shard,
-                   "predict only the i-th of n shares of the inputs, whole groups of predict.batch files (array "
-                   "jobs; under mpirun: the rank and size); --report R.json becomes R.shard-i-of-n.json")
-        ->type_name("i/n");
-    cli.add_key_flag("--report", "predict.report", "");
-    bool stream = false;
-    StreamFlags stream_flags;
-    app.add_flag("--stream", stream,
-                 "read speech from standard input (WAV of unknown length, or --raw PCM) and write motion as it "
-                 "is predicted to --out (docs/predict.md#streaming)");
-    app.add_option("--raw", stream_flags.raw, "headerless input samples: s16le or f32le (with --rate, --channels)")
-        ->type_name("ENCODING");
-    app.add_option("--rate", stream_flags.rate, "sample rate of --raw input, Hz")->type_name("R");
-    app.add_option("--channels", stream_flags.channels, "channels of --raw input (interleaved)")->type_name("C");
-    app.add_option("--out", stream_flags.out, "stream output: - (standard output, default), a file or a named pipe")
-        ->type_name("PATH");
-    app.add_flag("--frames-unknown-ok", stream_flags.frames_unknown_ok,
-                 "accept a streamed BVH whose 'Frames:' line is the placeholder 2147483647");
-    // One value per --set / --config, so that the inputs after them stay inputs.
-    for (const char* name : {"--set", "--config"}) app.get_option(name)->allow_extra_args(false);
+    PredictFlags flags;
+    add_flags(cli, flags);
     if (auto code = cli.parse(argc, argv, std::cout, std::cerr)) return *code;
     nn::set_num_threads(cli.config().train.threads);  // the process default, set once here
 
-    if (model.empty()) throw ConfigError("--model: the speech-to-motion run folder or checkpoint is required");
+    if (flags.model.empty()) throw ConfigError("--model: the speech-to-motion run folder or checkpoint is required");
     config::Config config = cli.config();
-    config.train.quiet = config.train.quiet || quiet;
-    if (stream) {
-      if (!out_dir.empty() || !inputs.empty() || preview || !shard.empty()) {
+    config.train.quiet = config.train.quiet || flags.quiet;
+    const StreamFlags& stream_flags = flags.stream_flags;
+    if (flags.stream) {
+      if (!flags.out_dir.empty() || !flags.inputs.empty() || flags.preview || !flags.shard.empty()) {
         throw ConfigError("--stream reads standard input and writes --out: no --out-dir, INPUT, --preview or --shard");
       }
       install_stream_signals();
-      return run_stream(config, model, stream_flags);
+      return run_stream(config, flags.model, stream_flags);
     }
     if (!stream_flags.raw.empty() || stream_flags.rate || stream_flags.channels || stream_flags.out != "-" ||
         stream_flags.frames_unknown_ok) {
       throw ConfigError("--raw, --rate, --channels, --out and --frames-unknown-ok go with --stream");
     }
-    if (out_dir.empty()) throw ConfigError("--out-dir: the output folder is required");
-    if (inputs.empty()) throw ConfigError("no INPUT given: name sound files or folders of them");
-    predict::InputShare share;
-    try {
-      share = predict::shard_inputs(inputs, shard, config::predict_batch_rows(config.predict), std::cerr);
-    } catch (const ConfigError& e) {
-      throw ConfigError(std::string("--") + e.what());  // the library's "shard '...'" is the flag --shard
-    }
-    const std::string& shard_label = share.label;
-    const int shard_skipped = share.skipped;
-    if (!shard_label.empty()) {
-      if (!config.predict.report.empty()) {
-        const std::filesystem::path r(config.predict.report);
-        std::string tag = shard_label.substr(6);  // "i/n"
-        tag.replace(tag.find('/'), 1, "-of-");
-        config.predict.report = (r.parent_path() / (r.stem().string() + ".shard-" + tag + r.extension().string())).string();
-      }
-      if (share.inputs.empty()) {
-        if (!config.train.quiet) std::cerr << "predict: " << shard_label << ": no input in this share\n";
-        return shard_skipped > 0 ? static_cast<int>(ExitCode::kBadData) : 0;
-      }
-    }
-
-    const predict::PredictReport report = predict::predict_files(config, model, out_dir, share.inputs, std::cerr);
-    if (preview) {
-      write_previews(report, out_dir, config.train.quiet);
-    }
-    const int ok = report.succeeded();
-    if (!config.train.quiet || ok == 0) {
-      std::cerr << "predict: " << (shard_label.empty() ? "" : shard_label + ": ") << ok << " of "
-                << report.files.size() + static_cast<std::size_t>(shard_skipped) << " inputs written to " << out_dir;
-      if (report.failed() + shard_skipped > 0) {
-        std::cerr << " (" << report.failed() + shard_skipped << " skipped, see the warnings above)";
-      }
-      std::cerr << "\n";
-    }
-    return ok > 0 ? 0 : static_cast<int>(ExitCode::kBadData);
+    return run_files(config, flags);
   } catch (const std::exception& e) {
     std::cerr << "predict: error: " << e.what() << "\n";
     return exit_code(e);

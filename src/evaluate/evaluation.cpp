@@ -458,15 +458,11 @@ void EvaluationOptions::validate() const {
   onset.validate();
 }
 
-json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
-  options.validate();
-  const nn::ScopedFloatMode float_mode(options.numerics.flush_denormals, options.threads);  // nn/float_mode.h
-  model::TrainedModel model = model::load_trained_model(options.model);
-  model.model->set_threads(options.threads);
-  const nn::Seq2SeqConfig& mc = model.model_config;
-  const bool speech = mc.arrangement != nn::Arrangement::kMotionPretrain;
-  const double fps = model.config.corpus.fps;
+namespace {
 
+// The corpus evaluated: the model's own, or options.corpus (without the training corpus's
+// manifest and cache, which belong to that folder); options.takes as the validation takes.
+corpus::CorpusOptions evaluation_corpus(const model::TrainedModel& model, const EvaluationOptions& options) {
   corpus::CorpusOptions co = model.config.corpus;
   if (!options.corpus.empty() && options.corpus != co.folder) {
     co.folder = options.corpus;
@@ -475,29 +471,15 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   }
   if (co.folder.empty()) throw ConfigError("evaluate --corpus: the model's config names no corpus folder; give one");
   if (!options.takes.empty()) co.validation_takes = options.takes;
-  co.audio = speech;
-  log << "evaluate: model " << model.path << " (" << nn::to_string(mc.arrangement) << ", iteration "
-      << model.iteration << "), corpus " << co.folder << "\n";
-  const corpus::Corpus corpus = corpus::Corpus::load(co, model.config.audio, model.representation, log);
-  const std::vector<const corpus::Take*> takes = corpus.validation_takes();
-  if (takes.empty()) throw DataError("corpus '" + co.folder + "': no takes to evaluate (no validation split)");
+  co.audio = model.model_config.arrangement != nn::Arrangement::kMotionPretrain;
+  return co;
+}
 
-  json report;
-  report["format"] = "gesturegru-evaluation";
-  report["version"] = 1;
-  report["model"] = model::model_keys_json(mc);  // arrangement, hidden, encoder_steps, decoder_steps
-  report["model"].update({{"path", model.path},
-                          {"task", speech ? "speech" : "motion"},
-                          {"iteration", model.iteration},
-                          {"fps", fps},
-                          {"representation", model.representation->kind()},
-                          {"frozen", model.config.train.freeze},
-                          {"init_decoder", model.config.train.init_decoder}});
-  json take_list = json::array();
-  for (const auto* t : takes) take_list.push_back({{"name", t->name}, {"frames", t->num_frames()}});
-  report["corpus"] = {{"folder", co.folder}, {"takes", take_list}};
-
-  // ---- window losses and Martinez's Euler-angle error on the fixed window set -----------------
+// report["windows"], ["losses"], ["euler_error"]: the window losses and Martinez's Euler-angle
+// error on the fixed window set (and --dump-window).
+void add_window_metrics(json& report, const model::TrainedModel& model, const std::vector<const corpus::Take*>& takes,
+                        const EvaluationOptions& options, std::ostream& log) {
+  const double fps = model.config.corpus.fps;
   const WindowPredictions w = predict_windows(model, takes, options, log);
   report["windows"] = window_set_json(w, takes, options);
   const corpus::Normalizer& mnorm = model.motion_normalizer;
@@ -516,15 +498,22 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
                                     " representation has no joint angles (Euler error needs expmap)";
     if (!options.dump_window.empty()) log << "warning: --dump-window needs joint angles; nothing written\n";
   }
+}
 
-  // ---- whole takes ------------------------------------------------------------------------
+// report["whole_takes"], ["realism"], ["gesture_metrics"]: each take predicted whole, or why not.
+void add_whole_takes(json& report, model::TrainedModel model, const corpus::Corpus& corpus,
+                     const std::vector<const corpus::Take*>& takes, const EvaluationOptions& options,
+                     std::ostream& log) {
+  const double fps = model.config.corpus.fps;
+  const bool speech = model.model_config.arrangement != nn::Arrangement::kMotionPretrain;
+  const auto* expmap = dynamic_cast<const motion::ExpmapRepresentation*>(model.representation.get());
   std::string skipped;
   if (!speech) skipped = "motion pretraining model (no audio input)";
   else if (!expmap) skipped = "the " + model.representation->kind() + " representation has no skeleton for kinematics";
   else if (!options.whole_takes) skipped = "disabled (--no-whole-takes)";
   if (!skipped.empty()) {
     for (const char* part : {"whole_takes", "realism", "gesture_metrics"}) report[part] = {{"skipped", skipped}};
-    return report;
+    return;
   }
   const std::optional<PoseRange> pose_range = model.pose_range;
   const PoseRange* range = pose_range ? &*pose_range : nullptr;
@@ -549,6 +538,40 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
                                      : json{{"skipped", "disabled (--no-speech-dependence)"}};
   report["realism"] = realism;
   report["gesture_metrics"] = gesture_report(takes, corpus, predictor.model(), predicted, options, traces, log);
+}
+
+}  // namespace
+
+json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
+  options.validate();
+  const nn::ScopedFloatMode float_mode(options.numerics.flush_denormals, options.threads);  // nn/float_mode.h
+  model::TrainedModel model = model::load_trained_model(options.model);
+  model.model->set_threads(options.threads);
+  const nn::Seq2SeqConfig& mc = model.model_config;
+  const bool speech = mc.arrangement != nn::Arrangement::kMotionPretrain;
+  const corpus::CorpusOptions co = evaluation_corpus(model, options);
+  log << "evaluate: model " << model.path << " (" << nn::to_string(mc.arrangement) << ", iteration "
+      << model.iteration << "), corpus " << co.folder << "\n";
+  const corpus::Corpus corpus = corpus::Corpus::load(co, model.config.audio, model.representation, log);
+  const std::vector<const corpus::Take*> takes = corpus.validation_takes();
+  if (takes.empty()) throw DataError("corpus '" + co.folder + "': no takes to evaluate (no validation split)");
+
+  json report;
+  report["format"] = "gesturegru-evaluation";
+  report["version"] = 1;
+  report["model"] = model::model_keys_json(mc);  // arrangement, hidden, encoder_steps, decoder_steps
+  report["model"].update({{"path", model.path},
+                          {"task", speech ? "speech" : "motion"},
+                          {"iteration", model.iteration},
+                          {"fps", model.config.corpus.fps},
+                          {"representation", model.representation->kind()},
+                          {"frozen", model.config.train.freeze},
+                          {"init_decoder", model.config.train.init_decoder}});
+  json take_list = json::array();
+  for (const auto* t : takes) take_list.push_back({{"name", t->name}, {"frames", t->num_frames()}});
+  report["corpus"] = {{"folder", co.folder}, {"takes", take_list}};
+  add_window_metrics(report, model, takes, options, log);
+  add_whole_takes(report, std::move(model), corpus, takes, options, log);
   return report;
 }
 

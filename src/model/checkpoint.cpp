@@ -86,6 +86,54 @@ std::string encode_checkpoint(const Checkpoint& checkpoint) {
   return out;
 }
 
+namespace {
+
+// The bytes of the tensors a checked tensor table describes (each entry named, 2-D, at the
+// offset where the one before ends); DataError naming `source` and the entry otherwise.
+std::uint64_t tensor_table_bytes(const json& tensors, std::size_t file_size, const std::string& source) {
+  std::uint64_t data_size = 0;
+  for (const auto& entry : tensors) {
+    const bool ok = entry.is_object() && entry.contains("name") && entry["name"].is_string() &&
+                    entry.contains("shape") && entry["shape"].is_array() && entry["shape"].size() == 2 &&
+                    entry["shape"][0].is_number_unsigned() && entry["shape"][1].is_number_unsigned() &&
+                    entry.contains("offset") && entry["offset"].is_number_unsigned() && entry.contains("count") &&
+                    entry["count"].is_number_unsigned();
+    if (!ok) bad(source, "malformed tensor table entry " + entry.dump());
+    const auto rows = entry["shape"][0].get<std::uint64_t>(), cols = entry["shape"][1].get<std::uint64_t>();
+    const auto count = entry["count"].get<std::uint64_t>();
+    // count <= file size / 4 keeps the running total from wrapping around 2^64 into a small size.
+    if (count > file_size / 4 || rows * cols != count || entry["offset"].get<std::uint64_t>() != data_size || rows > INT32_MAX ||
+        cols > INT32_MAX) {
+      bad(source, "inconsistent tensor table entry " + entry.dump());
+    }
+    data_size += 4 * count;
+  }
+  return data_size;
+}
+
+// The tensors of a checked table, from byte `at` of `bytes` on.
+void read_tensors(Checkpoint& checkpoint, const std::string& bytes, std::size_t at) {
+  for (const auto& entry : checkpoint.header["tensors"]) {
+    TensorData t;
+    t.name = entry["name"].get<std::string>();
+    t.rows = entry["shape"][0].get<int>();
+    t.cols = entry["shape"][1].get<int>();
+    t.values.resize(entry["count"].get<std::size_t>());
+    if (kLittleEndianHost) {
+      if (!t.values.empty()) std::memcpy(t.values.data(), bytes.data() + at, 4 * t.values.size());
+    } else {
+      for (std::size_t i = 0; i < t.values.size(); ++i) {
+        const auto bits = get_le<std::uint32_t>(bytes, at + 4 * i);
+        std::memcpy(&t.values[i], &bits, 4);
+      }
+    }
+    at += 4 * t.values.size();
+    checkpoint.tensors.push_back(std::move(t));
+  }
+}
+
+}  // namespace
+
 Checkpoint decode_checkpoint(const std::string& bytes, const std::string& source) {
   if (bytes.size() < kMagicSize || std::memcmp(bytes.data(), kCheckpointMagic, kMagicSize) != 0) {
     bad(source, "not a gesturegru checkpoint (the file does not start with \"GGRUCKPT\")");
@@ -119,23 +167,7 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& source
     bad(source, "header has no tensor table (\"tensors\" array)");
   }
   const std::size_t data_start = kPreambleSize + header_size;
-  std::uint64_t data_size = 0;
-  for (const auto& entry : checkpoint.header["tensors"]) {
-    const bool ok = entry.is_object() && entry.contains("name") && entry["name"].is_string() &&
-                    entry.contains("shape") && entry["shape"].is_array() && entry["shape"].size() == 2 &&
-                    entry["shape"][0].is_number_unsigned() && entry["shape"][1].is_number_unsigned() &&
-                    entry.contains("offset") && entry["offset"].is_number_unsigned() && entry.contains("count") &&
-                    entry["count"].is_number_unsigned();
-    if (!ok) bad(source, "malformed tensor table entry " + entry.dump());
-    const auto rows = entry["shape"][0].get<std::uint64_t>(), cols = entry["shape"][1].get<std::uint64_t>();
-    const auto count = entry["count"].get<std::uint64_t>();
-    // count <= file size / 4 keeps the running total from wrapping around 2^64 into a small size.
-    if (count > bytes.size() / 4 || rows * cols != count || entry["offset"].get<std::uint64_t>() != data_size || rows > INT32_MAX ||
-        cols > INT32_MAX) {
-      bad(source, "inconsistent tensor table entry " + entry.dump());
-    }
-    data_size += 4 * count;
-  }
+  const std::uint64_t data_size = tensor_table_bytes(checkpoint.header["tensors"], bytes.size(), source);
   const std::uint64_t expected_size = data_start + data_size + kChecksumSize;
   if (bytes.size() < expected_size) {
     bad(source, "truncated: " + std::to_string(bytes.size()) + " bytes, the tensor table needs " +
@@ -149,24 +181,7 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& source
   const std::uint64_t computed = fnv1a64(bytes.data(), expected_size - kChecksumSize);
   if (stored != computed) bad(source, "checksum mismatch (the file is corrupted)");
 
-  std::size_t at = data_start;
-  for (const auto& entry : checkpoint.header["tensors"]) {
-    TensorData t;
-    t.name = entry["name"].get<std::string>();
-    t.rows = entry["shape"][0].get<int>();
-    t.cols = entry["shape"][1].get<int>();
-    t.values.resize(entry["count"].get<std::size_t>());
-    if (kLittleEndianHost) {
-      if (!t.values.empty()) std::memcpy(t.values.data(), bytes.data() + at, 4 * t.values.size());
-    } else {
-      for (std::size_t i = 0; i < t.values.size(); ++i) {
-        const auto bits = get_le<std::uint32_t>(bytes, at + 4 * i);
-        std::memcpy(&t.values[i], &bits, 4);
-      }
-    }
-    at += 4 * t.values.size();
-    checkpoint.tensors.push_back(std::move(t));
-  }
+  read_tensors(checkpoint, bytes, data_start);
   checkpoint.header.erase("tensors");
   return checkpoint;
 }

@@ -146,15 +146,9 @@ InputShare shard_inputs(const std::vector<std::string>& inputs, const std::strin
   return share;
 }
 
-PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::string& out_dir, std::ostream& log,
-                             bool quiet) {
-  using Clock = std::chrono::steady_clock;
-  if (!config::is_motion_file_format(options_.format)) {
-    throw ConfigError("config key 'predict.format' is '" + options_.format +
-                      "': a format for a motion stream (predict --stream); files are " +
-                      config::format_list(config::motion_file_formats()));
-  }
-  PredictReport report;
+std::vector<std::pair<long long, std::size_t>> Predictor::plan_outputs(const std::vector<std::string>& inputs,
+                                                                        const std::string& out_dir,
+                                                                        PredictReport& report, std::ostream& log) const {
   std::vector<std::string> problems;
   const std::vector<std::string> files = expand_inputs(inputs, problems);
   for (const std::string& p : problems) {
@@ -198,64 +192,83 @@ PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::
     }
   }
   sort_longest_first(by_length);
+  return by_length;
+}
 
+void Predictor::predict_group(PredictReport& report, const std::vector<std::size_t>& members, std::ostream& log,
+                              bool quiet) {
+  using Clock = std::chrono::steady_clock;
+  const auto group_start = Clock::now();
+  // The group's features (or why they could not be had); reading and feature extraction are
+  // independent per file. Group member g is report.files[members[g]].
+  std::vector<audio::FeatureMatrix> group(members.size());
+  std::vector<std::string> errors(group.size());
+#pragma omp parallel for schedule(dynamic) num_threads(threads())
+  for (long g = 0; g < static_cast<long>(group.size()); ++g) {
+    const auto i = static_cast<std::size_t>(g);
+    try {
+      group[i] = features(audio::read_audio(report.files[members[i]].input));
+      if (group[i].rows() == 0) throw DataError("no audio frames (shorter than one 20 ms frame)");
+    } catch (const std::exception& e) {
+      errors[i] = e.what();
+    }
+  }
+  std::vector<const audio::FeatureMatrix*> batch;
+  std::vector<std::string> names;
+  std::vector<std::size_t> batch_entries;
+  for (std::size_t g = 0; g < group.size(); ++g) {
+    PredictedFile& entry = report.files[members[g]];
+    if (!errors[g].empty()) {
+      entry.error = errors[g];
+      entry.output.clear();
+      log << "warning: skipping '" << entry.input << "': " << entry.error << "\n";
+      continue;
+    }
+    batch.push_back(&group[g]);
+    names.push_back(entry.input);
+    batch_entries.push_back(members[g]);
+  }
+  if (batch.empty()) return;
+  const std::vector<motion::FrameMatrix> motion = predict(batch, names);
+  const double seconds = std::chrono::duration<double>(Clock::now() - group_start).count();
+  for (std::size_t r = 0; r < batch.size(); ++r) {
+    PredictedFile& entry = report.files[batch_entries[r]];
+    entry.model_frames = static_cast<int>(batch[r]->rows());
+    entry.windows = window_count(entry.model_frames);
+    try {
+      entry.output_frames = write(motion[r], entry.output, entry.input);
+      entry.ok = true;
+    } catch (const std::exception& e) {
+      entry.error = "'" + entry.input + "': writing '" + entry.output + "' failed: " + e.what();
+      entry.output.clear();
+      log << "warning: skipping " << entry.error << "\n";
+      continue;
+    }
+    if (!quiet) {
+      std::ostringstream line;
+      line << std::setprecision(4) << "predict: " << entry.input << " -> " << entry.output << " ("
+           << entry.output_frames << " frames at " << output_fps() << " fps, " << entry.windows << " windows; "
+           << std::setprecision(3) << seconds << " s for a batch of " << batch.size() << ")";
+      log << line.str() << "\n";
+    }
+    if (!options_.report.empty()) file_realism(entry, motion[r], *batch[r], log, quiet);
+  }
+}
+
+PredictReport Predictor::run(const std::vector<std::string>& inputs, const std::string& out_dir, std::ostream& log,
+                             bool quiet) {
+  if (!config::is_motion_file_format(options_.format)) {
+    throw ConfigError("config key 'predict.format' is '" + options_.format +
+                      "': a format for a motion stream (predict --stream); files are " +
+                      config::format_list(config::motion_file_formats()));
+  }
+  PredictReport report;
+  const std::vector<std::pair<long long, std::size_t>> by_length = plan_outputs(inputs, out_dir, report, log);
   for (std::size_t start = 0; start < by_length.size(); start += static_cast<std::size_t>(batch_)) {
     const std::size_t end = std::min(by_length.size(), start + static_cast<std::size_t>(batch_));
-    const auto group_start = Clock::now();
-    // The group's features (or why they could not be had); reading and feature extraction are
-    // independent per file. Group member g is report.files[by_length[start + g].second].
-    std::vector<audio::FeatureMatrix> group(end - start);
-    std::vector<std::string> errors(group.size());
-#pragma omp parallel for schedule(dynamic) num_threads(threads())
-    for (long g = 0; g < static_cast<long>(group.size()); ++g) {
-      const auto i = static_cast<std::size_t>(g);
-      try {
-        group[i] = features(audio::read_audio(report.files[by_length[start + i].second].input));
-        if (group[i].rows() == 0) throw DataError("no audio frames (shorter than one 20 ms frame)");
-      } catch (const std::exception& e) {
-        errors[i] = e.what();
-      }
-    }
-    std::vector<const audio::FeatureMatrix*> batch;
-    std::vector<std::string> names;
-    std::vector<std::size_t> batch_entries;
-    for (std::size_t g = 0; g < group.size(); ++g) {
-      PredictedFile& entry = report.files[by_length[start + g].second];
-      if (!errors[g].empty()) {
-        entry.error = errors[g];
-        entry.output.clear();
-        log << "warning: skipping '" << entry.input << "': " << entry.error << "\n";
-        continue;
-      }
-      batch.push_back(&group[g]);
-      names.push_back(entry.input);
-      batch_entries.push_back(by_length[start + g].second);
-    }
-    if (batch.empty()) continue;
-    const std::vector<motion::FrameMatrix> motion = predict(batch, names);
-    const double seconds = std::chrono::duration<double>(Clock::now() - group_start).count();
-    for (std::size_t r = 0; r < batch.size(); ++r) {
-      PredictedFile& entry = report.files[batch_entries[r]];
-      entry.model_frames = static_cast<int>(batch[r]->rows());
-      entry.windows = window_count(entry.model_frames);
-      try {
-        entry.output_frames = write(motion[r], entry.output, entry.input);
-        entry.ok = true;
-      } catch (const std::exception& e) {
-        entry.error = "'" + entry.input + "': writing '" + entry.output + "' failed: " + e.what();
-        entry.output.clear();
-        log << "warning: skipping " << entry.error << "\n";
-        continue;
-      }
-      if (!quiet) {
-        std::ostringstream line;
-        line << std::setprecision(4) << "predict: " << entry.input << " -> " << entry.output << " ("
-             << entry.output_frames << " frames at " << output_fps() << " fps, " << entry.windows << " windows; "
-             << std::setprecision(3) << seconds << " s for a batch of " << batch.size() << ")";
-        log << line.str() << "\n";
-      }
-      if (!options_.report.empty()) file_realism(entry, motion[r], *batch[r], log, quiet);
-    }
+    std::vector<std::size_t> members;
+    for (std::size_t g = start; g < end; ++g) members.push_back(by_length[g].second);
+    predict_group(report, members, log, quiet);
   }
   if (!options_.report.empty()) {
     write_file_atomically(options_.report, predict_report_json(report, model_, realism_).dump(2) + "\n");

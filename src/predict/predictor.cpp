@@ -69,6 +69,11 @@ Predictor::Predictor(model::TrainedModel model, const config::PredictOptions& op
   corpus::Normalizer::Matrix floor_frame(1, model_.audio_normalizer.full_dim());
   floor_frame.setConstant(static_cast<float>(std::log(model_.config.audio.log_floor)));
   silence_ = model_.audio_normalizer.normalize(floor_frame);
+  set_safeguards();
+}
+
+void Predictor::set_safeguards() {
+  const nn::Seq2SeqConfig& mc = model_.model_config;
   // Clamp bounds from the training range stored with the statistics (a model trained before the
   // range was stored has none: no clamp).
   Eigen::VectorXf low, high;
@@ -220,23 +225,36 @@ int Predictor::output_frame_count(int frames) const {
   return motion::make_resample_grid(frames, model_fps(), output_fps()).frames_out;
 }
 
-std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audio::FeatureMatrix*>& features,
-                                                    const std::vector<std::string>& names) {
+// The clips of one predict() call, run together as batch rows.
+struct Predictor::Batch {
+  // Per clip i: audio normalised and padded with silence, so that padded row p is audio frame
+  // p - (Te - To) and window k reads rows [k hop, k hop + Te) (rows x Din); overlap-add sums
+  // (covered x Dm, normalised space) and weights (covered) over the covered frames; `known`, the
+  // next window's step-0 pose (1 x Dm); the clip's frames and windows.
+  std::vector<Mat> padded, sum, known;
+  std::vector<Eigen::VectorXf> weight;
+  std::vector<int> frames, windows;
+  // The clips sorted by window count (longest first), so that the clips still running are a prefix
+  // that only shrinks: window k runs for order[0 .. active[k]). Window-major numbering: entry
+  // offset[k] + b is window k of clip order[b] (offset has max_windows + 1 entries).
+  std::vector<std::size_t> order;
+  std::vector<int> active, offset;
+  int max_windows = 0, total_windows = 0;
+};
+
+Predictor::Batch Predictor::prepare_batch(const std::vector<const audio::FeatureMatrix*>& features,
+                                          const std::vector<std::string>& names) const {
   const nn::Seq2SeqConfig& mc = model_.model_config;
-  const int Te = mc.encoder_steps, To = mc.decoder_steps, Din = mc.input_dim, Dm = mc.motion_dim;
+  const int Te = mc.encoder_steps, To = mc.decoder_steps, Dm = mc.motion_dim;
   const std::size_t n = features.size();
   const int bands = model_.audio_normalizer.full_dim();
-  // FTZ + DAZ on this thread and the OpenMP workers until predict() returns; the helper thread
-  // sets its own.
-  const nn::ScopedFloatMode float_mode(numerics_.flush_denormals, threads());
-  thread_modes_.assign(1, nn::float_mode());
-
-  // Per clip: audio normalised and padded with silence, so that padded row p is audio frame
-  // p - (Te - To) and window k reads rows [k hop, k hop + Te); overlap-add sums (normalised
-  // space) and weights over the covered frames; `known`, the next window's step-0 pose (1 x Dm).
-  std::vector<Mat> padded(n), sum(n), known(n, seed_pose_);
-  std::vector<Eigen::VectorXf> weight(n);
-  std::vector<int> frames(n), windows(n);
+  Batch batch;
+  batch.padded.resize(n);
+  batch.sum.resize(n);
+  batch.known.assign(n, seed_pose_);
+  batch.weight.resize(n);
+  batch.frames.resize(n);
+  batch.windows.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     const audio::FeatureMatrix& f = *features[i];
     const std::string& name = i < names.size() ? names[i] : "clip " + std::to_string(i);
@@ -245,199 +263,254 @@ std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audi
                       std::to_string(bands));
     }
     if (f.rows() == 0) throw DataError("'" + name + "': no audio frames (shorter than one frame)");
-    frames[i] = static_cast<int>(f.rows());
-    windows[i] = window_count(frames[i]);
-    const int rows = (windows[i] - 1) * hop_ + Te;
-    padded[i] = silence_.replicate(rows, 1);  // rows x Din
+    batch.frames[i] = static_cast<int>(f.rows());
+    batch.windows[i] = window_count(batch.frames[i]);
+    const int rows = (batch.windows[i] - 1) * hop_ + Te;
+    batch.padded[i] = silence_.replicate(rows, 1);  // rows x Din
     Mat normalised = model_.audio_normalizer.normalize(f);
     bound_features(normalised);
-    padded[i].middleRows(Te - To, frames[i]) = normalised;
-    const int covered = (windows[i] - 1) * hop_ + To;
-    sum[i] = Mat::Zero(covered, Dm);
-    weight[i] = Eigen::VectorXf::Zero(covered);
+    batch.padded[i].middleRows(Te - To, batch.frames[i]) = normalised;
+    const int covered = (batch.windows[i] - 1) * hop_ + To;
+    batch.sum[i] = Mat::Zero(covered, Dm);
+    batch.weight[i] = Eigen::VectorXf::Zero(covered);
   }
+  batch.order.resize(n);
+  for (std::size_t i = 0; i < n; ++i) batch.order[i] = i;
+  std::stable_sort(batch.order.begin(), batch.order.end(),
+                   [&](std::size_t a, std::size_t b) { return batch.windows[a] > batch.windows[b]; });
+  batch.max_windows = n > 0 ? batch.windows[batch.order[0]] : 0;
+  batch.active.resize(static_cast<std::size_t>(batch.max_windows));
+  batch.offset.assign(static_cast<std::size_t>(batch.max_windows) + 1, 0);
+  for (int k = 0, running = static_cast<int>(n); k < batch.max_windows; ++k) {
+    while (running > 0 && batch.windows[batch.order[static_cast<std::size_t>(running - 1)]] <= k) --running;
+    batch.active[static_cast<std::size_t>(k)] = running;
+    batch.offset[static_cast<std::size_t>(k) + 1] = batch.offset[static_cast<std::size_t>(k)] + running;
+  }
+  batch.total_windows = batch.offset.back();
+  return batch;
+}
 
-  // Rows in flight sorted by window count (longest first), so the active rows are a prefix and
-  // the batch only shrinks.
-  std::vector<std::size_t> order(n);
-  for (std::size_t i = 0; i < n; ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return windows[a] > windows[b]; });
+// The encoders of one predict() call. A window's encoder reads only its own audio and starts from
+// h0 = 0, so the windows of all clips are encoded in batches of encode_batch_ windows, whatever
+// the chaining of the decoders. Window-major order (row offset[k] + b = window k of clip order[b])
+// makes the initial states of decoder step k one contiguous block. The last batch is padded with
+// copies of the last window so that every batch has the same size (a new size would reallocate
+// the GRU's workspaces).
+// With two or more threads, a second thread encodes batches on its own copy of the encoder while
+// the calling thread decodes whatever windows are ready and, while the next window waits, encodes
+// a batch itself. Both run their products on one thread each, with no synchronisation inside the
+// time loops (a decoder split over two threads needs a barrier per step, docs/nn.md). The batches
+// and so the results are the same either way. The destructor stops and joins the helper.
+class Predictor::Encoders {
+ public:
+  Encoders(Predictor& predictor, const Batch& batch);
+  ~Encoders();
+  Encoders(const Encoders&) = delete;
+  Encoders& operator=(const Encoders&) = delete;
 
+  // Returns once the initial states of window k are all encoded, encoding batches meanwhile;
+  // rethrows the helper's error.
+  void wait_for(int k);
+
+ private:
+  // Encoder batch `index` with `model`, its input gathered into `input` (E*Te x Din).
+  void encode(nn::Seq2Seq<float>& model, Mat& input, int index);
+  void finish(int index);
+  // Whether the initial states of window k are all encoded (mutex_ held).
+  bool ready(int k) const;
+  void start_helper();
+
+  Predictor& p_;
+  const Batch& batch_;
+  int E_ = 0, batches_ = 0;
+  bool share_ = false;
+  std::mutex mutex_;
+  std::condition_variable batch_done_;
+  std::vector<char> encoded_;  // guarded by mutex_
+  std::atomic<int> next_batch_{0};
+  bool helper_failed_ = false;  // guarded by mutex_
+  std::exception_ptr helper_error_;
+  std::thread helper_;
+};
+
+Predictor::Encoders::Encoders(Predictor& predictor, const Batch& batch) : p_(predictor), batch_(batch) {
+  const nn::Seq2SeqConfig& mc = p_.model_.model_config;
+  p_.initial_states_.resize(batch_.total_windows, mc.hidden);  // W x H, W = windows of all clips
+  E_ = std::min(p_.encode_batch_, batch_.total_windows);
+  batches_ = E_ > 0 ? (batch_.total_windows + E_ - 1) / E_ : 0;
+  const int threads = p_.threads();
+  share_ = threads > 1 && batches_ > 1;
+  encoded_.assign(static_cast<std::size_t>(batches_), 0);
+  // Sharing, each of the two models runs its products on one thread.
+  p_.model_.model->set_threads(share_ ? 1 : threads);
+  if (share_) {
+    start_helper();
+    return;
+  }
+  for (int index = 0; index < batches_; ++index) encode(*p_.model_.model, p_.encoder_input_, index);
+  std::fill(encoded_.begin(), encoded_.end(), 1);
+  if (threads > 1) {  // the OpenMP workers that ran the encoders' products
+    const std::vector<nn::FloatMode> team = nn::team_float_modes(threads);
+    p_.thread_modes_.insert(p_.thread_modes_.end(), team.begin() + 1, team.end());
+  }
+}
+
+void Predictor::Encoders::start_helper() {
+  if (!p_.helper_model_) {
+    p_.helper_model_ = std::make_unique<nn::Seq2Seq<float>>(p_.model_.model_config);
+    p_.helper_model_->set_threads(1);
+    for (const std::string& module : p_.model_.model->modules()) {
+      if (module != "decoder") nn::copy_module(*p_.model_.model, *p_.helper_model_, module);
+    }
+    p_.helper_model_->set_arithmetic(p_.arithmetic_);
+  }
+  p_.thread_modes_.emplace_back();
+  helper_ = std::thread([this, flush = p_.numerics_.flush_denormals, mode = &p_.thread_modes_.back()] {
+    try {
+      nn::set_float_mode({flush, flush});
+      for (int index; (index = next_batch_.fetch_add(1)) < batches_;) {
+        encode(*p_.helper_model_, p_.helper_input_, index);
+        finish(index);
+      }
+      *mode = nn::float_mode();
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      helper_error_ = std::current_exception();
+      helper_failed_ = true;
+    }
+    batch_done_.notify_all();
+  });
+}
+
+Predictor::Encoders::~Encoders() {
+  next_batch_.store(batches_);
+  if (helper_.joinable()) helper_.join();
+}
+
+void Predictor::Encoders::encode(nn::Seq2Seq<float>& model, Mat& input, int index) {
+  const nn::Seq2SeqConfig& mc = p_.model_.model_config;
+  const int Te = mc.encoder_steps;
+  const int start = index * E_, count = std::min(E_, batch_.total_windows - start);
+  input.resize(static_cast<Eigen::Index>(E_) * Te, mc.input_dim);
+  for (int e = 0; e < E_; ++e) {
+    const int entry = start + std::min(e, count - 1);
+    const int k = static_cast<int>(std::upper_bound(batch_.offset.begin(), batch_.offset.end(), entry) -
+                                   batch_.offset.begin()) - 1;
+    const int b = entry - batch_.offset[static_cast<std::size_t>(k)];
+    input.middleRows(static_cast<Eigen::Index>(e) * Te, Te) =
+        batch_.padded[batch_.order[static_cast<std::size_t>(b)]].middleRows(static_cast<Eigen::Index>(k) * p_.hop_, Te);
+  }
+  const Mat& states = model.encode(input);  // E x H
+  p_.initial_states_.middleRows(start, count) = states.topRows(count);
+}
+
+void Predictor::Encoders::finish(int index) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    encoded_[static_cast<std::size_t>(index)] = 1;
+  }
+  batch_done_.notify_all();
+}
+
+bool Predictor::Encoders::ready(int k) const {
+  const int first = batch_.offset[static_cast<std::size_t>(k)] / E_;
+  const int last = (batch_.offset[static_cast<std::size_t>(k) + 1] - 1) / E_;
+  return std::all_of(encoded_.begin() + first, encoded_.begin() + last + 1, [](char done) { return done != 0; });
+}
+
+void Predictor::Encoders::wait_for(int k) {
+  while (share_) {
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      if (helper_failed_) std::rethrow_exception(helper_error_);
+      if (ready(k)) return;
+    }
+    const int index = next_batch_.fetch_add(1);
+    if (index < batches_) {
+      encode(*p_.model_.model, p_.encoder_input_, index);
+      finish(index);
+    } else {
+      std::unique_lock<std::mutex> lock(mutex_);
+      batch_done_.wait(lock, [&] { return helper_failed_ || ready(k); });
+    }
+  }
+}
+
+void Predictor::decode_window(int k, Batch& batch) {
+  const nn::Seq2SeqConfig& mc = model_.model_config;
+  const int Te = mc.encoder_steps, Dm = mc.motion_dim;
+  const int B = batch.active[static_cast<std::size_t>(k)];
+  decoder_state_ = initial_states_.middleRows(batch.offset[static_cast<std::size_t>(k)], B);  // B x H
+  if (known_pose_.rows() != B) known_pose_.resize(B, Dm);                                   // B x Dm
+  for (int b = 0; b < B; ++b) known_pose_.row(b) = batch.known[batch.order[static_cast<std::size_t>(b)]].row(0);
+  bounded_ = model_.model->decode(decoder_state_, known_pose_);  // B*To x Dm
+  // Window k's audio ends at padded row k hop + Te.
+  safeguard_windows(bounded_, known_pose_, [&](int b) {
+    return window_rests(batch.padded[batch.order[static_cast<std::size_t>(b)]], static_cast<Eigen::Index>(k) * hop_ + Te);
+  });
+  for (int b = 0; b < B; ++b) add_window(k, b, batch);
+}
+
+void Predictor::add_window(int k, int b, Batch& batch) {
+  const int To = model_.model_config.decoder_steps;
+  const std::size_t i = batch.order[static_cast<std::size_t>(b)];
+  const Mat& prediction = bounded_;
+  if (newest_join_) {
+    // Window k's newest frames (those of the end, up to frames[i]), weight 1.
+    window_ = prediction.middleRows(static_cast<Eigen::Index>(b) * To, To);  // To x Dm
+    const int first = k * hop_ + newest_offset(k);
+    const int count = std::min(To - newest_offset(k), batch.frames[i] - first);
+    if (k > 0) previous_ = batch.sum[i].row(first - 1);
+    join_newest(window_, batch.known[i], k, previous_, count, joined_);
+    for (int r = 0; r < count; ++r) {
+      batch.sum[i].row(first + r) = joined_.row(r);
+      batch.weight[i][first + r] = 1.0f;
+    }
+    batch.known[i].row(0) = window_.row(hop_ - 1);
+    return;
+  }
+  const auto y = prediction.middleRows(static_cast<Eigen::Index>(b) * To, To);
+  for (int j = 0; j < To; ++j) {
+    const float w = window_weight(j, k > 0, k + 1 < batch.windows[i]);
+    batch.sum[i].row(k * hop_ + j) += w * y.row(j);
+    batch.weight[i][k * hop_ + j] += w;
+  }
+  // The next window starts from this window's own pose just before it.
+  batch.known[i].row(0) = y.row(hop_ - 1);
+}
+
+std::vector<motion::FrameMatrix> Predictor::blend(const Batch& batch) const {
+  const int Dm = model_.model_config.motion_dim;
+  std::vector<motion::FrameMatrix> out(batch.frames.size());
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    corpus::Normalizer::Matrix blended(batch.frames[i], Dm);
+    for (int f = 0; f < batch.frames[i]; ++f) blended.row(f) = batch.sum[i].row(f) / batch.weight[i][f];
+    out[i] = model_.motion_normalizer.denormalize(blended);
+  }
+  return out;
+}
+
+std::vector<motion::FrameMatrix> Predictor::predict(const std::vector<const audio::FeatureMatrix*>& features,
+                                                    const std::vector<std::string>& names) {
+  const int To = model_.model_config.decoder_steps, Dm = model_.model_config.motion_dim;
+  // FTZ + DAZ on this thread and the OpenMP workers until predict() returns; the helper thread
+  // sets its own.
+  const nn::ScopedFloatMode float_mode(numerics_.flush_denormals, threads());
+  thread_modes_.assign(1, nn::float_mode());
+  Batch batch = prepare_batch(features, names);
   if (newest_join_) {  // join "newest" workspaces
     window_.resize(To, Dm);
     joined_.resize(To, Dm);
     previous_.resize(1, Dm);
   }
-
-  // Window k runs for the clips order[0 .. active[k]) (sorted by window count, so the running
-  // clips are a prefix that only shrinks).
-  const int max_windows = n > 0 ? windows[order[0]] : 0;
-  std::vector<int> active(static_cast<std::size_t>(max_windows)), offset(static_cast<std::size_t>(max_windows) + 1, 0);
-  for (int k = 0, running = static_cast<int>(n); k < max_windows; ++k) {
-    while (running > 0 && windows[order[static_cast<std::size_t>(running - 1)]] <= k) --running;
-    active[static_cast<std::size_t>(k)] = running;
-    offset[static_cast<std::size_t>(k) + 1] = offset[static_cast<std::size_t>(k)] + running;
-  }
-  const int total_windows = offset.back();
-
-  // The encoders: a window's encoder reads only its own audio and starts from h0 = 0, so the
-  // windows of all clips are encoded in batches of encode_batch_ windows, whatever the chaining of
-  // the decoders. Window-major order (row offset[k] + b = window k of clip order[b]) makes the
-  // initial states of decoder step k one contiguous block. The last batch is padded with copies
-  // of the last window so that every batch has the same size (a new size would reallocate the
-  // GRU's workspaces).
-  const int H = mc.hidden;
-  initial_states_.resize(total_windows, H);  // W x H, W = windows of all clips
-  const int E = std::min(encode_batch_, total_windows);
-  const int batches = E > 0 ? (total_windows + E - 1) / E : 0;
-  // Encoder batch `index` with `model`, its input gathered into `input` (E*Te x Din).
-  auto encode_batch = [&](nn::Seq2Seq<float>& model, Mat& input, int index) {
-    const int start = index * E, count = std::min(E, total_windows - start);
-    input.resize(static_cast<Eigen::Index>(E) * Te, Din);
-    for (int e = 0; e < E; ++e) {
-      const int entry = start + std::min(e, count - 1);
-      const int k = static_cast<int>(std::upper_bound(offset.begin(), offset.end(), entry) - offset.begin()) - 1;
-      const int b = entry - offset[static_cast<std::size_t>(k)];
-      input.middleRows(static_cast<Eigen::Index>(e) * Te, Te) =
-          padded[order[static_cast<std::size_t>(b)]].middleRows(static_cast<Eigen::Index>(k) * hop_, Te);
-    }
-    const Mat& states = model.encode(input);  // E x H
-    initial_states_.middleRows(start, count) = states.topRows(count);
-  };
-
-  // With two or more threads, a second thread encodes batches on its own copy of the encoder
-  // while this one decodes whatever windows are ready and, while the next window waits, encodes
-  // a batch itself. Both run their products on one thread each, with no synchronisation inside
-  // the time loops (a decoder split over two threads needs a barrier per step, docs/nn.md). The
-  // batches and so the results are the same either way.
-  const int threads = this->threads();
-  const bool share = threads > 1 && batches > 1;
-  std::mutex mutex;
-  std::condition_variable batch_done;
-  std::vector<char> encoded(static_cast<std::size_t>(batches), 0);  // guarded by mutex
-  std::atomic<int> next_batch{0};
-  bool helper_failed = false;  // guarded by mutex
-  std::exception_ptr helper_error;
-  auto finish_batch = [&](int index) {
-    {
-      std::lock_guard<std::mutex> lock(mutex);
-      encoded[static_cast<std::size_t>(index)] = 1;
-    }
-    batch_done.notify_all();
-  };
-  std::thread helper;
-  struct JoinHelper {  // stops and joins the helper on every way out
-    std::thread& helper;
-    std::atomic<int>& next_batch;
-    int batches;
-    ~JoinHelper() {
-      next_batch.store(batches);
-      if (helper.joinable()) helper.join();
-    }
-  } join_helper{helper, next_batch, batches};
-  // Sharing, each of the two models runs its products on one thread.
-  model_.model->set_threads(share ? 1 : threads);
-  if (share) {
-    if (!helper_model_) {
-      helper_model_ = std::make_unique<nn::Seq2Seq<float>>(mc);
-      helper_model_->set_threads(1);
-      for (const std::string& module : model_.model->modules()) {
-        if (module != "decoder") nn::copy_module(*model_.model, *helper_model_, module);
-      }
-      helper_model_->set_arithmetic(arithmetic_);
-    }
-    thread_modes_.emplace_back();
-    helper = std::thread([&, flush = numerics_.flush_denormals, mode = &thread_modes_.back()] {
-      try {
-        nn::set_float_mode({flush, flush});
-        for (int index; (index = next_batch.fetch_add(1)) < batches;) {
-          encode_batch(*helper_model_, helper_input_, index);
-          finish_batch(index);
-        }
-        *mode = nn::float_mode();
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mutex);
-        helper_error = std::current_exception();
-        helper_failed = true;
-      }
-      batch_done.notify_all();
-    });
-  } else {
-    for (int index = 0; index < batches; ++index) encode_batch(*model_.model, encoder_input_, index);
-    std::fill(encoded.begin(), encoded.end(), 1);
-    if (threads > 1) {  // the OpenMP workers that ran the encoders' products
-      const std::vector<nn::FloatMode> team = nn::team_float_modes(threads);
-      thread_modes_.insert(thread_modes_.end(), team.begin() + 1, team.end());
-    }
-  }
-  // Whether the initial states of window k are all encoded (mutex held).
-  auto ready = [&](int k) {
-    const int first = offset[static_cast<std::size_t>(k)] / E, last = (offset[static_cast<std::size_t>(k) + 1] - 1) / E;
-    return std::all_of(encoded.begin() + first, encoded.begin() + last + 1, [](char done) { return done != 0; });
-  };
-
+  Encoders encoders(*this, batch);
   // The decoders, window after window: window k of every clip still running is one row of the
   // batch, its known pose the clip's own prediction of the frame before the window.
-  for (int k = 0; k < max_windows; ++k) {
-    while (share) {
-      {
-        std::unique_lock<std::mutex> lock(mutex);
-        if (helper_failed) std::rethrow_exception(helper_error);
-        if (ready(k)) break;
-      }
-      const int index = next_batch.fetch_add(1);
-      if (index < batches) {
-        encode_batch(*model_.model, encoder_input_, index);
-        finish_batch(index);
-      } else {
-        std::unique_lock<std::mutex> lock(mutex);
-        batch_done.wait(lock, [&] { return helper_failed || ready(k); });
-      }
-    }
-    const int B = active[static_cast<std::size_t>(k)];
-    decoder_state_ = initial_states_.middleRows(offset[static_cast<std::size_t>(k)], B);  // B x H
-    if (known_pose_.rows() != B) known_pose_.resize(B, Dm);                             // B x Dm
-    for (int b = 0; b < B; ++b) known_pose_.row(b) = known[order[static_cast<std::size_t>(b)]].row(0);
-    bounded_ = model_.model->decode(decoder_state_, known_pose_);  // B*To x Dm
-    // Window k's audio ends at padded row k hop + Te.
-    safeguard_windows(bounded_, known_pose_, [&](int b) {
-      return window_rests(padded[order[static_cast<std::size_t>(b)]], static_cast<Eigen::Index>(k) * hop_ + Te);
-    });
-    const Mat& prediction = bounded_;
-    for (int b = 0; b < B; ++b) {
-      const std::size_t i = order[static_cast<std::size_t>(b)];
-      if (newest_join_) {
-        // Window k's newest frames (those of the end, up to frames[i]), weight 1.
-        window_ = prediction.middleRows(static_cast<Eigen::Index>(b) * To, To);  // To x Dm
-        const int first = k * hop_ + newest_offset(k);
-        const int count = std::min(To - newest_offset(k), frames[i] - first);
-        if (k > 0) previous_ = sum[i].row(first - 1);
-        join_newest(window_, known[i], k, previous_, count, joined_);
-        for (int r = 0; r < count; ++r) {
-          sum[i].row(first + r) = joined_.row(r);
-          weight[i][first + r] = 1.0f;
-        }
-        known[i].row(0) = window_.row(hop_ - 1);
-        continue;
-      }
-      const auto y = prediction.middleRows(static_cast<Eigen::Index>(b) * To, To);
-      for (int j = 0; j < To; ++j) {
-        const float w = window_weight(j, k > 0, k + 1 < windows[i]);
-        sum[i].row(k * hop_ + j) += w * y.row(j);
-        weight[i][k * hop_ + j] += w;
-      }
-      // The next window starts from this window's own pose just before it.
-      known[i].row(0) = y.row(hop_ - 1);
-    }
+  for (int k = 0; k < batch.max_windows; ++k) {
+    encoders.wait_for(k);
+    decode_window(k, batch);
   }
-
-  std::vector<motion::FrameMatrix> out(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    corpus::Normalizer::Matrix blended(frames[i], Dm);
-    for (int f = 0; f < frames[i]; ++f) blended.row(f) = sum[i].row(f) / weight[i][f];
-    out[i] = model_.motion_normalizer.denormalize(blended);
-  }
-  return out;
+  return blend(batch);
 }
 
 motion::FrameMatrix Predictor::predict(const audio::FeatureMatrix& features, const std::string& name) {

@@ -351,6 +351,29 @@ class Session {
 
   // ---- training loop ---------------------------------------------------------------------------
 
+  // Once a stop was asked for (one process reads its flag; ranks the one they summed at the last
+  // step: a signal to any), saves checkpoint-latest and throws Interrupted on every rank.
+  void stop_if_asked(long long completed) {
+    if (!(distributed() ? stop_requested_ : interrupt_->load())) return;
+    save(model::kLatestCheckpoint, completed);
+    comm_.barrier();  // no rank ends before rank 0 has saved
+    report_.end_progress();
+    const std::string message = "interrupted after iteration " + std::to_string(completed) + "; state saved to " +
+                                path(model::kLatestCheckpoint) + " (continue with --resume " + config_.train.out + ")";
+    if (distributed()) throw parallel::AllRanksError<Interrupted>(message);
+    throw Interrupted(message);
+  }
+
+  // The step's global batch of windows, and of it this rank's share (all of it for one process).
+  auto draw_windows() {
+    auto windows = data_.train_sampler->draw(state_.train_rng, global_batch_);
+    if (distributed()) {
+      windows.erase(windows.begin() + local_begin_ + known_.rows(), windows.end());
+      windows.erase(windows.begin(), windows.begin() + local_begin_);
+    }
+    return windows;
+  }
+
   TrainResult loop() {
     start_time_ = Clock::now();
     period_start_ = start_time_;
@@ -364,22 +387,8 @@ class Session {
     comm_.set_timeout(config_.train.rank_timeout_seconds);
     comm_.set_background_progress(static_cast<bool>(start_module_sum_));
     for (long long it = start_iteration_ + 1; it <= iterations; ++it) {
-      // One process reads its flag; ranks the one they summed at the last step (a signal to any).
-      if (distributed() ? stop_requested_ : interrupt_->load()) {
-        save(model::kLatestCheckpoint, completed);
-        comm_.barrier();  // no rank ends before rank 0 has saved
-        report_.end_progress();
-        const std::string message = "interrupted after iteration " + std::to_string(completed) + "; state saved to " +
-                                    path(model::kLatestCheckpoint) + " (continue with --resume " + config_.train.out + ")";
-        if (distributed()) throw parallel::AllRanksError<Interrupted>(message);
-        throw Interrupted(message);
-      }
-      auto windows = data_.train_sampler->draw(state_.train_rng, global_batch_);
-      // This rank's share of the global batch (all of it for one process).
-      if (distributed()) {
-        windows.erase(windows.begin() + local_begin_ + known_.rows(), windows.end());
-        windows.erase(windows.begin(), windows.begin() + local_begin_);
-      }
+      stop_if_asked(completed);
+      auto windows = draw_windows();
       const int K = config_.train.chain_windows, To = model_config_.decoder_steps;
       // The share's part of the batch-mean losses and their gradients.
       const double share = static_cast<double>(known_.rows()) / global_batch_;

@@ -12,6 +12,7 @@
 #include <iosfwd>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "gesturegru/audio/audio_file.h"
@@ -185,6 +186,28 @@ class Predictor {
   nn::Seq2Seq<float>& network() { return *model_.model; }
 
  private:
+  // predict()'s steps (predictor.cpp): the clips of the call as batch rows (padded audio, sums,
+  // the window schedule), their encoders (a helper thread among them, see there), window k's
+  // decoder over the clips still running, its overlap-add into clip order[b]'s sums, and the
+  // blended, denormalised takes.
+  // The constructor's last step: the clamp bounds, the pose guarantee and the rest gate from the
+  // model's stored ranges and the options (the silence frame bounded too).
+  void set_safeguards();
+  struct Batch;
+  class Encoders;
+  Batch prepare_batch(const std::vector<const audio::FeatureMatrix*>& features,
+                      const std::vector<std::string>& names) const;
+  void decode_window(int k, Batch& batch);
+  void add_window(int k, int b, Batch& batch);
+  std::vector<motion::FrameMatrix> blend(const Batch& batch) const;
+  // run()'s steps (predict_files.cpp): the inputs expanded into report.files (the ones that cannot
+  // be predicted with their error, warned on `log`), out_dir created, and the rest as
+  // (header length in ms, index in report.files), longest first; then one group of batch rows
+  // (indices into report.files): read, predicted, written, reported.
+  std::vector<std::pair<long long, std::size_t>> plan_outputs(const std::vector<std::string>& inputs,
+                                                              const std::string& out_dir, PredictReport& report,
+                                                              std::ostream& log) const;
+  void predict_group(PredictReport& report, const std::vector<std::size_t>& members, std::ostream& log, bool quiet);
   // predict.report: the realism numbers of one output into `entry` (a failure is a warning).
   void file_realism(PredictedFile& entry, const motion::FrameMatrix& frames, const audio::FeatureMatrix& features,
                     std::ostream& log, bool quiet) const;
