@@ -358,7 +358,7 @@ int main(int argc, char** argv) {
     Subcommands subcommands;
     add_conversions(cli, arguments, subcommands);
     add_imports(app, arguments, subcommands);
-    if (auto code = cli.parse(argc, argv)) return *code;
+    if (auto code = cli.parse(argc, argv, std::cout, std::cerr)) return *code;
     const int code = run(subcommands, cli.config(), arguments);
     if (code >= 0) return code;
     std::cerr << app.help() << "gesture-data: a subcommand is required\n";

@@ -65,17 +65,17 @@ void write_preview(const std::string& dir, const gesturegru::corpus::Take& take,
   }
 }
 
-// The command line's values beside the evaluation options it fills.
-struct Flags {
+// Every flag of evaluate: the EvaluationOptions it fills and the executable's own.
+struct EvaluateFlags {
   gesturegru::evaluate::EvaluationOptions options;
   std::string takes, out_json, out_markdown, names, preview;
   std::vector<std::string> summary;
   bool no_whole_takes = false, quiet = false, no_speech_dependence = false;
 };
 
-void add_flags(gesturegru::config::CommandLine& cli, Flags& f) {
-  CLI::App& app = cli.app();
+void add_flags(gesturegru::config::CommandLine& cli, EvaluateFlags& f) {
   gesturegru::evaluate::EvaluationOptions& options = f.options;
+  CLI::App& app = cli.app();
   app.add_option("--model", options.model, "Run folder (its checkpoint-best.ckpt) or checkpoint file");
   app.add_option("--corpus", options.corpus, "Corpus folder (default: the one the model was trained on)");
   app.add_option("--takes", f.takes, "Comma-separated takes to evaluate (default: the validation takes)");
@@ -108,8 +108,8 @@ void add_flags(gesturegru::config::CommandLine& cli, Flags& f) {
                  "Also write DIR/<take>.mp4: truth | prediction | zero-velocity with the speech (whole takes)");
 }
 
-// --summary: the reports tabulated side by side.
-int write_summary(const Flags& f) {
+// evaluate --summary: the reports side by side.
+int run_summary(const EvaluateFlags& f) {
   std::vector<nlohmann::json> reports;
   for (const auto& path : f.summary) reports.push_back(read_report(path));
   const std::string md = gesturegru::metrics::summary_markdown(reports, split_commas(f.names));
@@ -118,18 +118,17 @@ int write_summary(const Flags& f) {
   return 0;
 }
 
-// The evaluation: its options from the flags and the config, the report as JSON and Markdown.
-int evaluate(const gesturegru::config::CommandLine& cli, Flags& f) {
+int run_evaluation(const gesturegru::config::Config& config, EvaluateFlags& f) {
   using namespace gesturegru;
   evaluate::EvaluationOptions& options = f.options;
   if (options.model.empty()) throw ConfigError("evaluate: --model is required (or --summary REPORTS...)");
   options.takes = split_commas(f.takes);
   options.whole_takes = !f.no_whole_takes;
   options.speech_dependence = !f.no_speech_dependence;
-  options.realism = cli.config().evaluate;
-  options.gesture = cli.config().gesture_metrics;
-  options.onset = cli.config().onset;
-  options.numerics = cli.config().numerics;
+  options.realism = config.realism;
+  options.gesture = config.gesture_metrics;
+  options.onset = config.onset;
+  options.numerics = config.numerics;
   std::ostringstream discard;
   if (!f.preview.empty()) {
     if (f.no_whole_takes) throw ConfigError("--preview draws whole takes: leave out --no-whole-takes");
@@ -151,19 +150,19 @@ int evaluate(const gesturegru::config::CommandLine& cli, Flags& f) {
 
 int main(int argc, char** argv) {
   using namespace gesturegru;
-  Flags flags;
   config::CommandLine cli("evaluate",
                          "Evaluate a trained model on a corpus's validation takes (docs/evaluation.md). Example:\n"
                          "  evaluate --model runs/deep --corpus data/trinity --out deep.json --markdown deep.md\n"
                          "  evaluate --summary a.json b.json --names A,B --markdown summary.md\n"
                          "Only the evaluate.* keys matter here; everything else comes from the model's checkpoint.",
                          nlohmann::json::object(), /*training_flags=*/false);
+  EvaluateFlags flags;
   add_flags(cli, flags);
   try {
-    if (auto code = cli.parse(argc, argv)) return *code;
+    if (auto code = cli.parse(argc, argv, std::cout, std::cerr)) return *code;
     nn::set_num_threads(flags.options.threads);  // the process default, set once here
-    if (!flags.summary.empty()) return write_summary(flags);
-    return evaluate(cli, flags);
+    if (!flags.summary.empty()) return run_summary(flags);
+    return run_evaluation(cli.config(), flags);
   } catch (const std::exception& e) {
     std::cerr << "evaluate: error: " << e.what() << "\n";
     return exit_code(e);

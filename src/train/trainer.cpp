@@ -7,7 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
-#include <iostream>
+#include <ostream>
 #include <sstream>
 
 #include "gesturegru/util/hash.h"
@@ -38,7 +38,7 @@ namespace {
 using Mat = nn::Matrix<float>;
 using Clock = std::chrono::steady_clock;
 
-std::atomic<bool> g_interrupt{false};
+util::StopFlag g_interrupt{false};
 
 extern "C" void on_interrupt_signal(int signal_number) {
   g_interrupt.store(true);
@@ -89,7 +89,7 @@ class Session {
       : config_(config), task_(task), resume_dir_(resume_dir), hooks_(hooks),
         comm_(hooks.communicator ? *hooks.communicator : single_process_),
         // Ranks other than 0 write nothing: their corpus is rank 0's (checked), their losses too.
-        log_(comm_.rank() != 0 ? null_log_ : hooks.log ? *hooks.log : std::cerr),
+        log_(comm_.rank() != 0 || !hooks.log ? null_log_ : *hooks.log),
         interrupt_(hooks.interrupt ? hooks.interrupt : &g_interrupt),
         report_(log_, config.train.quiet || comm_.rank() != 0, hooks.terminal, config.train.progress_seconds,
                 config.train.iterations) {}
@@ -412,6 +412,29 @@ class Session {
 
   // ---- training loop ---------------------------------------------------------------------------
 
+  // Once a stop was asked for (one process reads its flag; ranks the one they summed at the last
+  // step: a signal to any), saves checkpoint-latest and throws Interrupted on every rank.
+  void stop_if_asked(long long completed) {
+    if (!(distributed() ? stop_requested_ : interrupt_->load())) return;
+    save(model::kLatestCheckpoint, completed);
+    comm_.barrier();  // no rank ends before rank 0 has saved
+    report_.end_progress();
+    const std::string message = "interrupted after iteration " + std::to_string(completed) + "; state saved to " +
+                                path(model::kLatestCheckpoint) + " (continue with --resume " + config_.train.out + ")";
+    if (distributed()) throw parallel::AllRanksError<Interrupted>(message);
+    throw Interrupted(message);
+  }
+
+  // The step's global batch of windows, and of it this rank's share (all of it for one process).
+  auto draw_windows() {
+    auto windows = data_.train_sampler->draw(state_.train_rng, global_batch_);
+    if (distributed()) {
+      windows.erase(windows.begin() + local_begin_ + known_.rows(), windows.end());
+      windows.erase(windows.begin(), windows.begin() + local_begin_);
+    }
+    return windows;
+  }
+
   TrainResult loop() {
     start_time_ = Clock::now();
     period_start_ = start_time_;
@@ -425,22 +448,8 @@ class Session {
     comm_.set_timeout(config_.train.rank_timeout_seconds);
     comm_.set_background_progress(static_cast<bool>(start_module_sum_));
     for (long long it = start_iteration_ + 1; it <= iterations; ++it) {
-      // One process reads its flag; ranks the one they summed at the last step (a signal to any).
-      if (distributed() ? stop_requested_ : interrupt_->load()) {
-        save(model::kLatestCheckpoint, completed);
-        comm_.barrier();  // no rank ends before rank 0 has saved
-        report_.end_progress();
-        const std::string message = "interrupted after iteration " + std::to_string(completed) + "; state saved to " +
-                                    path(model::kLatestCheckpoint) + " (continue with --resume " + config_.train.out + ")";
-        if (distributed()) throw parallel::AllRanksError<Interrupted>(message);
-        throw Interrupted(message);
-      }
-      auto windows = data_.train_sampler->draw(state_.train_rng, global_batch_);
-      // This rank's share of the global batch (all of it for one process).
-      if (distributed()) {
-        windows.erase(windows.begin() + local_begin_ + known_.rows(), windows.end());
-        windows.erase(windows.begin(), windows.begin() + local_begin_);
-      }
+      stop_if_asked(completed);
+      auto windows = draw_windows();
       const int K = config_.train.chain_windows, To = model_config_.decoder_steps;
       // The share's part of the batch-mean losses and their gradients.
       const double share = static_cast<double>(known_.rows()) / global_batch_;
@@ -511,7 +520,7 @@ class Session {
   // realism numbers and sets *score = speed_hellinger + 10 (1 - in_range_rate).
   nlohmann::json whole_take_score(long long it, double* score) {
     save(model::kLatestCheckpoint, it);
-    predict::Predictor predictor(model::load_trained_model(path(model::kLatestCheckpoint)), config_.predict, config_.evaluate,
+    predict::Predictor predictor(model::load_trained_model(path(model::kLatestCheckpoint)), config_.predict, config_.realism,
                         config_.numerics, config_.train.threads);
     const auto takes = data_.corpus->validation_takes();
     const auto& rep = data_.corpus->representation();
@@ -520,15 +529,15 @@ class Session {
     std::vector<metrics::MotionTrace> predicted, truth;
     for (const corpus::Take* take : takes) {
       predicted.push_back(metrics::trace_motion(predictor.predict(take->audio, take->name), rep, fps, range,
-                                                config_.evaluate));
-      truth.push_back(metrics::trace_motion(take->motion, rep, fps, range, config_.evaluate));
+                                                config_.realism));
+      truth.push_back(metrics::trace_motion(take->motion, rep, fps, range, config_.realism));
     }
     std::vector<const metrics::MotionTrace*> p, t;
     for (std::size_t i = 0; i < predicted.size(); ++i) {
       p.push_back(&predicted[i]);
       t.push_back(&truth[i]);
     }
-    const metrics::RealismNumbers n = metrics::pool_realism(p, config_.evaluate, {}, t);
+    const metrics::RealismNumbers n = metrics::pool_realism(p, config_.realism, {}, t);
     *score = n.speed_hellinger + 10.0 * (1.0 - n.in_range_rate);
     if (!std::isfinite(*score)) *score = std::numeric_limits<double>::infinity();  // no pose range or no motion
     return {{"in_range_rate", n.in_range_rate}, {"speed_ratio", n.speed_ratio}, {"speed_hellinger", n.speed_hellinger},
@@ -665,7 +674,7 @@ class Session {
   parallel::Communicator& comm_;
   std::ostream null_log_{nullptr};
   std::ostream& log_;
-  const std::atomic<bool>* interrupt_;
+  const util::StopFlag* interrupt_;
 
   TrainingReport report_;
   TrainingData data_;

@@ -408,11 +408,11 @@ TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
   for (double seconds : {8.0, 5.0, 2.0}) {
     features.push_back(p.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(seconds, kRate, 3)}));
   }
-  const int threads = nn::num_threads();
-  nn::set_num_threads(2);  // the encoders' batches split by rows over two threads
-  const std::vector<motion::FrameMatrix> predicted =
-      p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
-  nn::set_num_threads(threads);
+  std::vector<motion::FrameMatrix> predicted;
+  {
+    const nn::ScopedThreadCount two(2);  // the encoders' batches split by rows over two threads
+    predicted = p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
+  }
   ASSERT_EQ(predicted.size(), 3u);
   int total_windows = 0;
   for (std::size_t i = 0; i < features.size(); ++i) {
@@ -435,10 +435,11 @@ TEST_F(PredictTest, BatchedEncodersEqualWindowAfterWindowForward) {
   }
   EXPECT_EQ(total_windows % options.encode_batch, 1);  // the last encoder batch is padded
   // One thread gives the same bytes.
-  nn::set_num_threads(1);
-  const std::vector<motion::FrameMatrix> one_thread =
-      p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
-  nn::set_num_threads(threads);
+  std::vector<motion::FrameMatrix> one_thread;
+  {
+    const nn::ScopedThreadCount one(1);
+    one_thread = p.predict({&features[0], &features[1], &features[2]}, {"a", "b", "c"});
+  }
   for (std::size_t i = 0; i < features.size(); ++i) EXPECT_TRUE(one_thread[i] == predicted[i]) << "file " << i;
 }
 
@@ -500,7 +501,7 @@ TEST_F(PredictTest, OverlappingWindowsCrossFade) {
 TEST_F(PredictTest, NewestJoinTakesEachWindowsNewestFrames) {
   config::PredictOptions plain, newest, blended;
   newest.hop = blended.hop = 2;
-  newest.join = blended.join = "newest";
+  newest.join = blended.join = config::WindowJoin::kNewest;
   newest.join_blend = 0;
   blended.join_blend = -1;  // the hop
   Predictor a = predictor(plain), b = predictor(newest), c = predictor(blended);
@@ -533,12 +534,11 @@ TEST_F(PredictTest, NewestJoinTakesEachWindowsNewestFrames) {
   EXPECT_GT((yc.bottomRows(50) - yb.bottomRows(50)).cwiseAbs().maxCoeff(), 1e-6);
   // At h = To both joins are the same frames.
   config::PredictOptions newest_full;
-  newest_full.join = "newest";
+  newest_full.join = config::WindowJoin::kNewest;
   newest_full.join_blend = 3;
   EXPECT_TRUE(predictor(newest_full).predict(f) == ya);
-  config::PredictOptions bad;
-  bad.join = "average";
-  EXPECT_THROW(predictor(bad), ConfigError);
+  EXPECT_THROW(config::parse_window_join("average"), ConfigError);
+  EXPECT_THROW(config::ConfigLayers().add_assignment("predict.join=average"), ConfigError);
   config::PredictOptions bad_blend;
   bad_blend.join_blend = -2;
   EXPECT_THROW(predictor(bad_blend), ConfigError);
@@ -557,7 +557,7 @@ TEST_F(PredictTest, NewestJoinBlendKeepsTheJoinsSmooth) {
     for (int blended = 0; blended < 2; ++blended) {
       config::PredictOptions options;
       options.hop = hop;
-      options.join = "newest";
+      options.join = config::WindowJoin::kNewest;
       options.join_blend = blended ? hop : 0;
       const Mat y = m.motion_normalizer.normalize(predictor(options).predict(f));
       int n_join = 0, n_inside = 0;
@@ -717,8 +717,7 @@ TEST_F(PredictTest, EveryArithmeticThreadFlushesSubnormals) {
   Predictor probe = predictor();
   const audio::FeatureMatrix features =
       probe.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(6.0, kRate, 3)});
-  const int threads = nn::num_threads();
-  nn::set_num_threads(2);
+  const nn::ScopedThreadCount two(2);
   for (const bool flush : {true, false}) {
     for (const int encode_batch : {4, 4096}) {  // several batches: helper thread; one: OpenMP workers
       SCOPED_TRACE(std::string(flush ? "flush" : "no flush") + ", encode_batch " + std::to_string(encode_batch));
@@ -733,7 +732,6 @@ TEST_F(PredictTest, EveryArithmeticThreadFlushesSubnormals) {
       EXPECT_EQ(nn::float_mode(), before);
     }
   }
-  nn::set_num_threads(threads);
 }
 
 TEST_F(PredictTest, BfloatArithmeticStaysCloseToFloatOverAWholeTake) {
@@ -742,7 +740,7 @@ TEST_F(PredictTest, BfloatArithmeticStaysCloseToFloatOverAWholeTake) {
   const audio::FeatureMatrix features =
       exact.features(audio::AudioClip{"x", kRate, 1, audio::make_test_signal(30.0, kRate, 5)});
   config::PredictOptions options;
-  options.arithmetic = "bfloat16";
+  options.arithmetic = nn::GruArithmetic::kBfloat16;
   Predictor rounded = predictor(options);
   const motion::FrameMatrix a = exact.predict(features), b = rounded.predict(features);
   ASSERT_EQ(a.rows(), b.rows());

@@ -143,14 +143,12 @@ TEST_F(TrainerTest, MotionPretrainingLearnsAndWritesTheRunFolder) {
 // train.threads reaches the model's layers; the process's default (nn::set_num_threads, the
 // executables' to set) is left as it was.
 TEST_F(TrainerTest, TrainingLeavesTheProcessThreadCountAlone) {
-  const int before = nn::num_threads();
-  nn::set_num_threads(2);
+  const nn::ScopedThreadCount two(2);
   testing::TempDir dir;
   const config::Config config = tiny_config(Task::kMotion, dir.file("run"), 10);
   ASSERT_EQ(config.train.threads, 1);
   EXPECT_EQ(run(config, Task::kMotion).iterations, 10);
   EXPECT_EQ(nn::num_threads(), 2);
-  nn::set_num_threads(before);
 }
 
 TEST_F(TrainerTest, ResumeReproducesTheUninterruptedCurve) {
@@ -472,7 +470,7 @@ TEST_F(TrainerTest, WholeTakeChoiceFixedValidationRestWindowsAndVelocityLoss) {
 // continues the critic and its Adam state exactly; a checkpoint without a critic is refused.
 TEST_F(TrainerTest, AdversarialCriticTrainsResumesAndIsRequiredOnResume) {
   testing::TempDir dir;
-  Config config = tiny_config(Task::kSpeech, dir.file("plain"), 60);
+  config::Config config = tiny_config(Task::kSpeech, dir.file("plain"), 60);
   config.optim.kind = nn::OptimizerKind::kAdam;
   config.optim.learning_rate = 0.01;
   const TrainResult plain = run(config, Task::kSpeech);
@@ -499,8 +497,8 @@ TEST_F(TrainerTest, AdversarialCriticTrainsResumesAndIsRequiredOnResume) {
   EXPECT_THROW(run(config, Task::kSpeech, "", hooks), Interrupted);
   const TrainResult resumed = run(config, Task::kSpeech, dir.file("parts"));
   EXPECT_EQ(curve(resumed.records), curve(adversarial.records));
-  const Checkpoint a = read_checkpoint(dir.file("whole") + "/" + kLatestCheckpoint);
-  const Checkpoint b = read_checkpoint(dir.file("parts") + "/" + kLatestCheckpoint);
+  const model::Checkpoint a = model::read_checkpoint(dir.file("whole") + "/" + model::kLatestCheckpoint);
+  const model::Checkpoint b = model::read_checkpoint(dir.file("parts") + "/" + model::kLatestCheckpoint);
   ASSERT_NE(a.find("critic/param/critic.gru.W_hh"), nullptr);
   ASSERT_EQ(a.tensors.size(), b.tensors.size());
   for (std::size_t i = 0; i < a.tensors.size(); ++i) {
@@ -508,7 +506,7 @@ TEST_F(TrainerTest, AdversarialCriticTrainsResumesAndIsRequiredOnResume) {
   }
 
   // Continuing a run trained without the critic, with it, would start an untrained critic midway.
-  Config without = config;
+  config::Config without = config;
   without.train.adversarial_loss = 0;
   without.train.out = dir.file("without");
   without.train.iterations = 30;

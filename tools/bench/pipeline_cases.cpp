@@ -203,7 +203,7 @@ nlohmann::json run_predict_case(const BenchOptions& o) {
   nlohmann::json bf = {{"available", nn::cpu_has_bfloat16_arithmetic()}};
   if (nn::cpu_has_bfloat16_arithmetic()) {
     config::PredictOptions bf_options = predict_options;
-    bf_options.arithmetic = nn::to_string(nn::GruArithmetic::kBfloat16);
+    bf_options.arithmetic = nn::GruArithmetic::kBfloat16;
     predict::Predictor bf_predictor(make_paper_model(o), bf_options, {}, nn::NumericsOptions{o.flush_denormals});
     predict::PredictReport bf_report;
     const double bf_end_to_end = time_once([&] { bf_report = bf_predictor.run({wav}, out_dir, log, /*quiet=*/true); });
@@ -271,7 +271,7 @@ nlohmann::json paced_stream(const BenchOptions& o, const gesturegru::config::Pre
                             int hop, const std::vector<float>& signal, std::ostream& null_out) {
   config::PredictOptions hop_options = options;
   hop_options.hop = hop;
-  hop_options.join = join;
+  hop_options.join = config::parse_window_join(join);
   predict::Predictor hop_predictor(make_paper_model(o), hop_options, {}, nn::NumericsOptions{o.flush_denormals});
   const double fps = hop_predictor.model_fps();
   predict::StreamPredictor stream(hop_predictor, kSampleRate);

@@ -30,7 +30,7 @@ struct StepTimes {
 
 // The exchange alone, summed over `iterations`: every rank starts it together (after a barrier),
 // nothing to wait for.
-double exchange_alone(train::Communicator& comm, train::GradientSum& sum, int iterations) {
+double exchange_alone(parallel::Communicator& comm, parallel::GradientSum& sum, int iterations) {
   double alone = 0;
   for (int i = 0; i <= iterations; ++i) {
     double dummy = 0;
@@ -43,7 +43,7 @@ double exchange_alone(train::Communicator& comm, train::GradientSum& sum, int it
 }
 
 // The means over the iterations and the ranks, with the sizes of the step.
-nlohmann::json rank_step_json(train::Communicator& comm, const train::GradientSum& sum, const StepTimes (&times)[2],
+nlohmann::json rank_step_json(parallel::Communicator& comm, const parallel::GradientSum& sum, const StepTimes (&times)[2],
                               double alone, int iterations, int global_batch, int B, std::int64_t parameters) {
   double means[10] = {times[0].total,    times[0].compute,          times[0].exchange, alone,
                       times[1].total,    times[1].compute,          times[1].exchange,
