@@ -245,6 +245,28 @@ TEST(Config, ShippedConfigsResolve) {
   EXPECT_EQ(count, 12);
 }
 
+// The lively mini config is the recommended one plus the critic and the statistics term, key for
+// key: a change to the recommended recipe must reach it too.
+TEST(Config, LivelyConfigIsTheRecommendedOnePlusTheCritic) {
+  const std::string root = testing::source_dir() + "/configs/mini/";
+  auto resolved = [&](const std::string& name) {
+    ConfigLayers layers;
+    layers.add_file(root + name);
+    return config_to_json(layers.resolve());
+  };
+  nlohmann::json recommended = resolved("recommended-speech-shallow.json");
+  nlohmann::json lively = resolved("lively-speech-shallow.json");
+  EXPECT_EQ(lively["train"]["adversarial_loss"], 1.0);
+  EXPECT_EQ(lively["train"]["statistics_loss"], 1.0);
+  EXPECT_EQ(lively["train"]["critic_learning_rate"], 0.001);
+  EXPECT_EQ(recommended["train"]["adversarial_loss"], 0.0);
+  for (const char* key : {"adversarial_loss", "statistics_loss", "critic_learning_rate"}) {
+    lively["train"].erase(key);
+    recommended["train"].erase(key);
+  }
+  EXPECT_EQ(lively, recommended);
+}
+
 // docs/training.md lists every key.
 TEST(Config, DocumentationListsEveryKey) {
   const std::string text = testing::slurp(testing::source_dir() + "/docs/training.md");
