@@ -75,7 +75,7 @@ struct TrainOptions {
   // What the critic reads of each frame (nn::CriticInput): "pose_velocity" or "velocity" (how the
   // window moves, not where: the model is not pushed towards poses the critic finds recorded).
   std::string critic_input = "pose_velocity";
-  double critic_learning_rate = 1e-4;  // the critic's Adam step (beta1 0.5, the usual GAN choice)
+  double critic_learning_rate = 1e-3;  // the critic's Adam step (beta1 0.5, the usual GAN choice; 1e-4 left it blind)
   // Validation windows drawn once (from their own seeded stream) and reused at every evaluation,
   // so the best checkpoint is chosen by the model, not by which windows an evaluation drew.
   // false: drawn anew each time (the paper's evaluation).
