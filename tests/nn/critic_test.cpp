@@ -20,16 +20,11 @@ using testing::check_gradients;
 using testing::CheckedTensor;
 using testing::describe;
 using testing::pair_tensors;
+using testing::random_matrix;
 using testing::worst_relative_error;
 using M = Matrix<double>;
 
 constexpr double kGradientTolerance = 1e-6;
-
-M random_matrix(Rng& rng, Eigen::Index rows, Eigen::Index cols) {
-  M m(rows, cols);
-  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = rng.uniform(-1.0, 1.0);
-  return m;
-}
 
 // The adversarial training loss through the critic: the least-squares loss of the scores against
 // a label, so the check covers the loss's gradient too.

@@ -8,6 +8,7 @@
 #pragma once
 
 #include "gesturegru/nn/tensor.h"
+#include "gesturegru/util/rng.h"
 
 #include <algorithm>
 #include <cmath>
@@ -17,6 +18,13 @@
 #include <vector>
 
 namespace gesturegru::nn::testing {
+
+// rows x cols, each element uniform in [-scale, scale) from `rng` (the checks' inputs and weights).
+inline Matrix<double> random_matrix(Rng& rng, Eigen::Index rows, Eigen::Index cols, double scale = 1.0) {
+  Matrix<double> m(rows, cols);
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = rng.uniform(-scale, scale);
+  return m;
+}
 
 struct TensorCheck {
   std::string name;

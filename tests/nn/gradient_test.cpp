@@ -25,16 +25,11 @@ using testing::check_gradients;
 using testing::CheckedTensor;
 using testing::describe;
 using testing::pair_tensors;
+using testing::random_matrix;
 using testing::worst_relative_error;
 using M = Matrix<double>;
 
 constexpr double kGradientTolerance = 1e-6;
-
-M random_matrix(Rng& rng, Eigen::Index rows, Eigen::Index cols, double scale = 1.0) {
-  M m(rows, cols);
-  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = rng.uniform(-scale, scale);
-  return m;
-}
 
 // Weights of the linear test loss L = sum(R .* output).
 double weighted_sum(const Eigen::Ref<const M>& out, const M& weights) { return (out.array() * weights.array()).sum(); }
