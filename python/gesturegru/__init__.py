@@ -40,6 +40,7 @@ from ._core import (  # noqa: F401  (the public API)
     canonical_correlations,
     train,
 )
+from ._core import keys as _keys
 
 __all__ = [name for name in dir() if not name.startswith("_")] + [
     "fgd", "diversity", "beat_consistency", "kinematics", "cca",
@@ -79,7 +80,7 @@ def _own_metrics(motion, onsets=None, fps=50.0, reference=None, joint_names=None
     if onsets is not None and len(takes) == 1 and (len(onsets) == 0 or not hasattr(onsets[0], "__len__")):
         onsets = [onsets]
     return gesture_metrics(takes, {}, onsets=onsets, reference=reference, fps=fps, joint_names=joint_names,
-                           **options)["sources"]["truth"]
+                           **options)[_keys.sources][_keys.truth]
 
 
 def beat_consistency(motion, onsets, fps=50.0, reference=None, **options):
@@ -87,13 +88,13 @@ def beat_consistency(motion, onsets, fps=50.0, reference=None, **options):
     one list per take; onset_times): {onset_to_beat, beat_to_onset, beats_per_second, joints}. The
     beat threshold is relative to the mean joint speeds of `reference` takes (default: the motion
     itself), as evaluate takes the training takes."""
-    return _own_metrics(motion, onsets=onsets, fps=fps, reference=reference, **options)["beat_consistency"]
+    return _own_metrics(motion, onsets=onsets, fps=fps, reference=reference, **options)[_keys.beat_consistency]
 
 
 def kinematics(motion, fps=50.0, joint_names=None):
     """GENEA's average acceleration and jerk: {mean_acceleration, mean_jerk, joints: [{name,
     acceleration, jerk}]} of motion (an F x 3J array or a list of takes)."""
-    return _own_metrics(motion, fps=fps, joint_names=joint_names)["kinematics"]
+    return _own_metrics(motion, fps=fps, joint_names=joint_names)[_keys.kinematics]
 
 
 def cca(x, y):

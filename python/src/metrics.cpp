@@ -13,6 +13,7 @@
 
 #include "gesturegru/metrics/gesture_metrics.h"
 #include "gesturegru/metrics/gesture_statistics.h"
+#include "gesturegru/metrics/keys.h"
 #include "gesturegru/metrics/realism.h"
 
 namespace gesturegru::python {
@@ -76,6 +77,12 @@ void check_known(const nlohmann::json& values, const std::string& source) {
 }  // namespace
 
 void bind_metrics(py::module_& m) {
+  // The keys of gesture_metrics' result that the package's helpers read (metrics/keys.h).
+  py::module_ keys = m.def_submodule("keys", "JSON keys of the metrics' results (C++: metrics/keys.h)");
+  keys.attr("sources") = metrics::key::kSources;
+  keys.attr("truth") = metrics::key::kTruth;
+  keys.attr("beat_consistency") = metrics::key::kBeatConsistency;
+  keys.attr("kinematics") = metrics::key::kKinematics;
   m.def(
       "realism",
       [](py::object positions, double fps, py::object energy, py::object truth, py::object pose_range, py::object options,

@@ -10,6 +10,7 @@
 #include "gesturegru/audio/onset.h"
 #include "gesturegru/corpus/corpus.h"
 #include "gesturegru/metrics/gesture_metrics.h"
+#include "gesturegru/metrics/keys.h"
 #include "gesturegru/metrics/realism.h"
 #include "gesturegru/metrics/report.h"
 #include "gesturegru/metrics/statistics.h"
@@ -28,6 +29,7 @@ using metrics::at_path;
 using metrics::format_number;
 using metrics::json_number;
 using metrics::Mat;
+namespace key = metrics::key;
 
 namespace {
 
@@ -69,9 +71,9 @@ WindowPredictions predict_windows(const model::TrainedModel& model, const std::v
 json window_set_json(const WindowPredictions& w, const std::vector<const corpus::Take*>& takes,
                      const EvaluationOptions& options) {
   json list = json::array();
-  for (const auto& x : w.windows) list.push_back({{"take", takes[static_cast<std::size_t>(x.take)]->name}, {"start", x.start}});
-  return {{"count", options.windows},
-          {"seed", options.seed},
+  for (const auto& x : w.windows) list.push_back({{key::kTake, takes[static_cast<std::size_t>(x.take)]->name}, {"start", x.start}});
+  return {{key::kCount, options.windows},
+          {key::kSeed, options.seed},
           {"context_frames", w.shape.context_frames},
           {"predicted_frames", w.shape.predicted_frames},
           {"predicted_inside_context", w.shape.predicted_inside_context},
@@ -80,9 +82,9 @@ json window_set_json(const WindowPredictions& w, const std::vector<const corpus:
 
 json losses_json(const metrics::WindowLosses& l) {
   auto one = [](const metrics::WindowLoss& x) {
-    return json{{"mse", json_number(x.mse)}, {"angle_loss", json_number(x.angle)}};
+    return json{{key::kMse, json_number(x.mse)}, {key::kAngleLoss, json_number(x.angle)}};
   };
-  return {{"model", one(l.model)}, {"zero_velocity", one(l.zero_velocity)}, {"mean_pose", one(l.mean_pose)}};
+  return {{key::kModelSource, one(l.model)}, {key::kZeroVelocity, one(l.zero_velocity)}, {key::kMeanPose, one(l.mean_pose)}};
 }
 
 // Martinez's Euler-angle error of the model and the baselines per predicted frame and at the
@@ -95,16 +97,16 @@ json euler_error_json(const metrics::EulerAngles& euler, const corpus::Normalize
   const std::vector<double> model_err = error(w.prediction);
   const std::vector<double> zero_err = error(metrics::repeat_known_pose(w.known, To));
   const std::vector<double> mean_err = error(Mat::Zero(w.target.rows(), w.target.cols()));  // training mean
-  // {"model", "zero_velocity", "mean_pose"}: of_errors of each one's errors.
+  // The model, zero velocity and mean pose: of_errors of each one's errors.
   auto three = [&](auto of_errors) {
-    return json{{"model", json_number(of_errors(model_err))},
-                {"zero_velocity", json_number(of_errors(zero_err))},
-                {"mean_pose", json_number(of_errors(mean_err))}};
+    return json{{key::kModelSource, json_number(of_errors(model_err))},
+                {key::kZeroVelocity, json_number(of_errors(zero_err))},
+                {key::kMeanPose, json_number(of_errors(mean_err))}};
   };
   auto entry = [&](std::size_t i) { return three([i](const std::vector<double>& e) { return e[i]; }); };
   json frames = json::array();
   for (int t = 0; t < To; ++t) {
-    json f = {{"frame", t + 1}, {"ms", 1000.0 * (t + 1) / fps}};
+    json f = {{"frame", t + 1}, {key::kMs, 1000.0 * (t + 1) / fps}};
     f.update(entry(static_cast<std::size_t>(t)));
     frames.push_back(f);
   }
@@ -112,7 +114,7 @@ json euler_error_json(const metrics::EulerAngles& euler, const corpus::Normalize
   for (double ms : options.horizons_ms) {
     const int n = metrics::horizon_frames(ms, fps);
     if (n < 1 || n > To) continue;
-    json h = {{"ms", ms}, {"frame", n}};
+    json h = {{key::kMs, ms}, {"frame", n}};
     h.update(entry(static_cast<std::size_t>(n - 1)));
     horizons.push_back(h);
   }
@@ -122,9 +124,9 @@ json euler_error_json(const metrics::EulerAngles& euler, const corpus::Normalize
   return {{"units", "radians"},
           {"dims", euler.dims()},
           {"channels", euler.names()},
-          {"horizons", horizons},
-          {"frames", frames},
-          {"mean_over_frames", three(average)}};
+          {key::kHorizons, horizons},
+          {key::kFrames, frames},
+          {key::kMeanOverFrames, three(average)}};
 }
 
 // One window's true and predicted joint angles (degrees, unwrapped) as TSV, for a Figure 5 style plot.
@@ -187,13 +189,13 @@ json whole_take_kinematics(const std::vector<const corpus::Take*>& takes, const 
       pool.best_correlation.add(c.best, w);
       pool.best_lag.add(c.best_lag / fps, w);
       json j = metrics::kinematics_json(k);
-      j["energy_speed_correlation"] = json_number(c.at_zero);
-      j["best_lag_correlation"] = json_number(c.best);
-      j["best_lag_seconds"] = c.best_lag / fps;
+      j[key::kEnergySpeedCorrelation] = json_number(c.at_zero);
+      j[key::kBestLagCorrelation] = json_number(c.best);
+      j[key::kBestLagSeconds] = c.best_lag / fps;
       return j;
     };
     const json tj = one(truth_bvh, truth_pool), pj = one(pred_bvh, pred_pool);
-    per_take.push_back({{"name", take.name}, {"frames", take.num_frames()}, {"truth", tj}, {"prediction", pj}});
+    per_take.push_back({{key::kName, take.name}, {key::kFrames, take.num_frames()}, {key::kTruth, tj}, {key::kPrediction, pj}});
   }
   const metrics::SpeedHistograms hist = metrics::speed_histograms(truth_pool.speeds, pred_pool.speeds, options.realism);
   const Eigen::VectorXd ts = truth_pool.mean_speed(), ta = truth_pool.mean_acceleration(), tj = truth_pool.mean_jerk(),
@@ -202,22 +204,22 @@ json whole_take_kinematics(const std::vector<const corpus::Take*>& takes, const 
   json joints = json::array();
   for (std::size_t j = 0; j < skeleton.joints.size(); ++j) {
     const auto e = static_cast<Eigen::Index>(j);
-    joints.push_back({{"name", skeleton.joints[j].name},
-                      {"truth", {{"speed", ts[e]}, {"acceleration", ta[e]}, {"jerk", tj[e]}}},
-                      {"prediction", {{"speed", ps[e]}, {"acceleration", pa[e]}, {"jerk", pj[e]}}}});
+    joints.push_back({{key::kName, skeleton.joints[j].name},
+                      {key::kTruth, {{key::kSpeed, ts[e]}, {key::kAcceleration, ta[e]}, {key::kJerk, tj[e]}}},
+                      {key::kPrediction, {{key::kSpeed, ps[e]}, {key::kAcceleration, pa[e]}, {key::kJerk, pj[e]}}}});
   }
-  return {{"skipped", nullptr},
-          {"fps", fps},
-          {"units", {{"speed", "length units / s"}, {"acceleration", "length units / s^2"}, {"jerk", "length units / s^3"}}},
+  return {{key::kSkipped, nullptr},
+          {key::kFps, fps},
+          {"units", {{key::kSpeed, "length units / s"}, {key::kAcceleration, "length units / s^2"}, {key::kJerk, "length units / s^3"}}},
           {"energy", "mean of the log-mel bands per frame"},
-          {"truth", truth_pool.to_json()},
-          {"prediction", pred_pool.to_json()},
-          {"hellinger_distance", json_number(hist.hellinger)},
-          {"histogram",
-           {{"edges", hist.edges}, {"overflow_from", hist.edges.back()}, {"quantile", options.realism.histogram_quantile},
-            {"truth", hist.truth}, {"prediction", hist.motion}}},
-          {"joints", joints},
-          {"takes", per_take}};
+          {key::kTruth, truth_pool.to_json()},
+          {key::kPrediction, pred_pool.to_json()},
+          {key::kHellingerDistance, json_number(hist.hellinger)},
+          {key::kHistogram,
+           {{key::kEdges, hist.edges}, {key::kOverflowFrom, hist.edges.back()}, {"quantile", options.realism.histogram_quantile},
+            {key::kTruth, hist.truth}, {key::kPrediction, hist.motion}}},
+          {key::kJoints, joints},
+          {key::kTakes, per_take}};
 }
 
 using metrics::MotionTrace;
@@ -253,22 +255,22 @@ json realism_report(const std::vector<const corpus::Take*>& takes, const std::ve
   const motion::MotionRepresentation& rep = *model.representation;
   const double fps = model.config.corpus.fps;
   const std::size_t n = takes.size();
-  json out = {{"skipped", nullptr},
-              {"options",
-               {{"range_margin", ro.range_margin},
-                {"segment_seconds", ro.segment_seconds},
-                {"envelope_seconds", ro.envelope_seconds},
-                {"max_lag_seconds", ro.max_lag_seconds}}},
-              {"positions", "root-relative joint positions (forward kinematics, world minus root)"},
+  json out = {{key::kSkipped, nullptr},
+              {key::kOptions,
+               {{key::kRangeMargin, ro.range_margin},
+                {key::kSegmentSeconds, ro.segment_seconds},
+                {key::kEnvelopeSeconds, ro.envelope_seconds},
+                {key::kMaxLagSeconds, ro.max_lag_seconds}}},
+              {key::kPositions, "root-relative joint positions (forward kinematics, world minus root)"},
               {"energy", "mean of the log-mel bands per frame of the take's own speech"}};
   if (range) {
-    out["pose_range"] = {{"joints", range->num_joints()}, {"frames", range->frames}};
-    out["note"] = nullptr;
+    out["pose_range"] = {{key::kJoints, range->num_joints()}, {key::kFrames, range->frames}};
+    out[key::kNote] = nullptr;
   } else {
     out["pose_range"] = nullptr;
-    out["note"] = "the checkpoint holds no pose range (written before pose ranges were stored, or a model "
+    out[key::kNote] = "the checkpoint holds no pose range (written before pose ranges were stored, or a model "
                   "without a skeleton): in-range rates are unavailable; retrain to get them";
-    log << "evaluate: note: " << out["note"].get<std::string>() << "\n";
+    log << "evaluate: note: " << out[key::kNote].get<std::string>() << "\n";
   }
 
   // Whole-take baselines: the take's first true frame held (zero velocity) and the training mean
@@ -287,27 +289,27 @@ json realism_report(const std::vector<const corpus::Take*>& takes, const std::ve
     traces.energy.push_back(metrics::speech_energy(take.audio));
   }
   const std::vector<std::pair<const char*, const std::vector<MotionTrace>*>> sources = {
-      {"truth", &traces.truth}, {"model", &traces.own}, {"zero_velocity", &zero}, {"mean_pose", &traces.mean}};
+      {key::kTruth, &traces.truth}, {key::kModelSource, &traces.own}, {key::kZeroVelocity, &zero}, {key::kMeanPose, &traces.mean}};
   json overall = json::object();
   for (const auto& [who, t] : sources) overall[who] = traces.pooled(*t, ro);
   json per_take = json::array();
   for (std::size_t i = 0; i < n; ++i) {
-    json t = {{"name", traces.names[i]}, {"frames", takes[i]->num_frames()}};
+    json t = {{key::kName, traces.names[i]}, {key::kFrames, takes[i]->num_frames()}};
     for (const auto& [who, v] : sources) {
       t[who] = metrics::realism_json(metrics::measure_realism((*v)[i], ro, &traces.energy[i], &traces.truth[i]), ro);
     }
     per_take.push_back(t);
   }
-  out["overall"] = overall;
-  out["takes"] = per_take;
-  const json& m = overall["model"];
+  out[key::kOverall] = overall;
+  out[key::kTakes] = per_take;
+  const json& m = overall[key::kModelSource];
   log << std::setprecision(3) << "evaluate: realism of the model on " << n << " whole take(s): in range "
-      << format_number(m["in_range_rate"], 3) << " (worst " << ro.segment_seconds << " s segment "
-      << format_number(at_path(m, {"worst_segment", "in_range_rate"}), 3) << "), speed ratio "
-      << format_number(m["speed_ratio"], 3) << ", speed Hellinger " << format_number(m["speed_hellinger"], 3)
-      << ", best-lag energy-speed r " << format_number(m["best_lag_correlation"], 3) << " (truth "
-      << format_number(overall["truth"]["best_lag_correlation"], 3) << "), envelope r "
-      << format_number(m["envelope_correlation"], 3) << "\n";
+      << format_number(m[key::kInRangeRate], 3) << " (worst " << ro.segment_seconds << " s segment "
+      << format_number(at_path(m, {key::kWorstSegment, key::kInRangeRate}), 3) << "), speed ratio "
+      << format_number(m[key::kSpeedRatio], 3) << ", speed Hellinger " << format_number(m[key::kSpeedHellinger], 3)
+      << ", best-lag energy-speed r " << format_number(m[key::kBestLagCorrelation], 3) << " (truth "
+      << format_number(overall[key::kTruth][key::kBestLagCorrelation], 3) << "), envelope r "
+      << format_number(m[key::kEnvelopeCorrelation], 3) << "\n";
   return out;
 }
 
@@ -350,47 +352,47 @@ json speech_dependence_report(const std::vector<const corpus::Take*>& takes, pre
   // correlation with the energy of the audio the model heard.
   auto variant = [&](const MotionTrace& trace, std::size_t i, const Eigen::VectorXd* heard) {
     json v = metrics::realism_json(metrics::measure_realism(trace, ro, &traces.energy[i], &traces.truth[i]), ro);
-    v.erase("segments");
-    v["heard_best_lag_correlation"] =
+    v.erase(key::kSegments);
+    v[key::kHeardBestLagCorrelation] =
         heard ? json_number(metrics::lag_correlation(*heard, trace.mean_speed, max_lag).best) : json(nullptr);
     return v;
   };
   json dep_takes = json::array();
   bool every = has_other;
   for (std::size_t i = 0; i < n; ++i) {
-    json t = {{"name", names[i]},
-              {"own", variant(traces.own[i], i, &traces.energy[i])},
-              {"other_audio", nullptr},
-              {"other", nullptr},
-              {"own_follows_truth_better", nullptr},
-              {"silence", variant(silence[i], i, nullptr)}};
+    json t = {{key::kName, names[i]},
+              {key::kOwn, variant(traces.own[i], i, &traces.energy[i])},
+              {key::kOtherAudio, nullptr},
+              {key::kOther, nullptr},
+              {key::kOwnFollowsTruthBetter, nullptr},
+              {key::kSilence, variant(silence[i], i, nullptr)}};
     if (has_other) {
       const Eigen::VectorXd heard = metrics::speech_energy(inputs[i]);
-      t["other_audio"] = names[metrics::cyclic_partner(i, n)];
-      t["other"] = variant(other[i], i, &heard);
-      const json &a = t["own"]["envelope_correlation"], &b = t["other"]["envelope_correlation"];
+      t[key::kOtherAudio] = names[metrics::cyclic_partner(i, n)];
+      t[key::kOther] = variant(other[i], i, &heard);
+      const json &a = t[key::kOwn][key::kEnvelopeCorrelation], &b = t[key::kOther][key::kEnvelopeCorrelation];
       const bool better = a.is_number() && b.is_number() && a.get<double>() > b.get<double>();
-      t["own_follows_truth_better"] = better;
+      t[key::kOwnFollowsTruthBetter] = better;
       every = every && better;
     }
     dep_takes.push_back(t);
   }
-  json dep_overall = {{"own", traces.pooled(traces.own, ro)},
-                      {"other", has_other ? traces.pooled(other, ro) : json(nullptr)},
-                      {"silence", traces.pooled(silence, ro)}};
-  log << "evaluate: speech dependence: envelope r with the truth own " << format_number(dep_overall["own"]["envelope_correlation"], 3)
-      << ", other " << format_number(at_path(dep_overall, {"other", "envelope_correlation"}), 3) << ", silence "
-      << format_number(dep_overall["silence"]["envelope_correlation"], 3) << "; best-lag energy-speed r own "
-      << format_number(dep_overall["own"]["best_lag_correlation"], 3) << ", other "
-      << format_number(at_path(dep_overall, {"other", "best_lag_correlation"}), 3) << ", silence "
-      << format_number(dep_overall["silence"]["best_lag_correlation"], 3) << "\n";
-  return {{"skipped", nullptr},
-          {"pairing", has_other ? "take i with the audio of take i+1 (cyclic), trimmed or padded with silence to take i's length"
+  json dep_overall = {{key::kOwn, traces.pooled(traces.own, ro)},
+                      {key::kOther, has_other ? traces.pooled(other, ro) : json(nullptr)},
+                      {key::kSilence, traces.pooled(silence, ro)}};
+  log << "evaluate: speech dependence: envelope r with the truth own " << format_number(dep_overall[key::kOwn][key::kEnvelopeCorrelation], 3)
+      << ", other " << format_number(at_path(dep_overall, {key::kOther, key::kEnvelopeCorrelation}), 3) << ", silence "
+      << format_number(dep_overall[key::kSilence][key::kEnvelopeCorrelation], 3) << "; best-lag energy-speed r own "
+      << format_number(dep_overall[key::kOwn][key::kBestLagCorrelation], 3) << ", other "
+      << format_number(at_path(dep_overall, {key::kOther, key::kBestLagCorrelation}), 3) << ", silence "
+      << format_number(dep_overall[key::kSilence][key::kBestLagCorrelation], 3) << "\n";
+  return {{key::kSkipped, nullptr},
+          {key::kPairing, has_other ? "take i with the audio of take i+1 (cyclic), trimmed or padded with silence to take i's length"
                                 : "one take only: no other audio to pair with"},
           {"envelope", "joint-mean root-relative speed per frame, moving average over envelope_seconds"},
-          {"overall", dep_overall},
-          {"takes", dep_takes},
-          {"own_follows_truth_better_on_every_take", has_other ? json(every) : json(nullptr)}};
+          {key::kOverall, dep_overall},
+          {key::kTakes, dep_takes},
+          {key::kOwnFollowsTruthBetterOnEveryTake, has_other ? json(every) : json(nullptr)}};
 }
 
 // The field's gesture metrics (metrics/gesture_metrics.h) of the truth, the model and the
@@ -409,7 +411,7 @@ json gesture_report(const std::vector<const corpus::Take*>& takes, const corpus:
     return p;
   };
   in.truth = positions(traces.truth);
-  in.sources = {{"model", positions(traces.own)}, {"mean_pose", positions(traces.mean)}};
+  in.sources = {{key::kModelSource, positions(traces.own)}, {key::kMeanPose, positions(traces.mean)}};
   for (const auto* t : takes) in.onsets.push_back(audio::onset_times(t->audio, fps, model.config.audio.power, options.onset));
   std::vector<Eigen::MatrixXd> reference;
   std::vector<const motion::FrameMatrix*> other_frames;  // the training takes, for the learned FGD
@@ -426,17 +428,17 @@ json gesture_report(const std::vector<const corpus::Take*>& takes, const corpus:
   json out = metrics::gesture_metrics_json(in, options.gesture);
   const auto onset_keys = util::registered_options<audio::OnsetOptions>();
   for (const auto& spec : onset_keys.specs()) out["onset_options"][spec.key] = spec.get(options.onset);
-  out["learned_fgd"] = learned_fgd_report(options.feature_encoder, takes, other_frames, model, predicted,
+  out[key::kLearnedFgd] = learned_fgd_report(options.feature_encoder, takes, other_frames, model, predicted,
                                           options.gesture, log);
-  const json& s = out["sources"];
+  const json& s = out[key::kSources];
   const std::string L = std::to_string(options.gesture.clip_frames().front());
-  auto fgd = [&](const char* who) { return format_number(at_path(s, {who, "fgd", L.c_str()}), 3); };
-  auto bc = [&](const char* who) { return format_number(at_path(s, {who, "beat_consistency", "onset_to_beat"}), 3); };
-  auto jerk = [&](const char* who) { return format_number(at_path(s, {who, "kinematics", "mean_jerk"}), 3); };
-  log << "evaluate: gesture metrics: FGD(" << L << " frames) model " << fgd("model") << ", mismatched "
-      << fgd("mismatched") << ", zero velocity " << fgd("zero_velocity") << ", mean pose " << fgd("mean_pose")
-      << "; beat consistency (onset -> beat) truth " << bc("truth") << ", model " << bc("model") << ", mismatched "
-      << bc("mismatched") << "; mean jerk truth " << jerk("truth") << ", model " << jerk("model") << "\n";
+  auto fgd = [&](const char* who) { return format_number(at_path(s, {who, key::kFgd, L.c_str()}), 3); };
+  auto bc = [&](const char* who) { return format_number(at_path(s, {who, key::kBeatConsistency, key::kOnsetToBeat}), 3); };
+  auto jerk = [&](const char* who) { return format_number(at_path(s, {who, key::kKinematics, key::kMeanJerk}), 3); };
+  log << "evaluate: gesture metrics: FGD(" << L << " frames) model " << fgd(key::kModelSource) << ", mismatched "
+      << fgd(key::kMismatched) << ", zero velocity " << fgd(key::kZeroVelocity) << ", mean pose " << fgd(key::kMeanPose)
+      << "; beat consistency (onset -> beat) truth " << bc(key::kTruth) << ", model " << bc(key::kModelSource) << ", mismatched "
+      << bc(key::kMismatched) << "; mean jerk truth " << jerk(key::kTruth) << ", model " << jerk(key::kModelSource) << "\n";
   return out;
 }
 
@@ -474,20 +476,20 @@ void add_window_metrics(json& report, const model::TrainedModel& model, const st
                         const EvaluationOptions& options, std::ostream& log) {
   const double fps = model.config.corpus.fps;
   const WindowPredictions w = predict_windows(model, takes, options, log);
-  report["windows"] = window_set_json(w, takes, options);
+  report[key::kWindows] = window_set_json(w, takes, options);
   const corpus::Normalizer& mnorm = model.motion_normalizer;
   Mat baseline(w.target.rows(), w.target.cols());
-  report["losses"] = losses_json(metrics::window_losses(w.prediction, w.known, w.target, w.shape.predicted_frames,
+  report[key::kLosses] = losses_json(metrics::window_losses(w.prediction, w.known, w.target, w.shape.predicted_frames,
                                                         metrics::AngleLoss(*model.representation, mnorm), baseline));
   const auto* expmap = dynamic_cast<const motion::ExpmapRepresentation*>(model.representation.get());
   if (expmap) {
     const metrics::EulerAngles euler(*expmap);
     Eigen::MatrixXd truth_angles;
-    report["euler_error"] = euler_error_json(euler, mnorm, w, options, fps, truth_angles);
+    report[key::kEulerError] = euler_error_json(euler, mnorm, w, options, fps, truth_angles);
     if (!options.dump_window.empty()) dump_window_angles(euler, mnorm, w, truth_angles, takes, options, fps, log);
   } else {
-    report["euler_error"] = nullptr;
-    report["euler_error_skipped"] = "the " + model.representation->kind() +
+    report[key::kEulerError] = nullptr;
+    report[key::kEulerErrorSkipped] = "the " + model.representation->kind() +
                                     " representation has no joint angles (Euler error needs expmap)";
     if (!options.dump_window.empty()) log << "warning: --dump-window needs joint angles; nothing written\n";
   }
@@ -505,7 +507,7 @@ void add_whole_takes(json& report, model::TrainedModel model, const corpus::Corp
   else if (!expmap) skipped = "the " + model.representation->kind() + " representation has no skeleton for kinematics";
   else if (!options.whole_takes) skipped = "disabled (--no-whole-takes)";
   if (!skipped.empty()) {
-    for (const char* part : {"whole_takes", "realism", "gesture_metrics"}) report[part] = {{"skipped", skipped}};
+    for (const char* part : {key::kWholeTakes, key::kRealism, key::kGestureMetrics}) report[part] = {{key::kSkipped, skipped}};
     return;
   }
   const std::optional<PoseRange> pose_range = model.pose_range;
@@ -523,14 +525,14 @@ void add_whole_takes(json& report, model::TrainedModel model, const corpus::Corp
     take_names.push_back(t->name);
   }
   const std::vector<motion::FrameMatrix> predicted = predictor.predict(features, take_names);
-  report["whole_takes"] = whole_take_kinematics(takes, predicted, *expmap, fps, options);
+  report[key::kWholeTakes] = whole_take_kinematics(takes, predicted, *expmap, fps, options);
   TakeTraces traces;
   json realism = realism_report(takes, predicted, predictor.model(), range, options, traces, log);
-  realism["speech_dependence"] = options.speech_dependence
+  realism[key::kSpeechDependence] = options.speech_dependence
                                      ? speech_dependence_report(takes, predictor, range, options, traces, log)
-                                     : json{{"skipped", "disabled (--no-speech-dependence)"}};
-  report["realism"] = realism;
-  report["gesture_metrics"] = gesture_report(takes, corpus, predictor.model(), predicted, options, traces, log);
+                                     : json{{key::kSkipped, "disabled (--no-speech-dependence)"}};
+  report[key::kRealism] = realism;
+  report[key::kGestureMetrics] = gesture_report(takes, corpus, predictor.model(), predicted, options, traces, log);
 }
 
 }  // namespace
@@ -552,17 +554,17 @@ json evaluate_model(const EvaluationOptions& options, std::ostream& log) {
   json report;
   report["format"] = "gesturegru-evaluation";
   report["version"] = 1;
-  report["model"] = model::model_keys_json(mc);  // arrangement, hidden, encoder_steps, decoder_steps
-  report["model"].update({{"path", model.path},
+  report[key::kModel] = model::model_keys_json(mc);  // arrangement, hidden, encoder_steps, decoder_steps
+  report[key::kModel].update({{key::kPath, model.path},
                           {"task", speech ? "speech" : "motion"},
-                          {"iteration", model.iteration},
-                          {"fps", model.config.corpus.fps},
+                          {key::kIteration, model.iteration},
+                          {key::kFps, model.config.corpus.fps},
                           {"representation", model.representation->kind()},
                           {"frozen", model.config.train.freeze},
                           {"init_decoder", model.config.train.init_decoder}});
   json take_list = json::array();
-  for (const auto* t : takes) take_list.push_back({{"name", t->name}, {"frames", t->num_frames()}});
-  report["corpus"] = {{"folder", co.folder}, {"takes", take_list}};
+  for (const auto* t : takes) take_list.push_back({{key::kName, t->name}, {key::kFrames, t->num_frames()}});
+  report[key::kCorpus] = {{key::kFolder, co.folder}, {key::kTakes, take_list}};
   add_window_metrics(report, model, takes, options, log);
   add_whole_takes(report, std::move(model), corpus, takes, options, log);
   return report;

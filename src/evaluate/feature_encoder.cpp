@@ -8,6 +8,7 @@
 
 #include "gesturegru/util/hash.h"
 #include "gesturegru/metrics/gesture_statistics.h"
+#include "gesturegru/metrics/keys.h"
 #include "gesturegru/metrics/report.h"
 #include "gesturegru/metrics/statistics.h"
 #include "gesturegru/metrics/window_metrics.h"
@@ -16,6 +17,7 @@
 namespace gesturegru::evaluate {
 
 using nlohmann::json;
+namespace key = metrics::key;
 
 FeatureEncoder::FeatureEncoder(const std::string& run_or_checkpoint, const motion::MotionRepresentation& representation,
                                double fps)
@@ -72,7 +74,7 @@ json learned_fgd_report(const std::string& encoder_path, const std::vector<const
                         const std::vector<const motion::FrameMatrix*>& other, const model::TrainedModel& model,
                         const std::vector<motion::FrameMatrix>& predicted, const metrics::GestureMetricsOptions& options,
                         std::ostream& log) {
-  if (encoder_path.empty()) return {{"skipped", "no feature encoder given (--feature-encoder RUN of pretrain-motion)"}};
+  if (encoder_path.empty()) return {{key::kSkipped, "no feature encoder given (--feature-encoder RUN of pretrain-motion)"}};
   FeatureEncoder encoder(encoder_path, *model.representation, model.config.corpus.fps);
   const motion::FrameMatrix mean =
       model.motion_normalizer.denormalize(corpus::Normalizer::Matrix::Zero(1, model.motion_normalizer.model_dim()));
@@ -91,21 +93,21 @@ json learned_fgd_report(const std::string& encoder_path, const std::vector<const
                                           : json(nullptr);
   };
   json s = json::object();
-  s["model"] = fgd(encoder.features(own, stride, options.max_clips));
-  s["mean_pose"] = fgd(encoder.features(mean_pose, stride, options.max_clips));
-  s["mismatched"] = fgd(encoder.features(other, stride, options.max_clips));
-  s["zero_velocity"] = fgd(encoder.features(truth, stride, options.max_clips, true));
+  s[key::kModelSource] = fgd(encoder.features(own, stride, options.max_clips));
+  s[key::kMeanPose] = fgd(encoder.features(mean_pose, stride, options.max_clips));
+  s[key::kMismatched] = fgd(encoder.features(other, stride, options.max_clips));
+  s[key::kZeroVelocity] = fgd(encoder.features(truth, stride, options.max_clips, true));
   using metrics::format_number;
-  log << "evaluate: learned-feature FGD (encoder " << encoder.hash() << "): model " << format_number(s["model"], 3)
-      << ", mismatched " << format_number(s["mismatched"], 3) << ", zero velocity "
-      << format_number(s["zero_velocity"], 3) << ", mean pose " << format_number(s["mean_pose"], 3) << "\n";
-  return {{"skipped", nullptr},
-          {"encoder", encoder.path()},
-          {"encoder_hash", encoder.hash()},
-          {"clip_frames", encoder.clip_frames()},
-          {"features", encoder.dims()},
+  log << "evaluate: learned-feature FGD (encoder " << encoder.hash() << "): model " << format_number(s[key::kModelSource], 3)
+      << ", mismatched " << format_number(s[key::kMismatched], 3) << ", zero velocity "
+      << format_number(s[key::kZeroVelocity], 3) << ", mean pose " << format_number(s[key::kMeanPose], 3) << "\n";
+  return {{key::kSkipped, nullptr},
+          {key::kEncoder, encoder.path()},
+          {key::kEncoderHash, encoder.hash()},
+          {key::kClipFrames, encoder.clip_frames()},
+          {key::kFeatures, encoder.dims()},
           {"clips", t.rows()},
-          {"sources", s}};
+          {key::kSources, s}};
 }
 
 }  // namespace gesturegru::evaluate

@@ -41,13 +41,13 @@ std::vector<double> all_speeds(const std::vector<const MotionTrace*>& traces) {
 void RealismOptions::register_options(util::OptionRegistry<RealismOptions>& r) {
   using util::between;
   using R = RealismOptions;
-  r.field("range_margin", &R::range_margin, "in range: every joint within its training range widened by this share",
+  r.field(key::kRangeMargin, &R::range_margin, "in range: every joint within its training range widened by this share",
           between(0, 100));
-  r.field("segment_seconds", &R::segment_seconds, "in-range rate per segment of this length; the worst is reported",
+  r.field(key::kSegmentSeconds, &R::segment_seconds, "in-range rate per segment of this length; the worst is reported",
           between(0.1, 1e6));
-  r.field("envelope_seconds", &R::envelope_seconds, "speed envelope: joint-mean speed smoothed over this window",
+  r.field(key::kEnvelopeSeconds, &R::envelope_seconds, "speed envelope: joint-mean speed smoothed over this window",
           between(0, 60));
-  r.field("max_lag_seconds", &R::max_lag_seconds, "energy-speed correlation searched over motion lags up to this",
+  r.field(key::kMaxLagSeconds, &R::max_lag_seconds, "energy-speed correlation searched over motion lags up to this",
           between(0, 10));
   r.field("histogram_bins", &R::histogram_bins, "speed histogram bins (plus one overflow bin)", between(1, 100000));
   r.field("histogram_quantile", &R::histogram_quantile,

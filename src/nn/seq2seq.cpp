@@ -47,14 +47,14 @@ void Seq2SeqConfig::register_options(util::OptionRegistry<Seq2SeqConfig>& r) {
   using util::between;
   using S = Seq2SeqConfig;
   r.named_field(
-      "arrangement", &S::arrangement,
+      S::kArrangementKey, &S::arrangement,
       "network: motion pretraining, speech shallow or speech deep (set by the executable / --arch)",
       arrangement_names(), [](Arrangement a) { return to_string(a); },
       [](const std::string& s) { return parse_arrangement(s); });
-  r.field("hidden", &S::hidden, "GRU units of encoder, middle and decoder (paper: 1024)", between(1, 16384));
-  r.field("encoder_steps", &S::encoder_steps, "frames the encoder reads (paper: 200 audio or seed motion frames)",
+  r.field(S::kHiddenKey, &S::hidden, "GRU units of encoder, middle and decoder (paper: 1024)", between(1, 16384));
+  r.field(S::kEncoderStepsKey, &S::encoder_steps, "frames the encoder reads (paper: 200 audio or seed motion frames)",
           between(1, 100000));
-  r.field("decoder_steps", &S::decoder_steps, "motion frames predicted per window (paper: 15 pretraining, 20 speech)",
+  r.field(S::kDecoderStepsKey, &S::decoder_steps, "motion frames predicted per window (paper: 15 pretraining, 20 speech)",
           between(1, 100000));
 }
 

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "gesturegru/audio/audio_file.h"
+#include "gesturegru/metrics/keys.h"
 #include "gesturegru/parallel/distributed.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
@@ -365,9 +366,9 @@ nlohmann::json predict_report_json(const PredictReport& report, const model::Tra
                           : nlohmann::json("the checkpoint holds no pose range (written before pose ranges were stored, or "
                                            "a model without a skeleton): in-range rates are unavailable")},
           {"options",
-           {{"range_margin", realism.range_margin},
-            {"segment_seconds", realism.segment_seconds},
-            {"max_lag_seconds", realism.max_lag_seconds}}},
+           {{metrics::key::kRangeMargin, realism.range_margin},
+            {metrics::key::kSegmentSeconds, realism.segment_seconds},
+            {metrics::key::kMaxLagSeconds, realism.max_lag_seconds}}},
           {"files", files}};
 }
 

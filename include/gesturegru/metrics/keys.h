@@ -1,6 +1,7 @@
 // The JSON keys that the metrics write (realism_json, gesture_metrics_json, KinematicsPool and
-// kinematics_json) and the Markdown reports (report.h) read back: each key named once here.
-// Fields: docs/evaluation.md.
+// kinematics_json), that evaluate writes around them (evaluate/evaluation.h, feature_encoder.h)
+// and that the Markdown reports (report.h) read back: each key named once here. The model block's
+// field names are nn::Seq2SeqConfig's keys (nn/seq2seq.h). Fields: docs/evaluation.md.
 #pragma once
 
 namespace gesturegru::metrics::key {
@@ -58,5 +59,70 @@ inline constexpr const char* kCca = "cca";
 inline constexpr const char* kFirst = "first";
 inline constexpr const char* kMean = "mean";
 inline constexpr const char* kTakes = "takes";
+
+// RealismOptions' fields (realism.h): config keys evaluate.<field> and a report's realism "options".
+inline constexpr const char* kRangeMargin = "range_margin";
+inline constexpr const char* kSegmentSeconds = "segment_seconds";
+inline constexpr const char* kEnvelopeSeconds = "envelope_seconds";
+inline constexpr const char* kMaxLagSeconds = "max_lag_seconds";
+
+// The evaluation report's blocks (evaluate/evaluation.h).
+inline constexpr const char* kModel = "model";  // the model evaluated: path, iteration, fps, model keys
+inline constexpr const char* kCorpus = "corpus";
+inline constexpr const char* kWindows = "windows";
+inline constexpr const char* kLosses = "losses";
+inline constexpr const char* kEulerError = "euler_error";
+inline constexpr const char* kEulerErrorSkipped = "euler_error_skipped";
+inline constexpr const char* kWholeTakes = "whole_takes";
+inline constexpr const char* kRealism = "realism";
+inline constexpr const char* kGestureMetrics = "gesture_metrics";
+inline constexpr const char* kLearnedFgd = "learned_fgd";  // in gesture_metrics
+
+// Sources compared with the truth besides those above: the model's prediction and the mean pose held.
+inline constexpr const char* kModelSource = "model";
+inline constexpr const char* kMeanPose = "mean_pose";
+
+// "model" and "corpus".
+inline constexpr const char* kPath = "path";
+inline constexpr const char* kFps = "fps";
+inline constexpr const char* kIteration = "iteration";
+inline constexpr const char* kFolder = "folder";
+
+// "windows" and "losses".
+inline constexpr const char* kSeed = "seed";
+inline constexpr const char* kMse = "mse";
+inline constexpr const char* kAngleLoss = "angle_loss";
+
+// "euler_error".
+inline constexpr const char* kHorizons = "horizons";
+inline constexpr const char* kMs = "ms";
+inline constexpr const char* kMeanOverFrames = "mean_over_frames";
+
+// "whole_takes".
+inline constexpr const char* kPrediction = "prediction";
+inline constexpr const char* kHellingerDistance = "hellinger_distance";
+inline constexpr const char* kHistogram = "histogram";
+inline constexpr const char* kEdges = "edges";
+inline constexpr const char* kOverflowFrom = "overflow_from";
+inline constexpr const char* kSpeed = "speed";
+
+// "realism" and its "speech_dependence".
+inline constexpr const char* kNote = "note";
+inline constexpr const char* kOverall = "overall";
+inline constexpr const char* kSpeechDependence = "speech_dependence";
+inline constexpr const char* kPairing = "pairing";
+inline constexpr const char* kOwn = "own";          // each take predicted from its own audio,
+inline constexpr const char* kOther = "other";      // from another take's,
+inline constexpr const char* kSilence = "silence";  // from silence
+inline constexpr const char* kOtherAudio = "other_audio";
+inline constexpr const char* kOwnFollowsTruthBetter = "own_follows_truth_better";
+inline constexpr const char* kHeardBestLagCorrelation = "heard_best_lag_correlation";
+inline constexpr const char* kOwnFollowsTruthBetterOnEveryTake = "own_follows_truth_better_on_every_take";
+
+// "learned_fgd" (evaluate/feature_encoder.h).
+inline constexpr const char* kEncoder = "encoder";
+inline constexpr const char* kEncoderHash = "encoder_hash";
+inline constexpr const char* kFeatures = "features";
+inline constexpr const char* kClipFrames = "clip_frames";
 
 }  // namespace gesturegru::metrics::key

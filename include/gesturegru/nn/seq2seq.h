@@ -42,6 +42,12 @@ struct Seq2SeqConfig {
   int decoder_steps = 20;   // frames predicted (paper: 20 speech-to-motion, 15 pretraining)
 
   static constexpr const char* kSection = "model";
+  // The registered fields' names: the keys "model.<name>" and the fields of a model section (a
+  // checkpoint's header, an evaluation report's "model" block).
+  static constexpr const char* kArrangementKey = "arrangement";
+  static constexpr const char* kHiddenKey = "hidden";
+  static constexpr const char* kEncoderStepsKey = "encoder_steps";
+  static constexpr const char* kDecoderStepsKey = "decoder_steps";
   // Registers the keys "model.<field>" a config sets (input_dim and motion_dim come from the data).
   static void register_options(util::OptionRegistry<Seq2SeqConfig>& r);
   // ConfigError naming the field: the registered ranges, positive input_dim and motion_dim;
