@@ -10,6 +10,8 @@
 #include "gesturegru/train/training_main.h"
 #include "gesturegru/util/error.h"
 
+#include "interrupt_signals.h"
+
 int main(int argc, char** argv) {
   using namespace gesturegru;
   try {
@@ -22,7 +24,7 @@ int main(int argc, char** argv) {
                            train::task_defaults(train::Task::kMotion));
     cli.add_key_flag("--corpus", "corpus.folder", "corpus folder (corpus.folder)");
     return train::run_training_main(train::Task::kMotion, cli, argc, argv, std::cout, std::cerr,
-                                   ::isatty(STDERR_FILENO) != 0, &mpi.world());
+                                   ::isatty(STDERR_FILENO) != 0, install_interrupt_handlers(), &mpi.world());
   } catch (const std::exception& e) {
     std::cerr << "pretrain-motion: error: " << e.what() << "\n";
     return exit_code(e);

@@ -12,6 +12,8 @@
 #include "gesturegru/train/training_main.h"
 #include "gesturegru/util/error.h"
 
+#include "interrupt_signals.h"
+
 int main(int argc, char** argv) {
   using namespace gesturegru;
   try {
@@ -33,7 +35,7 @@ int main(int argc, char** argv) {
                      "pretrain-motion run folder or checkpoint whose decoder starts this model (train.init_decoder)");
     cli.add_key_flag("--freeze", "train.freeze", "modules kept fixed, e.g. decoder (train.freeze)");
     return train::run_training_main(train::Task::kSpeech, cli, argc, argv, std::cout, std::cerr,
-                                   ::isatty(STDERR_FILENO) != 0, &mpi.world());
+                                   ::isatty(STDERR_FILENO) != 0, install_interrupt_handlers(), &mpi.world());
   } catch (const std::exception& e) {
     std::cerr << "train-speech2motion: error: " << e.what() << "\n";
     return exit_code(e);

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -37,14 +36,6 @@ namespace {
 
 using Mat = nn::Matrix<float>;
 using Clock = std::chrono::steady_clock;
-
-util::StopFlag g_interrupt{false};
-
-extern "C" void on_interrupt_signal(int signal_number) {
-  g_interrupt.store(true);
-  // A second signal terminates as usual (e.g. when saving hangs on a dead disk).
-  std::signal(signal_number, SIG_DFL);
-}
 
 // Independent streams from one seed (splitmix64 finaliser): initialisation, batches, validation.
 std::uint64_t stream_seed(int seed, std::uint64_t stream) {
@@ -90,7 +81,7 @@ class Session {
         comm_(hooks.communicator ? *hooks.communicator : single_process_),
         // Ranks other than 0 write nothing: their corpus is rank 0's (checked), their losses too.
         log_(comm_.rank() != 0 || !hooks.log ? null_log_ : *hooks.log),
-        interrupt_(hooks.interrupt ? hooks.interrupt : &g_interrupt),
+        interrupt_(hooks.interrupt ? hooks.interrupt : &not_interrupted_),
         report_(log_, config.train.quiet || comm_.rank() != 0, hooks.terminal, config.train.progress_seconds,
                 config.train.iterations) {}
 
@@ -674,6 +665,7 @@ class Session {
   parallel::Communicator& comm_;
   std::ostream null_log_{nullptr};
   std::ostream& log_;
+  const util::StopFlag not_interrupted_{false};  // hooks.interrupt nullptr
   const util::StopFlag* interrupt_;
 
   TrainingReport report_;
@@ -732,11 +724,6 @@ json task_defaults(Task task) {
 TrainResult run_training(const config::Config& config, Task task, const std::string& resume_dir, const TrainHooks& hooks) {
   Session session(config, task, resume_dir, hooks);
   return session.run();
-}
-
-void install_interrupt_handlers() {
-  std::signal(SIGINT, on_interrupt_signal);
-  std::signal(SIGTERM, on_interrupt_signal);
 }
 
 }  // namespace gesturegru::train

@@ -9,7 +9,8 @@
 namespace gesturegru::train {
 
 int run_training_main(Task task, config::CommandLine& cli, int argc, const char* const* argv, std::ostream& out,
-                      std::ostream& log, bool log_is_terminal, parallel::Communicator* ranks) {
+                      std::ostream& log, bool log_is_terminal, const util::StopFlag* interrupt,
+                      parallel::Communicator* ranks) {
   const std::string name = cli.app().get_name();
   parallel::SingleProcess single;
   parallel::Communicator& comm = ranks ? *ranks : single;
@@ -18,11 +19,11 @@ int run_training_main(Task task, config::CommandLine& cli, int argc, const char*
     parallel::run_together(comm, [&] { code = cli.parse(argc, argv, out, log); });
     if (code) return *code;
     nn::set_num_threads(cli.config().train.threads);  // the process default, set once here
-    install_interrupt_handlers();
     TrainHooks hooks;
     hooks.log = &log;
     hooks.terminal = log_is_terminal;
     hooks.communicator = &comm;
+    hooks.interrupt = interrupt;
     const TrainResult result = run_training(cli.config(), task, cli.resume(), hooks);
     if (!cli.config().train.quiet && comm.rank() == 0) {
       log << name << ": " << result.iterations << " iterations in " << result.run_dir

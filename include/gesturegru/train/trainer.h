@@ -29,8 +29,8 @@ struct TrainHooks {
   std::ostream* log = nullptr;
   // Redraw the progress line with '\r' (stderr is a terminal) instead of printing periodically.
   bool terminal = false;
-  // Set asynchronously (signal handler) to stop: the loop writes checkpoint-latest and throws
-  // Interrupted. nullptr: the process-wide flag set by install_interrupt_handlers().
+  // Set asynchronously (the executable's signal handler) to stop: the loop writes checkpoint-latest
+  // and throws Interrupted. nullptr: the run is not interrupted.
   const util::StopFlag* interrupt = nullptr;
   // Called after every completed step with its 1-based iteration (tests use it to interrupt).
   std::function<void(long long iteration)> after_step;
@@ -64,8 +64,5 @@ struct TrainResult {
 // loss or gradient, naming the iteration; checkpoints from before it are kept), Interrupted.
 TrainResult run_training(const config::Config& config, Task task, const std::string& resume_dir = "",
                          const TrainHooks& hooks = {});
-
-// SIGINT and SIGTERM set the process-wide interrupt flag (a second signal kills as usual).
-void install_interrupt_handlers();
 
 }  // namespace gesturegru::train

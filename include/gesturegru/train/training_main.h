@@ -1,5 +1,5 @@
 // The main() of the training executables (pretrain-motion, train-speech2motion) once their flags
-// are added: the command line, the thread count, the signals, the trainer and the exit code.
+// are added: the command line, the thread count, the trainer and the exit code.
 #pragma once
 
 #include <iosfwd>
@@ -11,7 +11,8 @@
 namespace gesturegru::train {
 
 // What pretrain-motion and train-speech2motion do once their flags are added: parses argv, trains
-// `task` (SIGINT/SIGTERM stop it after a checkpoint), prints the summary unless quiet. Returns the
+// `task` (`interrupt`, set by the executable's SIGINT / SIGTERM handler, stops it after a
+// checkpoint: TrainHooks::interrupt), prints the summary unless quiet. Returns the
 // exit code: 0, that of --help / --dump-config / a bad command line, or exit_code() of an error,
 // printed as "<name>: error: ..." to `log`. The executable gives the streams: `out` for --help and
 // --dump-config (std::cout), `log` for progress, the summary and errors (std::cerr), and whether
@@ -20,6 +21,7 @@ namespace gesturegru::train {
 // an error all ranks agree on is printed by rank 0 and ends every rank with its code, any other
 // is printed by its rank and aborts the job with its code.
 int run_training_main(Task task, config::CommandLine& cli, int argc, const char* const* argv, std::ostream& out,
-                      std::ostream& log, bool log_is_terminal, parallel::Communicator* ranks = nullptr);
+                      std::ostream& log, bool log_is_terminal, const util::StopFlag* interrupt,
+                      parallel::Communicator* ranks = nullptr);
 
 }  // namespace gesturegru::train
