@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <csignal>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -16,6 +17,7 @@
 #include "gesturegru/nn/tensor.h"
 #include "gesturegru/model/checkpoint.h"
 #include "gesturegru/model/trained_model.h"
+#include "gesturegru/train/training_main.h"
 #include "gesturegru/util/atomic_file.h"
 #include "gesturegru/util/error.h"
 
@@ -138,6 +140,41 @@ TEST_F(TrainerTest, MotionPretrainingLearnsAndWritesTheRunFolder) {
 
   // The run folder is not silently reused.
   EXPECT_THROW(run(tiny_config(Task::kMotion, out, 10), Task::kMotion), ConfigError);
+}
+
+// run_training_main stops on the flag the executable gives it (checkpoint-latest, exit 130) and
+// leaves the process's SIGINT / SIGTERM handlers alone: the executables install them
+// (src/cli/interrupt_signals.h).
+TEST_F(TrainerTest, TrainingMainStopsOnTheGivenFlagAndInstallsNoSignalHandler) {
+  const nn::ScopedThreadCount keep(nn::num_threads());  // run_training_main sets the process default
+  struct sigaction int_before {}, term_before {}, int_after {}, term_after {};
+  ASSERT_EQ(sigaction(SIGINT, nullptr, &int_before), 0);
+  ASSERT_EQ(sigaction(SIGTERM, nullptr, &term_before), 0);
+  testing::TempDir dir;
+  const std::string out = dir.file("run");
+  config::CommandLine cli("pretrain-motion", "test", task_defaults(Task::kMotion));
+  std::vector<std::string> args = {"pretrain-motion", "--out", out};
+  for (const std::string& s :
+       {"corpus.folder=" + *corpus_dir_, std::string("model.hidden=12"), std::string("model.encoder_steps=30"),
+        std::string("model.decoder_steps=6"), std::string("train.iterations=60"), std::string("train.batch_size=4"),
+        std::string("train.eval_every=10"), std::string("train.eval_windows=4"), std::string("train.threads=1"),
+        std::string("train.quiet=true")}) {
+    args.push_back("--set");
+    args.push_back(s);
+  }
+  std::vector<const char*> argv;
+  for (const auto& a : args) argv.push_back(a.c_str());
+  const util::StopFlag stop{true};  // as if the executable's handler had seen a signal before the start
+  std::ostringstream cout_text, log;
+  const int code = run_training_main(Task::kMotion, cli, static_cast<int>(argv.size()), argv.data(), cout_text, log,
+                                     false, &stop);
+  EXPECT_EQ(code, 130) << log.str();
+  EXPECT_NE(log.str().find("interrupted after iteration 0"), std::string::npos) << log.str();
+  EXPECT_EQ(model::load_trained_model(out, model::kLatestCheckpoint).iteration, 0);  // checked before the first step
+  ASSERT_EQ(sigaction(SIGINT, nullptr, &int_after), 0);
+  ASSERT_EQ(sigaction(SIGTERM, nullptr, &term_after), 0);
+  EXPECT_EQ(int_after.sa_handler, int_before.sa_handler);
+  EXPECT_EQ(term_after.sa_handler, term_before.sa_handler);
 }
 
 // train.threads reaches the model's layers; the process's default (nn::set_num_threads, the
