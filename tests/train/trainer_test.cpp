@@ -77,6 +77,16 @@ class TrainerTest : public ::testing::Test {
     return records;
   }
 
+  // Hooks that raise `stop` after step `iteration`: an interrupt in the middle of a run.
+  static TrainHooks stop_after(long long iteration, util::StopFlag& stop) {
+    TrainHooks hooks;
+    hooks.interrupt = &stop;
+    hooks.after_step = [&stop, iteration](long long it) {
+      if (it == iteration) stop = true;
+    };
+    return hooks;
+  }
+
   static std::string* corpus_dir_;
   static std::atomic<bool> no_interrupt_;
 };
@@ -198,13 +208,8 @@ TEST_F(TrainerTest, ResumeReproducesTheUninterruptedCurve) {
 
   // Interrupt in the middle of an evaluation period (after step 27), then resume.
   config.train.out = parts;
-  std::atomic<bool> stop{false};
-  TrainHooks hooks;
-  hooks.interrupt = &stop;
-  hooks.after_step = [&](long long it) {
-    if (it == 27) stop = true;
-  };
-  EXPECT_THROW(run(config, Task::kSpeech, "", hooks), Interrupted);
+  util::StopFlag stop{false};
+  EXPECT_THROW(run(config, Task::kSpeech, "", stop_after(27, stop)), Interrupted);
   EXPECT_EQ(model::load_trained_model(parts, model::kLatestCheckpoint).iteration, 27);
   EXPECT_EQ(read_log(parts).size(), 2u);
   const TrainResult resumed = run(config, Task::kSpeech, parts);
@@ -525,13 +530,8 @@ TEST_F(TrainerTest, AdversarialCriticTrainsResumesAndIsRequiredOnResume) {
   EXPECT_NE(last["critic_recorded_score"].get<double>(), last["critic_predicted_score"].get<double>()) << last.dump();
 
   config.train.out = dir.file("parts");
-  std::atomic<bool> stop{false};
-  TrainHooks hooks;
-  hooks.interrupt = &stop;
-  hooks.after_step = [&](long long it) {
-    if (it == 27) stop = true;
-  };
-  EXPECT_THROW(run(config, Task::kSpeech, "", hooks), Interrupted);
+  util::StopFlag stop{false};
+  EXPECT_THROW(run(config, Task::kSpeech, "", stop_after(27, stop)), Interrupted);
   const TrainResult resumed = run(config, Task::kSpeech, dir.file("parts"));
   EXPECT_EQ(curve(resumed.records), curve(adversarial.records));
   const model::Checkpoint a = model::read_checkpoint(dir.file("whole") + "/" + model::kLatestCheckpoint);
