@@ -19,12 +19,11 @@ namespace critic_test {
 using testing::check_gradients;
 using testing::CheckedTensor;
 using testing::describe;
+using testing::kGradientTolerance;
 using testing::pair_tensors;
 using testing::random_matrix;
 using testing::worst_relative_error;
 using M = Matrix<double>;
-
-constexpr double kGradientTolerance = 1e-6;
 
 // The adversarial training loss through the critic: the least-squares loss of the scores against
 // a label, so the check covers the loss's gradient too.

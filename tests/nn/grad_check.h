@@ -4,7 +4,7 @@
 //   n = (L(v + eps) - L(v - eps)) / (2 eps),  eps = 1e-5,
 // compared with the analytic gradient a of the same tensor. The error of one tensor is the norm
 // form  ||a - n||_2 / max(||a||_2, ||n||_2, 1e-12); a tensor passes when it is below the tolerance
-// (1e-6 in these tests). The worst element-wise |a_i - n_i| / max(|a_i|, |n_i|, 1e-3) is reported too.
+// (kGradientTolerance). The worst element-wise |a_i - n_i| / max(|a_i|, |n_i|, 1e-3) is reported too.
 #pragma once
 
 #include "gesturegru/nn/tensor.h"
@@ -18,6 +18,9 @@
 #include <vector>
 
 namespace gesturegru::nn::testing {
+
+// The norm-form relative error every checked tensor must stay below.
+constexpr double kGradientTolerance = 1e-6;
 
 // rows x cols, each element uniform in [-scale, scale) from `rng` (the checks' inputs and weights).
 inline Matrix<double> random_matrix(Rng& rng, Eigen::Index rows, Eigen::Index cols, double scale = 1.0) {

@@ -1,6 +1,6 @@
 // Finite-difference checks (double) of every parameter and input gradient of the GRU, the residual
 // decoder with its feedback path, and the three Seq2Seq arrangements, at tiny sizes. Tolerance:
-// norm-form relative error < 1e-6 per tensor (see grad_check.h).
+// norm-form relative error < testing::kGradientTolerance per tensor (grad_check.h).
 #include "grad_check.h"
 
 #include "gesturegru/nn/gru.h"
@@ -24,12 +24,11 @@ namespace {
 using testing::check_gradients;
 using testing::CheckedTensor;
 using testing::describe;
+using testing::kGradientTolerance;
 using testing::pair_tensors;
 using testing::random_matrix;
 using testing::worst_relative_error;
 using M = Matrix<double>;
-
-constexpr double kGradientTolerance = 1e-6;
 
 // Weights of the linear test loss L = sum(R .* output).
 double weighted_sum(const Eigen::Ref<const M>& out, const M& weights) { return (out.array() * weights.array()).sum(); }

@@ -45,7 +45,7 @@ void expect_accumulated_gradient(Term term, unsigned seed, int windows, int step
   const auto checks = testing::check_gradients({{"prediction", p.data(), analytic.data(), p.size()}},
                                                [&] { return weight * term(p, t, steps, 1.0, nullptr); });
   ASSERT_EQ(checks.size(), 1u);
-  EXPECT_LT(checks[0].relative_error, 1e-6) << "worst element " << checks[0].worst_element;
+  EXPECT_LT(checks[0].relative_error, testing::kGradientTolerance) << "worst element " << checks[0].worst_element;
 }
 
 TEST(VelocityLoss, GradientAccumulatesAndMatchesFiniteDifferences) {
